@@ -1,0 +1,1 @@
+"""Everything live: LSL streams, synthetic subject, replay, recorder, session, GUI, CLI."""

@@ -1,0 +1,86 @@
+"""Stream names, types and marker formats shared by every live part.
+
+Every agent move has an id. Its marker carries the id, state and action; the decoder's
+output carries the same id; nothing is matched by arrival order.
+
+Streams of a session (``prefix`` defaults to ``errp-irl``):
+
+========================  ========  ====================================================
+name                      type      content
+========================  ========  ====================================================
+``{subject}``             EEG       float32 EEG in microvolts (synthetic subject, replay
+                                    or amplifier), channel labels/units/types in the
+                                    description (LabRecorder/XDF convention).
+``{prefix}-moves``        Markers   one JSON string per move: see :func:`format_move`.
+``{subject}-truth``       Markers   synthetic subject only: ``"error"`` or ``"correct"``,
+                                    stamped with the exact timestamp of the move it
+                                    labels (ground truth for online AUC; calibration
+                                    labels ``--error-marker error --correct-marker
+                                    correct``).
+``{prefix}-errp``         ErrP      float64 ``[move_id, p_error]`` per decoded move,
+                                    ``p_error`` NaN when the move could not be decoded.
+``{prefix}-agent``        Markers   JSON agent events (IRL iterations, session state).
+========================  ========  ====================================================
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+ACTIONS = ("left", "right", "up", "down", "final")
+
+EEG_TYPE = "EEG"
+MARKER_TYPE = "Markers"
+ERRP_TYPE = "ErrP"
+
+ERROR_LABEL = "error"
+CORRECT_LABEL = "correct"
+
+ERRP_CHANNELS = ("move_id", "p_error")
+
+
+@dataclass(frozen=True, slots=True)
+class MoveMarker:
+    """Content of one move marker."""
+
+    move_id: int
+    state: int
+    action: int
+    x: int
+    y: int
+    phase: str = "online"
+
+
+def format_move(marker: MoveMarker) -> str:
+    """Serialise a move marker as a compact JSON string.
+
+    Example: ``{"move": 12, "state": 43, "x": 0, "y": 3, "action": "up", "phase": "online"}``.
+    """
+    return json.dumps(
+        {
+            "move": marker.move_id,
+            "state": marker.state,
+            "x": marker.x,
+            "y": marker.y,
+            "action": ACTIONS[marker.action],
+            "phase": marker.phase,
+        },
+        separators=(",", ":"),
+    )
+
+
+def parse_move(text: str) -> MoveMarker | None:
+    """Parse a move marker; return ``None`` if ``text`` is not one."""
+    try:
+        d = json.loads(text)
+        return MoveMarker(
+            move_id=int(d["move"]),
+            state=int(d["state"]),
+            action=ACTIONS.index(d["action"]),
+            x=int(d["x"]),
+            y=int(d["y"]),
+            phase=str(d.get("phase", "online")),
+        )
+    except (ValueError, KeyError, TypeError):
+        return None
