@@ -1,0 +1,144 @@
+"""The session-state snapshot: everything a view (GUI, log line) shows, as plain data.
+
+The session owns the truth; a view only ever sees an immutable snapshot taken under the
+session's lock, so drawing never blocks acquisition or decoding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Session status values, in the order a session usually goes through them.
+STATUSES = ("idle", "running", "paused", "stream-lost", "finished", "failed")
+
+
+@dataclass(frozen=True, slots=True)
+class GridGeometry:
+    """Where the grid's cells are, in the gridworld's own coordinates.
+
+    Parameters
+    ----------
+    x_min, y_min : int
+        Coordinates of the bottom-left cell.
+    width, height : int
+        Number of cells along x and y.
+    start, goal : tuple of int
+        ``(x, y)`` of the start and goal cells.
+    """
+
+    x_min: int = -4
+    y_min: int = 0
+    width: int = 10
+    height: int = 10
+    start: tuple[int, int] = (0, 0)
+    goal: tuple[int, int] = (0, 9)
+
+
+@dataclass(frozen=True, slots=True)
+class MoveView:
+    """One executed move as a view shows it.
+
+    ``p_error`` is ``None`` until decided, and stays ``None`` for an undecodable move
+    (``undecoded_reason`` then says why). ``truth`` is the synthetic subject's label
+    (``True`` = perceived as error) when known.
+    """
+
+    move_id: int
+    time: float
+    x: int
+    y: int
+    action: int
+    p_error: float | None = None
+    undecoded_reason: str | None = None
+    truth: bool | None = None
+    iteration: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class StreamHealth:
+    """Health of the EEG stream as the acquisition reports it."""
+
+    name: str = ""
+    connected: bool = False
+    nominal_rate: float = 0.0
+    measured_rate: float = 0.0
+    gaps: int = 0
+    lost_samples: int = 0
+    latency_ms_p50: float | None = None
+    latency_ms_p99: float | None = None
+
+
+@dataclass(frozen=True)
+class SessionSnapshot:
+    """Immutable view of a session at one instant.
+
+    Parameters
+    ----------
+    mode : str
+        ``"calibration"`` or ``"online"``.
+    status : str
+        One of :data:`STATUSES`.
+    message : str
+        Last human-readable event (``"EEG stream lost: agent paused"``...).
+    time : float
+        Session timeline time of the snapshot.
+    grid : GridGeometry
+        Grid geometry.
+    demonstration : list of (x, y)
+        Cells of the demonstrated trajectory, in order.
+    agent : (x, y) or None
+        Where the agent currently is.
+    moves : list of MoveView
+        Every executed move, oldest first.
+    irl_t : list of float
+        IRL margin ``t`` per finished iteration.
+    irl_converged : bool
+        Whether the IRL agent has converged.
+    eeg_times : ndarray, shape (n_times,)
+        Timeline time of the scope samples (most recent last).
+    eeg : ndarray, shape (n_channels, n_times)
+        Scope samples in µV (a few channels, decimated for display).
+    eeg_labels : list of str
+        Channel labels of ``eeg``'s rows.
+    health : StreamHealth
+        EEG stream health.
+    decision_latency_ms : list of float
+        Window end → decision reaching the agent, per decided move (timeline ms).
+    """
+
+    mode: str = "online"
+    status: str = "idle"
+    message: str = ""
+    time: float = 0.0
+    grid: GridGeometry = field(default_factory=GridGeometry)
+    demonstration: list[tuple[int, int]] = field(default_factory=list)
+    agent: tuple[int, int] | None = None
+    moves: list[MoveView] = field(default_factory=list)
+    irl_t: list[float] = field(default_factory=list)
+    irl_converged: bool = False
+    eeg_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    eeg: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    eeg_labels: list[str] = field(default_factory=list)
+    health: StreamHealth = field(default_factory=StreamHealth)
+    decision_latency_ms: list[float] = field(default_factory=list)
+
+    @property
+    def decoded(self) -> int:
+        """Number of moves with a decoded P(error)."""
+        return sum(m.p_error is not None for m in self.moves)
+
+    @property
+    def undecoded(self) -> int:
+        """Number of moves that could not be decoded."""
+        return sum(m.undecoded_reason is not None for m in self.moves)
+
+    def latest_by_state_action(self) -> dict[tuple[int, int, int], float | None]:
+        """Latest decision per visited ``(x, y, action)`` (``None`` if undecided)."""
+        out: dict[tuple[int, int, int], float | None] = {}
+        for m in self.moves:
+            key = (m.x, m.y, m.action)
+            if m.p_error is not None or key not in out:
+                out[key] = m.p_error
+        return out
