@@ -1,0 +1,158 @@
+"""Demonstrated trajectories: loading and validating the user-editable TOML file.
+
+A trajectory is a list of cells from the start to the goal, one unit move per step; the
+demonstrator takes ``final`` at the last cell. The packaged file
+``agent/data/trajectories.toml`` holds the seed report's trajectories 1–3 (our definitions:
+the report shows them only as a figure).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from agent.errors import AgentInputError
+from agent.gridworld import DELTAS, FINAL, GridWorld
+
+_DELTA_TO_ACTION = {d: a for a, d in enumerate(DELTAS) if a != FINAL}
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """One demonstrated trajectory.
+
+    Attributes
+    ----------
+    id : int
+        Trajectory number (``--trajectory N``).
+    name : str
+        Human-readable description.
+    cells : tuple of (int, int)
+        Visited cells, start first, goal last.
+    pairs : tuple of (int, int)
+        The demonstrated (state, action) pairs, ending with ``(goal, final)``.
+    """
+
+    id: int
+    name: str
+    cells: tuple[tuple[int, int], ...]
+    pairs: tuple[tuple[int, int], ...]
+
+    @property
+    def n_moves(self) -> int:
+        """Number of move actions (``final`` excluded)."""
+        return len(self.pairs) - 1
+
+
+def demonstration_from_cells(
+    cells: Sequence[Sequence[int]], world: GridWorld, *, id: int = 0, name: str = ""
+) -> Demonstration:
+    """Validate a list of cells and turn it into a :class:`Demonstration`.
+
+    Raises
+    ------
+    AgentInputError
+        One line naming the trajectory and the offending cell, when it leaves the grid,
+        skips cells (or stays in place), does not start at the start or does not end at
+        the goal.
+    """
+    label = f"trajectory {id}" + (f" ({name})" if name else "")
+    parsed: list[tuple[int, int]] = []
+    for k, cell in enumerate(cells):
+        if (
+            not isinstance(cell, Sequence)
+            or isinstance(cell, str)
+            or len(cell) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in cell)
+        ):
+            raise AgentInputError(
+                f"{label}: cell {k} is {cell!r}, expected a pair of integers [x, y]"
+            )
+        x, y = int(cell[0]), int(cell[1])
+        if not world.contains(x, y):
+            raise AgentInputError(
+                f"{label}: cell {k} ({x}, {y}) leaves the grid x in [{world.x_min}, "
+                f"{world.x_max}], y in [{world.y_min}, {world.y_max}]"
+            )
+        parsed.append((x, y))
+    if not parsed:
+        raise AgentInputError(f"{label} has no cells: list at least the start cell")
+    if parsed[0] != world.start:
+        raise AgentInputError(
+            f"{label} does not start at the start {world.start} but at {parsed[0]}: "
+            f"make its first cell {list(world.start)}"
+        )
+    if parsed[-1] != world.goal:
+        raise AgentInputError(
+            f"{label} does not end at the goal {world.goal} but at {parsed[-1]}: "
+            f"make its last cell {list(world.goal)}"
+        )
+    pairs: list[tuple[int, int]] = []
+    for k in range(len(parsed) - 1):
+        (x0, y0), (x1, y1) = parsed[k], parsed[k + 1]
+        action = _DELTA_TO_ACTION.get((x1 - x0, y1 - y0))
+        if action is None:
+            what = "stays in place" if (x0, y0) == (x1, y1) else "skips cells"
+            raise AgentInputError(
+                f"{label} {what} between cell {k} ({x0}, {y0}) and cell {k + 1} ({x1}, {y1}): "
+                "consecutive cells must be one step up, down, left or right"
+            )
+        pairs.append((world.state_index(x0, y0), action))
+    pairs.append((world.goal_state, FINAL))
+    return Demonstration(id=id, name=name, cells=tuple(parsed), pairs=tuple(pairs))
+
+
+def default_trajectories_path() -> Path:
+    """Path of the packaged ``trajectories.toml``."""
+    return Path(str(resources.files("agent") / "data" / "trajectories.toml"))
+
+
+def load_demonstrations(
+    world: GridWorld | None = None, path: str | Path | None = None
+) -> dict[int, Demonstration]:
+    """Load and validate every trajectory of a TOML file (the packaged one by default).
+
+    Returns
+    -------
+    dict
+        Trajectory id → :class:`Demonstration`.
+    """
+    world = world or GridWorld()
+    file = Path(path) if path is not None else default_trajectories_path()
+    try:
+        data = tomllib.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise AgentInputError(f"trajectory file not found: {file}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise AgentInputError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
+    entries = data.get("trajectory")
+    if not isinstance(entries, list) or not entries:
+        raise AgentInputError(
+            f"{file} has no [[trajectory]] tables: add one with id, name and cells"
+        )
+    demos: dict[int, Demonstration] = {}
+    for k, entry in enumerate(entries):
+        tid = entry.get("id") if isinstance(entry, dict) else None
+        if not isinstance(tid, int) or isinstance(tid, bool):
+            raise AgentInputError(f"{file}: trajectory table {k} needs an integer id")
+        if tid in demos:
+            raise AgentInputError(f"{file}: trajectory id {tid} appears twice")
+        cells = entry.get("cells")
+        if not isinstance(cells, list):
+            raise AgentInputError(f"{file}: trajectory {tid} needs cells = [[x, y], ...]")
+        demos[tid] = demonstration_from_cells(cells, world, id=tid, name=str(entry.get("name", "")))
+    return demos
+
+
+def load_trajectory(
+    trajectory: int, world: GridWorld | None = None, path: str | Path | None = None
+) -> Demonstration:
+    """Load one trajectory by id; unknown ids fail with the list of known ones."""
+    demos = load_demonstrations(world, path)
+    if trajectory not in demos:
+        known = ", ".join(str(k) for k in sorted(demos))
+        raise AgentInputError(f"trajectory {trajectory} is not defined: choose one of {known}")
+    return demos[trajectory]

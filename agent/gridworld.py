@@ -1,0 +1,182 @@
+"""The seed report's gridworld: a deterministic grid MDP with a precomputed transition table.
+
+The default world is 10 × 10 with x ∈ [−4, 5] and y ∈ [0, 9], start (0, 0) and goal (0, 9).
+Five actions in the order left, right, up, down, final (the same order as
+``app.markers.ACTIONS``); moves are clipped at the walls and ``final`` ends the episode
+without moving.
+
+States are indexed row by row: ``s = (y - y_min) * width + (x - x_min)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agent.errors import AgentInputError
+
+#: Action names, in the order the feature vector and every marker use.
+ACTIONS = ("left", "right", "up", "down", "final")
+LEFT, RIGHT, UP, DOWN, FINAL = range(5)
+#: Displacement (dx, dy) of each action; ``final`` does not move.
+DELTAS = ((-1, 0), (1, 0), (0, 1), (0, -1), (0, 0))
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of :meth:`GridWorld.step`."""
+
+    state: int
+    done: bool
+
+
+@dataclass
+class GridWorld:
+    """Deterministic gridworld with clipped moves and a terminal ``final`` action.
+
+    Parameters
+    ----------
+    width, height : int
+        Grid size in cells.
+    x_min, y_min : int
+        Coordinates of the lower-left cell.
+    start, goal : tuple of int
+        Start and goal cells as (x, y).
+
+    Attributes
+    ----------
+    next_state : ndarray of shape (n_states, n_actions)
+        ``next_state[s, a]`` is the state reached by action ``a`` in state ``s``
+        (``final`` maps a state to itself; the episode then ends).
+    """
+
+    width: int = 10
+    height: int = 10
+    x_min: int = -4
+    y_min: int = 0
+    start: tuple[int, int] = (0, 0)
+    goal: tuple[int, int] = (0, 9)
+    next_state: np.ndarray = field(init=False, repr=False)
+    _state: int | None = field(init=False, default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.height < 1:
+            raise AgentInputError(
+                f"grid size {self.width}x{self.height} is empty: use at least 1x1 cells"
+            )
+        self.start = (int(self.start[0]), int(self.start[1]))
+        self.goal = (int(self.goal[0]), int(self.goal[1]))
+        for name, cell in (("start", self.start), ("goal", self.goal)):
+            if not self.contains(*cell):
+                raise AgentInputError(
+                    f"{name} {cell} is outside the grid x in [{self.x_min}, {self.x_max}], "
+                    f"y in [{self.y_min}, {self.y_max}]: choose a cell inside it"
+                )
+        table = np.empty((self.n_states, self.n_actions), dtype=np.intp)
+        for s in range(self.n_states):
+            x, y = self.coords(s)
+            for a, (dx, dy) in enumerate(DELTAS):
+                nx = min(max(x + dx, self.x_min), self.x_max)
+                ny = min(max(y + dy, self.y_min), self.y_max)
+                table[s, a] = self.state_index(nx, ny)
+        table.setflags(write=False)
+        self.next_state = table
+
+    # --- geometry -------------------------------------------------------------------------
+    @property
+    def x_max(self) -> int:
+        """Largest x coordinate."""
+        return self.x_min + self.width - 1
+
+    @property
+    def y_max(self) -> int:
+        """Largest y coordinate."""
+        return self.y_min + self.height - 1
+
+    @property
+    def n_states(self) -> int:
+        """Number of cells."""
+        return self.width * self.height
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions (5)."""
+        return len(ACTIONS)
+
+    @property
+    def start_state(self) -> int:
+        """Index of the start cell."""
+        return self.state_index(*self.start)
+
+    @property
+    def goal_state(self) -> int:
+        """Index of the goal cell."""
+        return self.state_index(*self.goal)
+
+    def contains(self, x: int, y: int) -> bool:
+        """Whether (x, y) is a cell of the grid."""
+        return self.x_min <= x <= self.x_max and self.y_min <= y <= self.y_max
+
+    def state_index(self, x: int, y: int) -> int:
+        """Index of cell (x, y); raises :class:`AgentInputError` outside the grid."""
+        if not self.contains(x, y):
+            raise AgentInputError(
+                f"cell ({x}, {y}) is outside the grid x in [{self.x_min}, {self.x_max}], "
+                f"y in [{self.y_min}, {self.y_max}]"
+            )
+        return (y - self.y_min) * self.width + (x - self.x_min)
+
+    def coords(self, state: int) -> tuple[int, int]:
+        """Cell (x, y) of state index ``state``."""
+        if not 0 <= state < self.n_states:
+            raise AgentInputError(f"state {state} is not in [0, {self.n_states - 1}]")
+        row, col = divmod(int(state), self.width)
+        return col + self.x_min, row + self.y_min
+
+    def all_coords(self) -> np.ndarray:
+        """Array of shape (n_states, 2) with the (x, y) of every state."""
+        s = np.arange(self.n_states)
+        return np.stack([s % self.width + self.x_min, s // self.width + self.y_min], axis=1)
+
+    # --- episodes -------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> int:
+        """Start an episode at the start state and return it.
+
+        The world is deterministic; ``seed`` is accepted (and ignored beyond validation) so
+        that every environment of the project has the same ``reset(seed=...)`` signature.
+        """
+        if seed is not None and int(seed) < 0:
+            raise AgentInputError(f"seed {seed} is negative: use a non-negative integer")
+        self._state = self.start_state
+        return self._state
+
+    def step(self, action: int) -> StepResult:
+        """Apply ``action`` to the current state; ``final`` ends the episode."""
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        if not 0 <= action < self.n_actions:
+            raise AgentInputError(f"action {action} is not in [0, {self.n_actions - 1}]")
+        self._state = int(self.next_state[self._state, action])
+        done = action == FINAL
+        state = self._state
+        if done:
+            self._state = None
+        return StepResult(state=state, done=done)
+
+    def rollout(self, policy: np.ndarray, max_moves: int) -> list[tuple[int, int]]:
+        """Greedy deterministic rollout of ``policy`` (one action per state) from the start.
+
+        Returns the executed (state, action) pairs; ends after ``final`` or ``max_moves``.
+        """
+        moves: list[tuple[int, int]] = []
+        s = self.start_state
+        nxt = self.next_state
+        pol = policy.tolist() if isinstance(policy, np.ndarray) else list(policy)
+        for _ in range(max_moves):
+            a = pol[s]
+            moves.append((s, a))
+            if a == FINAL:
+                break
+            s = int(nxt[s, a])
+        return moves
