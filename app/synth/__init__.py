@@ -1,0 +1,1 @@
+"""The synthetic subject: EEG with error-related potentials, streamed over LSL."""
