@@ -1,0 +1,452 @@
+"""The session's logic, free of threads and sleeps: drive it step by step with timeline times.
+
+The core decides when the next move is shown, matches decisions to moves by id, declares a
+move undecodable when its decision does not come (with the reason), closes IRL iterations and
+pauses while the EEG stream is lost. Whatever moves markers and decisions over LSL
+(:mod:`app.session.runner`) calls :meth:`SessionCore.tick` and :meth:`SessionCore.deliver`;
+tests call them directly with made-up times.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from agent.errp_source import Move
+from agent.gridworld import GridWorld
+from app.markers import MoveMarker
+from app.session.planners import Planner
+from app.session.state import GridGeometry, MoveView, SessionSnapshot, StreamHealth
+
+#: Reasons a move can end without a decoded P(error).
+UNDECODED_REASONS = ("rejected", "gap", "stream-lost", "timeout", "stopped", "undecodable")
+
+
+@dataclass(frozen=True, slots=True)
+class Pacing:
+    """Timing of a session, in timeline seconds.
+
+    Parameters
+    ----------
+    move_interval : float
+        Time between two moves (default 1.5 s).
+    window_end : float
+        End of the decoder's epoch window after a move's marker (the model's ``tmax``).
+    decision_timeout : float
+        How long after ``window_end`` a decision may take before the move is declared
+        undecodable.
+    iteration_pause : float
+        Pause between the last move of a rollout and the first of the next one.
+    """
+
+    move_interval: float = 1.5
+    window_end: float = 0.8
+    decision_timeout: float = 1.0
+    iteration_pause: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not self.move_interval > 0:
+            raise ValueError(f"move interval must be > 0 s, got {self.move_interval}")
+        if not self.window_end >= 0 or not self.decision_timeout > 0:
+            raise ValueError("window end must be >= 0 s and decision timeout > 0 s")
+
+
+@dataclass(slots=True)
+class MoveRecord:
+    """Everything known about one executed move."""
+
+    move_id: int
+    iteration: int
+    state: int
+    action: int
+    next_state: int
+    x: int
+    y: int
+    marker_time: float
+    window_end: float
+    deadline: float
+    phase: str
+    p_error: float | None = None
+    reason: str | None = None
+    arrival_time: float | None = None
+    truth: bool | None = None
+    scripted_error: bool | None = None
+
+    @property
+    def resolved(self) -> bool:
+        return self.p_error is not None or self.reason is not None
+
+    @property
+    def latency_ms(self) -> float | None:
+        if self.p_error is None or self.arrival_time is None:
+            return None
+        return (self.arrival_time - self.window_end) * 1000.0
+
+
+@dataclass
+class _Rollout:
+    pairs: list[tuple[int, int]]
+    index: int = 0
+    move_ids: list[int] = field(default_factory=list)
+
+
+class SessionCore:
+    """Thread-free closed-loop session logic.
+
+    Parameters
+    ----------
+    world : GridWorld
+        The gridworld.
+    planner : Planner
+        Where moves come from (calibration script or online IRL).
+    pacing : Pacing
+        Timing.
+    send_move : callable
+        ``send_move(marker) -> float`` shows the move (sends its marker) and returns the
+        marker's timestamp on the timeline.
+    mode : str
+        ``"calibration"`` or ``"online"`` (also the markers' ``phase``).
+    demonstration : list of (state, action)
+        Demonstrated pairs (drawn by the GUI).
+    log : callable, optional
+        ``log(event_dict)`` receives every event (moves, decisions, iterations, status).
+    """
+
+    def __init__(
+        self,
+        world: GridWorld,
+        planner: Planner,
+        pacing: Pacing,
+        send_move: Callable[[MoveMarker], float],
+        *,
+        mode: str = "online",
+        demonstration: list[tuple[int, int]] | None = None,
+        log: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
+        self.world = world
+        self.planner = planner
+        self.pacing = pacing
+        self.mode = mode
+        self._send = send_move
+        self._log = log or (lambda event: None)
+        self.demonstration = list(demonstration or [])
+        self.moves: dict[int, MoveRecord] = {}
+        self.iterations: list[dict[str, Any]] = []
+        self.irl_t: list[float] = []
+        self.status = "idle"
+        self.message = ""
+        self.lock = threading.RLock()
+        self._rollout: _Rollout | None = None
+        self._next_move_time = math.inf
+        self._user_paused = False
+        self._stream_ok = True
+        self._stopping = False
+        self._next_id = 0
+        self._iteration = 0
+        self._agent_xy: tuple[int, int] | None = None
+        self._pending_truth: list[tuple[float, bool]] = []
+        self._now = 0.0
+        self.started_at: float | None = None
+        self.finished_at: float | None = None
+        self.pauses: list[dict[str, Any]] = []
+
+    # -- control -----------------------------------------------------------------------------
+    def start(self, now: float) -> None:
+        """Begin the session: the first move is shown at ``now``."""
+        with self.lock:
+            if self.status != "idle":
+                return
+            self.started_at = now
+            self._set_status(now, "running", f"{self.mode} session started")
+            self._next_move_time = now
+
+    def pause(self, now: float, paused: bool = True) -> None:
+        """Pause (or resume) showing moves at the user's request."""
+        with self.lock:
+            self._user_paused = paused
+            if self.status in ("finished", "failed", "idle"):
+                return
+            if paused:
+                self._set_status(now, "paused", "paused by the user")
+            elif self._stream_ok:
+                self._resume(now, "resumed by the user")
+
+    def stop(self, now: float) -> None:
+        """Stop showing moves; pending moves still get their decision or time out."""
+        with self.lock:
+            self._stopping = True
+            self._log({"event": "stop", "time": now})
+
+    def abort(self, now: float, reason: str = "stopped") -> None:
+        """End now: moves still waiting for a decision are counted as undecoded."""
+        with self.lock:
+            for rec in self.moves.values():
+                if not rec.resolved:
+                    self._resolve(rec, None, reason, now)
+            self._finish(now, f"session ended ({reason})")
+
+    @property
+    def finished(self) -> bool:
+        return self.status in ("finished", "failed")
+
+    # -- inputs ------------------------------------------------------------------------------
+    def set_stream_state(self, now: float, ok: bool, message: str = "") -> None:
+        """Tell the core whether the EEG stream is flowing; a lost stream pauses the agent."""
+        with self.lock:
+            if ok == self._stream_ok:
+                return
+            self._stream_ok = ok
+            if self.finished or self.status == "idle":
+                return
+            if not ok:
+                self.pauses.append({"lost_at": now, "resumed_at": None, "message": message})
+                self._set_status(
+                    now, "stream-lost", f"{message or 'EEG stream lost'}: agent paused"
+                )
+            else:
+                if self.pauses and self.pauses[-1]["resumed_at"] is None:
+                    self.pauses[-1]["resumed_at"] = now
+                if self._user_paused:
+                    self._set_status(now, "paused", "EEG stream back; still paused by the user")
+                else:
+                    self._resume(now, "EEG stream back: agent resumed")
+
+    def deliver(
+        self, move_id: int, p_error: float | None, arrival_time: float, reason: str | None = None
+    ) -> bool:
+        """A decision reached the agent. Returns ``False`` for an unknown or repeated id."""
+        with self.lock:
+            rec = self.moves.get(int(move_id))
+            if rec is None or rec.resolved:
+                self._log({"event": "stray-decision", "move": int(move_id), "time": arrival_time})
+                return False
+            if p_error is not None and not math.isfinite(p_error):
+                p_error = None
+            if p_error is None:
+                reason = reason or ("stream-lost" if not self._stream_ok else "undecodable")
+            self._resolve(rec, p_error, reason, arrival_time)
+            return True
+
+    def add_truth(self, time: float, is_error: bool, tolerance: float = 0.05) -> None:
+        """Ground truth from the synthetic subject, stamped at its move's marker time."""
+        with self.lock:
+            self._pending_truth.append((float(time), bool(is_error)))
+            self._match_truth(tolerance)
+
+    def _match_truth(self, tolerance: float) -> None:
+        if not self._pending_truth or not self.moves:
+            return
+        times = np.array([r.marker_time for r in self.moves.values()])
+        ids = list(self.moves)
+        keep = []
+        for t, err in self._pending_truth:
+            i = int(np.argmin(np.abs(times - t)))
+            if abs(times[i] - t) <= tolerance:
+                self.moves[ids[i]].truth = err
+            elif t > times.max():
+                keep.append((t, err))  # its move marker is not known yet
+        self._pending_truth = keep
+
+    # -- the clock ---------------------------------------------------------------------------
+    def tick(self, now: float) -> None:
+        """Advance to timeline time ``now``: time out late decisions, show due moves."""
+        with self.lock:
+            self._now = now
+            if self.finished or self.status == "idle":
+                return
+            for rec in self.moves.values():
+                if not rec.resolved and now >= rec.deadline:
+                    reason = "stream-lost" if not self._stream_ok else "timeout"
+                    self._resolve(rec, None, reason, now)
+            if self._stopping:
+                if all(r.resolved for r in self.moves.values()):
+                    self._finish(now, "stopped by the user")
+                return
+            if self.status != "running":
+                return
+            if self._rollout is not None and self._rollout.index >= len(self._rollout.pairs):
+                if not all(self.moves[i].resolved for i in self._rollout.move_ids):
+                    return  # the iteration closes when its last decision arrives
+                self._close_iteration(now)
+            if self._rollout is None:
+                pairs = self.planner.next_rollout()
+                if pairs is None:
+                    self._finish(now, self._finish_message())
+                    return
+                self._iteration += 1
+                self._rollout = _Rollout(pairs)
+                self._next_move_time = max(self._next_move_time, now)
+            if now >= self._next_move_time and self._rollout.index < len(self._rollout.pairs):
+                self._show_next(now)
+
+    def next_event_time(self) -> float:
+        """Earliest timeline time at which :meth:`tick` has something to do."""
+        with self.lock:
+            times = [r.deadline for r in self.moves.values() if not r.resolved]
+            if self.status == "running" and not self._stopping:
+                times.append(self._next_move_time)
+            return min(times) if times else math.inf
+
+    # -- internals ---------------------------------------------------------------------------
+    def _show_next(self, now: float) -> None:
+        ro = self._rollout
+        assert ro is not None
+        state, action = ro.pairs[ro.index]
+        ro.index += 1
+        next_state = int(self.world.next_state[state, action])
+        x, y = self.world.coords(state)
+        move_id = self._next_id
+        self._next_id += 1
+        marker = MoveMarker(move_id, state, action, x, y, phase=self.mode)
+        t0 = float(self._send(marker))
+        rec = MoveRecord(
+            move_id=move_id,
+            iteration=self._iteration,
+            state=state,
+            action=action,
+            next_state=next_state,
+            x=x,
+            y=y,
+            marker_time=t0,
+            window_end=t0 + self.pacing.window_end,
+            deadline=t0 + self.pacing.window_end + self.pacing.decision_timeout,
+            phase=self.mode,
+        )
+        scripted = getattr(self.planner, "is_scripted_error", None)
+        if scripted is not None:
+            rec.scripted_error = bool(scripted(state, action))
+        self.moves[move_id] = rec
+        ro.move_ids.append(move_id)
+        self._agent_xy = self.world.coords(next_state)
+        last = ro.index >= len(ro.pairs)
+        self._next_move_time = t0 + self.pacing.move_interval
+        if last:
+            self._next_move_time += self.pacing.iteration_pause
+        self._match_truth(0.05)
+        self._log(
+            {
+                "event": "move",
+                "move": move_id,
+                "iteration": self._iteration,
+                "time": t0,
+                "state": state,
+                "action": action,
+                "next_state": next_state,
+                "x": x,
+                "y": y,
+                "phase": self.mode,
+                "scripted_error": rec.scripted_error,
+            }
+        )
+
+    def _resolve(self, rec: MoveRecord, p: float | None, reason: str | None, now: float) -> None:
+        rec.p_error = p
+        rec.reason = None if p is not None else (reason or "undecodable")
+        rec.arrival_time = now
+        self.planner.observe(rec.state, rec.action, p)
+        self._log(
+            {
+                "event": "decision",
+                "move": rec.move_id,
+                "time": now,
+                "p_error": p,
+                "reason": rec.reason,
+                "latency_ms": rec.latency_ms,
+            }
+        )
+
+    def _close_iteration(self, now: float) -> None:
+        record = self.planner.end_iteration()
+        self._rollout = None
+        if record is None:
+            return
+        record = {"event": "iteration", "time": now, **record}
+        self.iterations.append(record)
+        t = record.get("t")
+        if t is not None:
+            self.irl_t.append(float(t))
+        self._log(record)
+        self.message = f"IRL iteration {len(self.iterations)}: t = {t}"
+
+    def _finish_message(self) -> str:
+        if self.mode == "calibration":
+            return f"calibration block done: {len(self.moves)} moves"
+        if self.planner.converged:
+            return f"IRL converged after {len(self.iterations)} iterations"
+        return f"IRL stopped after {len(self.iterations)} iterations without converging"
+
+    def _finish(self, now: float, message: str) -> None:
+        if self.finished:
+            return
+        self.finished_at = now
+        self._set_status(now, "finished", message)
+
+    def _resume(self, now: float, message: str) -> None:
+        self._set_status(now, "running", message)
+        self._next_move_time = max(self._next_move_time, now + self.pacing.move_interval)
+
+    def _set_status(self, now: float, status: str, message: str) -> None:
+        self.status = status
+        self.message = message
+        self._log({"event": "status", "time": now, "status": status, "message": message})
+
+    # -- views -------------------------------------------------------------------------------
+    def records(self) -> list[MoveRecord]:
+        """Copies of every move record, in id order."""
+        with self.lock:
+            return [replace(r) for r in self.moves.values()]
+
+    def as_moves(self) -> list[Move]:
+        """Executed moves in the agent package's terms."""
+        with self.lock:
+            return [Move(r.move_id, r.state, r.action, r.next_state) for r in self.moves.values()]
+
+    def snapshot(
+        self,
+        *,
+        eeg_times: np.ndarray | None = None,
+        eeg: np.ndarray | None = None,
+        eeg_labels: list[str] | None = None,
+        health: StreamHealth | None = None,
+    ) -> SessionSnapshot:
+        """An immutable view for the GUI."""
+        w = self.world
+        with self.lock:
+            moves = [
+                MoveView(
+                    r.move_id,
+                    r.marker_time,
+                    r.x,
+                    r.y,
+                    r.action,
+                    r.p_error,
+                    r.reason,
+                    r.truth,
+                    r.iteration,
+                )
+                for r in self.moves.values()
+            ]
+            lat = [r.latency_ms for r in self.moves.values() if r.latency_ms is not None]
+            demo = [w.coords(s) for s, _ in self.demonstration]
+            return SessionSnapshot(
+                mode=self.mode,
+                status=self.status,
+                message=self.message,
+                time=self._now,
+                grid=GridGeometry(w.x_min, w.y_min, w.width, w.height, w.start, w.goal),
+                demonstration=demo,
+                agent=self._agent_xy,
+                moves=moves,
+                irl_t=list(self.irl_t),
+                irl_converged=self.planner.converged,
+                eeg_times=np.zeros(0) if eeg_times is None else eeg_times,
+                eeg=np.zeros((0, 0)) if eeg is None else eeg,
+                eeg_labels=list(eeg_labels or []),
+                health=health or StreamHealth(),
+                decision_latency_ms=lat,
+            )

@@ -1,0 +1,164 @@
+"""What the session shows next: scripted calibration moves or the online IRL agent's rollouts.
+
+A planner hands the session one rollout (a list of ``(state, action)`` pairs) at a time,
+is told every decoded P(error), and closes each rollout with :meth:`end_iteration`. The
+session core never knows which kind it drives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, is_dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from agent.gridworld import DELTAS, FINAL, GridWorld
+
+
+class Planner(Protocol):
+    """Source of the moves a session executes."""
+
+    def next_rollout(self) -> list[tuple[int, int]] | None:
+        """The next rollout's ``(state, action)`` pairs, or ``None`` when the session is done."""
+        ...
+
+    def observe(self, state: int, action: int, p_error: float | None) -> None:
+        """A decoded P(error) (``None``: undecodable) for an executed move."""
+        ...
+
+    def end_iteration(self) -> dict[str, Any] | None:
+        """Close the current rollout; return an iteration record to log (or ``None``)."""
+        ...
+
+    @property
+    def converged(self) -> bool:
+        """Whether the learner has converged (always ``False`` for scripted moves)."""
+        ...
+
+
+class CalibrationPlanner:
+    """Scripted moves along the demonstrated trajectory with a set share of erroneous moves.
+
+    Each rollout walks the demonstration from the start. With probability ``error_rate`` a
+    step is replaced by a wrong move (another direction that actually moves the agent); the
+    agent is then put back on the demonstrated cell, so the next move continues the
+    trajectory and exactly the scripted moves are errors under the trajectory ErrP model.
+
+    Parameters
+    ----------
+    world : GridWorld
+        The gridworld.
+    demonstration : list of (state, action)
+        The demonstrated pairs, ending with ``final`` at the goal.
+    n_moves : int
+        Total number of moves of the block.
+    error_rate : float
+        Share of erroneous moves, in ``[0, 1)``.
+    rng : numpy.random.Generator
+        Randomness of the script.
+    """
+
+    def __init__(
+        self,
+        world: GridWorld,
+        demonstration: list[tuple[int, int]],
+        n_moves: int,
+        error_rate: float,
+        rng: np.random.Generator,
+    ) -> None:
+        if not 0 <= error_rate < 1:
+            raise ValueError(f"error_rate must be in [0, 1), got {error_rate}")
+        self.world = world
+        self.demonstration = list(demonstration)
+        self.n_moves = int(n_moves)
+        self.error_rate = float(error_rate)
+        self.rng = rng
+        self.planned = 0
+        self.scripted_errors: dict[tuple[int, int], int] = {}
+        self._iteration = 0
+
+    @property
+    def converged(self) -> bool:
+        return False
+
+    def _wrong_action(self, state: int, right: int) -> int:
+        x, y = self.world.coords(state)
+        options = [
+            a
+            for a, (dx, dy) in enumerate(DELTAS)
+            if a not in (right, FINAL) and self.world.contains(x + dx, y + dy)
+        ]
+        return int(self.rng.choice(options))
+
+    def next_rollout(self) -> list[tuple[int, int]] | None:
+        if self.planned >= self.n_moves:
+            return None
+        rollout: list[tuple[int, int]] = []
+        for state, action in self.demonstration:
+            if self.planned >= self.n_moves:
+                break
+            if self.rng.random() < self.error_rate:
+                rollout.append((state, self._wrong_action(state, action)))
+                self.planned += 1
+                if self.planned >= self.n_moves:
+                    break
+            rollout.append((state, action))
+            self.planned += 1
+        self._iteration += 1
+        return rollout
+
+    def is_scripted_error(self, state: int, action: int) -> bool:
+        """Whether a move is an erroneous one of the script (not a demonstrated pair)."""
+        return (state, action) not in set(self.demonstration)
+
+    def observe(self, state: int, action: int, p_error: float | None) -> None:
+        # Scripted moves do not depend on the decoder; the session logs every decision.
+        return None
+
+    def end_iteration(self) -> dict[str, Any] | None:
+        return None
+
+
+class OnlineIRLPlanner:
+    """The online IRL agent (:class:`agent.online.OnlineIRL`) as a session planner.
+
+    Parameters
+    ----------
+    irl : agent.online.OnlineIRL
+        Step-wise IRL: ``plan_rollout()``, ``observe(state, action, p_error)``,
+        ``end_iteration()``, ``converged``.
+    max_iterations : int
+        Stop after this many IRL iterations even when not converged.
+    """
+
+    def __init__(self, irl: Any, max_iterations: int) -> None:
+        self.irl = irl
+        self.max_iterations = int(max_iterations)
+        self.iterations = 0
+        self.results: list[Any] = []
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.irl.converged)
+
+    def next_rollout(self) -> list[tuple[int, int]] | None:
+        if self.converged or self.iterations >= self.max_iterations:
+            return None
+        return [(int(s), int(a)) for s, a in self.irl.plan_rollout()]
+
+    def observe(self, state: int, action: int, p_error: float | None) -> None:
+        self.irl.observe(state, action, p_error)
+
+    def end_iteration(self) -> dict[str, Any] | None:
+        result = self.irl.end_iteration()
+        self.iterations += 1
+        self.results.append(result)
+        record = asdict(result) if is_dataclass(result) else dict(vars(result))
+        out: dict[str, Any] = {}
+        for key, value in record.items():
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            elif isinstance(value, np.generic):
+                value = value.item()
+            out[key] = value
+        return out

@@ -1,0 +1,150 @@
+"""A finished session in numbers (``summary.json``) and pictures (``session.png``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.session.core import MoveRecord, SessionCore
+
+
+def decoder_scores(
+    records: list[MoveRecord], threshold: float = 0.5
+) -> tuple[float | None, float | None, int]:
+    """ROC-AUC and balanced accuracy of decided moves against the subject's ground truth.
+
+    Returns ``(auc, balanced_accuracy, n_scored)``; both are ``None`` when there is no truth
+    (a person) or only one class was seen.
+    """
+    from sklearn.metrics import balanced_accuracy_score, roc_auc_score
+
+    scored = [r for r in records if r.p_error is not None and r.truth is not None]
+    y = np.array([r.truth for r in scored], dtype=bool)
+    if y.size == 0 or y.all() or not y.any():
+        return None, None, len(scored)
+    p = np.array([r.p_error for r in scored], dtype=float)
+    auc = float(roc_auc_score(y, p))
+    bacc = float(balanced_accuracy_score(y, p >= threshold))
+    return auc, bacc, len(scored)
+
+
+def _percentile(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def build_summary(
+    core: SessionCore,
+    *,
+    threshold: float = 0.5,
+    clock_speed: float = 1.0,
+    wall_seconds: float | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The session's ``summary.json`` content.
+
+    Latencies are measured on the session timeline, from the end of a move's epoch window to
+    its decision reaching the agent.
+    """
+    records = core.records()
+    auc, bacc, n_scored = decoder_scores(records, threshold)
+    lat = [r.latency_ms for r in records if r.latency_ms is not None]
+    reasons: dict[str, int] = {}
+    for r in records:
+        if r.p_error is None and r.reason is not None:
+            reasons[r.reason] = reasons.get(r.reason, 0) + 1
+    unaccounted = [r.move_id for r in records if not r.resolved]
+    truth = [r.truth for r in records if r.truth is not None]
+    duration = (
+        (core.finished_at - core.started_at)
+        if core.finished_at is not None and core.started_at is not None
+        else None
+    )
+    summary: dict[str, Any] = {
+        "mode": core.mode,
+        "status": core.status,
+        "message": core.message,
+        "moves": len(records),
+        "decoded_moves": sum(r.p_error is not None for r in records),
+        "undecoded_moves": sum(r.p_error is None and r.reason is not None for r in records),
+        "undecoded_reasons": reasons,
+        "unaccounted_moves": unaccounted,
+        "truth_moves": len(truth),
+        "truth_errors": int(sum(truth)),
+        "scored_moves": n_scored,
+        "online_auc": auc,
+        "online_balanced_accuracy": bacc,
+        "threshold": threshold,
+        "irl_converged": bool(core.planner.converged) if core.mode == "online" else None,
+        "irl_iterations": len(core.iterations),
+        "irl_t": list(core.irl_t),
+        "latency_ms_p50": _percentile(lat, 50),
+        "latency_ms_p99": _percentile(lat, 99),
+        "latency_ms_max": max(lat) if lat else None,
+        "stream_pauses": core.pauses,
+        "timeline_seconds": duration,
+        "clock_speed": clock_speed,
+        "wall_seconds": wall_seconds,
+    }
+    if core.mode == "calibration":
+        scripted = [r.scripted_error for r in records if r.scripted_error is not None]
+        summary["scripted_errors"] = int(sum(scripted))
+    if extra:
+        summary.update(extra)
+    return summary
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    """Write ``summary`` as indented JSON (atomically: a crash never leaves half a file)."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    tmp.replace(path)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def plot_session(core: SessionCore, path: Path) -> None:
+    """P(error) per move (coloured by ground truth), IRL t per iteration, latency histogram."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    records = core.records()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    ax = axes[0]
+    for label, colour, sel in (
+        ("error (truth)", "tab:red", lambda r: r.truth is True),
+        ("correct (truth)", "tab:green", lambda r: r.truth is False),
+        ("no truth", "tab:blue", lambda r: r.truth is None),
+    ):
+        pts = [(r.move_id, r.p_error) for r in records if r.p_error is not None and sel(r)]
+        if pts:
+            ax.scatter(*zip(*pts, strict=True), s=12, c=colour, label=label)
+    bad = [r.move_id for r in records if r.p_error is None]
+    if bad:
+        ax.scatter(bad, np.zeros(len(bad)), marker="x", c="k", label="undecoded")
+    ax.axhline(0.5, ls="--", c="grey")
+    ax.set(xlabel="move id", ylabel="decoded P(error)", title="P(error) per move")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    if core.irl_t:
+        ax.plot(np.arange(1, len(core.irl_t) + 1), core.irl_t, "o-")
+    ax.set(xlabel="IRL iteration", ylabel="t = ||mu_E - mu||", title="IRL convergence")
+    ax = axes[2]
+    lat = [r.latency_ms for r in records if r.latency_ms is not None]
+    if lat:
+        ax.hist(lat, bins=30)
+    ax.set(xlabel="ms (timeline)", ylabel="moves", title="window end -> decision at the agent")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

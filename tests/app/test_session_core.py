@@ -1,0 +1,120 @@
+"""The session core, driven step by step with made-up timeline times (no threads, no LSL)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.demonstrations import load_trajectory
+from agent.gridworld import GridWorld
+from app.markers import MoveMarker
+from app.session.core import Pacing, SessionCore
+from app.session.planners import CalibrationPlanner
+from app.session.summary import build_summary
+
+
+def _calibration_core(rng: np.random.Generator, n_moves: int = 40):
+    world = GridWorld()
+    demo = load_trajectory(1, world)
+    planner = CalibrationPlanner(world, list(demo.pairs), n_moves, 0.2, rng)
+    sent: list[tuple[MoveMarker, float]] = []
+    clock = {"now": 0.0}
+
+    def send(marker: MoveMarker) -> float:
+        sent.append((marker, clock["now"]))
+        return clock["now"]
+
+    core = SessionCore(world, planner, Pacing(), send, mode="calibration", demonstration=demo.pairs)
+    return core, sent, clock, planner
+
+
+def test_moves_are_paced_and_never_decided_before_their_window(rng: np.random.Generator) -> None:
+    core, sent, clock, _ = _calibration_core(rng)
+    core.start(0.0)
+    t = 0.0
+    while not core.finished and t < 200:
+        clock["now"] = t
+        core.tick(t)
+        # The decoder answers 5 ms after each window ends.
+        for rec in core.records():
+            if not rec.resolved and t >= rec.window_end + 0.005:
+                core.deliver(rec.move_id, 0.3, t)
+        t = round(t + 0.005, 6)
+    assert core.finished
+    times = np.array([ts for _, ts in sent])
+    gaps = np.diff(times)
+    assert gaps.min() >= 1.5 - 1e-9
+    assert len(sent) == 40
+    s = build_summary(core)
+    assert s["moves"] == s["decoded_moves"] == 40
+    assert s["unaccounted_moves"] == []
+    assert s["latency_ms_p50"] == pytest.approx(5.0, abs=5.1)
+    assert all(r.latency_ms >= 0 for r in core.records())
+
+
+def test_scripted_error_share_and_ids(rng: np.random.Generator) -> None:
+    core, sent, clock, planner = _calibration_core(rng, n_moves=400)
+    core.start(0.0)
+    t = 0.0
+    while not core.finished:
+        clock["now"] = t
+        core.tick(t)
+        for rec in core.records():
+            if not rec.resolved and t >= rec.window_end:
+                core.deliver(rec.move_id, 0.5, t)
+        t += 0.1
+    ids = [m.move_id for m, _ in sent]
+    assert ids == list(range(400))
+    errors = [planner.is_scripted_error(m.state, m.action) for m, _ in sent]
+    assert 0.13 < np.mean(errors) < 0.27
+    # After an erroneous move the agent continues from the demonstrated cell.
+    demo_states = {s for s, _ in planner.demonstration}
+    assert all(m.state in demo_states for m, _ in sent)
+
+
+def test_missing_decisions_time_out_and_stream_loss_pauses(rng: np.random.Generator) -> None:
+    core, sent, clock, _ = _calibration_core(rng, n_moves=10)
+    core.start(0.0)
+    clock["now"] = 0.0
+    core.tick(0.0)
+    assert len(sent) == 1
+    core.set_stream_state(0.5, False, "EEG stream 'x' lost")
+    assert core.status == "stream-lost" and "agent paused" in core.message
+    for t in np.arange(0.5, 10, 0.1):
+        clock["now"] = t
+        core.tick(float(t))
+    assert len(sent) == 1  # no move while the stream is lost
+    rec = core.records()[0]
+    assert rec.p_error is None and rec.reason == "stream-lost"
+    core.set_stream_state(10.0, True)
+    assert core.status == "running" and "resumed" in core.message
+    clock["now"] = 11.6
+    core.tick(11.6)
+    assert len(sent) == 2
+    # A late, repeated or unknown decision is refused, not double-counted.
+    assert not core.deliver(0, 0.9, 12.0)
+    assert not core.deliver(99, 0.9, 12.0)
+    core.abort(12.0)
+    s = build_summary(core)
+    assert s["moves"] == 2 and s["undecoded_moves"] == 2 and s["unaccounted_moves"] == []
+    assert s["undecoded_reasons"] == {"stream-lost": 1, "stopped": 1}
+
+
+def test_truth_markers_match_moves_by_time_and_score(rng: np.random.Generator) -> None:
+    core, _sent, clock, planner = _calibration_core(rng, n_moves=60)
+    core.start(0.0)
+    t = 0.0
+    while not core.finished:
+        clock["now"] = t
+        core.tick(t)
+        for rec in core.records():
+            if rec.truth is None and rec.marker_time <= t:
+                err = planner.is_scripted_error(rec.state, rec.action)
+                core.add_truth(rec.marker_time + 0.001, err)
+            if not rec.resolved and t >= rec.window_end:
+                p = 0.8 if planner.is_scripted_error(rec.state, rec.action) else 0.2
+                core.deliver(rec.move_id, p, t)
+        t += 0.1
+    s = build_summary(core)
+    assert s["truth_moves"] == 60
+    assert s["online_auc"] == 1.0 and s["online_balanced_accuracy"] == 1.0
