@@ -95,26 +95,28 @@ def channel_positions(names: list[str]) -> np.ndarray:
 class SignalParams:
     """Every knob of the synthetic EEG (amplitudes in µV, times in seconds).
 
-    The defaults give a decoder like xDAWN + shrinkage LDA on 1–10 Hz epochs roughly
-    75–90 % balanced accuracy on a 20 %-error calibration run; ``snr`` scales the ErrP
-    amplitudes (``snr=0`` removes it, 2 makes it easy).
+    With the defaults, decoders such as xDAWN + shrinkage LDA or xDAWN covariances + tangent
+    space + logistic regression on 1–10 Hz, 0.1–0.6 s epochs reach 0.73–0.82 balanced
+    accuracy (5-fold CV) on a 10-minute, 20 %-error calibration run (``docs/notes/issue-3.md``).
+    ``snr`` scales the ErrP amplitudes (``snr=0`` removes it, 2 makes it easy). The ErrP
+    amplitudes are at FCz, where the background is ~6 µV RMS in the 1–10 Hz band.
     """
 
     snr: float = 1.0
     # ErrP at FCz (negativity then positivity), before snr scaling
-    errp_neg_amplitude: float = 3.0
-    errp_pos_amplitude: float = 4.0
+    errp_neg_amplitude: float = 10.0
+    errp_pos_amplitude: float = 12.0
     errp_neg_latency: float = 0.25
     errp_pos_latency: float = 0.35
     errp_neg_width: float = 0.035
     errp_pos_width: float = 0.055
-    errp_latency_jitter: float = 0.03
-    errp_amplitude_variability: float = 0.5
+    errp_latency_jitter: float = 0.025
+    errp_amplitude_variability: float = 0.3
     errp_spread: float = 0.06
     # generic visual ERP evoked by every move (occipital P1/N1)
     visual_erp_amplitude: float = 1.5
     # background
-    background_rms: float = 12.0
+    background_rms: float = 10.0
     correlation_length: float = 0.06
     sensor_noise_rms: float = 1.0
     alpha_rms: float = 6.0
