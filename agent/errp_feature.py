@@ -125,3 +125,37 @@ class ErrPMemory:
     def table(self) -> np.ndarray:
         """:class:`ErrPFeature` interface: same as :meth:`estimate`."""
         return self.estimate()
+
+
+class MajorityErrPFeature(ErrPMemory):
+    """:class:`ErrPMemory` whose feature value is the majority vote of its observations.
+
+    A pair counts as an error (1) when its mean decoded P(error) is above ``threshold``, as
+    correct (0) when below, and keeps the prior when never decoded or exactly on the
+    threshold. Repeated watching of a pair thus removes a decoder's constant false-alarm
+    rate from the feature (which otherwise keeps μ(π) away from μ_E, whose ErrP entry is 0);
+    a single wrong decoding still counts until the pair is watched again.
+    """
+
+    def __init__(
+        self, n_states: int, n_actions: int, prior: float = 0.5, threshold: float = 0.5
+    ) -> None:
+        super().__init__(n_states, n_actions, prior=prior)
+        self.threshold = _check_p(threshold)
+
+    def estimate(self) -> np.ndarray:
+        """Vote per pair: 1 above the threshold, 0 below, the prior when undecided."""
+        mean = super().estimate()
+        seen = self.counts > 0
+        out = np.full(mean.shape, self.prior)
+        out[seen & (mean > self.threshold)] = 1.0
+        out[seen & (mean < self.threshold)] = 0.0
+        return out
+
+    def value(self, state: int, action: int) -> float:
+        """Vote of one pair."""
+        n = self.counts[state, action]
+        if not n:
+            return self.prior
+        m = self.sums[state, action] / n
+        return 1.0 if m > self.threshold else 0.0 if m < self.threshold else self.prior

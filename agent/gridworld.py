@@ -31,7 +31,7 @@ class StepResult:
     done: bool
 
 
-@dataclass
+@dataclass(eq=False)
 class GridWorld:
     """Deterministic gridworld with clipped moves and a terminal ``final`` action.
 
@@ -82,6 +82,19 @@ class GridWorld:
                 table[s, a] = self.state_index(nx, ny)
         table.setflags(write=False)
         self.next_state = table
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GridWorld):
+            return NotImplemented
+        return self.layout == other.layout
+
+    def __hash__(self) -> int:
+        return hash(self.layout)
+
+    @property
+    def layout(self) -> tuple:
+        """(width, height, x_min, y_min, start, goal): what defines the world."""
+        return (self.width, self.height, self.x_min, self.y_min, self.start, self.goal)
 
     # --- geometry -------------------------------------------------------------------------
     @property
