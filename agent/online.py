@@ -100,7 +100,7 @@ class OnlineIRL(IRLLoop):
         self.memory = (
             memory
             if memory is not None
-            else ErrPMemory(world.n_states, world.n_actions, prior=prior)
+            else MajorityErrPFeature(world.n_states, world.n_actions, prior=prior)
         )
         super().__init__(
             world,
