@@ -1,0 +1,238 @@
+"""Classifier pipelines from epochs ``(n_epochs, n_channels, n_times)`` to P(error | epoch).
+
+Two families, both scikit-learn pipelines ending in a probabilistic classifier whose class
+``1`` is "error":
+
+- ``"lda"``: shrinkage LDA (Ledoit-Wolf) on the decimated epochs flattened to vectors;
+- ``"xdawn_ts"``: xDAWN-filtered covariances (pyRiemann), tangent-space mapping and an
+  L2-regularised logistic regression.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin
+from sklearn.calibration import CalibratedClassifierCV
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import Pipeline
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from decoder.errors import DecoderInputError
+
+#: Names accepted by :func:`make_classifier`.
+CLASSIFIERS = ("lda", "xdawn_ts")
+
+
+class EpochVectorizer(TransformerMixin, BaseEstimator):
+    """Flatten epochs ``(n_epochs, n_channels, n_times)`` to ``(n_epochs, n_channels * n_times)``.
+
+    Two-dimensional input passes through unchanged, so the transformer also works on features.
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Number of flattened features seen in :meth:`fit`.
+    input_shape_ : tuple of int
+        Shape of one sample seen in :meth:`fit`.
+    """
+
+    def fit(self, X, y=None):
+        """Record the input shape.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times) or (n_epochs, n_features)
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        X = self._validate(X, reset=True)
+        return self
+
+    def transform(self, X):
+        """Flatten ``X``.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times) or (n_epochs, n_features)
+
+        Returns
+        -------
+        Xt : ndarray, shape (n_epochs, n_channels * n_times)
+        """
+        check_is_fitted(self, "input_shape_")
+        return self._validate(X, reset=False)
+
+    def _validate(self, X, reset: bool) -> np.ndarray:
+        X = np.asarray(X) if not hasattr(X, "shape") else X
+        shape = tuple(np.shape(X)[1:])
+        if reset:
+            self.input_shape_ = shape
+        elif shape != self.input_shape_ and len(shape) > 1:
+            raise ValueError(f"epochs of shape {shape}, fitted on {self.input_shape_}")
+        if len(shape) > 1:
+            X = np.asarray(X, dtype=np.float64).reshape(len(X), -1)
+        return validate_data(self, X, reset=reset, dtype=np.float64)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        return tags
+
+
+class ShrinkageLDA(ClassifierMixin, BaseEstimator):
+    """Linear discriminant analysis with a Ledoit-Wolf shrunk pooled covariance.
+
+    Like scikit-learn's ``LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")``
+    except that the shrinkage is estimated once on the pooled within-class data (scikit-learn
+    shrinks each class covariance separately); several times faster on a few hundred
+    features, which matters because calibration cross-validates it many times.
+
+    Attributes
+    ----------
+    classes_ : ndarray, shape (n_classes,)
+    coef_ : ndarray, shape (n_classes, n_features)
+    intercept_ : ndarray, shape (n_classes,)
+    shrinkage_ : float
+        Ledoit-Wolf shrinkage of the standardised covariance.
+    n_features_in_ : int
+    """
+
+    def fit(self, X, y):
+        """Fit class means and the shrunk pooled covariance.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_samples, n_features)
+        y : array-like, shape (n_samples,)
+
+        Returns
+        -------
+        self
+        """
+        from sklearn.covariance import ledoit_wolf_shrinkage
+        from sklearn.utils.multiclass import check_classification_targets
+
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
+        self.classes_, yi = np.unique(y, return_inverse=True)
+        if len(self.classes_) < 2:
+            raise ValueError("ShrinkageLDA needs samples of at least two classes")
+        counts = np.bincount(yi)
+        means = np.array([X[yi == k].mean(axis=0) for k in range(len(self.classes_))])
+        Xc = X - means[yi]
+        std = Xc.std(axis=0)
+        std[std == 0] = 1.0
+        Z = Xc / std
+        self.shrinkage_ = float(ledoit_wolf_shrinkage(Z, assume_centered=True))
+        emp = Z.T @ Z / len(Z)
+        mu = np.trace(emp) / emp.shape[0]
+        cov = (1 - self.shrinkage_) * emp
+        cov.flat[:: cov.shape[0] + 1] += self.shrinkage_ * mu
+        # Solve in standardised units, then map back: S = D C D, S^-1 m = D^-1 C^-1 D^-1 m.
+        w = np.linalg.solve(cov, (means / std).T).T / std
+        priors = counts / counts.sum()
+        self.coef_ = w
+        self.intercept_ = -0.5 * np.einsum("ij,ij->i", means, w) + np.log(priors)
+        return self
+
+    def decision_function(self, X):
+        """Class scores; for two classes, the log-odds of ``classes_[1]``.
+
+        Returns
+        -------
+        scores : ndarray, shape (n_samples,) or (n_samples, n_classes)
+        """
+        check_is_fitted(self, "coef_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        scores = X @ self.coef_.T + self.intercept_
+        if len(self.classes_) == 2:
+            return scores[:, 1] - scores[:, 0]
+        return scores
+
+    def predict_proba(self, X):
+        """Posterior class probabilities.
+
+        Returns
+        -------
+        proba : ndarray, shape (n_samples, n_classes)
+        """
+        from scipy.special import expit, softmax
+
+        d = self.decision_function(X)
+        if d.ndim == 1:
+            p1 = expit(d)
+            return np.column_stack([1 - p1, p1])
+        return softmax(d, axis=1)
+
+    def predict(self, X):
+        """Most probable class.
+
+        Returns
+        -------
+        labels : ndarray, shape (n_samples,)
+        """
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+
+def make_classifier(name: str, n_channels: int) -> Pipeline:
+    """Build an unfitted classifier pipeline.
+
+    Parameters
+    ----------
+    name : {"lda", "xdawn_ts"}
+        Pipeline family.
+    n_channels : int
+        Channels per epoch (bounds the number of xDAWN filters).
+
+    Returns
+    -------
+    pipeline : sklearn.pipeline.Pipeline
+        Input ``(n_epochs, n_channels, n_times)``; ``predict_proba(X)[:, 1]`` is P(error).
+    """
+    if name == "lda":
+        # LDA on hundreds of features gives near-0/1 probabilities whose scale changes between
+        # the cross-validation folds and the final fit, so a threshold chosen on out-of-fold
+        # probabilities would not transfer; Platt scaling on internal folds fixes the scale.
+        lda = ShrinkageLDA()
+        return Pipeline(
+            [
+                ("vectorize", EpochVectorizer()),
+                ("lda", CalibratedClassifierCV(lda, method="sigmoid", cv=3)),
+            ]
+        )
+    if name == "xdawn_ts":
+        from pyriemann.estimation import XdawnCovariances
+        from pyriemann.tangentspace import TangentSpace
+
+        return Pipeline(
+            [
+                (
+                    "xdawn",
+                    XdawnCovariances(
+                        nfilter=min(4, n_channels), estimator="lwf", xdawn_estimator="lwf"
+                    ),
+                ),
+                ("tangent", TangentSpace(metric="riemann")),
+                ("logreg", LogisticRegression(C=1.0, max_iter=1000)),
+            ]
+        )
+    raise DecoderInputError(f"unknown classifier {name!r}: choose one of {', '.join(CLASSIFIERS)}")
+
+
+def p_error(pipeline, X: np.ndarray) -> np.ndarray:
+    """P(error | epoch) for each epoch: the probability of class ``1``.
+
+    Parameters
+    ----------
+    pipeline : fitted classifier
+    X : ndarray, shape (n_epochs, n_channels, n_times)
+
+    Returns
+    -------
+    p : ndarray, shape (n_epochs,)
+    """
+    classes = list(pipeline.classes_)
+    return pipeline.predict_proba(X)[:, classes.index(1)]

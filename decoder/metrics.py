@@ -1,0 +1,107 @@
+"""Scores of a binary error/correct decoder: ROC-AUC with DeLong interval, threshold, rates."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+
+def auc_delong(y: np.ndarray, p: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """ROC-AUC and its DeLong confidence interval.
+
+    Parameters
+    ----------
+    y : ndarray of {0, 1}, shape (n,)
+        1 = error.
+    p : ndarray, shape (n,)
+        Scores (higher = more likely error).
+    level : float
+        Coverage of the interval.
+
+    Returns
+    -------
+    auc, low, high : float
+        ``nan`` for all three when one class is absent.
+    """
+    y = np.asarray(y).astype(bool)
+    p = np.asarray(p, dtype=np.float64)
+    pos, neg = p[y], p[~y]
+    m, n = pos.size, neg.size
+    if m == 0 or n == 0:
+        return float("nan"), float("nan"), float("nan")
+    # Midranks give the Mann-Whitney statistic and DeLong's structural components
+    # (DeLong, DeLong & Clarke-Pearson 1988; the fast form of Sun & Xu 2014).
+    r_all = stats.rankdata(np.concatenate([pos, neg]))
+    r_pos = stats.rankdata(pos)
+    r_neg = stats.rankdata(neg)
+    auc = (r_all[:m].sum() - m * (m + 1) / 2) / (m * n)
+    v10 = (r_all[:m] - r_pos) / n
+    v01 = 1.0 - (r_all[m:] - r_neg) / m
+    s10 = v10.var(ddof=1) if m > 1 else 0.0
+    s01 = v01.var(ddof=1) if n > 1 else 0.0
+    se = np.sqrt(s10 / m + s01 / n)
+    z = stats.norm.ppf(0.5 + level / 2)
+    return float(auc), float(max(0.0, auc - z * se)), float(min(1.0, auc + z * se))
+
+
+def choose_threshold(
+    y: np.ndarray, p: np.ndarray, target_specificity: float | None = None
+) -> float:
+    """Threshold on P(error): best balanced accuracy, or the lowest reaching a specificity.
+
+    Parameters
+    ----------
+    y : ndarray of {0, 1}
+        1 = error.
+    p : ndarray
+        Out-of-fold P(error).
+    target_specificity : float or None
+        When given, the smallest threshold whose specificity (correct moves called correct)
+        is at least this.
+
+    Returns
+    -------
+    threshold : float
+        A move is called an error when ``p >= threshold``.
+    """
+    y = np.asarray(y).astype(bool)
+    p = np.asarray(p, dtype=np.float64)
+    candidates = np.unique(np.concatenate([p, [np.inf]]))
+    best, best_score = 0.5, -np.inf
+    for t in candidates:
+        pred = p >= t
+        sens = pred[y].mean() if y.any() else 0.0
+        spec = (~pred[~y]).mean() if (~y).any() else 0.0
+        if target_specificity is not None:
+            if spec >= target_specificity:
+                return float(t)
+            continue
+        score = (sens + spec) / 2
+        if score > best_score:
+            best, best_score = float(t), score
+    return best
+
+
+def rates(y: np.ndarray, p: np.ndarray, threshold: float) -> dict:
+    """Balanced accuracy, sensitivity, specificity and confusion counts at a threshold.
+
+    Returns
+    -------
+    scores : dict
+        ``balanced_accuracy``, ``sensitivity``, ``specificity`` and ``confusion``
+        ``[[TN, FP], [FN, TP]]`` (rows: true correct, true error).
+    """
+    y = np.asarray(y).astype(bool)
+    pred = np.asarray(p) >= threshold
+    tp = int((pred & y).sum())
+    fn = int((~pred & y).sum())
+    tn = int((~pred & ~y).sum())
+    fp = int((pred & ~y).sum())
+    sens = tp / (tp + fn) if tp + fn else float("nan")
+    spec = tn / (tn + fp) if tn + fp else float("nan")
+    return {
+        "balanced_accuracy": float((sens + spec) / 2),
+        "sensitivity": float(sens),
+        "specificity": float(spec),
+        "confusion": [[tn, fp], [fn, tp]],
+    }

@@ -1,0 +1,180 @@
+"""Online decoding, driven step by step: push samples, add markers, poll decisions.
+
+No threads and no clock of its own: the caller (the live session, a replay, a test) pushes
+chunks with their timestamps and asks for decisions. Samples are filtered as they arrive with
+the model's :class:`~decoder.preprocessing.CausalFilter` and cut with its
+:class:`~decoder.epochs.Epocher`, the same objects calibration uses, so P(error) online equals
+P(error) offline for the same samples.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+import numpy as np
+
+from decoder.errors import DecoderInputError
+from decoder.model import ErrPModel
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The decoder's verdict on one move.
+
+    Attributes
+    ----------
+    move_id : int
+        Id of the move whose marker this answers.
+    p_error : float or None
+        P(error | epoch); ``None`` when the epoch could not be decoded.
+    reason : str or None
+        Why ``p_error`` is missing: ``"rejected: amplitude"``, ``"gap"`` (samples missing in
+        the window), ``"late"`` (the window is older than the buffer) or ``"timeout"``.
+    marker_time : float
+        Marker timestamp (stream clock).
+    window_end : float
+        ``marker_time + tmax``.
+    """
+
+    move_id: int
+    p_error: float | None
+    reason: str | None
+    marker_time: float
+    window_end: float
+
+
+class OnlineDecoder:
+    """Causal filter, ring buffer and classifier for one EEG stream.
+
+    Parameters
+    ----------
+    model : ErrPModel
+        Calibrated model; chunks must hold its ``ch_names`` in order, in microvolts.
+    buffer_seconds : float
+        Filtered history kept for markers that arrive after their samples.
+    gap_factor : float
+        A step between consecutive timestamps inside a window larger than this many sample
+        periods makes the window a ``"gap"``.
+    """
+
+    def __init__(
+        self, model: ErrPModel, buffer_seconds: float = 30.0, gap_factor: float = 2.5
+    ) -> None:
+        self.model = model
+        self.filter = model.make_filter()
+        self.epocher = model.make_epocher()
+        self.sfreq = float(model.sfreq)
+        self.n_channels = len(model.ch_names)
+        window = self.epocher.n_samples + abs(self.epocher.offset)
+        self.capacity = max(int(buffer_seconds * self.sfreq), 2 * window)
+        self._data = np.zeros((self.n_channels, 2 * self.capacity))
+        self._ts = np.zeros(2 * self.capacity)
+        self._n = 0  # valid samples in the buffer
+        self._dropped = 0  # samples discarded from the front since the start
+        self._last_ts = -np.inf
+        self._gap = gap_factor / self.sfreq
+        self._pending: list[tuple[float, int]] = []  # (time, move_id), sorted by time
+
+    @property
+    def pending(self) -> int:
+        """Markers not decided yet."""
+        return len(self._pending)
+
+    def push(self, data: np.ndarray, timestamps: np.ndarray) -> None:
+        """Filter and buffer a chunk.
+
+        Parameters
+        ----------
+        data : ndarray, shape (n_channels, n_samples)
+            Raw samples in microvolts, channels in the model's order.
+        timestamps : ndarray, shape (n_samples,)
+            Their timestamps (seconds, increasing).
+        """
+        data = np.asarray(data, dtype=np.float64)
+        ts = np.asarray(timestamps, dtype=np.float64).ravel()
+        if data.ndim != 2 or data.shape[0] != self.n_channels:
+            raise DecoderInputError(
+                f"chunk of shape {data.shape}: the model expects {self.n_channels} channels "
+                f"({', '.join(self.model.ch_names[:6])}...) as rows"
+            )
+        if ts.size != data.shape[1]:
+            raise DecoderInputError(
+                f"{ts.size} timestamps for {data.shape[1]} samples: give one per sample"
+            )
+        if ts.size == 0:
+            return
+        if ts[0] < self._last_ts or np.any(np.diff(ts) < 0):
+            raise DecoderInputError("timestamps go backwards: push chunks in time order")
+        y = self.filter.process(data)
+        n = ts.size
+        if n >= self.capacity:
+            # The chunk alone fills the buffer: keep its tail (the filter has seen it all).
+            self._dropped += self._n + n - self.capacity
+            y, ts = y[:, -self.capacity :], ts[-self.capacity :]
+            n, self._n = self.capacity, 0
+        elif self._n + n > self._ts.size:
+            keep = self.capacity - n
+            start = self._n - keep
+            self._data[:, :keep] = self._data[:, start : self._n]
+            self._ts[:keep] = self._ts[start : self._n]
+            self._dropped += start
+            self._n = keep
+        self._data[:, self._n : self._n + n] = y
+        self._ts[self._n : self._n + n] = ts
+        self._n += n
+        self._last_ts = float(ts[-1])
+
+    def add_marker(self, move_id: int, time: float) -> None:
+        """Register a move marker at ``time`` (same clock as the sample timestamps)."""
+        bisect.insort(self._pending, (float(time), int(move_id)))
+
+    def poll(self) -> list[Decision]:
+        """Decisions for every pending marker whose window is covered by pushed samples."""
+        out: list[Decision] = []
+        still: list[tuple[float, int]] = []
+        for t, move_id in self._pending:
+            d = self._try_decide(t, move_id)
+            if d is None:
+                still.append((t, move_id))
+            else:
+                out.append(d)
+        self._pending = still
+        return out
+
+    def expire(self, now: float, timeout: float) -> list[Decision]:
+        """Give up on markers whose window ended more than ``timeout`` seconds before ``now``."""
+        out, still = [], []
+        tmax = self.model.epochs.tmax
+        for t, move_id in self._pending:
+            if now - (t + tmax) > timeout:
+                out.append(Decision(move_id, None, "timeout", t, t + tmax))
+            else:
+                still.append((t, move_id))
+        self._pending = still
+        return out
+
+    def _try_decide(self, t: float, move_id: int) -> Decision | None:
+        window_end = t + self.model.epochs.tmax
+        n = self._n
+        if n == 0 or self._ts[n - 1] < t:
+            return None  # the sample nearest the marker may not have arrived yet
+        ts = self._ts[:n]
+        if t < ts[0] - 0.5 / self.sfreq:
+            return Decision(move_id, None, "late", t, window_end)
+        i = int(np.searchsorted(ts, t))
+        if i > 0 and (i == n or t - ts[i - 1] <= ts[i] - t):
+            i -= 1
+        start = self.epocher.start_index(i)
+        stop = start + self.epocher.n_samples
+        if stop > n:
+            return None
+        if start < 0:
+            return Decision(move_id, None, "late", t, window_end)
+        if stop - start > 1 and np.max(np.diff(ts[start:stop])) > self._gap:
+            return Decision(move_id, None, "gap", t, window_end)
+        epoch, rejected = self.epocher.cut(self._data[:, start:stop])
+        if rejected:
+            return Decision(move_id, None, "rejected: amplitude", t, window_end)
+        p = float(self.model.p_error(epoch[None])[0])
+        return Decision(move_id, p, None, t, window_end)
