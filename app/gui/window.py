@@ -166,6 +166,22 @@ class SessionWindow(QtWidgets.QMainWindow):
         if provider is not None:
             self.timer.start()
 
+    def set_provider(
+        self,
+        provider: Callable[[], SessionSnapshot],
+        *,
+        on_pause: Callable[[bool], None] | None = None,
+        on_stop: Callable[[], None] | None = None,
+    ) -> None:
+        """Show another session (the demo's online phase after its calibration block)."""
+        self._provider = provider
+        self._on_pause, self._on_stop = on_pause, on_stop
+        self._last = None
+        if self.pause_button.isChecked():
+            self.pause_button.setChecked(False)
+        if not self.timer.isActive():
+            self.timer.start()
+
     # -- controls -------------------------------------------------------------------------
     def _start_clicked(self) -> None:
         if self._on_start is not None:

@@ -24,7 +24,15 @@ from app.session.planners import Planner
 from app.session.state import GridGeometry, MoveView, SessionSnapshot, StreamHealth
 
 #: Reasons a move can end without a decoded P(error).
-UNDECODED_REASONS = ("rejected", "gap", "stream-lost", "timeout", "stopped", "undecodable")
+UNDECODED_REASONS = (
+    "rejected",
+    "gap",
+    "stream-lost",
+    "timeout",
+    "stopped",
+    "undecodable",
+    "no-decoder",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,12 +50,16 @@ class Pacing:
         undecodable.
     iteration_pause : float
         Pause between the last move of a rollout and the first of the next one.
+    expect_decisions : bool
+        ``False`` when no decoder runs (a calibration block recorded for a first model):
+        each move then ends at its window's end as undecoded with reason ``"no-decoder"``.
     """
 
     move_interval: float = 1.5
     window_end: float = 0.8
     decision_timeout: float = 1.0
     iteration_pause: float = 1.5
+    expect_decisions: bool = True
 
     def __post_init__(self) -> None:
         if not self.move_interval > 0:
@@ -93,6 +105,7 @@ class _Rollout:
     pairs: list[tuple[int, int]]
     index: int = 0
     move_ids: list[int] = field(default_factory=list)
+    observed: int = 0  # moves handed to the planner, in rollout order
 
 
 class SessionCore:
@@ -115,6 +128,8 @@ class SessionCore:
         Demonstrated pairs (drawn by the GUI).
     log : callable, optional
         ``log(event_dict)`` receives every event (moves, decisions, iterations, status).
+    first_move_id : int
+        Id of the first move (a later session of the same run continues the numbering).
     """
 
     def __init__(
@@ -127,6 +142,7 @@ class SessionCore:
         mode: str = "online",
         demonstration: list[tuple[int, int]] | None = None,
         log: Callable[[dict[str, Any]], None] | None = None,
+        first_move_id: int = 0,
     ) -> None:
         self.world = world
         self.planner = planner
@@ -146,7 +162,7 @@ class SessionCore:
         self._user_paused = False
         self._stream_ok = True
         self._stopping = False
-        self._next_id = 0
+        self._next_id = int(first_move_id)
         self._iteration = 0
         self._agent_xy: tuple[int, int] | None = None
         self._pending_truth: list[tuple[float, bool]] = []
@@ -193,6 +209,11 @@ class SessionCore:
     @property
     def finished(self) -> bool:
         return self.status in ("finished", "failed")
+
+    @property
+    def next_move_id(self) -> int:
+        """Id the next move would get."""
+        return self._next_id
 
     # -- inputs ------------------------------------------------------------------------------
     def set_stream_state(self, now: float, ok: bool, message: str = "") -> None:
@@ -260,7 +281,11 @@ class SessionCore:
             if self.finished or self.status == "idle":
                 return
             for rec in self.moves.values():
-                if not rec.resolved and now >= rec.deadline:
+                if rec.resolved:
+                    continue
+                if not self.pacing.expect_decisions and now >= rec.window_end:
+                    self._resolve(rec, None, "no-decoder", now)
+                elif now >= rec.deadline:
                     reason = "stream-lost" if not self._stream_ok else "timeout"
                     self._resolve(rec, None, reason, now)
             if self._stopping:
@@ -287,7 +312,8 @@ class SessionCore:
     def next_event_time(self) -> float:
         """Earliest timeline time at which :meth:`tick` has something to do."""
         with self.lock:
-            times = [r.deadline for r in self.moves.values() if not r.resolved]
+            due = "deadline" if self.pacing.expect_decisions else "window_end"
+            times = [getattr(r, due) for r in self.moves.values() if not r.resolved]
             if self.status == "running" and not self._stopping:
                 times.append(self._next_move_time)
             return min(times) if times else math.inf
@@ -348,7 +374,7 @@ class SessionCore:
         rec.p_error = p
         rec.reason = None if p is not None else (reason or "undecodable")
         rec.arrival_time = now
-        self.planner.observe(rec.state, rec.action, p)
+        self._observe_in_order()
         self._log(
             {
                 "event": "decision",
@@ -359,6 +385,19 @@ class SessionCore:
                 "latency_ms": rec.latency_ms,
             }
         )
+
+    def _observe_in_order(self) -> None:
+        # The agent is told about its rollout's moves in the order they were shown, even
+        # when a timeout resolves an earlier move after a later one was decided.
+        ro = self._rollout
+        if ro is None:
+            return
+        while ro.observed < len(ro.move_ids):
+            rec = self.moves[ro.move_ids[ro.observed]]
+            if not rec.resolved:
+                break
+            self.planner.observe(rec.state, rec.action, rec.p_error)
+            ro.observed += 1
 
     def _close_iteration(self, now: float) -> None:
         record = self.planner.end_iteration()

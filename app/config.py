@@ -1,0 +1,210 @@
+"""Session configuration: one TOML file for everything, command-line flags override it.
+
+See ``docs/session.example.toml`` for every key with its default. Unknown sections or keys,
+and values of the wrong type, are refused with one line naming the file, the key and the fix.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from app.errors import UserError
+
+
+@dataclass(frozen=True)
+class StreamsConfig:
+    """LSL stream names."""
+
+    prefix: str = "errp-irl"  # moves / errp / agent streams are "{prefix}-moves" etc.
+    eeg: str = "errp-irl-synth"  # name of the EEG stream to decode
+    truth: str = ""  # ground-truth marker stream ("" = none, a person; synth: "{eeg}-truth")
+    resolve_timeout: float = 10.0  # seconds to wait for a stream to appear
+
+    def moves(self) -> str:
+        return f"{self.prefix}-moves"
+
+    def errp(self) -> str:
+        return f"{self.prefix}-errp"
+
+    def agent(self) -> str:
+        return f"{self.prefix}-agent"
+
+
+@dataclass(frozen=True)
+class MontageConfig:
+    """Channels: what the scope shows (the decoder takes its own from the model file)."""
+
+    scope: tuple[str, ...] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz")
+
+
+@dataclass(frozen=True)
+class DecoderConfig:
+    """The decoder model and how long to wait for a decision."""
+
+    model: str = ""  # skops model file written by `errp-irl calibrate`
+    decision_timeout: float = 1.0  # s after a window's end before a move is undecodable
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the agent must learn and how the calibration block is scripted."""
+
+    trajectory: int = 1
+    trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
+    calibration_moves: int = 120
+    error_rate: float = 0.2  # share of scripted erroneous moves in calibration
+
+
+@dataclass(frozen=True)
+class PacingConfig:
+    """Timing, in session-timeline seconds."""
+
+    move_interval: float = 1.5
+    iteration_pause: float = 1.5
+    speed: float = 1.0  # timeline speed (> 1 only with the synthetic subject)
+
+
+@dataclass(frozen=True)
+class IRLConfig:
+    """Online IRL settings (passed to agent.online.OnlineIRL)."""
+
+    max_iterations: int = 40
+    epsilon: float = 0.1
+    gamma: float = 0.9
+    algorithm: str = "projection"
+    prior: float = 0.5  # P(error) assumed for a state-action never observed
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """A whole session."""
+
+    mode: str = "online"
+    out: str = "runs/session"
+    gui: bool = True
+    seed: int = 0
+    record: bool = True
+    streams: StreamsConfig = field(default_factory=StreamsConfig)
+    montage: MontageConfig = field(default_factory=MontageConfig)
+    decoder: DecoderConfig = field(default_factory=DecoderConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    pacing: PacingConfig = field(default_factory=PacingConfig)
+    irl: IRLConfig = field(default_factory=IRLConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (for the session folder's ``config.json``)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if hasattr(value, "__dataclass_fields__"):
+                out[f.name] = {g.name: _plain(getattr(value, g.name)) for g in fields(value)}
+            else:
+                out[f.name] = _plain(value)
+        return out
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+MODES = ("calibration", "online")
+
+
+def _coerce(value: Any, default: Any, where: str) -> Any:
+    """Check ``value`` against the type of ``default``."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise UserError(f"{where} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise UserError(f"{where} must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise UserError(f"{where} must be a number, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise UserError(f"{where} must be a string, got {value!r}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise UserError(f"{where} must be a list of strings, got {value!r}")
+        return tuple(value)
+    return value
+
+
+def _apply(obj: Any, values: dict[str, Any], where: str) -> Any:
+    known = {f.name: f for f in fields(obj)}
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise UserError(
+                f"unknown key {key!r} in {where}: known keys are {', '.join(sorted(known))}"
+            )
+        current = getattr(obj, key)
+        if hasattr(current, "__dataclass_fields__"):
+            if not isinstance(value, dict):
+                raise UserError(f"{where} [{key}] must be a table")
+            changes[key] = _apply(current, value, f"[{key}] of {where}")
+        else:
+            changes[key] = _coerce(value, current, f"{key} in {where}")
+    return replace(obj, **changes)
+
+
+def load_config(path: str | Path | None) -> SessionConfig:
+    """Read a TOML config (``None``: all defaults) and validate it."""
+    config = SessionConfig()
+    if path is None:
+        return validate(config)
+    file = Path(path)
+    if not file.is_file():
+        raise UserError(f"config file not found: {file} (see docs/session.example.toml)")
+    try:
+        data = tomllib.loads(file.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
+    return validate(_apply(config, data, str(file)))
+
+
+def override(config: SessionConfig, **flags: Any) -> SessionConfig:
+    """Apply command-line flags; ``None`` means "not given". Keys are ``section_key`` or top-level.
+
+    Example: ``override(cfg, mode="online", pacing_speed=4.0, decoder_model="m.skops")``.
+    """
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    section_names = {
+        f.name for f in fields(config) if hasattr(getattr(config, f.name), "__dataclass_fields__")
+    }
+    for key, value in flags.items():
+        if value is None:
+            continue
+        section, _, sub = key.partition("_")
+        if sub and section in section_names:
+            nested.setdefault(section, {})[sub] = value
+        else:
+            top[key] = value
+    return validate(_apply(config, {**top, **nested}, "the command-line flags"))
+
+
+def validate(config: SessionConfig) -> SessionConfig:
+    """Refuse values that are well-typed but meaningless."""
+    if config.mode not in MODES:
+        raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
+    p = config.pacing
+    if not p.move_interval > 0 or p.iteration_pause < 0 or not p.speed > 0:
+        raise UserError("pacing: move_interval and speed must be > 0, iteration_pause >= 0")
+    if not 0 <= config.task.error_rate < 1:
+        raise UserError(f"task.error_rate must be in [0, 1), got {config.task.error_rate}")
+    if config.task.calibration_moves < 1:
+        raise UserError("task.calibration_moves must be at least 1")
+    if config.irl.max_iterations < 1:
+        raise UserError("irl.max_iterations must be at least 1")
+    if not config.decoder.decision_timeout > 0:
+        raise UserError("decoder.decision_timeout must be > 0 s")
+    return config

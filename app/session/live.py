@@ -1,0 +1,288 @@
+"""Putting a live session together: streams, decoder, recorder, runner, GUI, session folder.
+
+:func:`run_session` runs one session (calibration or online) against whatever EEG stream the
+config names and writes its folder::
+
+    OUT/recording.xdf     every stream of the session (EEG, moves, truth, ErrP, agent events)
+    OUT/agent_log.jsonl   moves, decisions, IRL iterations and status changes, one JSON a line
+    OUT/session.png       P(error) per move, IRL convergence, decision latency
+    OUT/summary.json      the figures (see :func:`app.session.summary.build_summary`)
+    OUT/config.json       the effective configuration
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agent.demonstrations import Demonstration, load_trajectory
+from agent.gridworld import GridWorld
+from app.clock import StreamClock
+from app.config import SessionConfig
+from app.errors import UserError
+from app.session.core import Pacing, SessionCore
+from app.session.decoding import DecoderService
+from app.session.live_source import LiveErrPSource
+from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
+from app.session.runner import EventLog, SessionRunner, open_truth_inlet
+from app.session.summary import build_summary, plot_session, write_summary
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class SessionResult:
+    """What a finished session left behind."""
+
+    summary: dict[str, Any]
+    out: Path
+    recording: Path | None
+    core: SessionCore
+
+
+def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration:
+    """The configured demonstrated trajectory."""
+    path = config.task.trajectories_file or None
+    return load_trajectory(config.task.trajectory, world, path)
+
+
+def make_planner(
+    config: SessionConfig,
+    mode: str,
+    world: GridWorld,
+    demo: Demonstration,
+    rng: np.random.Generator,
+    threshold: float = 0.5,
+) -> Planner:
+    """Calibration script or online IRL agent, as configured."""
+    if mode == "calibration":
+        return CalibrationPlanner(
+            world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
+        )
+    from agent.errp_feature import MajorityErrPFeature
+    from agent.online import OnlineIRL
+
+    irl_cfg = config.irl
+    memory = MajorityErrPFeature(
+        world.n_states, world.n_actions, prior=irl_cfg.prior, threshold=float(threshold)
+    )
+    irl = OnlineIRL(
+        world,
+        [demo],
+        gamma=irl_cfg.gamma,
+        epsilon=irl_cfg.epsilon,
+        max_iterations=irl_cfg.max_iterations,
+        memory=memory,
+        algorithm=irl_cfg.algorithm,
+        rng=rng,
+    )
+    return OnlineIRLPlanner(irl, irl_cfg.max_iterations)
+
+
+class SessionStreams:
+    """The session's own LSL side: moves/agent outlets and the ErrP inlet (one per process).
+
+    Kept across the calibration and online phases of the demo so that listeners (the
+    synthetic subject, LabRecorder) see one moves stream for the whole run.
+    """
+
+    def __init__(self, config: SessionConfig, clock: StreamClock, world: GridWorld) -> None:
+        s = config.streams
+        self.source = LiveErrPSource(
+            clock,
+            world,
+            moves_stream=s.moves(),
+            errp_stream=s.errp(),
+            agent_stream=s.agent(),
+            source_id=s.prefix,
+            decision_timeout=config.decoder.decision_timeout,
+        )
+        self.next_move_id = 0
+
+
+def _open_feed(config: SessionConfig, clock: StreamClock):
+    """Resolve the EEG stream through the acquisition thread and wrap it as a feed."""
+    from app.acquisition import StreamReceiver
+    from app.session.feeds import ReceiverFeed
+
+    receiver = StreamReceiver(
+        name=config.streams.eeg, timeout=config.streams.resolve_timeout, buffer_seconds=60.0
+    )
+    receiver.start()
+    return receiver, ReceiverFeed(receiver, clock)
+
+
+def _start_recorder(path: Path, names: list[str], timeout: float):
+    """Record the named streams to ``path`` (XDF) with the streams issue's recorder."""
+    from app.recorder import Recorder
+
+    recorder = Recorder(path, names=names, timeout=timeout)
+    recorder.start()
+    return recorder
+
+
+def run_session(
+    config: SessionConfig,
+    *,
+    mode: str,
+    out: Path,
+    clock: StreamClock,
+    streams: SessionStreams,
+    model: Any | None = None,
+    truth_stream: str | None = None,
+    gui: bool = False,
+    rng: np.random.Generator,
+    max_timeline_seconds: float | None = None,
+    window: Any | None = None,
+) -> SessionResult:
+    """Run one live session to its end and write its folder.
+
+    Parameters
+    ----------
+    config : SessionConfig
+    mode : {"calibration", "online"}
+    out : Path
+        Session folder (created).
+    clock : StreamClock
+        Session timeline (shared with the synthetic subject in the demo).
+    streams : SessionStreams
+        The session's outlets (see :class:`SessionStreams`).
+    model : decoder.model.ErrPModel, optional
+        Required online; in calibration, decisions are made (and logged) only when given.
+    truth_stream : str, optional
+        The synthetic subject's ground-truth stream (``None``: a person).
+    gui : bool
+        Show the session window (Qt main loop in this thread, session in a worker).
+    rng : numpy.random.Generator
+        The agent's / the script's randomness.
+    """
+    if mode == "online" and model is None:
+        raise UserError("an online session needs a decoder model: pass --model FILE.skops")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
+    world = GridWorld()
+    demo = load_demonstration(config, world)
+    threshold = float(model.threshold) if model is not None else 0.5
+    window_end = float(model.epochs.tmax) if model is not None else 0.8
+    pacing = Pacing(
+        move_interval=config.pacing.move_interval,
+        window_end=window_end,
+        decision_timeout=config.decoder.decision_timeout,
+        iteration_pause=config.pacing.iteration_pause,
+        expect_decisions=model is not None,
+    )
+    planner = make_planner(config, mode, world, demo, rng, threshold)
+    source = streams.source
+    log = EventLog(out / "agent_log.jsonl", source)
+    core = SessionCore(
+        world,
+        planner,
+        pacing,
+        source.send,
+        mode=mode,
+        demonstration=list(demo.pairs),
+        log=log,
+        first_move_id=streams.next_move_id,
+    )
+    receiver, feed = _open_feed(config, clock)
+    decoder = None
+    recorder = None
+    truth = None
+    recording = out / "recording.xdf" if config.record else None
+    try:
+        if model is not None:
+            decoder = DecoderService(
+                model,
+                feed,
+                clock,
+                moves_stream=config.streams.moves(),
+                errp_stream=config.streams.errp(),
+                source_id=config.streams.prefix,
+                decision_timeout=config.decoder.decision_timeout,
+            )
+            decoder.connect(config.streams.resolve_timeout)
+            decoder.start()
+            source.connect(config.streams.resolve_timeout)
+        if truth_stream:
+            truth = open_truth_inlet(truth_stream, config.streams.resolve_timeout)
+        if recording is not None:
+            names = [config.streams.eeg, config.streams.moves(), config.streams.agent()]
+            if truth_stream:
+                names.append(truth_stream)
+            if decoder is not None:
+                names.append(config.streams.errp())
+            recorder = _start_recorder(recording, names, config.streams.resolve_timeout)
+        runner = SessionRunner(
+            core,
+            source,
+            clock,
+            decoder=decoder,
+            feed=feed,
+            truth=truth,
+            scope_channels=tuple(config.montage.scope),
+        )
+        wall0 = time.perf_counter()
+        if gui:
+            _run_with_gui(runner, window)
+        else:
+            runner.run(max_timeline_seconds)
+        wall = time.perf_counter() - wall0
+    finally:
+        streams.next_move_id = core.next_move_id
+        if decoder is not None:
+            decoder.stop()
+        if recorder is not None:
+            recorder.stop()
+        receiver.stop()
+        source.close()
+        log.close()
+    extra: dict[str, Any] = {"trajectory": config.task.trajectory}
+    if decoder is not None and decoder.decision_cost_ms:
+        extra["decision_compute_ms_p50"] = float(np.percentile(decoder.decision_cost_ms, 50))
+    summary = build_summary(
+        core, threshold=threshold, clock_speed=clock.speed, wall_seconds=wall, extra=extra
+    )
+    write_summary(out / "summary.json", summary)
+    plot_session(core, out / "session.png")
+    return SessionResult(summary, out, recording, core)
+
+
+def _run_with_gui(runner: SessionRunner, window: Any | None) -> None:
+    """Session in a worker thread, Qt in this one; returns when the session ends."""
+    from PySide6 import QtCore
+
+    from app.gui.window import SessionWindow, ensure_app
+
+    app = ensure_app()
+    win = window
+    if win is None:
+        win = SessionWindow(
+            runner.snapshot,
+            on_pause=runner.pause,
+            on_stop=runner.request_stop,
+        )
+        win.show()
+    else:
+        win.set_provider(runner.snapshot, on_pause=runner.pause, on_stop=runner.request_stop)
+    runner.start_thread()
+    loop = QtCore.QEventLoop()
+    timer = QtCore.QTimer()
+    timer.setInterval(100)
+
+    def check() -> None:
+        if not runner.running:
+            win.refresh()
+            loop.quit()
+
+    timer.timeout.connect(check)
+    timer.start()
+    loop.exec()
+    timer.stop()
+    app.processEvents()
+    runner.join()
