@@ -1,0 +1,398 @@
+"""Experiment runner behind ``errp-irl simulate``: independent runs, summary, table, figure.
+
+A run is identified by (seed, task, trajectory, condition label, run index); its random
+streams are derived from exactly that, so a run's result does not depend on which other
+conditions or how many workers the command had. :func:`run_one` returns plain Python data
+(cheap to send back from joblib workers).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+import zlib
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agent.errors import AgentInputError
+from agent.errp_feature import ErrPMemory, MajorityErrPFeature, NaiveErrPFeature
+from agent.errp_models import DecoderSpec, DistanceErrPModel, TrajectoryErrPModel
+from agent.gridworld import GridWorld
+from agent.irl import IRLLoop, drive, run_irl
+from agent.qlearning import QLearningSolver
+from agent.rl_task import run_rl
+from agent.value_iteration import ValueIterationSolver
+
+TASKS = ("irl", "rl", "online")
+SOLVERS = ("qlearning", "value-iteration")
+ERRP_FEATURES = ("naive", "mean", "vote")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything that defines an experiment (all conditions, all runs).
+
+    Attributes
+    ----------
+    task : {"irl", "rl", "online"}
+        ``irl``: the report's IRL tables; ``rl``: plain Q-learning with the distance model;
+        ``online``: the watched-moves online IRL (value iteration on an ErrP memory).
+    trajectory : int
+    conditions : tuple of (DecoderSpec or None)
+        ``None`` is the no-ErrP baseline.
+    runs, seed : int
+    algorithm : {"projection", "max-margin"}
+    solver : {"qlearning", "value-iteration"}
+    errp_feature : {"naive", "mean", "vote"}
+        How decoded ErrPs become the feature (``irl`` and ``online`` tasks).
+    gamma, epsilon : float
+    max_iterations : int
+        IRL iterations (``rl``: episodes) per run at most.
+    max_rollout_moves : int
+    trajectories_path : str, optional
+        TOML file with the demonstrations (packaged file when ``None``).
+    """
+
+    task: str = "irl"
+    trajectory: int = 1
+    conditions: tuple[DecoderSpec | None, ...] = (None, DecoderSpec())
+    runs: int = 40
+    seed: int = 0
+    algorithm: str = "projection"
+    solver: str = "value-iteration"
+    errp_feature: str = "naive"
+    gamma: float = 0.9
+    epsilon: float = 0.05
+    max_iterations: int = 1000
+    max_rollout_moves: int = 50
+    trajectories_path: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise AgentInputError(f"task {self.task!r} is unknown: use one of {', '.join(TASKS)}")
+        if self.solver not in SOLVERS:
+            raise AgentInputError(
+                f"solver {self.solver!r} is unknown: use one of {', '.join(SOLVERS)}"
+            )
+        if self.errp_feature not in ERRP_FEATURES:
+            raise AgentInputError(
+                f"ErrP feature {self.errp_feature!r} is unknown: use one of "
+                f"{', '.join(ERRP_FEATURES)}"
+            )
+        if self.runs < 1:
+            raise AgentInputError(f"--runs {self.runs} must be at least 1")
+        if self.seed < 0:
+            raise AgentInputError(f"--seed {self.seed} must be non-negative")
+        if not self.conditions:
+            raise AgentInputError("give at least one --errp condition")
+
+
+def condition_label(cond: DecoderSpec | None) -> str:
+    """``"none"``, ``"0.9"`` or ``"0.7/0.95"``."""
+    return "none" if cond is None else cond.label
+
+
+def run_seeds(
+    config: ExperimentConfig, cond: DecoderSpec | None, run: int
+) -> np.random.SeedSequence:
+    """The seed sequence of one run (independent of the other conditions and of workers)."""
+    key = zlib.crc32(f"{config.task}|{config.trajectory}|{condition_label(cond)}".encode())
+    return np.random.SeedSequence([config.seed, key, run])
+
+
+def _feature(name: str, world: GridWorld, prior: float):
+    if name == "naive":
+        return NaiveErrPFeature(world.n_states, world.n_actions)
+    if name == "mean":
+        return ErrPMemory(world.n_states, world.n_actions, prior=prior)
+    return MajorityErrPFeature(world.n_states, world.n_actions, prior=prior)
+
+
+def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dict:
+    """Execute one run; return a JSON-ready record.
+
+    Keys: ``converged``, ``iterations``, ``timesteps``, ``watched_moves``,
+    ``reproduces_demo``, ``t_history`` (``rl``: episode lengths), ``weights``,
+    ``feature_names``.
+    """
+    from agent.demonstrations import load_trajectory
+
+    world = GridWorld()
+    agent_ss, source_ss = run_seeds(config, cond, run).spawn(2)
+    rng = np.random.default_rng(agent_ss)
+    src_rng = np.random.default_rng(source_ss)
+    kwargs = {}
+    if cond is not None:
+        kwargs = {"sensitivity": cond.sensitivity, "specificity": cond.specificity, "rng": src_rng}
+    if config.task == "rl":
+        source = DistanceErrPModel(world, **kwargs) if cond is not None else None
+        rec = run_rl(world, source, rng=rng, gamma=config.gamma, max_episodes=config.max_iterations)
+        return {
+            "converged": rec.converged,
+            "iterations": rec.episodes,
+            "timesteps": rec.env_steps,
+            "watched_moves": rec.env_steps,
+            "reproduces_demo": rec.converged,
+            "t_history": [float(n) for n in rec.episode_lengths],
+            "weights": [],
+            "feature_names": [],
+        }
+    demo = load_trajectory(config.trajectory, world, config.trajectories_path)
+    source = TrajectoryErrPModel(world, [demo], **kwargs) if cond is not None else None
+    loop_kwargs = {
+        "algorithm": config.algorithm,
+        "gamma": config.gamma,
+        "epsilon": config.epsilon,
+        "max_iterations": config.max_iterations,
+        "max_rollout_moves": config.max_rollout_moves,
+    }
+    feature = _feature(config.errp_feature, world, prior=0.5) if cond is not None else None
+    if config.task == "online":
+        loop = IRLLoop(
+            world,
+            [demo],
+            rng=rng,
+            use_errp=cond is not None,
+            errp_feature=feature,
+            solver=ValueIterationSolver(),
+            **loop_kwargs,
+        )
+        record = drive(loop, source)
+    else:
+        solver = QLearningSolver() if config.solver == "qlearning" else ValueIterationSolver()
+        record = run_irl(
+            world, [demo], source, rng=rng, solver=solver, errp_feature=feature, **loop_kwargs
+        )
+    return {
+        "converged": record.converged,
+        "iterations": record.iterations,
+        "timesteps": record.env_steps,
+        "watched_moves": record.watched_moves,
+        "reproduces_demo": record.reproduces_demo,
+        "t_history": [float(t) for t in record.t_history],
+        "weights": [float(w) for w in record.weights],
+        "feature_names": list(record.feature_names),
+    }
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
+    """Mean and sample standard deviation (ddof=1); ``None`` where undefined."""
+    if not values:
+        return None, None
+    a = np.asarray(values, dtype=float)
+    std = float(a.std(ddof=1)) if a.size > 1 else None
+    return float(a.mean()), std
+
+
+def _welch(a: Sequence[float], b: Sequence[float]) -> float | None:
+    """Two-sided Welch t-test p-value; ``None`` when either side has < 2 values or no spread."""
+    from scipy.stats import ttest_ind
+
+    if len(a) < 2 or len(b) < 2:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        p = float(ttest_ind(a, b, equal_var=False).pvalue)
+    return None if math.isnan(p) else p
+
+
+@dataclass
+class ConditionSummary:
+    """Aggregates of one condition (means/stds over converged runs)."""
+
+    errp: str | float
+    runs: int
+    converged: int
+    iterations_mean: float | None
+    iterations_std: float | None
+    timesteps_mean: float | None
+    timesteps_std: float | None
+    reproduces_demo: int
+    top_weights: list
+    sensitivity: float | None = None
+    specificity: float | None = None
+    watched_moves_mean: float | None = None
+    watched_moves_std: float | None = None
+    t_final_median: float | None = None
+    label: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> ConditionSummary:
+    """Summary of one condition's runs."""
+    conv = [r for r in records if r["converged"]]
+    it_m, it_s = _mean_std([r["iterations"] for r in conv])
+    ts_m, ts_s = _mean_std([r["timesteps"] for r in conv])
+    wm_m, wm_s = _mean_std([r["watched_moves"] for r in conv])
+    top: list = []
+    pool = conv or list(records)
+    if pool and pool[0]["weights"]:
+        # The report ranks features by the mean weight over its 40 runs.
+        mean_w = np.mean([r["weights"] for r in pool], axis=0)
+        names = pool[0]["feature_names"]
+        order = np.argsort(-np.abs(mean_w), kind="stable")[:5]
+        top = [[names[i], round(float(mean_w[i]), 4)] for i in order]
+    if cond is None:
+        errp: str | float = "none"
+    elif cond.is_symmetric:
+        errp = cond.sensitivity
+    else:
+        errp = cond.label
+    finals = [r["t_history"][-1] for r in records if r["t_history"]]
+    return ConditionSummary(
+        errp=errp,
+        runs=len(records),
+        converged=len(conv),
+        iterations_mean=it_m,
+        iterations_std=it_s,
+        timesteps_mean=ts_m,
+        timesteps_std=ts_s,
+        reproduces_demo=sum(bool(r["reproduces_demo"]) for r in records),
+        top_weights=top,
+        sensitivity=None if cond is None else cond.sensitivity,
+        specificity=None if cond is None else cond.specificity,
+        watched_moves_mean=wm_m,
+        watched_moves_std=wm_s,
+        t_final_median=float(np.median(finals)) if finals else None,
+        label=condition_label(cond),
+    )
+
+
+def summarize(
+    config: ExperimentConfig, records: dict[str, list[dict]], elapsed_s: float | None = None
+) -> dict:
+    """The ``summary.json`` content for all conditions.
+
+    ``ttest`` compares the first ErrP condition against ``none`` (Welch, converged runs);
+    its values are ``null`` when either side lacks two converged runs.
+    """
+    conds = [summarize_condition(c, records[condition_label(c)]) for c in config.conditions]
+    ttest = {"against": None, "iterations_p": None, "timesteps_p": None}
+    labels = [condition_label(c) for c in config.conditions]
+    if "none" in labels:
+        first = next((c for c in config.conditions if c is not None), None)
+        if first is not None:
+            base = [r for r in records["none"] if r["converged"]]
+            other = [r for r in records[condition_label(first)] if r["converged"]]
+            ttest = {
+                "against": condition_label(first),
+                "iterations_p": _welch(
+                    [r["iterations"] for r in other], [r["iterations"] for r in base]
+                ),
+                "timesteps_p": _welch(
+                    [r["timesteps"] for r in other], [r["timesteps"] for r in base]
+                ),
+            }
+    out = {
+        "trajectory": config.trajectory if config.task != "rl" else None,
+        "task": config.task,
+        "algorithm": config.algorithm,
+        "solver": "qlearning"
+        if config.task == "rl"
+        else ("value-iteration" if config.task == "online" else config.solver),
+        "errp_feature": config.errp_feature,
+        "gamma": config.gamma,
+        "epsilon": config.epsilon,
+        "max_iterations": config.max_iterations,
+        "seed": config.seed,
+        "conditions": [asdict(c) for c in conds],
+        "ttest": ttest,
+    }
+    for c in out["conditions"]:
+        c.pop("extra", None)
+    if elapsed_s is not None:
+        out["elapsed_s"] = round(float(elapsed_s), 3)
+    return out
+
+
+def _fmt(v: float | None, digits: int = 2) -> str:
+    return "—" if v is None else f"{v:,.{digits}f}"
+
+
+def markdown_table(summary: dict) -> str:
+    """A Markdown table in the shape of the report's (means ± std over converged runs)."""
+    task = summary["task"]
+    it_name = "episodes" if task == "rl" else "IRL iterations"
+    ts_name = "watched moves" if task == "online" else "total timesteps"
+    title = (
+        "Plain RL (distance model)"
+        if task == "rl"
+        else f"Trajectory {summary['trajectory']} ({task}, {summary['algorithm']}, "
+        f"{summary['solver']}, ErrP feature {summary['errp_feature']})"
+    )
+    lines = [
+        f"**{title}** — means and stds over converged runs",
+        "",
+        f"| ErrP | converged | {it_name} mean | std | {ts_name} mean | std "
+        "| reproduces demo | top-5 weights |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in summary["conditions"]:
+        label = "No ErrP" if c["errp"] == "none" else f"ErrP {c['errp']}"
+        weights = ", ".join(f"{n} {w:+.3f}" for n, w in c["top_weights"])
+        lines.append(
+            f"| {label} | {c['converged']}/{c['runs']} | {_fmt(c['iterations_mean'])} | "
+            f"{_fmt(c['iterations_std'])} | {_fmt(c['timesteps_mean'])} | "
+            f"{_fmt(c['timesteps_std'])} | {c['reproduces_demo']}/{c['runs']} | {weights} |"
+        )
+    tt = summary["ttest"]
+    if tt.get("against"):
+
+        def p(v: float | None) -> str:
+            return "n/a" if v is None else f"{v:.1e}"
+
+        lines += [
+            "",
+            f"Welch t-test, ErrP {tt['against']} vs no ErrP: p = {p(tt['iterations_p'])} "
+            f"({it_name}), {p(tt['timesteps_p'])} ({ts_name}).",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def plot_convergence(summary: dict, records: dict[str, list[dict]], path: str | Path) -> Path:
+    """PNG of mean ± std of t per IRL iteration per condition (the report's figures 6–7).
+
+    A run that stopped (converged) keeps its last t for the later iterations, so every
+    curve averages over all runs of its condition. For ``--task rl`` the curve is the
+    episode length per episode.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    for c in summary["conditions"]:
+        label = c["label"]
+        hist = [r["t_history"] for r in records[label] if r["t_history"]]
+        if not hist:
+            continue
+        n = max(len(h) for h in hist)
+        a = np.array([h + [h[-1]] * (n - len(h)) for h in hist])
+        m, s = a.mean(axis=0), a.std(axis=0)
+        x = np.arange(1, n + 1)
+        name = "No ErrP" if label == "none" else f"ErrP {label}"
+        line = ax.plot(x, m, label=f"{name} ({c['converged']}/{c['runs']} converged)")[0]
+        ax.fill_between(x, np.maximum(m - s, 0), m + s, color=line.get_color(), alpha=0.2)
+    ax.set_xscale("log")
+    if summary["task"] == "rl":
+        ax.set_xlabel("episode")
+        ax.set_ylabel("episode length (steps)")
+        ax.set_title("Plain Q-learning: episode length, mean ± std over runs")
+    else:
+        ax.set_xlabel("IRL iteration")
+        ax.set_ylabel("t = ‖μ_E − μ̄‖₂")
+        ax.axhline(summary["epsilon"], color="grey", lw=0.8, ls="--", label="ε")
+        ax.set_title(
+            f"Trajectory {summary['trajectory']}: distance to the expert, mean ± std over runs"
+        )
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
