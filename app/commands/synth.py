@@ -1,0 +1,82 @@
+"""``errp-irl synth``: stream a synthetic EEG subject with ErrPs over LSL."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "stream a synthetic EEG subject (with ErrPs) over LSL"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--name", default="errp-irl-synth", help="EEG stream name")
+    parser.add_argument("--source-id", default=None, help="LSL source_id (default NAME-eeg)")
+    parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    parser.add_argument("--channels", type=int, default=32, help="16 to 64 (default 32)")
+    parser.add_argument("--srate", type=float, default=512.0, help="Hz (default 512)")
+    parser.add_argument("--snr", type=float, default=1.0, help="ErrP amplitude factor")
+    parser.add_argument(
+        "--clock-speed", type=float, default=1.0, help="timeline speed (>1: faster than real time)"
+    )
+    parser.add_argument(
+        "--clock-origin",
+        type=float,
+        default=None,
+        help="LSL time at which the accelerated timeline starts (share it with the session)",
+    )
+    parser.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="script own moves (calibration protocol) instead of listening to the agent",
+    )
+    parser.add_argument("--moves-stream", default="errp-irl-moves", help="agent's moves stream")
+    parser.add_argument("--trajectory", type=int, default=1, help="demonstrated trajectory id")
+    parser.add_argument("--error-rate", type=float, default=0.2, help="open loop error rate")
+    parser.add_argument("--index-channel", action="store_true", help="add a sample counter")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Stream until ``--duration`` or Ctrl-C."""
+    import sys
+
+    import numpy as np
+
+    from app.clock import StreamClock
+    from app.errors import UserError
+    from app.synth.subject import SyntheticSubject
+
+    if not args.clock_speed > 0:
+        raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    subject = SyntheticSubject(
+        np.random.default_rng(args.seed),
+        name=args.name,
+        n_channels=args.channels,
+        sfreq=args.srate,
+        clock=StreamClock(args.clock_speed, args.clock_origin),
+        open_loop=args.open_loop,
+        moves_stream=args.moves_stream,
+        trajectory=args.trajectory,
+        error_rate=args.error_rate,
+        duration=args.duration,
+        source_id=args.source_id,
+        index_channel=args.index_channel,
+        snr=args.snr,
+    )
+    mode = "open loop" if args.open_loop else f"closed loop on {args.moves_stream!r}"
+    print(
+        f"streaming {args.name!r} ({args.channels} ch @ {args.srate:g} Hz, {mode}) "
+        f"and {subject.truth_name!r}; Ctrl-C stops",
+        file=sys.stderr,
+        flush=True,
+    )
+    subject.start()
+    try:
+        while not subject.join(timeout=0.5):
+            pass
+    finally:
+        subject.stop()
+    print(f"pushed {subject.n_pushed} samples, {len(subject.truth)} moves", file=sys.stderr)
+    return 0
