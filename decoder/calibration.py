@@ -87,8 +87,8 @@ def calibrate(
         Marker texts (``"2"``, ``"error"``...). Numbers are compared as text.
     filter_settings, epoch_settings
         The chain (defaults: 0.1–25 Hz + CAR; 0–0.8 s, fronto-central picks).
-    classifier : {"auto", "lda", "xdawn_ts"}
-        ``"auto"`` cross-validates both and keeps the better.
+    classifier : {"auto", "lda", "xdawn2_ts", "xdawn4_ts"}
+        ``"auto"`` cross-validates all and keeps the best.
     bands : None, "auto" or sequence of (l_freq, h_freq)
         Candidate bands; ``None`` uses ``filter_settings`` only, ``"auto"`` tries
         :data:`AUTO_BANDS`.

@@ -4,8 +4,9 @@ Two families, both scikit-learn pipelines ending in a probabilistic classifier w
 ``1`` is "error":
 
 - ``"lda"``: shrinkage LDA (Ledoit-Wolf) on the decimated epochs flattened to vectors;
-- ``"xdawn_ts"``: xDAWN-filtered covariances (pyRiemann), tangent-space mapping and an
-  L2-regularised logistic regression.
+- ``"xdawn2_ts"``, ``"xdawn4_ts"``: xDAWN-filtered covariances (pyRiemann) with 2 or 4
+  spatial filters per class, tangent-space mapping and an L2-regularised logistic regression.
+  Two filters suit few trials or few channels, four suit richer data; calibration tries both.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from decoder.errors import DecoderInputError
 
 #: Names accepted by :func:`make_classifier`.
-CLASSIFIERS = ("lda", "xdawn_ts")
+CLASSIFIERS = ("lda", "xdawn2_ts", "xdawn4_ts")
 
 
 class EpochVectorizer(TransformerMixin, BaseEstimator):
@@ -119,7 +120,7 @@ class ShrinkageLDA(ClassifierMixin, BaseEstimator):
         check_classification_targets(y)
         self.classes_, yi = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
-            raise ValueError("ShrinkageLDA needs samples of at least two classes")
+            raise ValueError("ShrinkageLDA needs at least two classes, got 1 class")
         counts = np.bincount(yi)
         means = np.array([X[yi == k].mean(axis=0) for k in range(len(self.classes_))])
         Xc = X - means[yi]
@@ -174,6 +175,7 @@ class ShrinkageLDA(ClassifierMixin, BaseEstimator):
         -------
         labels : ndarray, shape (n_samples,)
         """
+        check_is_fitted(self, "coef_")
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
 
@@ -182,7 +184,7 @@ def make_classifier(name: str, n_channels: int) -> Pipeline:
 
     Parameters
     ----------
-    name : {"lda", "xdawn_ts"}
+    name : {"lda", "xdawn2_ts", "xdawn4_ts"}
         Pipeline family.
     n_channels : int
         Channels per epoch (bounds the number of xDAWN filters).
@@ -203,7 +205,7 @@ def make_classifier(name: str, n_channels: int) -> Pipeline:
                 ("lda", CalibratedClassifierCV(lda, method="sigmoid", cv=3)),
             ]
         )
-    if name == "xdawn_ts":
+    if name in ("xdawn2_ts", "xdawn4_ts"):
         from pyriemann.estimation import XdawnCovariances
         from pyriemann.tangentspace import TangentSpace
 
@@ -212,7 +214,9 @@ def make_classifier(name: str, n_channels: int) -> Pipeline:
                 (
                     "xdawn",
                     XdawnCovariances(
-                        nfilter=min(4, n_channels), estimator="lwf", xdawn_estimator="lwf"
+                        nfilter=min(int(name[5]), n_channels),
+                        estimator="lwf",
+                        xdawn_estimator="lwf",
                     ),
                 ),
                 ("tangent", TangentSpace(metric="riemann")),

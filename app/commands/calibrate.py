@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_chain_arguments(parser)
     g = parser.add_argument_group("classifier")
     g.add_argument(
-        "--classifier", choices=("auto", "lda", "xdawn_ts"), default="auto",
+        "--classifier", choices=("auto", "lda", "xdawn2_ts", "xdawn4_ts"), default="auto",
         help="pipeline; auto picks by cross-validation (default)",
     )  # fmt: skip
     g.add_argument(

@@ -16,7 +16,7 @@ from decoder.online import Decision, OnlineDecoder
 def calibrated():
     rng = np.random.default_rng(7)
     raw = simulate_calibration_raw(150.0, rng, n_channels=16, sfreq=256.0)
-    model, _ = calibrate([raw], "error", "correct", classifier="xdawn_ts")
+    model, _ = calibrate([raw], "error", "correct", classifier="xdawn4_ts")
     test_raw = simulate_calibration_raw(60.0, np.random.default_rng(8), n_channels=16, sfreq=256.0)
     return model, test_raw
 

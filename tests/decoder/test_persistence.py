@@ -1,0 +1,105 @@
+"""Model files: skops round trip, refusal of foreign, truncated or tampered files."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+
+import numpy as np
+import pytest
+import skops.io as sio
+
+from app.synth.signal import simulate_calibration_raw
+from decoder.calibration import calibrate, evaluate
+from decoder.errors import DecoderInputError
+from decoder.persistence import FORMAT, FORMAT_VERSION, _digest, load_model, save_model
+
+
+@pytest.fixture(scope="module")
+def model_and_raw():
+    raw = simulate_calibration_raw(120.0, np.random.default_rng(5), n_channels=16, sfreq=256.0)
+    model, _ = calibrate([raw], "error", "correct", classifier="xdawn2_ts")
+    return model, raw
+
+
+def test_round_trip_keeps_predictions_and_metadata(model_and_raw, tmp_path):
+    model, raw = model_and_raw
+    path = save_model(model, tmp_path / "m.errp")
+    back = load_model(path)
+    assert back.metadata() == model.metadata()
+    X = np.random.default_rng(0).normal(0, 5, (7, len(model.epochs.picks), 52))
+    np.testing.assert_array_equal(back.p_error(X), model.p_error(X))
+    assert set(back.versions) >= {"mne", "scikit-learn", "pyriemann", "numpy"}
+    assert back.ch_names == raw.ch_names and back.sfreq == 256.0
+
+
+def _rewrite_member(src, dst, member, transform):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            zout.writestr(item, transform(data) if item.filename == member else data)
+
+
+def test_tampered_metadata_is_refused(model_and_raw, tmp_path):
+    model, _ = model_and_raw
+    good = save_model(model, tmp_path / "m.errp")
+    with zipfile.ZipFile(good) as z:
+        schema = z.read("schema.json")
+    assert b"threshold" in schema
+    bad = tmp_path / "edited.errp"
+    _rewrite_member(good, bad, "schema.json", lambda b: b.replace(b"threshold", b"threshOld"))
+    with pytest.raises(DecoderInputError, match="modified or damaged"):
+        load_model(bad)
+
+
+def test_truncated_and_foreign_files_are_refused(model_and_raw, tmp_path):
+    model, _ = model_and_raw
+    good = save_model(model, tmp_path / "m.errp")
+    data = good.read_bytes()
+    (tmp_path / "cut.errp").write_bytes(data[: len(data) // 2])
+    with pytest.raises(DecoderInputError, match="not an errp-irl model"):
+        load_model(tmp_path / "cut.errp")
+    (tmp_path / "p.errp").write_bytes(pickle.dumps({"format": FORMAT}))
+    with pytest.raises(DecoderInputError, match="not a skops archive"):
+        load_model(tmp_path / "p.errp")
+    sio.dump({"hello": 1}, tmp_path / "other.skops")
+    with pytest.raises(DecoderInputError, match="no errp-irl format tag"):
+        load_model(tmp_path / "other.skops")
+    with pytest.raises(DecoderInputError, match="not found"):
+        load_model(tmp_path / "absent.errp")
+
+
+def test_hostile_types_refused_without_executing(tmp_path):
+    """A file whose digest is right but whose pipeline needs os.system is never loaded."""
+    inner = sio.dumps({"payload": os.system})
+    meta = "{}"
+    bundle = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "metadata": meta,
+        "pipeline": inner,
+        "sha256": _digest(meta, inner),
+    }
+    sio.dump(bundle, tmp_path / "evil.errp")
+    with pytest.raises(DecoderInputError, match=r"outside the allow-list.*system"):
+        load_model(tmp_path / "evil.errp")
+    sio.dump({"format": FORMAT, "x": os.system}, tmp_path / "evil2.errp")
+    with pytest.raises(DecoderInputError, match="refused unloaded"):
+        load_model(tmp_path / "evil2.errp")
+
+
+def test_other_channels_or_rate_refused(model_and_raw):
+    model, raw = model_and_raw
+    with pytest.raises(DecoderInputError, match="sampled at 128 Hz but the model expects 256"):
+        evaluate(model, [raw.copy().resample(128.0, verbose=False)])
+    renamed = raw.copy().rename_channels({"Fz": "AFz"})
+    with pytest.raises(DecoderInputError, match="missing Fz; unexpected AFz"):
+        evaluate(model, [renamed])
+    last = raw.ch_names[-1]
+    fewer = raw.copy().drop_channels([last])
+    with pytest.raises(DecoderInputError, match=f"missing {last}"):
+        model.check_raw(fewer)
+    reordered = raw.copy().reorder_channels([*raw.ch_names[1:], raw.ch_names[0]])
+    with pytest.raises(DecoderInputError, match="another order"):
+        model.check_raw(reordered)
