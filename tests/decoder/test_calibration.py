@@ -1,0 +1,173 @@
+"""calibrate / evaluate end to end: synthetic subject, scores, CLI, real P300 data."""
+
+from __future__ import annotations
+
+import json
+
+import mne
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.synth.signal import simulate_calibration_raw
+from decoder.calibration import calibrate
+from decoder.dataset import marker_samples
+from decoder.metrics import auc_delong, choose_threshold, rates
+from decoder.online import OnlineDecoder
+from decoder.persistence import load_model
+
+
+def test_delong_interval_and_thresholds():
+    rng = np.random.default_rng(1)
+    y = np.r_[np.ones(60), np.zeros(240)].astype(int)
+    p = rng.normal(size=300) + 1.0 * y
+    auc, lo, hi = auc_delong(y, p)
+    # the Mann-Whitney AUC computed by brute force
+    brute = np.mean([(a > b) + 0.5 * (a == b) for a in p[y == 1] for b in p[y == 0]])
+    assert auc == pytest.approx(brute)
+    assert lo < auc < hi and 0.05 < hi - lo < 0.2
+    # bootstrap standard error agrees with DeLong's to within 20 %
+    boot = []
+    for _ in range(300):
+        i = rng.integers(0, 300, 300)
+        boot.append(auc_delong(y[i], p[i])[0])
+    assert (hi - lo) / (2 * 1.96) == pytest.approx(np.std(boot), rel=0.2)
+    t = choose_threshold(y, p)
+    assert rates(y, p, t)["balanced_accuracy"] >= rates(y, p, np.median(p))["balanced_accuracy"]
+    t90 = choose_threshold(y, p, target_specificity=0.9)
+    assert rates(y, p, t90)["specificity"] >= 0.9
+
+
+@pytest.fixture(scope="module")
+def synthetic_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("synth")
+    train = simulate_calibration_raw(600.0, np.random.default_rng(11))
+    test = simulate_calibration_raw(300.0, np.random.default_rng(12))
+    train.save(d / "train_raw.fif", verbose=False)
+    test.save(d / "test_raw.fif", verbose=False)
+    return d, test
+
+
+def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
+    d, test = synthetic_files
+    model_path = d / "subject.errp"
+    rc = main([
+        "calibrate", str(d / "train_raw.fif"), "--error-marker", "error",
+        "--correct-marker", "correct", "--out", str(model_path),
+    ])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "AUC" in out and "warning" not in out
+    summary = json.loads((d / "subject.errp.json").read_text())
+    assert summary["usable"] is True
+    assert summary["epochs"]["error"]["used"] > 50
+    assert {"auc", "auc_ci95", "balanced_accuracy", "sensitivity", "specificity"} <= set(summary)
+    assert (d / "subject.errp.png").stat().st_size > 10_000
+    rc = main(["evaluate", str(model_path), str(d / "test_raw.fif"), "--out", str(d / "ev.json")])
+    assert rc == 0
+    ev = json.loads((d / "ev.json").read_text())
+    assert {"auc", "balanced_accuracy", "sensitivity", "specificity", "epochs", "rejected"} <= set(
+        ev
+    )
+
+    # The online decoder on the held-out recording: the requirement is AUC >= 0.85.
+    model = load_model(model_path)
+    dec = OnlineDecoder(model)
+    data, sfreq = test.get_data() * 1e6, test.info["sfreq"]
+    truth = {}
+    for label in ("error", "correct"):
+        for s in marker_samples(test, label):
+            dec.add_marker(int(s), s / sfreq)
+            truth[int(s)] = int(label == "error")
+    decisions = []
+    for a in range(0, data.shape[1], 64):
+        dec.push(data[:, a : a + 64], np.arange(a, min(a + 64, data.shape[1])) / sfreq)
+        decisions += dec.poll()
+    decided = [x for x in decisions if x.p_error is not None]
+    assert len(decided) == len(truth) - ev["rejected"]["error"] - ev["rejected"]["correct"]
+    y = np.array([truth[x.move_id] for x in decided])
+    p = np.array([x.p_error for x in decided])
+    online_auc = auc_delong(y, p)[0]
+    assert online_auc == pytest.approx(ev["auc"], abs=1e-9)
+    assert online_auc >= 0.85
+
+
+def test_chance_data_is_flagged_unusable():
+    raws = [
+        simulate_calibration_raw(150.0, np.random.default_rng(s), n_channels=16, sfreq=256.0,
+                                 snr=0.0)
+        for s in (1, 2)
+    ]  # fmt: skip
+    model, report = calibrate(raws, "error", "correct", classifier="xdawn2_ts")
+    assert report["usable"] is False
+    assert report["auc_ci95"][0] < 0.5 < report["auc_ci95"][1]
+    assert "not usable" in report["warning"]
+    assert report["cv"] == "leave-one-recording-out"
+    assert model.metrics["usable"] is False
+
+
+def test_cli_bad_input_one_line(synthetic_files, tmp_path, capsys):
+    d, _ = synthetic_files
+    rc = main([
+        "calibrate", str(d / "test_raw.fif"), "--error-marker", "2", "--correct-marker", "1",
+        "--out", str(tmp_path / "m.errp"),
+    ])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "no error marker '2'" in err
+    (tmp_path / "fake.errp").write_text("not a model")
+    rc = main(["evaluate", str(tmp_path / "fake.errp"), str(d / "test_raw.fif"), "--out", "x"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "not an errp-irl model" in err and err.count("\n") == 1
+
+
+def _subject1(shared_data):
+    files = sorted((shared_data / "eeg-notebooks-p300" / "subject1-session1").glob("*.csv"))
+    assert len(files) == 6
+    return files
+
+
+@pytest.mark.realdata
+def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_path, capsys):
+    files = _subject1(shared_data)
+    model_path = tmp_path / "s1.errp"
+    rc = main([
+        "calibrate", *map(str, files[:5]), "--error-marker", "2", "--correct-marker", "1",
+        "--out", str(model_path),
+    ])  # fmt: skip
+    assert rc == 0
+    summary = json.loads((tmp_path / "s1.errp.json").read_text())
+    assert summary["cv"] == "leave-one-recording-out"
+    assert summary["auc"] > 0.7 and summary["usable"]
+    model = load_model(model_path)
+    assert model.ch_names == ["TP9", "AF7", "AF8", "TP10", "Right AUX"]
+    assert model.epochs.picks == ("TP9", "AF7", "AF8", "TP10")  # Right AUX is not EEG
+    rc = main(["evaluate", str(model_path), str(files[5]), "--out", str(tmp_path / "e.json")])
+    assert rc == 0
+    ev = json.loads((tmp_path / "e.json").read_text())
+    assert ev["auc"] > 0.68
+    assert ev["epochs"]["error"] + ev["epochs"]["correct"] > 150
+
+
+@pytest.mark.realdata
+def test_real_p300_beats_plain_lda(shared_data):
+    """Our default chain beats plain shrinkage LDA, leave-one-recording-out, same epochs."""
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.pipeline import make_pipeline
+
+    from decoder.calibration import read_all
+    from decoder.classifiers import EpochVectorizer, p_error
+    from decoder.dataset import extract_epochs
+    from decoder.epochs import EpochSettings
+    from decoder.preprocessing import FilterSettings
+
+    raws = read_all(_subject1(shared_data))
+    es = extract_epochs(raws, FilterSettings(), EpochSettings(), "2", "1")
+    p_peer = np.zeros(len(es.y))
+    for g in np.unique(es.groups):
+        tr, te = es.groups != g, es.groups == g
+        plain = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
+        lda = make_pipeline(EpochVectorizer(), plain)
+        p_peer[te] = p_error(lda.fit(es.X[tr], es.y[tr]), es.X[te])
+    _, report = calibrate(raws, "2", "1")
+    assert report["auc"] > auc_delong(es.y, p_peer)[0] + 0.03
+    assert isinstance(raws[0], mne.io.BaseRaw)
