@@ -308,6 +308,15 @@ def summarize(
     return out
 
 
+def display_name(c: dict) -> str:
+    """``No ErrP``, ``ErrP 90%`` or ``ErrP sens 70% / spec 90%`` for a condition summary."""
+    if c["errp"] == "none":
+        return "No ErrP"
+    if c["sensitivity"] == c["specificity"]:
+        return f"ErrP {c['sensitivity']:.0%}"
+    return f"ErrP sens {c['sensitivity']:.0%} / spec {c['specificity']:.0%}"
+
+
 def _fmt(v: float | None, digits: int = 2) -> str:
     return "—" if v is None else f"{v:,.{digits}f}"
 
@@ -331,7 +340,7 @@ def markdown_table(summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for c in summary["conditions"]:
-        label = "No ErrP" if c["errp"] == "none" else f"ErrP {c['errp']}"
+        label = display_name(c)
         weights = ", ".join(f"{n} {w:+.3f}" for n, w in c["top_weights"])
         lines.append(
             f"| {label} | {c['converged']}/{c['runs']} | {_fmt(c['iterations_mean'])} | "
@@ -374,7 +383,7 @@ def plot_convergence(summary: dict, records: dict[str, list[dict]], path: str | 
         a = np.array([h + [h[-1]] * (n - len(h)) for h in hist])
         m, s = a.mean(axis=0), a.std(axis=0)
         x = np.arange(1, n + 1)
-        name = "No ErrP" if label == "none" else f"ErrP {label}"
+        name = display_name(c)
         line = ax.plot(x, m, label=f"{name} ({c['converged']}/{c['runs']} converged)")[0]
         ax.fill_between(x, np.maximum(m - s, 0), m + s, color=line.get_color(), alpha=0.2)
     ax.set_xscale("log")
