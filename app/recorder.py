@@ -1,0 +1,300 @@
+"""Record every stream of a session to one XDF file while it runs (crash-safe).
+
+:class:`Recorder` discovers the streams to record (exact names, a name pattern, source ids
+or types), opens one inlet per stream, and in one worker thread pulls every inlet and writes
+what arrived to an :class:`~app.xdf_writer.XdfWriter`, flushing to the kernel every
+``flush_interval`` seconds (0.5 s by default): a SIGKILL loses at most that much, and the
+file always ends on a chunk boundary so pyxdf, :func:`decoder.readers.read_recording` and
+``errp-irl replay`` read it. Like LabRecorder, timestamps are stored as sent (source
+clock) together with clock-offset chunks every few seconds; XDF readers apply them.
+
+Streams that appear later (the agent's markers after the EEG) are picked up while
+recording; a stream that disappears and comes back is resumed by liblsl (``recover=True``).
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pylsl
+
+from app.errors import UserError
+from app.xdf_writer import NUMERIC_FORMATS, XdfWriter
+
+_FORMAT_NAMES = {
+    pylsl.cf_float32: "float32",
+    pylsl.cf_double64: "double64",
+    pylsl.cf_string: "string",
+    pylsl.cf_int8: "int8",
+    pylsl.cf_int16: "int16",
+    pylsl.cf_int32: "int32",
+    pylsl.cf_int64: "int64",
+}
+
+
+@dataclass
+class RecordedStream:
+    """What has been recorded of one stream so far."""
+
+    stream_id: int
+    name: str
+    type: str
+    source_id: str
+    channel_format: str
+    n_channels: int
+    sfreq: float
+    n_samples: int = 0
+    first_timestamp: float | None = None
+    last_timestamp: float | None = None
+    offsets: list[tuple[float, float]] = field(default_factory=list)
+    inlet: pylsl.StreamInlet | None = field(default=None, repr=False)
+    next_offset: float = 0.0
+
+
+class Recorder:
+    """Crash-safe XDF recorder of LSL streams.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output ``.xdf`` file (created or overwritten).
+    names : iterable of str, optional
+        Exact stream names to record.
+    pattern : str, optional
+        Regular expression a stream name must match (``"^errp-irl"`` records a session).
+    source_ids : iterable of str, optional
+        Exact source ids to record.
+    types : iterable of str, optional
+        Restrict to these stream types (with any of the above).
+    flush_interval : float
+        Seconds between writes to disk (at most this much is lost on SIGKILL).
+    clock_offset_interval : float
+        Seconds between clock-offset measurements per stream.
+    discover_interval : float
+        Seconds between looks for new streams.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        names: Iterable[str] | None = None,
+        pattern: str | None = None,
+        source_ids: Iterable[str] | None = None,
+        types: Iterable[str] | None = None,
+        flush_interval: float = 0.5,
+        clock_offset_interval: float = 5.0,
+        discover_interval: float = 1.0,
+    ) -> None:
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".xdf":
+            raise UserError(f"the recorder writes XDF: name the file *.xdf, not {self.path.name}")
+        if not self.path.parent.is_dir():
+            raise UserError(f"folder {self.path.parent} does not exist: create it first")
+        self.names = set(names or ())
+        self.source_ids = set(source_ids or ())
+        self.types = set(types or ())
+        try:
+            self.pattern = re.compile(pattern) if pattern else None
+        except re.error as exc:
+            raise UserError(f"invalid stream name pattern {pattern!r}: {exc}") from None
+        if not (self.names or self.source_ids or self.pattern or self.types):
+            raise UserError("say what to record: stream names, a name pattern, ids or types")
+        self.flush_interval = flush_interval
+        self.clock_offset_interval = clock_offset_interval
+        self.discover_interval = discover_interval
+        self.streams: dict[int, RecordedStream] = {}
+        self._known: set[str] = set()
+        self._writer: XdfWriter | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._error: BaseException | None = None
+        self._lock = threading.Lock()
+        self._resolver: pylsl.ContinuousResolver | None = None
+        self._to_add: list[pylsl.StreamInfo] = []
+
+    # -- selection ---------------------------------------------------------------------
+    def wants(self, info: pylsl.StreamInfo) -> bool:
+        """Whether a stream is one this recorder records."""
+        if self.types and info.type() not in self.types:
+            return False
+        chosen = bool(self.names or self.source_ids or self.pattern)
+        if not chosen:
+            return True
+        return (
+            info.name() in self.names
+            or info.source_id() in self.source_ids
+            or (self.pattern is not None and self.pattern.search(info.name()) is not None)
+        )
+
+    @staticmethod
+    def _key(info: pylsl.StreamInfo) -> str:
+        return f"{info.source_id()}|{info.name()}|{info.hostname()}|{info.type()}"
+
+    # -- life cycle --------------------------------------------------------------------
+    def start(self) -> Recorder:
+        """Create the file and start recording (returns at once)."""
+        if self._thread is not None:
+            raise RuntimeError("the recorder is already running")
+        self._writer = XdfWriter(self.path)
+        self._resolver = pylsl.ContinuousResolver(forget_after=5.0)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="xdf-recorder", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Pull what is left, write the stream footers, close the file."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+            self._thread = None
+        self._resolver = None
+        self.check()
+
+    def __enter__(self) -> Recorder:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def check(self) -> None:
+        """Re-raise in the caller an exception that ended the worker."""
+        if self._error is not None:
+            raise RuntimeError(f"recorder of {self.path} failed: {self._error!r}") from (
+                self._error
+            )
+
+    @property
+    def running(self) -> bool:
+        """Whether the worker is recording."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def wait_for_streams(self, n: int, timeout: float) -> bool:
+        """Block until ``n`` streams are being recorded; False on timeout."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.check()
+            if len(self.streams) >= n:
+                return True
+            time.sleep(0.02)
+        return len(self.streams) >= n
+
+    def add(self, info: pylsl.StreamInfo) -> None:
+        """Record a resolved stream even if the selection would not pick it."""
+        with self._lock:
+            self._to_add.append(info)
+
+    def _open(self, info: pylsl.StreamInfo, writer: XdfWriter) -> None:
+        key = self._key(info)
+        if key in self._known:
+            return
+        inlet = pylsl.StreamInlet(info, max_buflen=360, recover=True, processing_flags=0)
+        inlet.open_stream(timeout=5.0)
+        full = inlet.info(timeout=5.0)
+        fmt = _FORMAT_NAMES.get(full.channel_format())
+        if fmt is None:
+            raise UserError(f"stream {full.name()!r} has an unsupported channel format")
+        sid = len(self.streams) + 1
+        writer.add_stream(sid, full.as_xml())
+        writer.flush()
+        self.streams[sid] = RecordedStream(
+            stream_id=sid,
+            name=full.name(),
+            type=full.type(),
+            source_id=full.source_id(),
+            channel_format=fmt,
+            n_channels=full.channel_count(),
+            sfreq=full.nominal_srate(),
+            inlet=inlet,
+        )
+        self._known.add(key)
+
+    # -- worker ------------------------------------------------------------------------
+    def _run(self) -> None:
+        writer = self._writer
+        assert writer is not None
+        try:
+            next_discover = 0.0
+            next_flush = time.monotonic() + self.flush_interval
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if now >= next_discover or self._to_add:
+                    self._discover(writer)
+                    next_discover = now + self.discover_interval
+                self._pull_all(writer)
+                if time.monotonic() >= next_flush:
+                    writer.flush()
+                    next_flush = time.monotonic() + self.flush_interval
+                self._stop.wait(0.02)
+            self._pull_all(writer)
+            for rec in self.streams.values():
+                if rec.first_timestamp is not None and rec.last_timestamp is not None:
+                    writer.write_footer(
+                        rec.stream_id,
+                        rec.first_timestamp,
+                        rec.last_timestamp,
+                        rec.n_samples,
+                        rec.offsets,
+                    )
+                if rec.inlet is not None:
+                    rec.inlet.close_stream()
+        except BaseException as exc:  # kept for the caller: no silent thread death
+            self._error = exc
+        finally:
+            writer.close()
+
+    def _discover(self, writer: XdfWriter) -> None:
+        assert self._resolver is not None
+        with self._lock:
+            candidates, self._to_add = self._to_add, []
+        candidates += [i for i in self._resolver.results() if self.wants(i)]
+        for info in candidates:
+            if self._key(info) not in self._known:
+                try:
+                    self._open(info, writer)
+                except (pylsl.util.TimeoutError, pylsl.util.LostError):
+                    continue  # gone again before we could open it; next round
+
+    def _pull_all(self, writer: XdfWriter) -> None:
+        now = time.monotonic()
+        for rec in list(self.streams.values()):
+            inlet = rec.inlet
+            assert inlet is not None
+            if now >= rec.next_offset:
+                try:
+                    offset = inlet.time_correction(timeout=0.2)
+                except (pylsl.util.TimeoutError, pylsl.util.LostError):
+                    pass
+                else:
+                    t = pylsl.local_clock()
+                    rec.offsets.append((t, offset))
+                    writer.write_clock_offset(rec.stream_id, t, offset)
+                rec.next_offset = now + self.clock_offset_interval
+            while True:
+                if rec.channel_format == "string":
+                    values, stamps = inlet.pull_chunk(timeout=0.0, max_samples=4096)
+                    if not stamps:
+                        break
+                    writer.write_strings(rec.stream_id, values, stamps)
+                    ts = np.asarray(stamps)
+                else:
+                    values, ts = inlet.pull_chunk(timeout=0.0, max_samples=8192, as_numpy=True)
+                    if len(ts) == 0:
+                        break
+                    writer.write_numeric(
+                        rec.stream_id,
+                        np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),
+                        ts,
+                        rec.channel_format,
+                    )
+                if rec.first_timestamp is None:
+                    rec.first_timestamp = float(ts[0])
+                rec.last_timestamp = float(ts[-1])
+                rec.n_samples += len(ts)

@@ -1,0 +1,115 @@
+"""The recorder: XDF that pyxdf and the decoder's reader open, even after kill -9."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pylsl
+import pytest
+import pyxdf
+
+from app.errors import UserError
+from app.recorder import Recorder
+from app.synth.subject import SyntheticSubject
+from decoder.readers import read_recording
+
+pytestmark = pytest.mark.lsl
+
+
+def _wait(cond, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return cond()
+
+
+def _subject(source_id: str) -> SyntheticSubject:
+    return SyntheticSubject(
+        np.random.default_rng(5),
+        name=f"rec-{source_id[-8:]}",
+        source_id=source_id,
+        open_loop=True,
+        interval=(0.3, 0.4),
+        n_channels=16,
+        index_channel=True,
+    )
+
+
+def _streams(path) -> dict[str, dict]:
+    streams, _ = pyxdf.load_xdf(str(path))
+    return {s["info"]["name"][0]: s for s in streams}
+
+
+def test_record_in_process_reads_back(tmp_path, source_id):
+    out = tmp_path / "session.xdf"
+    with _subject(source_id) as subject:
+        names = [subject.name, subject.truth_name]
+        with Recorder(out, names=names, flush_interval=0.2) as rec:
+            assert rec.wait_for_streams(2, timeout=10.0)
+            assert _wait(lambda: len(subject.truth) >= 6, 10.0)
+        n_recorded = {r.name: r.n_samples for r in rec.streams.values()}
+    streams = _streams(out)
+    eeg, truth = streams[subject.name], streams[subject.truth_name]
+    idx = eeg["time_series"][:, -1]
+    np.testing.assert_array_equal(idx, np.arange(idx[0], idx[0] + len(idx)))
+    assert len(idx) == n_recorded[subject.name] > 512
+    assert eeg["info"]["desc"][0]["channels"][0]["channel"][9]["label"] == ["FCz"]
+    assert int(eeg["footer"]["info"]["sample_count"][0]) == len(idx)
+    # markers: labels and timestamps as the subject published them
+    published = {e.timestamp: "error" if e.error else "correct" for e in subject.truth}
+    got = list(zip(truth["time_stamps"], truth["time_series"], strict=True))
+    assert len(got) >= 5
+    for t, (label,) in got:
+        nearest = min(published, key=lambda p: abs(p - t))
+        assert abs(nearest - t) < 1e-3 and published[nearest] == label
+    # the decoder's reader (and so MNE) reads it with the truth markers as annotations
+    raw = read_recording(out)
+    assert raw.ch_names[:2] == ["Fp1", "Fp2"] and raw.info["sfreq"] == 512.0
+    assert set(raw.annotations.description) <= {"error", "correct"}
+    assert len(raw.annotations) >= 4
+
+
+def test_kill_9_loses_at_most_the_last_second(tmp_path, source_id):
+    out = tmp_path / "killed.xdf"
+    with _subject(source_id) as subject:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "record", str(out), "--stream", subject.name,
+             "--stream", subject.truth_name],
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )  # fmt: skip
+        try:
+            assert _wait(lambda: out.exists() and out.stat().st_size > 200_000, 30.0)
+            t_kill = pylsl.local_clock()
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == -signal.SIGKILL
+    streams = _streams(out)  # no footer, killed mid-run: still readable
+    eeg = streams[subject.name]
+    assert "footer" not in eeg
+    idx = eeg["time_series"][:, -1]
+    np.testing.assert_array_equal(idx, np.arange(idx[0], idx[0] + len(idx)))
+    assert eeg["time_stamps"][-1] > t_kill - 1.0
+    raw = read_recording(out)
+    assert raw.n_times == len(idx)
+    assert np.isfinite(raw.get_data()).all()
+
+
+def test_record_refuses_bad_arguments(tmp_path):
+    with pytest.raises(UserError, match=r"\*\.xdf"):
+        Recorder(tmp_path / "x.fif", names=["a"])
+    with pytest.raises(UserError, match="does not exist"):
+        Recorder(tmp_path / "nope" / "x.xdf", names=["a"])
+    with pytest.raises(UserError, match="pattern"):
+        Recorder(tmp_path / "x.xdf", pattern="(")
