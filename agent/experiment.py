@@ -349,13 +349,16 @@ def markdown_table(summary: dict) -> str:
         )
     tt = summary["ttest"]
     if tt.get("against"):
+        against = next(
+            display_name(c) for c in summary["conditions"] if c["label"] == tt["against"]
+        )
 
         def p(v: float | None) -> str:
             return "n/a" if v is None else f"{v:.1e}"
 
         lines += [
             "",
-            f"Welch t-test, ErrP {tt['against']} vs no ErrP: p = {p(tt['iterations_p'])} "
+            f"Welch t-test, {against} vs no ErrP: p = {p(tt['iterations_p'])} "
             f"({it_name}), {p(tt['timesteps_p'])} ({ts_name}).",
         ]
     return "\n".join(lines) + "\n"
