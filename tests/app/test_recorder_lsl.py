@@ -15,6 +15,7 @@ import pyxdf
 
 from app.errors import UserError
 from app.recorder import Recorder
+from app.replay import read_streams
 from app.synth.subject import SyntheticSubject
 from decoder.readers import read_recording
 
@@ -74,6 +75,11 @@ def test_record_in_process_reads_back(tmp_path, source_id):
     assert raw.ch_names[:2] == ["Fp1", "Fp2"] and raw.info["sfreq"] == 512.0
     assert set(raw.annotations.description) <= {"error", "correct"}
     assert len(raw.annotations) >= 4
+    # and errp-irl replay plays it back
+    replayed = {s.name: s for s in read_streams(out)}
+    assert set(replayed) == {subject.name, subject.truth_name}
+    np.testing.assert_array_equal(replayed[subject.name].data[:, -1], idx)
+    assert replayed[subject.name].ch_names[-1] == "sample_index"
 
 
 def test_kill_9_loses_at_most_the_last_second(tmp_path, source_id):
