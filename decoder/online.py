@@ -68,10 +68,11 @@ class OnlineDecoder:
         self.n_channels = len(model.ch_names)
         window = self.epocher.n_samples + abs(self.epocher.offset)
         self.capacity = max(int(buffer_seconds * self.sfreq), 2 * window)
-        self._data = np.zeros((self.n_channels, 2 * self.capacity))
-        self._ts = np.zeros(2 * self.capacity)
-        self._n = 0  # valid samples in the buffer
-        self._dropped = 0  # samples discarded from the front since the start
+        # A ring buffer: sample k (counted from the first pushed) lives at k % capacity, so a
+        # push never moves the history (copying 30 s of 64 channels costs milliseconds).
+        self._data = np.zeros((self.n_channels, self.capacity))
+        self._ts = np.zeros(self.capacity)
+        self._total = 0  # samples pushed since the start
         self._last_ts = -np.inf
         self._gap = gap_factor / self.sfreq
         self._pending: list[tuple[float, int]] = []  # (time, move_id), sorted by time
@@ -107,23 +108,28 @@ class OnlineDecoder:
         if ts[0] < self._last_ts or np.any(np.diff(ts) < 0):
             raise DecoderInputError("timestamps go backwards: push chunks in time order")
         y = self.filter.process(data)
-        n = ts.size
-        if n >= self.capacity:
-            # The chunk alone fills the buffer: keep its tail (the filter has seen it all).
-            self._dropped += self._n + n - self.capacity
-            y, ts = y[:, -self.capacity :], ts[-self.capacity :]
-            n, self._n = self.capacity, 0
-        elif self._n + n > self._ts.size:
-            keep = self.capacity - n
-            start = self._n - keep
-            self._data[:, :keep] = self._data[:, start : self._n]
-            self._ts[:keep] = self._ts[start : self._n]
-            self._dropped += start
-            self._n = keep
-        self._data[:, self._n : self._n + n] = y
-        self._ts[self._n : self._n + n] = ts
-        self._n += n
+        n, cap = ts.size, self.capacity
+        if n > cap:  # the chunk alone overfills the buffer: keep its tail
+            self._total += n - cap
+            y, ts, n = y[:, -cap:], ts[-cap:], cap
+        i = self._total % cap
+        first = min(n, cap - i)
+        self._data[:, i : i + first] = y[:, :first]
+        self._ts[i : i + first] = ts[:first]
+        if first < n:
+            self._data[:, : n - first] = y[:, first:]
+            self._ts[: n - first] = ts[first:]
+        self._total += n
         self._last_ts = float(ts[-1])
+
+    def _span(self, start: int, stop: int, data: bool = True) -> np.ndarray:
+        """Samples ``start:stop`` (absolute indices within the buffer), in time order."""
+        buf = self._data if data else self._ts
+        cap = self.capacity
+        a, b = start % cap, (stop - 1) % cap + 1
+        if stop - start <= cap - a:
+            return buf[..., a : a + (stop - start)]
+        return np.concatenate([buf[..., a:], buf[..., :b]], axis=-1)
 
     def add_marker(self, move_id: int, time: float) -> None:
         """Register a move marker at ``time`` (same clock as the sample timestamps)."""
@@ -156,24 +162,26 @@ class OnlineDecoder:
 
     def _try_decide(self, t: float, move_id: int) -> Decision | None:
         window_end = t + self.model.epochs.tmax
-        n = self._n
-        if n == 0 or self._ts[n - 1] < t:
+        total = self._total
+        oldest = max(0, total - self.capacity)
+        if total == 0 or self._last_ts < t:
             return None  # the sample nearest the marker may not have arrived yet
-        ts = self._ts[:n]
-        if t < ts[0] - 0.5 / self.sfreq:
+        ts_all = self._span(oldest, total, data=False)
+        if t < ts_all[0] - 0.5 / self.sfreq:
             return Decision(move_id, None, "late", t, window_end)
-        i = int(np.searchsorted(ts, t))
-        if i > 0 and (i == n or t - ts[i - 1] <= ts[i] - t):
+        i = int(np.searchsorted(ts_all, t))
+        if i > 0 and (i == ts_all.size or t - ts_all[i - 1] <= ts_all[i] - t):
             i -= 1
-        start = self.epocher.start_index(i)
+        start = self.epocher.start_index(oldest + i)
         stop = start + self.epocher.n_samples
-        if stop > n:
+        if stop > total:
             return None
-        if start < 0:
+        if start < oldest:
             return Decision(move_id, None, "late", t, window_end)
-        if stop - start > 1 and np.max(np.diff(ts[start:stop])) > self._gap:
+        ts = ts_all[start - oldest : stop - oldest]
+        if ts.size > 1 and np.max(np.diff(ts)) > self._gap:
             return Decision(move_id, None, "gap", t, window_end)
-        epoch, rejected = self.epocher.cut(self._data[:, start:stop])
+        epoch, rejected = self.epocher.cut(self._span(start, stop))
         if rejected:
             return Decision(move_id, None, "rejected: amplitude", t, window_end)
         p = float(self.model.p_error(epoch[None])[0])
