@@ -275,7 +275,8 @@ class SyntheticSubject:
                 inlet.open_stream(timeout=5.0)
                 self.connected_to_agent.set()
             try:
-                texts, stamps = inlet.pull_chunk(timeout=0.1)
+                # min_samples=1: wake as soon as a move arrives (not at the timeout)
+                texts, stamps = inlet.pull_chunk(timeout=0.1, min_samples=1)
             except pylsl.util.LostError:
                 inlet = None
                 self.connected_to_agent.clear()
