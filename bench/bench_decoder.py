@@ -4,6 +4,7 @@ Run by hand (not a test)::
 
     python bench/bench_decoder.py            # full: includes calibration on 1 h of 64-ch data
     python bench/bench_decoder.py --quick    # 10 min of data for calibration
+    python bench/bench_decoder.py --realdata # cross-recording AUC on ../shared/data P300 sets
 
 Prints medians and 99th percentiles, and the ratio of our causal chain against MNE's offline
 ``Raw.filter`` on the same data in the same run.
@@ -77,10 +78,70 @@ def bench_mne_filter(raw, **kwargs) -> float:
     return (raw.n_times / SFREQ) / (time.perf_counter() - t0)
 
 
+REAL = {
+    "subject1 session1": "subject1-session1",
+    "subject2 session1": "subject2/session1",
+    "subject2 session2": "subject2/session2",
+}
+
+
+def realdata() -> None:
+    """Leave-one-recording-out AUC per subject: our calibration vs plain shrinkage LDA."""
+    from pathlib import Path
+
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.pipeline import make_pipeline
+
+    from decoder.calibration import evaluate, read_all
+    from decoder.classifiers import EpochVectorizer, p_error
+    from decoder.dataset import extract_epochs
+    from decoder.epochs import EpochSettings
+    from decoder.metrics import auc_delong
+
+    root = Path(__file__).resolve().parents[2] / "shared" / "data" / "eeg-notebooks-p300"
+    for label, sub in REAL.items():
+        files = sorted((root / sub).glob("*.csv"))
+        raws = read_all(files)
+        line = [f"{label} ({len(files)} files)"]
+        for band in ((0.1, 25.0), (1.0, 12.0)):
+            es = extract_epochs(raws, FilterSettings(*band), EpochSettings(), "2", "1")
+            p = np.zeros(len(es.y))
+            for g in np.unique(es.groups):
+                tr, te = es.groups != g, es.groups == g
+                lda = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
+                clf = make_pipeline(EpochVectorizer(), lda).fit(es.X[tr], es.y[tr])
+                p[te] = p_error(clf, es.X[te])
+            line.append(f"plain LDA {band[0]}-{band[1]} Hz {auc_delong(es.y, p)[0]:.3f}")
+        for choose, bands in (("defaults", None), ("--choose-band", "auto")):
+            # Nested: calibration (with its own inner choice) never sees the held-out file.
+            y_all, p_all, per_file, chosen = [], [], [], []
+            t0 = time.perf_counter()
+            for k in range(len(raws)):
+                train = [r for i, r in enumerate(raws) if i != k]
+                model, _ = calibrate(train, "2", "1", bands=bands)
+                held = extract_epochs([raws[k]], model.filter, model.epochs, "2", "1")
+                pk = model.p_error(held.X)
+                y_all.append(held.y)
+                p_all.append(pk)
+                per_file.append(evaluate(model, [raws[k]])["auc"])
+                chosen.append(f"{model.classifier}@{model.filter.l_freq}-{model.filter.h_freq}")
+            auc, lo, hi = auc_delong(np.concatenate(y_all), np.concatenate(p_all))
+            line.append(
+                f"ours {choose}: pooled {auc:.3f} [{lo:.3f}, {hi:.3f}], per-file mean "
+                f"{np.mean(per_file):.3f} (min {np.min(per_file):.3f}), "
+                f"chose {sorted(set(chosen))} ({time.perf_counter() - t0:.0f} s)"
+            )
+        print("\n  ".join(line), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 min instead of 1 h")
+    parser.add_argument("--realdata", action="store_true", help="P300 cross-recording figures")
     args = parser.parse_args()
+    if args.realdata:
+        realdata()
+        return
     rng = np.random.default_rng(2026)
     print(f"MNE {mne.__version__}; {N_CH} channels at {SFREQ:g} Hz")
 

@@ -41,13 +41,29 @@ class EpochSet:
     picks: list[str]
 
 
+def _as_number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def marker_matches(description: str, marker: str) -> bool:
+    """Same text, or the same number (``"2"`` matches ``"2.0"``)."""
+    if description == marker:
+        return True
+    a, b = _as_number(description), _as_number(marker)
+    return a is not None and b is not None and a == b
+
+
 def marker_samples(raw: mne.io.BaseRaw, marker: str) -> np.ndarray:
-    """Sample index (from the first sample) of every annotation whose description is ``marker``."""
+    """Sample index (from the first sample) of every annotation matching ``marker``."""
     ann = raw.annotations
     onset = np.asarray(ann.onset, dtype=np.float64)
     if ann.orig_time is not None:
         onset = onset - raw.first_time
-    sel = np.array([d == marker for d in ann.description], dtype=bool)
+    marker = str(marker)
+    sel = np.array([marker_matches(str(d), marker) for d in ann.description], dtype=bool)
     return np.round(onset[sel] * raw.info["sfreq"]).astype(int)
 
 
@@ -82,7 +98,7 @@ def extract_epochs(
     -------
     epochs : EpochSet
     """
-    if str(error_marker) == str(correct_marker):
+    if marker_matches(str(error_marker), str(correct_marker)):
         raise DecoderInputError("--error-marker and --correct-marker must differ")
     Xs, ys, gs = [], [], []
     counts = {

@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         f"(amplitude): {n['error']['rejected']} error, {n['correct']['rejected']} correct"
     )
     print(
-        f"{report['classifier']} {fs.l_freq}-{report['filter']['h_freq']} Hz, "
+        f"{report['classifier']} {report['filter']['l_freq']}-{report['filter']['h_freq']} Hz, "
         f"{report['cv']} CV: AUC {report['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], "
         f"balanced accuracy {report['balanced_accuracy']:.3f}, sensitivity "
         f"{report['sensitivity']:.3f}, specificity {report['specificity']:.3f} "

@@ -87,3 +87,15 @@ def test_baseline_and_bad_settings():
         Epocher(EpochSettings(picks=("Oz",)), ["Fz"], SFREQ, np.ones(1, bool))
     with pytest.raises(DecoderInputError, match=r"no error marker 'S 1'.*'error', 'correct'"):
         extract_epochs([raw], NO_FILTER, EpochSettings(), "S 1", "correct")
+
+
+def test_markers_match_as_text_or_number():
+    from decoder.dataset import marker_matches
+
+    assert marker_matches("2", "2.0") and marker_matches("error", "error")
+    assert not marker_matches("2", "1") and not marker_matches("error", "Error")
+    raw = _raw(["Fz", "Cz"], [2.0, 4.0, 6.0], ["2", "1", "2.0"])
+    es = extract_epochs([raw], NO_FILTER, EpochSettings(), "2", "1")
+    assert es.counts["error"]["markers"] == 2
+    with pytest.raises(DecoderInputError, match="must differ"):
+        extract_epochs([raw], NO_FILTER, EpochSettings(), "2", "2.0")
