@@ -32,6 +32,9 @@ class StreamsConfig:
     def agent(self) -> str:
         return f"{self.prefix}-agent"
 
+    def labels(self) -> str:
+        return f"{self.prefix}-labels"
+
 
 @dataclass(frozen=True)
 class MontageConfig:
@@ -64,6 +67,7 @@ class PacingConfig:
 
     move_interval: float = 1.5
     iteration_pause: float = 1.5
+    lead_in: float = 3.0  # before the first move (filter settling)
     speed: float = 1.0  # timeline speed (> 1 only with the synthetic subject)
 
 

@@ -35,6 +35,11 @@ UNDECODED_REASONS = (
 )
 
 
+#: Labels of scripted calibration moves on the labels stream.
+SCRIPTED_ERROR = "scripted-error"
+SCRIPTED_CORRECT = "scripted-correct"
+
+
 @dataclass(frozen=True, slots=True)
 class Pacing:
     """Timing of a session, in timeline seconds.
@@ -50,6 +55,9 @@ class Pacing:
         undecodable.
     iteration_pause : float
         Pause between the last move of a rollout and the first of the next one.
+    lead_in : float
+        Time between the session's start and its first move (lets the causal filter settle
+        and every listener, recorder included, catch up).
     expect_decisions : bool
         ``False`` when no decoder runs (a calibration block recorded for a first model):
         each move then ends at its window's end as undecoded with reason ``"no-decoder"``.
@@ -59,6 +67,7 @@ class Pacing:
     window_end: float = 0.8
     decision_timeout: float = 1.0
     iteration_pause: float = 1.5
+    lead_in: float = 3.0
     expect_decisions: bool = True
 
     def __post_init__(self) -> None:
@@ -130,6 +139,10 @@ class SessionCore:
         ``log(event_dict)`` receives every event (moves, decisions, iterations, status).
     first_move_id : int
         Id of the first move (a later session of the same run continues the numbering).
+    send_label : callable, optional
+        ``send_label(text, timestamp)`` publishes a scripted move's label
+        (``"scripted-error"`` / ``"scripted-correct"``) at its marker's timestamp, so a
+        person's calibration recording carries its class labels.
     """
 
     def __init__(
@@ -143,12 +156,14 @@ class SessionCore:
         demonstration: list[tuple[int, int]] | None = None,
         log: Callable[[dict[str, Any]], None] | None = None,
         first_move_id: int = 0,
+        send_label: Callable[[str, float], None] | None = None,
     ) -> None:
         self.world = world
         self.planner = planner
         self.pacing = pacing
         self.mode = mode
         self._send = send_move
+        self._send_label = send_label
         self._log = log or (lambda event: None)
         self.demonstration = list(demonstration or [])
         self.moves: dict[int, MoveRecord] = {}
@@ -179,7 +194,7 @@ class SessionCore:
                 return
             self.started_at = now
             self._set_status(now, "running", f"{self.mode} session started")
-            self._next_move_time = now
+            self._next_move_time = now + self.pacing.lead_in
 
     def pause(self, now: float, paused: bool = True) -> None:
         """Pause (or resume) showing moves at the user's request."""
@@ -346,6 +361,9 @@ class SessionCore:
         scripted = getattr(self.planner, "is_scripted_error", None)
         if scripted is not None:
             rec.scripted_error = bool(scripted(state, action))
+            if self._send_label is not None:
+                label = SCRIPTED_ERROR if rec.scripted_error else SCRIPTED_CORRECT
+                self._send_label(label, t0)
         self.moves[move_id] = rec
         ro.move_ids.append(move_id)
         self._agent_xy = self.world.coords(next_state)

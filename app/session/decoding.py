@@ -48,6 +48,14 @@ class EEGFeed(Protocol):
         """The last ``seconds`` of samples: ``(timestamps (n,), data (n_channels, n))``."""
         ...
 
+    def wait(self, timeout: float) -> bool:
+        """Block until new samples arrive or ``timeout`` wall seconds pass."""
+        ...
+
+    def check(self) -> None:
+        """Re-raise an error of the acquisition."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class PublishedDecision:
@@ -128,6 +136,14 @@ class DecoderService:
         self._error: BaseException | None = None
         self._lock = threading.Lock()
         self.decision_cost_ms: list[float] = []
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        # The classifier's first call pays for lazy imports and allocations (~1 s wall on a
+        # busy machine): pay it now, not on the session's first move.
+        epocher = self.decoder.epocher
+        epoch, _ = epocher.cut(np.zeros((len(self.model.ch_names), epocher.n_samples)))
+        self.model.p_error(epoch[None])
 
     # -- lifecycle ---------------------------------------------------------------------------
     def connect(self, timeout: float = 10.0) -> None:
@@ -152,9 +168,10 @@ class DecoderService:
             self._inlet.close_stream()
 
     def check(self) -> None:
-        """Re-raise an error the worker died of."""
+        """Re-raise an error the worker (or the acquisition) died of."""
         if self._error is not None:
             raise self._error
+        self.feed.check()
 
     @property
     def alive(self) -> bool:
@@ -199,7 +216,8 @@ class DecoderService:
         try:
             while not self._stop.is_set():
                 if self.step() == 0:
-                    # 1 ms wall: a decision waits at most this long after its last sample.
-                    time.sleep(0.001)
+                    # Woken by the next EEG chunk: a decision is taken as soon as the
+                    # samples that end its window are in.
+                    self.feed.wait(0.005)
         except BaseException as exc:  # handed to the caller by check()
             self._error = exc

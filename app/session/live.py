@@ -12,6 +12,7 @@ config names and writes its folder::
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import time
@@ -44,6 +45,7 @@ class SessionResult:
     out: Path
     recording: Path | None
     core: SessionCore
+    raw: Any | None = None  # calibration: the block's EEG with class labels (mne Raw)
 
 
 def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration:
@@ -100,6 +102,7 @@ class SessionStreams:
             moves_stream=s.moves(),
             errp_stream=s.errp(),
             agent_stream=s.agent(),
+            labels_stream=s.labels(),
             source_id=s.prefix,
             decision_timeout=config.decoder.decision_timeout,
         )
@@ -112,18 +115,33 @@ def _open_feed(config: SessionConfig, clock: StreamClock):
     from app.session.feeds import ReceiverFeed
 
     receiver = StreamReceiver(
-        name=config.streams.eeg, timeout=config.streams.resolve_timeout, buffer_seconds=60.0
+        name=config.streams.eeg,
+        bufsize=60.0,
+        timeout=config.streams.resolve_timeout,
+        clock=clock,
     )
-    receiver.start()
+    receiver.connect()
     return receiver, ReceiverFeed(receiver, clock)
 
 
 def _start_recorder(path: Path, names: list[str], timeout: float):
-    """Record the named streams to ``path`` (XDF) with the streams issue's recorder."""
-    from app.recorder import Recorder
+    """Record the named streams to ``path`` (XDF) with the streams issue's recorder.
 
-    recorder = Recorder(path, names=names, timeout=timeout)
-    recorder.start()
+    Returns ``None`` (and logs a warning) when the recorder is not available.
+    """
+    try:
+        from app.recorder import Recorder
+    except ImportError:
+        logger.warning("app.recorder is not available: the session is not recorded")
+        return None
+    recorder = Recorder(path, names=names).start()
+    # Every stream must be in the file before the first move is shown.
+    if not recorder.wait_for_streams(len(names), timeout):
+        missing = sorted(set(names) - {s.name for s in recorder.streams.values()})
+        recorder.stop()
+        raise UserError(
+            f"the recorder did not find the streams {', '.join(missing)} within {timeout:g} s"
+        )
     return recorder
 
 
@@ -140,6 +158,7 @@ def run_session(
     rng: np.random.Generator,
     max_timeline_seconds: float | None = None,
     window: Any | None = None,
+    on_start: Any | None = None,
 ) -> SessionResult:
     """Run one live session to its end and write its folder.
 
@@ -161,6 +180,12 @@ def run_session(
         Show the session window (Qt main loop in this thread, session in a worker).
     rng : numpy.random.Generator
         The agent's / the script's randomness.
+    max_timeline_seconds : float, optional
+        End the session (moves still pending count as undecoded) after this long.
+    window : app.gui.window.SessionWindow, optional
+        Reuse this window (the demo shows both of its phases in one).
+    on_start : callable, optional
+        Called just before the first move.
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
@@ -175,6 +200,7 @@ def run_session(
         window_end=window_end,
         decision_timeout=config.decoder.decision_timeout,
         iteration_pause=config.pacing.iteration_pause,
+        lead_in=config.pacing.lead_in,
         expect_decisions=model is not None,
     )
     planner = make_planner(config, mode, world, demo, rng, threshold)
@@ -189,8 +215,12 @@ def run_session(
         demonstration=list(demo.pairs),
         log=log,
         first_move_id=streams.next_move_id,
+        send_label=source.send_label if mode == "calibration" else None,
     )
+    from app.session.feeds import BlockCapture, ReceiverFeed
+
     receiver, feed = _open_feed(config, clock)
+    capture = BlockCapture(ReceiverFeed(receiver, clock)) if mode == "calibration" else None
     decoder = None
     recorder = None
     truth = None
@@ -213,6 +243,8 @@ def run_session(
             truth = open_truth_inlet(truth_stream, config.streams.resolve_timeout)
         if recording is not None:
             names = [config.streams.eeg, config.streams.moves(), config.streams.agent()]
+            if mode == "calibration":
+                names.append(config.streams.labels())
             if truth_stream:
                 names.append(truth_stream)
             if decoder is not None:
@@ -225,22 +257,33 @@ def run_session(
             decoder=decoder,
             feed=feed,
             truth=truth,
+            capture=capture,
             scope_channels=tuple(config.montage.scope),
         )
+        # Everything built so far lives for the whole session: keep the garbage collector
+        # from rescanning it (a full collection would stall decisions by tens of ms).
+        gc.collect()
+        gc.freeze()
         wall0 = time.perf_counter()
+        if on_start is not None:
+            on_start()
         if gui:
             _run_with_gui(runner, window)
         else:
             runner.run(max_timeline_seconds)
         wall = time.perf_counter() - wall0
     finally:
+        gc.unfreeze()
         streams.next_move_id = core.next_move_id
         if decoder is not None:
             decoder.stop()
         if recorder is not None:
             recorder.stop()
-        receiver.stop()
-        source.close()
+        raw = None
+        if capture is not None and core.records():
+            raw = capture.to_raw(calibration_events(core))
+        receiver.disconnect()
+        source.disconnect()
         log.close()
     extra: dict[str, Any] = {"trajectory": config.task.trajectory}
     if decoder is not None and decoder.decision_cost_ms:
@@ -250,7 +293,22 @@ def run_session(
     )
     write_summary(out / "summary.json", summary)
     plot_session(core, out / "session.png")
-    return SessionResult(summary, out, recording, core)
+    if recorder is None:
+        recording = None
+    return SessionResult(summary, out, recording, core, raw)
+
+
+def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
+    """``(marker time, "error"|"correct")`` per move: the subject's truth when known, else the
+    script's label."""
+    from app.markers import CORRECT_LABEL, ERROR_LABEL
+
+    out = []
+    for r in core.records():
+        err = r.truth if r.truth is not None else r.scripted_error
+        if err is not None:
+            out.append((r.marker_time, ERROR_LABEL if err else CORRECT_LABEL))
+    return out
 
 
 def _run_with_gui(runner: SessionRunner, window: Any | None) -> None:

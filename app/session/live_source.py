@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,6 +92,7 @@ class LiveErrPSource:
         moves_stream: str = "errp-irl-moves",
         errp_stream: str = "errp-irl-errp",
         agent_stream: str | None = "errp-irl-agent",
+        labels_stream: str | None = "errp-irl-labels",
         source_id: str = "errp-irl",
         decision_timeout: float = 2.0,
         phase: str = "online",
@@ -103,6 +105,11 @@ class LiveErrPSource:
         self._moves = marker_outlet(moves_stream, f"{source_id}-moves")
         self._agent = (
             marker_outlet(agent_stream, f"{source_id}-agent") if agent_stream is not None else None
+        )
+        self._labels = (
+            marker_outlet(labels_stream, f"{source_id}-labels")
+            if labels_stream is not None
+            else None
         )
         self._inlet: pylsl.StreamInlet | None = None
         self._sent: dict[int, float] = {}
@@ -126,6 +133,11 @@ class LiveErrPSource:
         self._sent[marker.move_id] = t
         return t
 
+    def send_label(self, text: str, timestamp: float) -> None:
+        """Publish a scripted move's class label, stamped like its move marker."""
+        if self._labels is not None:
+            self._labels.push_sample([text], timestamp)
+
     def publish_event(self, event: dict[str, Any]) -> None:
         """Publish an agent event (IRL iteration, session state) on the agent stream."""
         if self._agent is not None:
@@ -140,8 +152,9 @@ class LiveErrPSource:
         The first sample is waited for with ``pull_sample`` (woken by its arrival, not
         polled), so a decision reaches the agent as soon as LSL delivers it.
         """
-        if self._inlet is None:
-            raise RuntimeError("call connect() before waiting for decisions")
+        if self._inlet is None:  # no decoder (a first calibration block): just wait
+            time.sleep(max(0.0, timeout))
+            return []
         out: list[ReceivedDecision] = []
         sample, ts = self._inlet.pull_sample(timeout=max(0.0, timeout))
         while sample is not None:
@@ -172,8 +185,8 @@ class LiveErrPSource:
                 self._early[d.move_id] = d
         return self._early.pop(move.move_id).p_error
 
-    def close(self) -> None:
-        """Close the inlet; the outlets vanish when the object is collected."""
+    def disconnect(self) -> None:
+        """Close the ErrP inlet (a new decoder's outlet is resolved by :meth:`connect`)."""
         if self._inlet is not None:
             self._inlet.close_stream()
             self._inlet = None

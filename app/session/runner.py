@@ -22,6 +22,7 @@ from app.clock import StreamClock
 from app.markers import ERROR_LABEL, MARKER_TYPE
 from app.session.core import SessionCore
 from app.session.decoding import DecoderService, EEGFeed
+from app.session.feeds import BlockCapture
 from app.session.live_source import LiveErrPSource
 from app.session.state import SessionSnapshot
 
@@ -30,7 +31,7 @@ class EventLog:
     """JSON-lines agent log, flushed per line so a crash loses nothing already logged."""
 
     def __init__(self, path: Path | None, source: LiveErrPSource | None = None) -> None:
-        self._file: IO[str] | None = path.open("a", encoding="utf-8") if path else None
+        self._file: IO[str] | None = path.open("w", encoding="utf-8") if path else None
         self._source = source
         self._lock = threading.Lock()
         self.lines = 0
@@ -93,6 +94,8 @@ class SessionRunner:
         Defaults to the decoder's feed.
     truth : pylsl.StreamInlet, optional
         The synthetic subject's ground-truth markers.
+    capture : BlockCapture, optional
+        Keeps the block's EEG in memory (calibration on it right after the block).
     scope_channels : list of str
         Channels shown in the GUI's scope.
     """
@@ -106,6 +109,7 @@ class SessionRunner:
         decoder: DecoderService | None = None,
         feed: EEGFeed | None = None,
         truth: pylsl.StreamInlet | None = None,
+        capture: BlockCapture | None = None,
         scope_channels: tuple[str, ...] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz"),
         scope_seconds: float = 5.0,
     ) -> None:
@@ -114,6 +118,7 @@ class SessionRunner:
         self.clock = clock
         self.decoder = decoder
         self.truth = truth
+        self.capture = capture
         self.scope_seconds = scope_seconds
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -165,6 +170,8 @@ class SessionRunner:
                     )
                 core.tick(now)
                 self._forward_truth()
+                if self.capture is not None:
+                    self.capture.step()
                 wait = core.next_event_time() - self.clock.now()
                 wall = min(max(self.clock.to_wall_seconds(wait), 0.0), 0.02)
                 for d in self.source.wait(wall):

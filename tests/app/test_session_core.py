@@ -24,7 +24,9 @@ def _calibration_core(rng: np.random.Generator, n_moves: int = 40):
         sent.append((marker, clock["now"]))
         return clock["now"]
 
-    core = SessionCore(world, planner, Pacing(), send, mode="calibration", demonstration=demo.pairs)
+    core = SessionCore(
+        world, planner, Pacing(lead_in=0.0), send, mode="calibration", demonstration=demo.pairs
+    )
     return core, sent, clock, planner
 
 

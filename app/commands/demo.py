@@ -1,0 +1,90 @@
+"""``errp-irl demo``: the closed loop on the built-in synthetic subject, no hardware, no files."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = (
+    "Closed-loop demo on the synthetic subject: scripted calibration block, decoder "
+    "calibration, then online IRL on trajectory 1 (GUI, or --headless)."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--headless", action="store_true", help="no window (CI, servers)")
+    parser.add_argument(
+        "--fast",
+        action="store_true",
+        help="run the whole loop on a timeline 4x faster than real time (same waveforms)",
+    )
+    parser.add_argument("--speed", type=float, default=None, help="explicit timeline speed")
+    parser.add_argument("--out", default="runs/demo", help="demo folder (default runs/demo)")
+    parser.add_argument("--config", default=None, help="TOML config (docs/session.example.toml)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
+    parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
+    parser.add_argument(
+        "--calibration-moves", type=int, default=None, help="moves of the calibration block (80)"
+    )
+    parser.add_argument("--channels", type=int, default=32, help="synthetic cap size (16-64)")
+    parser.add_argument(
+        "--snr",
+        type=float,
+        default=2.0,
+        help="synthetic ErrP strength (default 2: an easy subject; 1 = the synth's typical one)",
+    )
+    parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from pathlib import Path
+
+    from app.config import load_config, override
+    from app.errors import UserError
+    from app.session.demo import FAST_SPEED, run_demo
+
+    config = load_config(args.config)
+    if args.config is None:
+        config = override(config, task_calibration_moves=80, streams_prefix="errp-irl-demo")
+    config = override(
+        config,
+        seed=args.seed,
+        task_trajectory=args.trajectory,
+        task_calibration_moves=args.calibration_moves,
+        streams_prefix=args.prefix,
+    )
+    speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
+    if not speed > 0:
+        raise UserError(f"--speed must be > 0, got {speed}")
+    if not 16 <= args.channels <= 64:
+        raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
+    t0 = time.perf_counter()
+    out = Path(args.out)
+    summary = run_demo(
+        config,
+        out=out,
+        speed=speed,
+        gui=not args.headless,
+        n_channels=args.channels,
+        snr=args.snr,
+    )
+    cal = summary["calibration"]
+    keys = (
+        "moves",
+        "decoded_moves",
+        "undecoded_moves",
+        "online_auc",
+        "online_balanced_accuracy",
+        "irl_converged",
+        "irl_iterations",
+        "latency_ms_p50",
+        "latency_ms_p99",
+    )
+    print(
+        f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "
+        f"CV AUC {cal['cv_auc']:.3f} ({cal['classifier']})"
+    )
+    print(json.dumps({k: summary[k] for k in keys}, indent=2))
+    print(f"demo folder: {out} (summary.json); {time.perf_counter() - t0:.0f} s wall")
+    return 0

@@ -1,0 +1,261 @@
+"""The one-command demo: synthetic subject in closed loop, calibration block, online IRL.
+
+Everything runs on one :class:`~app.clock.StreamClock` shared by the synthetic subject and
+the session, so ``--fast`` compresses the whole loop without changing any waveform or
+latency in stream time (an ErrP still peaks 250 ms after its move, a move still lasts 1.5 s).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agent.gridworld import GridWorld
+from app.clock import StreamClock
+from app.config import SessionConfig
+from app.errors import UserError
+from app.markers import CORRECT_LABEL, ERROR_LABEL
+from app.session.live import SessionStreams, run_session
+from app.session.summary import write_summary
+
+logger = logging.getLogger(__name__)
+
+#: Timeline speed of ``--fast``.
+FAST_SPEED = 4.0
+
+
+def prompt_subject_class():
+    """:class:`~app.synth.subject.SyntheticSubject` that hears each move as soon as it is sent.
+
+    The streams issue's subject reads the moves stream with ``pull_chunk(timeout=0.1)``,
+    which liblsl only returns from when the timeout expires: a move is heard up to 100 ms
+    of wall time late, i.e. up to 400 ms of timeline at ``--fast``, and the part of its ErrP
+    that falls before that is lost (measured: median 200 ms, max 386 ms at speed 4). Waiting
+    with ``pull_sample`` wakes on arrival instead. Remove once ``app/synth/subject.py`` does so.
+    """
+    import pylsl
+
+    from app.markers import MARKER_TYPE, parse_move
+    from app.synth.subject import SyntheticSubject
+
+    class PromptSubject(SyntheticSubject):
+        def _run_moves(self) -> None:
+            model = self._error_model
+            inlet = None
+            while not self._stop.is_set():
+                if inlet is None:
+                    found = pylsl.resolve_bypred(
+                        f"name='{self.moves_stream}' and type='{MARKER_TYPE}'",
+                        minimum=1,
+                        timeout=0.5,
+                    )
+                    if not found:
+                        continue
+                    inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=True)
+                    inlet.open_stream(timeout=5.0)
+                    self.connected_to_agent.set()
+                try:
+                    sample, ts = inlet.pull_sample(timeout=0.1)
+                except pylsl.util.LostError:
+                    inlet = None
+                    self.connected_to_agent.clear()
+                    continue
+                if sample is None:
+                    continue
+                move = parse_move(sample[0])
+                if move is not None:
+                    self.add_move(float(ts), model.is_error(move.state, move.action), move.move_id)
+
+    return PromptSubject
+
+
+def _calibrate(result: Any, eeg_stream: str, out: Path) -> tuple[Any, dict[str, Any], str]:
+    """Calibrate on the block's recording (XDF) when there is one, else on its in-memory EEG."""
+    from decoder.calibration import calibrate
+    from decoder.persistence import save_model
+
+    source = "in-memory block"
+    raw = result.raw
+    if result.recording is not None and result.recording.is_file():
+        from decoder.readers import read_recording
+
+        raw = read_recording(result.recording, eeg_stream=eeg_stream)
+        source = str(result.recording)
+    if raw is None:
+        raise UserError("the calibration block recorded no EEG: check the EEG stream")
+    model, report = calibrate([raw], ERROR_LABEL, CORRECT_LABEL, names=[source])
+    report.pop("_erp", None)
+    save_model(model, out / "model.skops")
+    (out / "model.json").write_text(json.dumps(report, indent=2, default=_jsonable) + "\n")
+    return model, report, source
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def run_demo(
+    config: SessionConfig,
+    *,
+    out: Path,
+    speed: float = 1.0,
+    gui: bool = False,
+    n_channels: int = 32,
+    snr: float = 1.0,
+    subject_kill: tuple[float, float] | None = None,
+) -> dict[str, Any]:
+    """Run the demo and return its summary (also written to ``out/summary.json``).
+
+    Parameters
+    ----------
+    config : SessionConfig
+        Stream prefix, task, pacing, IRL settings, seed (``config.streams.eeg`` is ignored:
+        the subject's stream is ``{prefix}-synth``).
+    out : Path
+        Demo folder: ``calibration/``, ``model.skops``, ``model.json``, ``online/``,
+        ``summary.json``.
+    speed : float
+        Timeline speed shared by the subject and the session (``--fast``: 4).
+    gui : bool
+        Show the session window.
+    n_channels, snr : int, float
+        Synthetic cap size and ErrP amplitude scale.
+    subject_kill : (float, float), optional
+        Test hook: stop the subject this many timeline seconds into the online phase and
+        start it again after the second value (the stream-loss drill).
+    """
+    from app.synth.subject import SyntheticSubject
+
+    subject_class = prompt_subject_class()
+    wall0 = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(config.seed)
+    clock = StreamClock(speed)
+    eeg_name = f"{config.streams.prefix}-synth"
+    from dataclasses import replace
+
+    config = replace(config, streams=replace(config.streams, eeg=eeg_name))
+    world = GridWorld()
+    streams = SessionStreams(config, clock, world)
+    subject_seed = int(rng.integers(2**31))
+
+    def make_subject() -> SyntheticSubject:
+        return subject_class(
+            np.random.default_rng(subject_seed),
+            name=eeg_name,
+            n_channels=n_channels,
+            clock=clock,
+            moves_stream=config.streams.moves(),
+            trajectory=config.task.trajectory,
+            # Small chunks: a window's last sample reaches the decoder within a few ms
+            # of timeline time even on the accelerated clock.
+            chunk_seconds=min(0.02, 0.008 / speed),
+            source_id=f"{config.streams.prefix}-synth-eeg",
+            snr=snr,
+        )
+
+    subject = make_subject().start()
+    window = None
+    try:
+        if not subject.connected_to_agent.wait(config.streams.resolve_timeout):
+            raise UserError("the synthetic subject did not find the session's moves stream")
+        if gui:
+            from app.gui.window import SessionWindow, ensure_app
+
+            ensure_app()
+            window = SessionWindow(None)
+            window.show()
+        calib = run_session(
+            config,
+            mode="calibration",
+            out=out / "calibration",
+            clock=clock,
+            streams=streams,
+            truth_stream=subject.truth_name,
+            gui=gui,
+            window=window,
+            rng=np.random.default_rng(int(rng.integers(2**31))),
+        )
+        t_cal = time.perf_counter()
+        model, report, source = _calibrate(calib, eeg_name, out)
+        calibration_seconds = time.perf_counter() - t_cal
+        logger.info("calibrated on %s: CV AUC %.3f", source, report.get("auc", float("nan")))
+        killer = None
+        if subject_kill is not None:
+            killer = _SubjectKiller(subject, make_subject, clock, *subject_kill)
+        online = run_session(
+            config,
+            mode="online",
+            out=out / "online",
+            clock=clock,
+            streams=streams,
+            model=model,
+            truth_stream=subject.truth_name,
+            gui=gui,
+            window=window,
+            rng=np.random.default_rng(int(rng.integers(2**31))),
+            on_start=killer.start if killer is not None else None,
+        )
+        if killer is not None:
+            subject = killer.join()
+    finally:
+        subject.stop()
+        if window is not None:
+            window.close()
+    summary = dict(online.summary)
+    summary["calibration"] = {
+        "moves": calib.summary["moves"],
+        "truth_errors": calib.summary["truth_errors"],
+        "cv_auc": report.get("auc"),
+        "cv_auc_ci95": report.get("auc_ci95"),
+        "cv_balanced_accuracy": report.get("balanced_accuracy"),
+        "classifier": report.get("classifier"),
+        "calibrated_on": source,
+        "calibration_seconds": calibration_seconds,
+        "recording": str(calib.recording) if calib.recording else None,
+    }
+    summary["online_recording"] = str(online.recording) if online.recording else None
+    summary["demo_wall_seconds"] = time.perf_counter() - wall0
+    summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": 512.0}
+    write_summary(out / "summary.json", summary)
+    return summary
+
+
+class _SubjectKiller:
+    """Stops the synthetic subject mid-session and starts a new one later (loss drill)."""
+
+    def __init__(self, subject, factory, clock: StreamClock, after: float, down: float) -> None:
+        import threading
+
+        self.subject = subject
+        self.factory = factory
+        self.clock = clock
+        self.after = after
+        self.down = down
+        self.events: list[tuple[str, float]] = []
+        self._thread = threading.Thread(target=self._run, name="subject-killer", daemon=True)
+
+    def start(self) -> None:
+        self._t0 = self.clock.now()
+        self._thread.start()
+
+    def _run(self) -> None:
+        self.clock.sleep_until(self._t0 + self.after)
+        self.subject.stop()
+        self.events.append(("killed", self.clock.now()))
+        self.clock.sleep(self.down)
+        self.subject = self.factory().start()
+        self.events.append(("restarted", self.clock.now()))
+
+    def join(self):
+        self._thread.join()
+        return self.subject
