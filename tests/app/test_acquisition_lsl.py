@@ -60,7 +60,7 @@ def _no_lost_sample(source_id: str, seconds: float, speed: float = 1.0) -> None:
     np.testing.assert_array_equal(data[-1], np.arange(first, n))
     # dejittered, clock-corrected timestamps: one sample period apart
     np.testing.assert_allclose(np.diff(ts), 1 / 512, rtol=1e-3)
-    assert abs(ts[0] - subject.t0) < 0.01
+    assert abs(ts[0] - (subject.t0 + first / 512)) < 0.01
     # EEG in microvolts, not a flat line
     assert 3 < float(np.std(data[:32])) < 100
 
