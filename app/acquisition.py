@@ -381,33 +381,30 @@ class StreamReceiver(_InletWorker):
 
     def _detect_gaps(self, data: np.ndarray, ts: np.ndarray) -> None:
         prev_ts = self._last_ts
-        if self._index_col is not None:
-            idx = data[:, self._index_col].astype(np.float64)
-            seq = np.concatenate([[self._last_index], idx]) if self._last_index is not None else idx
-            steps = np.diff(seq)
-            stamps = np.concatenate([[prev_ts], ts]) if prev_ts is not None else ts
-            for k in np.flatnonzero(steps != 1):
-                missing = int(steps[k] - 1)
-                reason = "stream lost" if self._gap_pending else "dropped"
-                if missing > 0:
-                    self._add_gap(Gap(float(stamps[k]), float(stamps[k + 1]), missing, reason))
-            self._last_index = float(idx[-1])
-        elif self.sfreq > 0:
-            stamps = np.concatenate([[prev_ts], ts]) if prev_ts is not None else ts
-            dt = np.diff(stamps) * self.sfreq
-            for k in np.flatnonzero(dt > self.gap_factor):
-                reason = "stream lost" if self._gap_pending else "dropped"
-                gap = Gap(float(stamps[k]), float(stamps[k + 1]), round(dt[k]) - 1, reason)
-                self._add_gap(gap)
-        if (
-            self._gap_pending
-            and prev_ts is not None
-            and not any(g.reason == "stream lost" and g.stop >= ts[0] for g in self.gaps[-1:])
-        ):
-            # the source restarted its counter or clock: still mark where the loss was
+        if self._gap_pending and prev_ts is not None:
+            # across a loss the source may have restarted its counter: measure the gap in
+            # time, and compare counters only within the new connection
             missing = round((ts[0] - prev_ts) * self.sfreq) - 1 if self.sfreq else 0
             self._add_gap(Gap(float(prev_ts), float(ts[0]), max(missing, 0), "stream lost"))
+            self._last_index = None
+            prev_ts = None
         self._gap_pending = False
+        if self._index_col is not None:
+            idx = data[:, self._index_col].astype(np.float64)
+            seq = idx if self._last_index is None else np.concatenate([[self._last_index], idx])
+            stamps = ts if prev_ts is None else np.concatenate([[prev_ts], ts])
+            steps = np.diff(seq)
+            for k in np.flatnonzero(steps != 1):
+                missing = int(steps[k] - 1)
+                if missing > 0:
+                    self._add_gap(Gap(float(stamps[k]), float(stamps[k + 1]), missing, "dropped"))
+            self._last_index = float(idx[-1])
+        elif self.sfreq > 0:
+            stamps = ts if prev_ts is None else np.concatenate([[prev_ts], ts])
+            dt = np.diff(stamps) * self.sfreq
+            for k in np.flatnonzero(dt > self.gap_factor):
+                gap = Gap(float(stamps[k]), float(stamps[k + 1]), round(dt[k]) - 1, "dropped")
+                self._add_gap(gap)
         self._last_ts = float(ts[-1])
 
     def _add_gap(self, gap: Gap) -> None:
