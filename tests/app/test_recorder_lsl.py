@@ -119,3 +119,22 @@ def test_record_refuses_bad_arguments(tmp_path):
         Recorder(tmp_path / "nope" / "x.xdf", names=["a"])
     with pytest.raises(UserError, match="pattern"):
         Recorder(tmp_path / "x.xdf", pattern="(")
+
+
+def test_ctrl_c_closes_the_file_cleanly(tmp_path, source_id):
+    out = tmp_path / "interrupted.xdf"
+    with _subject(source_id) as subject:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "record", str(out), "--stream", subject.name],
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            assert _wait(lambda: out.exists() and out.stat().st_size > 40_000, 30.0)
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=15) == 0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    eeg = _streams(out)[subject.name]
+    # a clean stop writes the footer LabRecorder writes
+    assert int(eeg["footer"]["info"]["sample_count"][0]) == len(eeg["time_stamps"]) > 0
