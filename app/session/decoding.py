@@ -15,12 +15,11 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pylsl
 
 from app.clock import StreamClock
 from app.errors import UserError
 from app.markers import MARKER_TYPE, parse_move
-from app.session.live_source import errp_outlet, resolve_one
+from app.session.live_source import SyncedInlet, errp_outlet, resolve_one
 from app.session.state import StreamHealth
 
 
@@ -130,7 +129,7 @@ class DecoderService:
         self.outlet = errp_outlet(errp_stream, f"{source_id}-errp")
         self.published: dict[int, PublishedDecision] = {}
         self.markers_seen = 0
-        self._inlet: pylsl.StreamInlet | None = None
+        self._inlet: SyncedInlet | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._error: BaseException | None = None
@@ -149,8 +148,7 @@ class DecoderService:
     def connect(self, timeout: float = 10.0) -> None:
         """Resolve and open the moves marker stream."""
         info = resolve_one(self.moves_stream, MARKER_TYPE, timeout)
-        self._inlet = pylsl.StreamInlet(info, max_buflen=60, processing_flags=pylsl.proc_clocksync)
-        self._inlet.open_stream(timeout=timeout)
+        self._inlet = SyncedInlet(info, timeout)
 
     def start(self) -> None:
         """Start the worker thread (after :meth:`connect`)."""
@@ -165,7 +163,7 @@ class DecoderService:
         if self._thread is not None:
             self._thread.join(timeout=5)
         if self._inlet is not None:
-            self._inlet.close_stream()
+            self._inlet.close()
 
     def check(self) -> None:
         """Re-raise an error the worker (or the acquisition) died of."""
@@ -190,7 +188,7 @@ class DecoderService:
         if ts.size:
             self.decoder.push(np.asarray(data)[self.rows], ts)
         if self._inlet is not None:
-            texts, stamps = self._inlet.pull_chunk(timeout=0.0)
+            texts, stamps = self._inlet.pull_chunk()
             for text, t in zip(texts, stamps, strict=True):
                 marker = parse_move(text[0])
                 if marker is not None:

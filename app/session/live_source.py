@@ -53,6 +53,36 @@ def errp_outlet(name: str, source_id: str) -> pylsl.StreamOutlet:
     return pylsl.StreamOutlet(info)
 
 
+class SyncedInlet:
+    """An inlet whose timestamps are mapped to this machine's clock by a fixed offset.
+
+    The offset is measured once when the inlet is opened (during set-up). liblsl's own
+    ``proc_clocksync`` measures it lazily inside the first ``pull`` instead, which blocks
+    that pull for ~0.6 s — the session's first decisions would wait for it. Over one session
+    the offset between two machines' monotonic clocks drifts by far less than a sample.
+    """
+
+    def __init__(self, info: pylsl.StreamInfo, timeout: float) -> None:
+        self.inlet = pylsl.StreamInlet(info, max_buflen=60)
+        self.inlet.open_stream(timeout=timeout)
+        try:
+            self.offset = float(self.inlet.time_correction(timeout=timeout))
+        except pylsl.util.TimeoutError:
+            self.offset = 0.0  # same host: the clocks are the same
+
+    def pull_sample(self, timeout: float) -> tuple[list | None, float]:
+        sample, ts = self.inlet.pull_sample(timeout=timeout)
+        return sample, (ts + self.offset if sample is not None else 0.0)
+
+    def pull_chunk(self) -> tuple[list, list[float]]:
+        """Everything available now (never waits)."""
+        values, stamps = self.inlet.pull_chunk(timeout=0.0)
+        return values, [t + self.offset for t in stamps]
+
+    def close(self) -> None:
+        self.inlet.close_stream()
+
+
 def resolve_one(name: str, stype: str, timeout: float) -> pylsl.StreamInfo:
     """Resolve exactly the stream called ``name`` of type ``stype`` or fail with one line."""
     candidates = pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
@@ -111,15 +141,14 @@ class LiveErrPSource:
             if labels_stream is not None
             else None
         )
-        self._inlet: pylsl.StreamInlet | None = None
+        self._inlet: SyncedInlet | None = None
         self._sent: dict[int, float] = {}
         self._early: dict[int, ReceivedDecision] = {}
 
     def connect(self, timeout: float = 10.0) -> None:
         """Resolve and open the ``ErrP`` stream (call once the decoder's outlet exists)."""
         info = resolve_one(self.errp_stream, ERRP_TYPE, timeout)
-        self._inlet = pylsl.StreamInlet(info, max_buflen=60, processing_flags=pylsl.proc_clocksync)
-        self._inlet.open_stream(timeout=timeout)
+        self._inlet = SyncedInlet(info, timeout)
 
     def wait_for_consumers(self, timeout: float) -> bool:
         """Wait until something (the decoder) listens to the moves stream."""
@@ -188,5 +217,5 @@ class LiveErrPSource:
     def disconnect(self) -> None:
         """Close the ErrP inlet (a new decoder's outlet is resolved by :meth:`connect`)."""
         if self._inlet is not None:
-            self._inlet.close_stream()
+            self._inlet.close()
             self._inlet = None

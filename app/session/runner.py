@@ -23,7 +23,7 @@ from app.markers import ERROR_LABEL, MARKER_TYPE
 from app.session.core import SessionCore
 from app.session.decoding import DecoderService, EEGFeed
 from app.session.feeds import BlockCapture
-from app.session.live_source import LiveErrPSource
+from app.session.live_source import LiveErrPSource, SyncedInlet
 from app.session.state import SessionSnapshot
 
 
@@ -61,7 +61,7 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-def open_truth_inlet(name: str, timeout: float) -> pylsl.StreamInlet | None:
+def open_truth_inlet(name: str, timeout: float) -> SyncedInlet | None:
     """The synthetic subject's truth stream, or ``None`` (a person has none)."""
     found = [
         s
@@ -70,9 +70,7 @@ def open_truth_inlet(name: str, timeout: float) -> pylsl.StreamInlet | None:
     ]
     if not found:
         return None
-    inlet = pylsl.StreamInlet(found[0], max_buflen=60, processing_flags=pylsl.proc_clocksync)
-    inlet.open_stream(timeout=timeout)
-    return inlet
+    return SyncedInlet(found[0], timeout)
 
 
 class SessionRunner:
@@ -92,7 +90,7 @@ class SessionRunner:
     feed : EEGFeed, optional
         The EEG stream: its loss pauses the agent; it feeds the scope and the health line.
         Defaults to the decoder's feed.
-    truth : pylsl.StreamInlet, optional
+    truth : SyncedInlet, optional
         The synthetic subject's ground-truth markers.
     capture : BlockCapture, optional
         Keeps the block's EEG in memory (calibration on it right after the block).
@@ -108,7 +106,7 @@ class SessionRunner:
         *,
         decoder: DecoderService | None = None,
         feed: EEGFeed | None = None,
-        truth: pylsl.StreamInlet | None = None,
+        truth: SyncedInlet | None = None,
         capture: BlockCapture | None = None,
         scope_channels: tuple[str, ...] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz"),
         scope_seconds: float = 5.0,
@@ -194,7 +192,7 @@ class SessionRunner:
     def _forward_truth(self) -> int:
         if self.truth is None:
             return 0
-        labels, stamps = self.truth.pull_chunk(timeout=0.0)
+        labels, stamps = self.truth.pull_chunk()
         for label, t in zip(labels, stamps, strict=True):
             self.core.add_truth(float(t), label[0] == ERROR_LABEL)
         return len(labels)
