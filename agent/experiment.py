@@ -398,6 +398,9 @@ def plot_convergence(summary: dict, records: dict[str, list[dict]], path: str | 
         ax.set_xlabel("IRL iteration")
         ax.set_ylabel("t = ‖μ_E − μ̄‖₂")
         ax.axhline(summary["epsilon"], color="grey", lw=0.8, ls="--", label="ε")
+        # Symmetric-log keeps the approach to ε visible (t reaches exactly 0 on convergence).
+        ax.set_yscale("symlog", linthresh=summary["epsilon"])
+        ax.set_ylim(bottom=0)
         ax.set_title(
             f"Trajectory {summary['trajectory']}: distance to the expert, mean ± std over runs"
         )
