@@ -16,6 +16,7 @@ the stamps stay true to the nominal rate on the accelerated timeline (like ``err
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -89,6 +90,9 @@ def read_xdf_streams(path: Path) -> tuple[list[ReplayStream], list[str]]:
     with path.open("rb") as f:
         if f.read(4) != b"XDF:":
             raise UserError(f"{path.name} is not an XDF file (no XDF: header)")
+    # pyxdf logs damage with tracebacks on stderr (logger.exception); the user gets one line
+    log = logging.getLogger("pyxdf.pyxdf")
+    was_disabled, log.disabled = log.disabled, True
     try:
         raw_streams, _ = pyxdf.load_xdf(
             str(path), synchronize_clocks=True, dejitter_timestamps=True
@@ -96,6 +100,8 @@ def read_xdf_streams(path: Path) -> tuple[list[ReplayStream], list[str]]:
     except Exception as exc:  # pyxdf raises many types on damaged files
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise UserError(f"cannot read {path.name} as XDF: {first}") from None
+    finally:
+        log.disabled = was_disabled
     out, empty = [], []
     for s in raw_streams:
         info = s["info"]

@@ -95,3 +95,22 @@ def test_bad_files_fail_with_one_line(tmp_path):
     garbage.write_text("this is no EDF")
     with pytest.raises(UserError, match=r"x\.edf"):
         read_streams(garbage)
+
+
+@pytest.mark.lsl
+@pytest.mark.realdata
+def test_replay_command(shared_data, tmp_path, capsys):
+    from app.cli import main
+
+    assert main(["replay", str(shared_data / "xdf-examples/empty_streams.xdf"), "--speed", "50",
+                 "--name", f"t{tmp_path.name[-6:]}"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "skipping 'Empty data stream: test stream 0 counter'" in err
+    assert "done: 11 samples pushed" in err
+    bad = tmp_path / "bad.xdf"
+    bad.write_bytes(b"XDF:garbage")
+    assert main(["replay", str(bad)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == [
+        "errp-irl replay: error: bad.xdf: no stream holds a sample: nothing to replay"
+    ]

@@ -91,3 +91,16 @@ def test_open_loop_is_deterministic_per_seed(source_id):
     assert a == b and a != c
     gaps = np.diff([t for t, _ in a])
     assert len(a) >= 18 and gaps.min() >= 1.5 and gaps.max() <= 2.0
+
+
+def test_synth_command_runs_and_refuses_bad_arguments(capsys, source_id):
+    from app.cli import main
+
+    argv = ["synth", "--open-loop", "--channels", "16", "--source-id", source_id]
+    assert main([*argv, "--duration", "3", "--clock-speed", "10"]) == 0
+    assert "pushed 1537 samples" in capsys.readouterr().err
+    assert main([*argv, "--channels", "99"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["errp-irl synth: error: synthetic subject: the synthetic subject has "
+                   "16 to 64 channels, got 99"]  # fmt: skip
+    assert main([*argv, "--clock-speed", "0"]) == 2
