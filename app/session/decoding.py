@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -99,6 +100,9 @@ class DecoderService:
         LSL ``source_id`` of the outlet.
     decision_timeout : float
         Timeline seconds after a window's end before a move is declared undecodable.
+    on_event : callable, optional
+        Gets ``{"event": "decoder-start", "first_sample": t}`` when the first EEG sample is
+        decoded (the offline replay starts there, so its causal filter sees the same history).
     """
 
     def __init__(
@@ -111,6 +115,7 @@ class DecoderService:
         errp_stream: str = "errp-irl-errp",
         source_id: str = "errp-irl",
         decision_timeout: float = 1.0,
+        on_event: Callable[[dict], None] | None = None,
     ) -> None:
         from decoder.online import OnlineDecoder
 
@@ -135,6 +140,8 @@ class DecoderService:
         self._error: BaseException | None = None
         self._lock = threading.Lock()
         self.decision_cost_ms: list[float] = []
+        self.first_sample: float | None = None
+        self._on_event = on_event
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -186,6 +193,16 @@ class DecoderService:
         """One pass: new samples, new markers, due decisions. Returns decisions published."""
         data, ts = self.feed.read_new()
         if ts.size:
+            if self.first_sample is None:
+                self.first_sample = float(ts[0])
+                if self._on_event is not None:
+                    self._on_event(
+                        {
+                            "event": "decoder-start",
+                            "time": self.clock.now(),
+                            "first_sample": self.first_sample,
+                        }
+                    )
             self.decoder.push(np.asarray(data)[self.rows], ts)
         if self._inlet is not None:
             texts, stamps = self._inlet.pull_chunk()

@@ -235,13 +235,10 @@ def run_session(
                 errp_stream=config.streams.errp(),
                 source_id=config.streams.prefix,
                 decision_timeout=config.decoder.decision_timeout,
+                on_event=log,
             )
-            decoder.connect(config.streams.resolve_timeout)
-            decoder.start()
-            source.connect(config.streams.resolve_timeout)
-        if truth_stream:
-            truth = open_truth_inlet(truth_stream, config.streams.resolve_timeout)
         if recording is not None:
+            # Started before the decoder, so the file holds every sample the decoder saw.
             names = [config.streams.eeg, config.streams.moves(), config.streams.agent()]
             if mode == "calibration":
                 names.append(config.streams.labels())
@@ -250,6 +247,12 @@ def run_session(
             if decoder is not None:
                 names.append(config.streams.errp())
             recorder = _start_recorder(recording, names, config.streams.resolve_timeout)
+        if decoder is not None:
+            decoder.connect(config.streams.resolve_timeout)
+            decoder.start()
+            source.connect(config.streams.resolve_timeout)
+        if truth_stream:
+            truth = open_truth_inlet(truth_stream, config.streams.resolve_timeout)
         runner = SessionRunner(
             core,
             source,

@@ -26,6 +26,9 @@ from app.session.feeds import BlockCapture
 from app.session.live_source import LiveErrPSource, SyncedInlet
 from app.session.state import SessionSnapshot
 
+#: Agent events also published on the ``{prefix}-agent`` stream (and so recorded).
+_PUBLISHED = ("iteration", "status", "stop", "decoder-start")
+
 
 class EventLog:
     """JSON-lines agent log, flushed per line so a crash loses nothing already logged."""
@@ -38,13 +41,14 @@ class EventLog:
 
     def __call__(self, event: dict[str, Any]) -> None:
         line = json.dumps(event, separators=(",", ":"), default=_jsonable)
+        # Moves and decisions come from the runner, decoder-start from the decoder thread.
         with self._lock:
             if self._file is not None:
                 self._file.write(line + "\n")
                 self._file.flush()
             self.lines += 1
-        if self._source is not None and event.get("event") in ("iteration", "status", "stop"):
-            self._source.publish_event(event)
+            if self._source is not None and event.get("event") in _PUBLISHED:
+                self._source.publish_event(event)
 
     def close(self) -> None:
         with self._lock:

@@ -138,3 +138,20 @@ def test_ctrl_c_closes_the_file_cleanly(tmp_path, source_id):
     eeg = _streams(out)[subject.name]
     # a clean stop writes the footer LabRecorder writes
     assert int(eeg["footer"]["info"]["sample_count"][0]) == len(eeg["time_stamps"]) > 0
+
+
+def test_recording_survives_a_lost_stream(tmp_path, source_id):
+    out = tmp_path / "lost.xdf"
+    first = _subject(source_id).start()
+    with Recorder(out, names=[first.name], flush_interval=0.2) as rec:
+        assert rec.wait_for_streams(1, timeout=10.0)
+        assert _wait(lambda: rec.streams[1].n_samples > 300, 10.0)
+        first.stop()
+        n_before = rec.streams[1].n_samples
+        with _subject(source_id):  # same source id: liblsl reconnects the inlet
+            assert _wait(lambda: rec.streams[1].n_samples > n_before + 300, 15.0)
+    eeg = _streams(out)[first.name]
+    idx = eeg["time_series"][:, -1]
+    (restart,) = np.flatnonzero(np.diff(idx) < 0)  # the second subject counts from 0 again
+    assert restart + 1 >= 300 and len(idx) - restart - 1 >= 300
+    assert np.all(np.diff(eeg["time_stamps"]) > 0)

@@ -1,0 +1,101 @@
+"""Killing the synthetic source mid-session pauses the agent, says so, and resumes."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agent.gridworld import GridWorld
+from app.clock import StreamClock
+from app.config import SessionConfig
+from app.session.demo import prompt_subject_class
+from app.session.live import SessionStreams, run_session
+
+pytestmark = pytest.mark.lsl
+
+
+def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id: str) -> None:
+    import pyxdf
+
+    prefix = source_id.replace("_", "-")
+    clock = StreamClock(4.0)
+    config = SessionConfig(seed=3)
+    config = replace(
+        config,
+        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
+        task=replace(config.task, calibration_moves=24),
+        pacing=replace(config.pacing, lead_in=1.0),
+    )
+    subject_cls = prompt_subject_class()
+
+    def make_subject():
+        return subject_cls(
+            np.random.default_rng(7),
+            name=config.streams.eeg,
+            clock=clock,
+            moves_stream=config.streams.moves(),
+            chunk_seconds=0.002,
+            source_id=f"{prefix}-synth-eeg",
+        )
+
+    streams = SessionStreams(config, clock, GridWorld())
+    subjects = [make_subject().start()]
+    seen: dict[str, object] = {}
+    recording = tmp_path / "calibration" / "recording.xdf"
+
+    def drill() -> None:
+        t0 = clock.now()
+        clock.sleep_until(t0 + 12.0)  # a few moves in
+        seen["killed_at"] = clock.now()
+        subjects[0].stop()
+        clock.sleep(6.0)
+        # The recording made so far opens while the session is still running.
+        streams_so_far, _ = pyxdf.load_xdf(str(recording))
+        seen["eeg_samples_during_outage"] = max(
+            len(s["time_stamps"]) for s in streams_so_far if s["info"]["type"][0] == "EEG"
+        )
+        subjects.append(make_subject().start())
+        seen["restarted_at"] = clock.now()
+
+    killer = threading.Thread(target=drill, daemon=True)
+    try:
+        result = run_session(
+            config,
+            mode="calibration",
+            out=tmp_path / "calibration",
+            clock=clock,
+            streams=streams,
+            truth_stream=subjects[0].truth_name,
+            rng=np.random.default_rng(0),
+            on_start=killer.start,
+            max_timeline_seconds=200.0,
+        )
+    finally:
+        killer.join(timeout=30)
+        for s in subjects:
+            s.stop()
+
+    s = result.summary
+    assert s["status"] == "finished"
+    # Told at once, and resumed when the stream came back.
+    pauses = s["stream_pauses"]
+    assert len(pauses) == 1
+    assert pauses[0]["resumed_at"] is not None
+    assert seen["killed_at"] <= pauses[0]["lost_at"] < seen["killed_at"] + 4.0
+    assert pauses[0]["resumed_at"] >= seen["restarted_at"]
+    log = (tmp_path / "calibration" / "agent_log.jsonl").read_text()
+    assert "agent paused" in log and "agent resumed" in log
+    # No move was shown while the stream was lost, and every move is accounted for.
+    times = [r.marker_time for r in result.core.records()]
+    assert not any(pauses[0]["lost_at"] < t < pauses[0]["resumed_at"] for t in times)
+    assert s["moves"] == 24 and s["unaccounted_moves"] == []
+    # The partial recording was readable mid-session, the final one holds both halves.
+    assert seen["eeg_samples_during_outage"] > 512 * 5
+    final, _ = pyxdf.load_xdf(str(recording))
+    eeg = next(x for x in final if x["info"]["type"][0] == "EEG")
+    ts = eeg["time_stamps"]
+    assert ts[0] < seen["killed_at"] and ts[-1] > seen["restarted_at"]
