@@ -112,13 +112,18 @@ def realdata() -> None:
                 clf = make_pipeline(EpochVectorizer(), lda).fit(es.X[tr], es.y[tr])
                 p[te] = p_error(clf, es.X[te])
             line.append(f"plain LDA {band[0]}-{band[1]} Hz {auc_delong(es.y, p)[0]:.3f}")
-        for choose, bands in (("defaults", None), ("--choose-band", "auto")):
+        modes = (
+            ("defaults", None, "auto"),
+            ("--choose-band", "auto", "auto"),
+            ("--classifier all", None, "all"),
+        )
+        for choose, bands, classifier in modes:
             # Nested: calibration (with its own inner choice) never sees the held-out file.
             y_all, p_all, per_file, chosen = [], [], [], []
             t0 = time.perf_counter()
             for k in range(len(raws)):
                 train = [r for i, r in enumerate(raws) if i != k]
-                model, _ = calibrate(train, "2", "1", bands=bands)
+                model, _ = calibrate(train, "2", "1", bands=bands, classifier=classifier)
                 held = extract_epochs([raws[k]], model.filter, model.epochs, "2", "1")
                 pk = model.p_error(held.X)
                 y_all.append(held.y)

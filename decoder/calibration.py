@@ -19,7 +19,7 @@ import mne
 import numpy as np
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, StratifiedKFold
 
-from decoder.classifiers import CLASSIFIERS, make_classifier, p_error
+from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, p_error
 from decoder.dataset import EpochSet, extract_epochs
 from decoder.epochs import EpochSettings
 from decoder.errors import DecoderInputError
@@ -87,8 +87,9 @@ def calibrate(
         Marker texts (``"2"``, ``"error"``...). Numbers are compared as text.
     filter_settings, epoch_settings
         The chain (defaults: 0.1–25 Hz + CAR; 0–0.8 s, fronto-central picks).
-    classifier : {"auto", "lda", "xdawn2_ts", "xdawn4_ts"}
-        ``"auto"`` cross-validates all and keeps the best.
+    classifier : {"auto", "all", "lda", "xdawn2_ts", "xdawn4_ts"}
+        ``"auto"`` cross-validates the xDAWN pipelines and keeps the better, ``"all"`` also
+        tries shrinkage LDA; a name fixes the pipeline.
     bands : None, "auto" or sequence of (l_freq, h_freq)
         Candidate bands; ``None`` uses ``filter_settings`` only, ``"auto"`` tries
         :data:`AUTO_BANDS`.
@@ -114,12 +115,14 @@ def calibrate(
     base_filter = filter_settings or FilterSettings()
     epoch_settings = epoch_settings or EpochSettings()
     if classifier == "auto":
+        families = list(AUTO_CLASSIFIERS)
+    elif classifier == "all":
         families = list(CLASSIFIERS)
     elif classifier in CLASSIFIERS:
         families = [classifier]
     else:
         raise DecoderInputError(
-            f"unknown classifier {classifier!r}: choose auto, {', '.join(CLASSIFIERS)}"
+            f"unknown classifier {classifier!r}: choose auto, all, {', '.join(CLASSIFIERS)}"
         )
     if bands is None:
         band_list = [(base_filter.l_freq, base_filter.h_freq)]

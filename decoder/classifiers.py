@@ -23,6 +23,12 @@ from decoder.errors import DecoderInputError
 #: Names accepted by :func:`make_classifier`.
 CLASSIFIERS = ("lda", "xdawn2_ts", "xdawn4_ts")
 
+#: Candidates of ``classifier="auto"``. LDA on the flattened epochs is left out: with a few
+#: hundred features it needs more epochs than a calibration block gives, lost to xDAWN on every
+#: data set measured (docs/notes/issue-4.md), and letting the selection pick it by a noisy CV
+#: margin cost AUC on held-out recordings. ``"all"`` includes it.
+AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts")
+
 
 class EpochVectorizer(TransformerMixin, BaseEstimator):
     """Flatten epochs ``(n_epochs, n_channels, n_times)`` to ``(n_epochs, n_channels * n_times)``.

@@ -47,8 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_chain_arguments(parser)
     g = parser.add_argument_group("classifier")
     g.add_argument(
-        "--classifier", choices=("auto", "lda", "xdawn2_ts", "xdawn4_ts"), default="auto",
-        help="pipeline; auto picks by cross-validation (default)",
+        "--classifier", choices=("auto", "all", "lda", "xdawn2_ts", "xdawn4_ts"),
+        default="auto",
+        help="pipeline; auto picks xDAWN 2 or 4 filters by cross-validation, all adds LDA",
     )  # fmt: skip
     g.add_argument(
         "--choose-band", action="store_true",
