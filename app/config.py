@@ -69,6 +69,7 @@ class PacingConfig:
     iteration_pause: float = 1.5
     lead_in: float = 3.0  # before the first move (filter settling)
     speed: float = 1.0  # timeline speed (> 1 only with the synthetic subject)
+    clock_origin: float = 0.0  # LSL time where an accelerated timeline starts (0 = now)
 
 
 @dataclass(frozen=True)

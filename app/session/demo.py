@@ -74,25 +74,39 @@ def prompt_subject_class():
     return PromptSubject
 
 
-def _calibrate(result: Any, eeg_stream: str, out: Path) -> tuple[Any, dict[str, Any], str]:
-    """Calibrate on the block's recording (XDF) when there is one, else on its in-memory EEG."""
+def calibrate_block(
+    result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
+) -> tuple[Path, dict[str, Any]]:
+    """Calibrate a decoder on a calibration block and write ``out/model.skops`` + ``model.json``.
+
+    Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
+    ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
+    (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
+    """
+    from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
     from decoder.calibration import calibrate
     from decoder.persistence import save_model
 
+    if labels not in ("truth", "scripted"):
+        raise UserError(f"labels must be truth or scripted, got {labels!r}")
     source = "in-memory block"
     raw = result.raw
+    error_marker, correct_marker = ERROR_LABEL, CORRECT_LABEL
     if result.recording is not None and result.recording.is_file():
         from decoder.readers import read_recording
 
         raw = read_recording(result.recording, eeg_stream=eeg_stream)
         source = str(result.recording)
+        if labels == "scripted":
+            error_marker, correct_marker = SCRIPTED_ERROR, SCRIPTED_CORRECT
     if raw is None:
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
-    model, report = calibrate([raw], ERROR_LABEL, CORRECT_LABEL, names=[source])
+    model, report = calibrate([raw], error_marker, correct_marker, names=[source])
     report.pop("_erp", None)
-    save_model(model, out / "model.skops")
+    report["calibrated_on"] = source
+    path = save_model(model, out / "model.skops")
     (out / "model.json").write_text(json.dumps(report, indent=2, default=_jsonable) + "\n")
-    return model, report, source
+    return path, report
 
 
 def _jsonable(value: Any) -> Any:
@@ -186,7 +200,11 @@ def run_demo(
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
         t_cal = time.perf_counter()
-        model, report, source = _calibrate(calib, eeg_name, out)
+        model_path, report = calibrate_block(calib, eeg_name, out)
+        from decoder.persistence import load_model
+
+        model = load_model(model_path)  # what a later session would load
+        source = report["calibrated_on"]
         calibration_seconds = time.perf_counter() - t_cal
         logger.info("calibrated on %s: CV AUC %.3f", source, report.get("auc", float("nan")))
         killer = None

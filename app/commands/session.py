@@ -1,0 +1,158 @@
+"""``errp-irl session``: a live session with a real (or separately started) EEG source."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = (
+    "Run a closed-loop session on a live EEG stream: --mode calibration (scripted block, "
+    "optionally --calibrate), online (IRL from decoded ErrPs) or replay (offline comparison)."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default=None, help="TOML config (docs/session.example.toml)")
+    parser.add_argument(
+        "--mode", choices=("calibration", "online", "replay"), default=None, help="what to run"
+    )
+    parser.add_argument("--out", default=None, help="session folder (config: out)")
+    parser.add_argument("--model", default=None, help="decoder model file (.skops)")
+    parser.add_argument("--eeg-stream", default=None, help="name of the EEG LSL stream")
+    parser.add_argument(
+        "--truth-stream", default=None, help="ground-truth marker stream (synthetic subject)"
+    )
+    parser.add_argument("--prefix", default=None, help="prefix of the session's stream names")
+    parser.add_argument("--trajectory", type=int, default=None, help="demonstrated trajectory")
+    parser.add_argument("--moves", type=int, default=None, help="calibration: number of moves")
+    parser.add_argument("--error-rate", type=float, default=None, help="calibration: error share")
+    parser.add_argument("--interval", type=float, default=None, help="seconds between moves")
+    parser.add_argument("--speed", type=float, default=None, help="timeline speed (synth only)")
+    parser.add_argument(
+        "--clock-origin",
+        type=float,
+        default=None,
+        help="LSL time the accelerated timeline starts at (the synth's --clock-origin)",
+    )
+    parser.add_argument("--max-iterations", type=int, default=None, help="online: IRL limit")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the script / agent")
+    parser.add_argument("--headless", action="store_true", help="no window")
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="calibration: train a decoder on the block right after it (OUT/model.skops)",
+    )
+    parser.add_argument("--recording", default=None, help="replay: the session's recording.xdf")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from app.clock import StreamClock
+    from app.config import load_config, override
+    from app.errors import UserError
+
+    config = load_config(args.config)
+    config = (
+        override(
+            config,
+            mode=args.mode,
+            out=args.out,
+            seed=args.seed,
+            decoder_model=args.model,
+            streams_eeg=args.eeg_stream,
+            streams_truth=args.truth_stream,
+            streams_prefix=args.prefix,
+            task_trajectory=args.trajectory,
+            task_calibration_moves=args.moves,
+            task_error_rate=args.error_rate,
+            pacing_move_interval=args.interval,
+            pacing_speed=args.speed,
+            pacing_clock_origin=args.clock_origin,
+            irl_max_iterations=args.max_iterations,
+        )
+        if args.mode != "replay"
+        else override(config, out=args.out, decoder_model=args.model)
+    )
+    out = Path(config.out)
+
+    if args.mode == "replay":
+        from app.session.replay import replay_session
+        from decoder.persistence import load_model
+
+        if not args.recording:
+            raise UserError("replay needs --recording FILE.xdf (a session's recording.xdf)")
+        if not config.decoder.model:
+            raise UserError("replay needs --model FILE.skops (the model the session ran with)")
+        report = replay_session(
+            args.recording,
+            load_model(config.decoder.model),
+            eeg_stream=args.eeg_stream,
+            out=out / "replay.json",
+        )
+        print(
+            f"replayed {report['moves']} moves, compared {report['compared']} decisions: "
+            f"median |Δp| {report['median_abs_difference']}, max {report['max_abs_difference']}, "
+            f"{len(report['different'])} beyond {report['tolerance']}, "
+            f"{len(report['threshold_disagreements'])} called differently at the threshold"
+        )
+        print(f"report: {out / 'replay.json'}")
+        return 0
+
+    from agent.gridworld import GridWorld
+    from app.session.live import SessionStreams, run_session
+
+    model = None
+    if config.decoder.model:
+        from decoder.persistence import load_model
+
+        model = load_model(config.decoder.model)
+    elif config.mode == "online":
+        raise UserError("an online session needs a decoder model: pass --model FILE.skops")
+    origin = config.pacing.clock_origin or None
+    if config.pacing.speed != 1.0 and origin is None:
+        raise UserError(
+            "an accelerated session (--speed) must share the EEG source's timeline: "
+            "pass the same --clock-origin to both"
+        )
+    clock = StreamClock(config.pacing.speed, origin)
+    streams = SessionStreams(config, clock, GridWorld())
+    result = run_session(
+        config,
+        mode=config.mode,
+        out=out,
+        clock=clock,
+        streams=streams,
+        model=model,
+        truth_stream=config.streams.truth or None,
+        gui=not args.headless and config.gui,
+        rng=np.random.default_rng(config.seed),
+    )
+    s = result.summary
+    keys = (
+        "moves",
+        "decoded_moves",
+        "undecoded_moves",
+        "online_auc",
+        "online_balanced_accuracy",
+        "irl_converged",
+        "irl_iterations",
+        "latency_ms_p50",
+        "latency_ms_p99",
+    )
+    print(json.dumps({k: s[k] for k in keys}, indent=2))
+    if config.mode == "calibration" and args.calibrate:
+        from app.session.demo import calibrate_block
+
+        labels = "truth" if config.streams.truth else "scripted"
+        model_path, report = calibrate_block(result, config.streams.eeg, out, labels=labels)
+        print(
+            f"decoder: {model_path} (CV AUC {report.get('auc', float('nan')):.3f}, "
+            f"{report.get('classifier')})"
+        )
+        if report.get("warning"):
+            print(f"warning: {report['warning']}")
+    print(f"session folder: {out}")
+    return 0
