@@ -9,11 +9,14 @@ file always ends on a chunk boundary so pyxdf, :func:`decoder.readers.read_recor
 clock) together with clock-offset chunks every few seconds; XDF readers apply them.
 
 Streams that appear later (the agent's markers after the EEG) are picked up while
-recording; a stream that disappears and comes back is resumed by liblsl (``recover=True``).
+recording; a stream that disappears is reconnected as soon as it is back (same stream in
+the file, a gap in its timestamps). Discovery and connection run in a second thread, so the
+writer never waits on the network.
 """
 
 from __future__ import annotations
 
+import queue
 import re
 import threading
 import time
@@ -53,6 +56,7 @@ class RecordedStream:
     first_timestamp: float | None = None
     last_timestamp: float | None = None
     offsets: list[tuple[float, float]] = field(default_factory=list)
+    n_losses: int = 0
     inlet: pylsl.StreamInlet | None = field(default=None, repr=False)
     next_offset: float = 0.0
 
@@ -90,7 +94,7 @@ class Recorder:
         types: Iterable[str] | None = None,
         flush_interval: float = 0.5,
         clock_offset_interval: float = 5.0,
-        discover_interval: float = 1.0,
+        discover_interval: float = 0.25,
     ) -> None:
         self.path = Path(path)
         if self.path.suffix.lower() != ".xdf":
@@ -110,7 +114,10 @@ class Recorder:
         self.clock_offset_interval = clock_offset_interval
         self.discover_interval = discover_interval
         self.streams: dict[int, RecordedStream] = {}
-        self._known: set[str] = set()
+        self._active: set[str] = set()  # keys with an open inlet (or being handed over)
+        self._by_key: dict[str, RecordedStream] = {}
+        self._opened: queue.SimpleQueue = queue.SimpleQueue()
+        self._opener: threading.Thread | None = None
         self._writer: XdfWriter | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -143,18 +150,21 @@ class Recorder:
         if self._thread is not None:
             raise RuntimeError("the recorder is already running")
         self._writer = XdfWriter(self.path)
-        self._resolver = pylsl.ContinuousResolver(forget_after=5.0)
+        self._resolver = pylsl.ContinuousResolver(forget_after=2.0)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="xdf-recorder", daemon=True)
+        self._opener = threading.Thread(target=self._run_opener, name="xdf-opener", daemon=True)
         self._thread.start()
+        self._opener.start()
         return self
 
     def stop(self) -> None:
         """Pull what is left, write the stream footers, close the file."""
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10.0)
-            self._thread = None
+        for th in (self._opener, self._thread):
+            if th is not None:
+                th.join(timeout=10.0)
+        self._thread = self._opener = None
         self._resolver = None
         self.check()
 
@@ -165,7 +175,7 @@ class Recorder:
         self.stop()
 
     def check(self) -> None:
-        """Re-raise in the caller an exception that ended the worker."""
+        """Re-raise in the caller an exception that ended a worker."""
         if self._error is not None:
             raise RuntimeError(f"recorder of {self.path} failed: {self._error!r}") from (
                 self._error
@@ -191,20 +201,57 @@ class Recorder:
         with self._lock:
             self._to_add.append(info)
 
-    def _open(self, info: pylsl.StreamInfo, writer: XdfWriter) -> None:
-        key = self._key(info)
-        if key in self._known:
+    # -- opener thread: discovery and (re)connection, so the writer never blocks ---------
+    def _run_opener(self) -> None:
+        try:
+            while not self._stop.is_set():
+                assert self._resolver is not None
+                with self._lock:
+                    candidates, self._to_add = self._to_add, []
+                candidates += [i for i in self._resolver.results() if self.wants(i)]
+                for info in candidates:
+                    key = self._key(info)
+                    with self._lock:
+                        if key in self._active:
+                            continue
+                    try:
+                        # recover=False: a loss raises LostError at once; this thread then
+                        # reconnects as soon as the stream is back (liblsl's own recovery
+                        # took ~3.5 s here)
+                        inlet = pylsl.StreamInlet(
+                            info, max_buflen=360, recover=False, processing_flags=0
+                        )
+                        inlet.open_stream(timeout=2.0)
+                        full = inlet.info(timeout=2.0)
+                        # the first clock-offset estimate takes ~0.6 s; later ones are
+                        # cached by liblsl, so the writer's calls return at once
+                        inlet.time_correction(timeout=2.0)
+                    except (pylsl.util.TimeoutError, pylsl.util.LostError):
+                        continue  # a stale entry of a vanished outlet, or gone again
+                    with self._lock:
+                        self._active.add(key)
+                    self._opened.put((key, inlet, full))
+                self._stop.wait(self.discover_interval)
+        except BaseException as exc:  # kept for the caller: no silent thread death
+            self._error = exc
+
+    def _attach(self, key: str, inlet: pylsl.StreamInlet, full: pylsl.StreamInfo) -> None:
+        """Worker side: start writing a newly opened inlet (new stream or a comeback)."""
+        writer = self._writer
+        assert writer is not None
+        rec = self._by_key.get(key)
+        if rec is not None:
+            rec.inlet = inlet
+            rec.next_offset = 0.0
             return
-        inlet = pylsl.StreamInlet(info, max_buflen=360, recover=True, processing_flags=0)
-        inlet.open_stream(timeout=5.0)
-        full = inlet.info(timeout=5.0)
         fmt = _FORMAT_NAMES.get(full.channel_format())
         if fmt is None:
+            inlet.close_stream()
             raise UserError(f"stream {full.name()!r} has an unsupported channel format")
         sid = len(self.streams) + 1
         writer.add_stream(sid, full.as_xml())
         writer.flush()
-        self.streams[sid] = RecordedStream(
+        rec = RecordedStream(
             stream_id=sid,
             name=full.name(),
             type=full.type(),
@@ -214,25 +261,23 @@ class Recorder:
             sfreq=full.nominal_srate(),
             inlet=inlet,
         )
-        self._known.add(key)
+        self._by_key[key] = rec
+        self.streams[sid] = rec
 
-    # -- worker ------------------------------------------------------------------------
+    # -- writer thread -----------------------------------------------------------------
     def _run(self) -> None:
         writer = self._writer
         assert writer is not None
         try:
-            next_discover = 0.0
             next_flush = time.monotonic() + self.flush_interval
             while not self._stop.is_set():
-                now = time.monotonic()
-                if now >= next_discover or self._to_add:
-                    self._discover(writer)
-                    next_discover = now + self.discover_interval
+                self._drain_opened()
                 self._pull_all(writer)
                 if time.monotonic() >= next_flush:
                     writer.flush()
                     next_flush = time.monotonic() + self.flush_interval
                 self._stop.wait(0.02)
+            self._drain_opened()
             self._pull_all(writer)
             for rec in self.streams.values():
                 if rec.first_timestamp is not None and rec.last_timestamp is not None:
@@ -250,51 +295,64 @@ class Recorder:
         finally:
             writer.close()
 
-    def _discover(self, writer: XdfWriter) -> None:
-        assert self._resolver is not None
+    def _drain_opened(self) -> None:
+        while True:
+            try:
+                key, inlet, full = self._opened.get_nowait()
+            except queue.Empty:
+                return
+            self._attach(key, inlet, full)
+
+    def _lose(self, key: str, rec: RecordedStream) -> None:
+        assert rec.inlet is not None
+        rec.inlet.close_stream()
+        rec.inlet = None
+        rec.n_losses += 1
         with self._lock:
-            candidates, self._to_add = self._to_add, []
-        candidates += [i for i in self._resolver.results() if self.wants(i)]
-        for info in candidates:
-            if self._key(info) not in self._known:
-                try:
-                    self._open(info, writer)
-                except (pylsl.util.TimeoutError, pylsl.util.LostError):
-                    continue  # gone again before we could open it; next round
+            self._active.discard(key)
 
     def _pull_all(self, writer: XdfWriter) -> None:
         now = time.monotonic()
-        for rec in list(self.streams.values()):
+        for key, rec in list(self._by_key.items()):
             inlet = rec.inlet
-            assert inlet is not None
-            if now >= rec.next_offset:
-                try:
-                    offset = inlet.time_correction(timeout=0.2)
-                except (pylsl.util.TimeoutError, pylsl.util.LostError):
-                    pass
-                else:
-                    t = pylsl.local_clock()
-                    rec.offsets.append((t, offset))
-                    writer.write_clock_offset(rec.stream_id, t, offset)
-                rec.next_offset = now + self.clock_offset_interval
-            while True:
-                if rec.channel_format == "string":
-                    values, stamps = inlet.pull_chunk(timeout=0.0, max_samples=4096)
-                    if not stamps:
-                        break
-                    writer.write_strings(rec.stream_id, values, stamps)
-                    ts = np.asarray(stamps)
-                else:
-                    values, ts = inlet.pull_chunk(timeout=0.0, max_samples=8192, as_numpy=True)
-                    if len(ts) == 0:
-                        break
-                    writer.write_numeric(
-                        rec.stream_id,
-                        np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),
-                        ts,
-                        rec.channel_format,
-                    )
-                if rec.first_timestamp is None:
-                    rec.first_timestamp = float(ts[0])
-                rec.last_timestamp = float(ts[-1])
-                rec.n_samples += len(ts)
+            if inlet is None:
+                continue
+            try:
+                self._pull_one(writer, rec, inlet, now)
+            except pylsl.util.LostError:
+                self._lose(key, rec)
+
+    def _pull_one(
+        self, writer: XdfWriter, rec: RecordedStream, inlet: pylsl.StreamInlet, now: float
+    ) -> None:
+        if now >= rec.next_offset:
+            try:
+                offset = inlet.time_correction(timeout=0.2)
+            except pylsl.util.TimeoutError:
+                pass
+            else:
+                t = pylsl.local_clock()
+                rec.offsets.append((t, offset))
+                writer.write_clock_offset(rec.stream_id, t, offset)
+            rec.next_offset = now + self.clock_offset_interval
+        while True:
+            if rec.channel_format == "string":
+                values, stamps = inlet.pull_chunk(timeout=0.0, max_samples=4096)
+                if not stamps:
+                    return
+                writer.write_strings(rec.stream_id, values, stamps)
+                ts = np.asarray(stamps)
+            else:
+                values, ts = inlet.pull_chunk(timeout=0.0, max_samples=8192, as_numpy=True)
+                if len(ts) == 0:
+                    return
+                writer.write_numeric(
+                    rec.stream_id,
+                    np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),
+                    ts,
+                    rec.channel_format,
+                )
+            if rec.first_timestamp is None:
+                rec.first_timestamp = float(ts[0])
+            rec.last_timestamp = float(ts[-1])
+            rec.n_samples += len(ts)

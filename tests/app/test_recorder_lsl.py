@@ -152,6 +152,11 @@ def test_recording_survives_a_lost_stream(tmp_path, source_id):
             assert _wait(lambda: rec.streams[1].n_samples > n_before + 300, 15.0)
     eeg = _streams(out)[first.name]
     idx = eeg["time_series"][:, -1]
-    (restart,) = np.flatnonzero(np.diff(idx) < 0)  # the second subject counts from 0 again
+    # one discontinuity: the second subject counts from 0 again; the recorder reconnects
+    # within ~1 s of its return (samples pushed before that are not sent by LSL)
+    (restart,) = np.flatnonzero(np.diff(idx) != 1)
     assert restart + 1 >= 300 and len(idx) - restart - 1 >= 300
+    assert idx[restart + 1] < 2 * 512
+    assert rec.streams[1].n_losses == 2  # the second subject also ended before the recorder
+    assert len(eeg["clock_times"]) >= 2  # an offset per connection at least
     assert np.all(np.diff(eeg["time_stamps"]) > 0)
