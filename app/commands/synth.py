@@ -17,6 +17,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--srate", type=float, default=512.0, help="Hz (default 512)")
     parser.add_argument("--snr", type=float, default=1.0, help="ErrP amplitude factor")
     parser.add_argument(
+        "--errp-uv",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("NEG", "POS"),
+        help="ErrP amplitudes at FCz before --snr (default 10 12 µV)",
+    )
+    parser.add_argument(
+        "--errp-jitter-ms", type=float, default=None, help="ErrP latency jitter SD (default 25)"
+    )
+    parser.add_argument(
+        "--errp-variability",
+        type=float,
+        default=None,
+        help="trial-to-trial ErrP amplitude SD as a fraction (default 0.3)",
+    )
+    parser.add_argument(
         "--clock-speed", type=float, default=1.0, help="timeline speed (>1: faster than real time)"
     )
     parser.add_argument(
@@ -50,6 +67,13 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    signal: dict[str, float] = {"snr": args.snr}
+    if args.errp_uv is not None:
+        signal["errp_neg_amplitude"], signal["errp_pos_amplitude"] = args.errp_uv
+    if args.errp_jitter_ms is not None:
+        signal["errp_latency_jitter"] = args.errp_jitter_ms / 1000.0
+    if args.errp_variability is not None:
+        signal["errp_amplitude_variability"] = args.errp_variability
     subject = SyntheticSubject(
         np.random.default_rng(args.seed),
         name=args.name,
@@ -63,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         duration=args.duration,
         source_id=args.source_id,
         index_channel=args.index_channel,
-        snr=args.snr,
+        **signal,
     )
     mode = "open loop" if args.open_loop else f"closed loop on {args.moves_stream!r}"
     print(

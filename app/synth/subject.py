@@ -271,7 +271,9 @@ class SyntheticSubject:
                 )
                 if not found:
                     continue
-                inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=True)
+                # recover=False: when the agent's outlet goes away we hear it (LostError)
+                # and resolve by name again, which also finds a new session's outlet
+                inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
                 inlet.open_stream(timeout=5.0)
                 self.connected_to_agent.set()
             try:

@@ -104,3 +104,25 @@ def test_synth_command_runs_and_refuses_bad_arguments(capsys, source_id):
     assert err == ["errp-irl synth: error: synthetic subject: the synthetic subject has "
                    "16 to 64 channels, got 99"]  # fmt: skip
     assert main([*argv, "--clock-speed", "0"]) == 2
+
+
+def test_closed_loop_follows_a_new_agent_outlet(source_id):
+    world = GridWorld()
+    moves_name = f"moves-{source_id[-8:]}"
+    subject = SyntheticSubject(
+        np.random.default_rng(2),
+        name=f"synth-{source_id[-8:]}",
+        source_id=source_id,
+        moves_stream=moves_name,
+        n_channels=16,
+    )
+    with subject:
+        for session in range(2):  # a new session: same stream name, another source id
+            outlet = pylsl.StreamOutlet(marker_info(moves_name, f"{source_id}-moves-{session}"))
+            assert _wait(outlet.have_consumers, 10.0)
+            marker = MoveMarker(session, world.start_state, LEFT, *world.start)
+            outlet.push_sample([format_move(marker)], pylsl.local_clock())
+            assert _wait(lambda n=session + 1: len(subject.truth) == n, 5.0)
+            del outlet
+            assert _wait(lambda: not subject.connected_to_agent.is_set(), 5.0)
+    assert [(e.move_id, e.error) for e in subject.truth] == [(0, True), (1, True)]
