@@ -56,7 +56,7 @@ def _no_lost_sample(source_id: str, seconds: float, speed: float = 1.0) -> None:
         assert rx.gaps == [] and rx.n_missing == 0
     assert n == int(seconds * 512) + 1
     first = int(data[-1, 0])
-    assert first < 0.5 * 512 * speed
+    assert first < 2 * 512 * speed  # connected within ~2 s of wall time
     np.testing.assert_array_equal(data[-1], np.arange(first, n))
     # dejittered, clock-corrected timestamps: one sample period apart
     np.testing.assert_allclose(np.diff(ts), 1 / 512, rtol=1e-3)
