@@ -159,3 +159,44 @@ def test_marker_receiver_and_string_check(source_id):
         # same host: clock correction is at most a few tens of microseconds
         match = min(labels, key=lambda t: abs(t - ts))
         assert abs(match - ts) < 1e-3 and labels[match] == text
+
+
+_CTRL_C_SCRIPT = """
+import sys, numpy as np
+from app.acquisition import StreamReceiver
+from app.synth.subject import SyntheticSubject
+sid = sys.argv[1]
+try:
+    with SyntheticSubject(np.random.default_rng(0), name="ctrlc-" + sid[-8:], source_id=sid,
+                          open_loop=True, n_channels=16):
+        with StreamReceiver(source_id=sid) as rx:
+            rx.wait_for_samples(100, timeout=10.0)
+            print("ready", flush=True)
+            while True:
+                rx.wait_for_samples(rx.n_samples + 1, timeout=1.0)
+except KeyboardInterrupt:
+    print("stopped", rx.status, rx.n_samples > 100, flush=True)
+"""
+
+
+def test_ctrl_c_stops_cleanly(source_id):
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _CTRL_C_SCRIPT, source_id],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdout.close()
+    assert proc.returncode == 0
+    assert out.strip() == "stopped stopped True"
