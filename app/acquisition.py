@@ -116,9 +116,14 @@ class _InletWorker:
         if self._thread is not None:
             raise RuntimeError("already connected")
         info = resolve(**self.query, timeout=self.timeout)
-        self._inlet = self._open(info)
-        self.info = self._inlet.info(timeout=self.timeout)
-        self._setup(self.info)
+        inlet = self._open(info)
+        try:
+            self.info = inlet.info(timeout=self.timeout)
+            self._setup(self.info)
+        except BaseException:
+            inlet.close_stream()
+            raise
+        self._inlet = inlet
         self._stop.clear()
         self._set_status("connected", f"connected to {describe(self.info)}")
         self._thread = threading.Thread(
@@ -230,17 +235,18 @@ class _InletWorker:
         if old is not None:
             old.close_stream()
         assert self.info is not None
-        query = (
-            {"source_id": self.info.source_id()}
-            if self.info.source_id()
-            else {"name": self.info.name(), "stype": self.info.type()}
-        )
+        if self.info.source_id():
+            predicate = f"source_id='{self.info.source_id()}'"
+        else:
+            predicate = f"name='{self.info.name()}' and type='{self.info.type()}'"
         while not self._stop.is_set():
+            found = pylsl.resolve_bypred(predicate, minimum=1, timeout=0.5)
+            if not found:
+                continue
             try:
-                info = resolve(**query, timeout=0.5)
-                inlet = self._open(info)
+                inlet = self._open(found[0])
                 full = inlet.info(timeout=self.timeout)
-            except (UserError, pylsl.util.TimeoutError, pylsl.util.LostError):
+            except (pylsl.util.TimeoutError, pylsl.util.LostError):
                 continue
             self._check_same_shape(full)
             self._inlet = inlet
