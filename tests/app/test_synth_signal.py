@@ -132,3 +132,30 @@ def test_raw_has_annotations_and_montage():
     assert set(raw.annotations.description) <= {"error", "correct"}
     assert len(raw.annotations) >= 9
     assert 1e-6 < raw.get_data().std() < 1e-4  # volts
+
+
+def test_default_errp_is_decodable_like_a_real_subject():
+    """A standard decoder reaches roughly 75–90 % balanced accuracy on the defaults."""
+    from pyriemann.estimation import XdawnCovariances
+    from pyriemann.tangentspace import TangentSpace
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import StratifiedKFold, cross_val_score
+    from sklearn.pipeline import make_pipeline
+
+    raw = simulate_calibration_raw(600.0, np.random.default_rng(3)).filter(
+        1.0, 10.0, verbose="error"
+    )
+    events, ids = mne.events_from_annotations(raw, verbose="error")
+    epochs = mne.Epochs(
+        raw, events, ids, tmin=0.1, tmax=0.6, baseline=None, preload=True, verbose="error"
+    ).resample(32, verbose="error")
+    X = epochs.get_data() * 1e6
+    y = (epochs.events[:, 2] == ids["error"]).astype(int)
+    pipe = make_pipeline(
+        XdawnCovariances(4, estimator="oas"),
+        TangentSpace(),
+        LogisticRegression(class_weight="balanced", max_iter=1000),
+    )
+    cv = StratifiedKFold(5, shuffle=True, random_state=0)
+    ba = cross_val_score(pipe, X, y, cv=cv, scoring="balanced_accuracy").mean()
+    assert 0.72 <= ba <= 0.92, ba
