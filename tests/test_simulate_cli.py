@@ -61,6 +61,7 @@ def test_simulate_rl_and_online(tmp_path):
         (["--trajectory", "7"], "trajectory 7 is not defined"),
         (["--errp", "0.9", "--errp", "0.90"], "repeat"),
         (["--runs", "0"], "--runs 0"),
+        (["--backend", "foo"], "not a joblib backend"),
     ],
 )
 def test_bad_input_one_line(tmp_path, capsys, extra, message):

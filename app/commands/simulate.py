@@ -98,6 +98,11 @@ def _register_backend(name: str) -> None:
         except ImportError:
             raise UserError("--backend ray needs ray: pip install 'ray[default]'") from None
         register_ray()
+    from joblib.parallel import BACKENDS
+
+    if name not in BACKENDS:
+        known = ", ".join(sorted(set(BACKENDS) | {"dask", "ray"}))
+        raise UserError(f"--backend {name!r} is not a joblib backend: use one of {known}")
 
 
 def run(args: argparse.Namespace) -> int:
