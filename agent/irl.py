@@ -16,6 +16,7 @@ The world is deterministic, so one rollout gives μ(π) exactly up to the ErrP e
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -287,13 +288,15 @@ class IRLLoop:
         return list(self._rollout)
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:
-        """Record the decoded P(error) of an executed move (``None``: undecodable).
+        """Record the decoded P(error) of an executed move (``None`` or NaN: undecodable).
 
         Moves are expected in rollout order; a move not in the rollout still updates the
         ErrP feature's memory.
         """
         if self._rollout is None:
             self.plan_rollout()
+        if p_error is not None and math.isnan(p_error):
+            p_error = None  # the ErrP stream marks undecodable moves with NaN
         self.watched_moves += 1
         self.env_steps += 1
         if p_error is None and self.errp_feature is not None:

@@ -71,6 +71,13 @@ def test_undecodable_moves_are_tolerated():
     assert irl.memory.counts.sum() == res.watched_moves - res.undecoded_moves
 
 
+def test_nan_is_undecodable():
+    _w, _demo, _src, irl = setup()
+    s, a = irl.plan_rollout()[0]
+    irl.observe(s, a, float("nan"))
+    assert irl.undecoded_moves == 1 and irl.memory.counts.sum() == 0
+
+
 def test_manual_driving_matches_run_online():
     w, _demo, src, irl = setup(accuracy=0.9, seed=2)
     res = run_online(irl, src, w)
