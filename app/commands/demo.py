@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="synthetic ErrP strength (default 2: an easy subject; 1 = the synth's typical one)",
     )
     parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
+    parser.add_argument(
+        "--screenshot", default=None, help="save the window as PNG at the end (with the GUI)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         gui=not args.headless,
         n_channels=args.channels,
         snr=args.snr,
+        screenshot=Path(args.screenshot) if args.screenshot else None,
     )
     cal = summary["calibration"]
     keys = (

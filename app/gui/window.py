@@ -43,6 +43,25 @@ def ensure_app() -> QtWidgets.QApplication:
     return app  # type: ignore[return-value]
 
 
+_BRUSHES: dict[object, object] = {}
+_PENS: dict[object, object] = {}
+
+
+def _brush(rgba: tuple[int, int, int, int]):
+    """A cached ``QBrush`` (building one per spot per frame is what makes scatters slow)."""
+    b = _BRUSHES.get(rgba)
+    if b is None:
+        b = _BRUSHES[rgba] = pg.mkBrush(*rgba)
+    return b
+
+
+def _pen(rgb: tuple[int, int, int]):
+    p = _PENS.get(rgb)
+    if p is None:
+        p = _PENS[rgb] = pg.mkPen(rgb, width=1)
+    return p
+
+
 def p_error_brush(p: float | None) -> tuple[int, int, int, int]:
     """RGBA colour for a decoded P(error): green (0) → yellow → red (1); grey if unknown."""
     if p is None or not np.isfinite(p):
@@ -82,6 +101,7 @@ class SessionWindow(QtWidgets.QMainWindow):
         self._on_start, self._on_pause, self._on_stop = on_start, on_pause, on_stop
         self._last: SessionSnapshot | None = None
         self._grid_key: object = None
+        self._content_key: object = None
 
         central = QtWidgets.QWidget()
         layout = QtWidgets.QGridLayout(central)
@@ -114,13 +134,15 @@ class SessionWindow(QtWidgets.QMainWindow):
         ):
             self.grid_plot.addItem(item)
 
-        self.scope_plot = pg.PlotWidget(title="EEG (µV)")
-        self.scope_plot.setLabel("bottom", "time", units="s")
+        self.scope_plot = pg.PlotWidget(title="EEG (µV), last seconds")
+        self.scope_plot.setLabel("bottom", "time relative to now (s)")
         self.scope_plot.hideAxis("left")
         self._scope_curves: list[pg.PlotDataItem] = []
         self._scope_labels: list[pg.TextItem] = []
 
-        self.perr_plot = pg.PlotWidget(title="Decoded P(error) per move")
+        self.perr_plot = pg.PlotWidget(
+            title="Decoded P(error) per move (red: error, green: correct by ground truth)"
+        )
         self.perr_plot.setLabel("bottom", "move id")
         self.perr_plot.setYRange(-0.05, 1.05)
         self.perr_plot.addLine(y=0.5, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.DashLine))
@@ -206,15 +228,24 @@ class SessionWindow(QtWidgets.QMainWindow):
             self.show_snapshot(snap)
 
     def show_snapshot(self, snap: SessionSnapshot) -> None:
-        """Draw ``snap``; cheap enough to run at 10–20 Hz."""
+        """Draw ``snap``; cheap enough to run at 10–20 Hz.
+
+        The grid, P(error) and IRL plots are redrawn only when a move or decision changed
+        (the scope and the status line every time), to keep the GUI's share of the
+        interpreter small while decoding runs in other threads.
+        """
         self._last = snap
-        self._draw_grid(snap)
+        key = (len(snap.moves), snap.decoded, snap.undecoded, len(snap.irl_t), snap.agent)
+        if key != self._content_key:
+            self._content_key = key
+            self._draw_grid(snap)
+            self._draw_perr(snap)
+            if snap.irl_t:
+                t = np.asarray(snap.irl_t)
+                self._irl_curve.setData(np.arange(1, t.size + 1), t)
+            else:
+                self._irl_curve.setData([], [])
         self._draw_scope(snap)
-        self._draw_perr(snap)
-        if snap.irl_t:
-            self._irl_curve.setData(np.arange(1, len(snap.irl_t) + 1), np.asarray(snap.irl_t))
-        else:
-            self._irl_curve.setData([], [])
         self._draw_status(snap)
 
     def _draw_grid(self, snap: SessionSnapshot) -> None:
@@ -246,8 +277,8 @@ class SessionWindow(QtWidgets.QMainWindow):
                 {
                     "pos": (x + dx, y + dy),
                     "symbol": symbol,
-                    "brush": pg.mkBrush(*p_error_brush(p)),
-                    "pen": pg.mkPen((40, 40, 40), width=1),
+                    "brush": _brush(p_error_brush(None if p is None else round(p, 2))),
+                    "pen": _pen((40, 40, 40)),
                 }
             )
         self._moves_scatter.setData(spots)
@@ -270,9 +301,10 @@ class SessionWindow(QtWidgets.QMainWindow):
         ):
             if i < n_ch and snap.eeg_times.size:
                 offset = -i * _SCOPE_SPACING_UV
-                curve.setData(snap.eeg_times, snap.eeg[i] + offset)
+                rel = snap.eeg_times - snap.eeg_times[-1]
+                curve.setData(rel, snap.eeg[i] + offset)
                 label.setText(snap.eeg_labels[i] if i < len(snap.eeg_labels) else "")
-                label.setPos(snap.eeg_times[0], offset)
+                label.setPos(rel[0], offset)
             else:
                 curve.setData([], [])
                 label.setText("")
@@ -283,15 +315,13 @@ class SessionWindow(QtWidgets.QMainWindow):
             if m.p_error is None:
                 continue
             if m.truth is None:
-                brush = pg.mkBrush(60, 110, 230, 200)
+                brush = _brush((60, 110, 230, 200))
             else:
-                brush = pg.mkBrush(220, 40, 40, 220) if m.truth else pg.mkBrush(40, 170, 60, 220)
+                brush = _brush((220, 40, 40, 220) if m.truth else (40, 170, 60, 220))
             spots.append({"pos": (m.move_id, m.p_error), "brush": brush, "symbol": "o"})
         undecoded = [m for m in snap.moves if m.undecoded_reason is not None]
         for m in undecoded:
-            spots.append(
-                {"pos": (m.move_id, 0.0), "symbol": "x", "brush": pg.mkBrush(0, 0, 0, 255)}
-            )
+            spots.append({"pos": (m.move_id, 0.0), "symbol": "x", "brush": _brush((0, 0, 0, 255))})
         self._perr_scatter.setData(spots)
 
     def _draw_status(self, snap: SessionSnapshot) -> None:

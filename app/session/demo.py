@@ -126,6 +126,7 @@ def run_demo(
     n_channels: int = 32,
     snr: float = 1.0,
     subject_kill: tuple[float, float] | None = None,
+    screenshot: Path | None = None,
 ) -> dict[str, Any]:
     """Run the demo and return its summary (also written to ``out/summary.json``).
 
@@ -143,6 +144,8 @@ def run_demo(
         Show the session window.
     n_channels, snr : int, float
         Synthetic cap size and ErrP amplitude scale.
+    screenshot : Path, optional
+        With ``gui``: save the window as PNG at the end of the online phase.
     subject_kill : (float, float), optional
         Test hook: stop the subject this many timeline seconds into the online phase and
         start it again after the second value (the stream-loss drill).
@@ -225,6 +228,8 @@ def run_demo(
         )
         if killer is not None:
             subject = killer.join()
+        if window is not None and screenshot is not None:
+            window.grab().save(str(screenshot))
     finally:
         subject.stop()
         if window is not None:
