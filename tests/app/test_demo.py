@@ -49,9 +49,8 @@ def test_demo_fast_headless_learns_trajectory_1(tmp_path: Path, source_id: str) 
     assert sum(e["event"] == "iteration" for e in events) == s["irl_iterations"]
 
     # The online recording replays through the same decoder to the same decisions.
-    from decoder.persistence import load_model
-
     from app.session.replay import replay_session
+    from decoder.persistence import load_model
 
     report = replay_session(online / "recording.xdf", load_model(out / "model.skops"))
     assert report["started_at_decoder_start"]
