@@ -120,3 +120,40 @@ def test_truth_markers_match_moves_by_time_and_score(rng: np.random.Generator) -
     s = build_summary(core)
     assert s["truth_moves"] == 60
     assert s["online_auc"] == 1.0 and s["online_balanced_accuracy"] == 1.0
+
+
+def test_online_irl_driven_by_decisions_in_any_order_converges(rng: np.random.Generator) -> None:
+    from agent.errp_models import TrajectoryErrPModel
+    from agent.online import OnlineIRL
+    from app.session.planners import OnlineIRLPlanner
+
+    world = GridWorld()
+    demo = load_trajectory(1, world)
+    oracle = TrajectoryErrPModel(world, demo)
+    planner = OnlineIRLPlanner(OnlineIRL(world, [demo], rng=rng, max_iterations=40), 40)
+    clock = {"now": 0.0}
+    core = SessionCore(
+        world,
+        planner,
+        # Moves faster than their windows: several decisions are in flight at once.
+        Pacing(move_interval=0.3, window_end=0.8, lead_in=0.0, iteration_pause=0.0),
+        lambda marker: clock["now"],
+        mode="online",
+        demonstration=demo.pairs,
+    )
+    core.start(0.0)
+    t = 0.0
+    while not core.finished and t < 2000:
+        clock["now"] = t
+        core.tick(t)
+        ready = [r for r in core.records() if not r.resolved and t >= r.window_end]
+        # Arrival order is scrambled; the agent must still see each move's own P(error).
+        for k in rng.permutation(len(ready)):
+            r = ready[k]
+            core.deliver(r.move_id, 1.0 if oracle.is_error(r.state, r.action) else 0.0, t)
+        t = round(t + 0.05, 6)
+    s = build_summary(core)
+    assert s["irl_converged"] is True
+    assert s["irl_iterations"] == len(core.irl_t) >= 1
+    assert s["unaccounted_moves"] == [] and s["decoded_moves"] == s["moves"]
+    assert planner.results[-1].reproduces_demo
