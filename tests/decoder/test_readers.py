@@ -88,3 +88,56 @@ def test_real_csv_and_xdf(shared_data):
         read_recording(xdf, eeg_stream="nope")
     with pytest.raises(DecoderInputError, match="no stream of type EEG"):
         read_recording(shared_data / "xdf-examples/empty_streams.xdf")
+
+
+def _info_xml(name, kind, n_ch, srate, fmt, labels=None):
+    chans = ""
+    if labels:
+        chans = (
+            "<desc><channels>"
+            + "".join(
+                f"<channel><label>{lab}</label><unit>microvolts</unit><type>EEG</type></channel>"
+                for lab in labels
+            )
+            + "</channels></desc>"
+        )
+    return (
+        f'<?xml version="1.0"?><info><name>{name}</name><type>{kind}</type>'
+        f"<channel_count>{n_ch}</channel_count><nominal_srate>{srate}</nominal_srate>"
+        f"<channel_format>{fmt}</channel_format><source_id>{name}-id</source_id>"
+        f"<created_at>0</created_at>{chans}</info>"
+    )
+
+
+def test_xdf_markers_use_clock_offsets_and_stream_choice(tmp_path, rng):
+    from app.xdf_writer import XdfWriter
+
+    sfreq, n, t0 = 256.0, 256 * 20, 5000.0
+    labels = ["Fz", "FCz", "Cz", "Pz"]
+    eeg = rng.normal(0, 10, (n, 4)).astype(np.float32)
+    ts = t0 + np.arange(n) / sfreq
+    true_marker_times = t0 + np.array([2.0, 7.5, 13.25])
+    offset = 0.5  # the marker source's clock runs 0.5 s behind the recorder's
+    path = tmp_path / "rec.xdf"
+    w = XdfWriter(path)
+    w.add_stream(1, _info_xml("cap", "EEG", 4, sfreq, "float32", labels))
+    w.add_stream(2, _info_xml("moves", "Markers", 1, 0, "string"))
+    w.add_stream(3, _info_xml("cap2", "EEG", 4, sfreq, "float32", labels))
+    w.write_numeric(1, eeg, ts, "float32")
+    w.write_numeric(3, eeg, ts, "float32")
+    w.write_strings(2, [["error"], ["correct"], ["error"]], list(true_marker_times - offset))
+    for k in range(5):
+        w.write_clock_offset(1, t0 + 4 * k, 0.0)
+        w.write_clock_offset(3, t0 + 4 * k, 0.0)
+        w.write_clock_offset(2, t0 - offset + 4 * k, offset)
+    w.write_footer(1, ts[0], ts[-1], n)
+    w.write_footer(2, true_marker_times[0] - offset, true_marker_times[-1] - offset, 3)
+    w.write_footer(3, ts[0], ts[-1], n)
+    w.close()
+    with pytest.raises(DecoderInputError, match=r"several EEG streams.*--eeg-stream"):
+        read_recording(path)
+    raw = read_recording(path, eeg_stream="cap")
+    assert raw.ch_names == labels and raw.info["sfreq"] == sfreq
+    np.testing.assert_allclose(raw.get_data()[2] * 1e6, eeg[:, 2], rtol=1e-6)
+    assert list(raw.annotations.description) == ["error", "correct", "error"]
+    np.testing.assert_allclose(raw.annotations.onset, true_marker_times - t0, atol=0.5 / sfreq)
