@@ -90,6 +90,10 @@ class ErrPModel:
         """Refuse a recording with other channels or another sampling rate."""
         check_recording(self.ch_names, self.sfreq, raw, name)
 
+    def check_stream(self, ch_names: list[str], sfreq: float, name: str = "EEG stream") -> None:
+        """Refuse a live stream with other channels or another sampling rate."""
+        check_channels(self.ch_names, self.sfreq, list(ch_names), float(sfreq), name)
+
     def p_error(self, X: np.ndarray) -> np.ndarray:
         """P(error) of epochs ``(n_epochs, n_picks, n_times)``."""
         return p_error(self.pipeline, X)
@@ -133,14 +137,22 @@ def check_recording(
     ch_names: list[str], sfreq: float, raw: mne.io.BaseRaw, name: str = "recording"
 ) -> None:
     """Raise :class:`DecoderInputError` unless ``raw`` has these channels and this rate."""
-    if abs(raw.info["sfreq"] - sfreq) > 1e-6 * sfreq:
+    check_channels(ch_names, sfreq, list(raw.ch_names), float(raw.info["sfreq"]), name)
+
+
+def check_channels(
+    expected: list[str], sfreq: float, got: list[str], got_sfreq: float, name: str
+) -> None:
+    """Raise :class:`DecoderInputError` unless ``got`` equals ``expected`` at the same rate."""
+    ch_names = list(expected)
+    if abs(got_sfreq - sfreq) > 1e-6 * sfreq:
         raise DecoderInputError(
-            f"{name} is sampled at {raw.info['sfreq']:g} Hz but the model expects {sfreq:g} Hz: "
+            f"{name} is sampled at {got_sfreq:g} Hz but the model expects {sfreq:g} Hz: "
             "resample the recording or calibrate a model at this rate"
         )
-    if list(raw.ch_names) != list(ch_names):
-        missing = [c for c in ch_names if c not in raw.ch_names]
-        extra = [c for c in raw.ch_names if c not in ch_names]
+    if list(got) != ch_names:
+        missing = [c for c in ch_names if c not in got]
+        extra = [c for c in got if c not in ch_names]
         detail = []
         if missing:
             detail.append(f"missing {', '.join(missing[:8])}")

@@ -103,3 +103,6 @@ def test_other_channels_or_rate_refused(model_and_raw):
     reordered = raw.copy().reorder_channels([*raw.ch_names[1:], raw.ch_names[0]])
     with pytest.raises(DecoderInputError, match="another order"):
         model.check_raw(reordered)
+    model.check_stream(raw.ch_names, 256.0)
+    with pytest.raises(DecoderInputError, match="EEG stream is sampled at 512 Hz"):
+        model.check_stream(raw.ch_names, 512.0)
