@@ -73,7 +73,6 @@ def run_once(model, args, gui: bool, out: Path) -> dict:
     ).start()
     subject_threads = {t.native_id for t in threading.enumerate()} - before
     streams = SessionStreams(config, clock, GridWorld())
-    limit = config.pacing.lead_in + args.moves * config.pacing.move_interval + 0.5
     proc = psutil.Process()
     cpu0, threads0, wall0 = proc.cpu_times(), _thread_cpu(), time.perf_counter()
     try:
@@ -87,7 +86,7 @@ def run_once(model, args, gui: bool, out: Path) -> dict:
             truth_stream=subject.truth_name,
             gui=gui,
             rng=np.random.default_rng(0),
-            max_timeline_seconds=limit,
+            max_moves=args.moves,
         )
     finally:
         wall = time.perf_counter() - wall0

@@ -143,6 +143,8 @@ class SessionCore:
         ``send_label(text, timestamp)`` publishes a scripted move's label
         (``"scripted-error"`` / ``"scripted-correct"``) at its marker's timestamp, so a
         person's calibration recording carries its class labels.
+    max_moves : int, optional
+        Stop (as with :meth:`stop`: pending decisions still come in) after this many moves.
     """
 
     def __init__(
@@ -157,6 +159,7 @@ class SessionCore:
         log: Callable[[dict[str, Any]], None] | None = None,
         first_move_id: int = 0,
         send_label: Callable[[str, float], None] | None = None,
+        max_moves: int | None = None,
     ) -> None:
         self.world = world
         self.planner = planner
@@ -164,6 +167,7 @@ class SessionCore:
         self.mode = mode
         self._send = send_move
         self._send_label = send_label
+        self.max_moves = max_moves
         self._log = log or (lambda event: None)
         self.demonstration = list(demonstration or [])
         self.moves: dict[int, MoveRecord] = {}
@@ -372,6 +376,8 @@ class SessionCore:
         if last:
             self._next_move_time += self.pacing.iteration_pause
         self._match_truth(0.05)
+        if self.max_moves is not None and len(self.moves) >= self.max_moves:
+            self._stopping = True
         self._log(
             {
                 "event": "move",

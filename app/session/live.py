@@ -159,6 +159,7 @@ def run_session(
     max_timeline_seconds: float | None = None,
     window: Any | None = None,
     on_start: Any | None = None,
+    max_moves: int | None = None,
 ) -> SessionResult:
     """Run one live session to its end and write its folder.
 
@@ -186,6 +187,8 @@ def run_session(
         Reuse this window (the demo shows both of its phases in one).
     on_start : callable, optional
         Called just before the first move.
+    max_moves : int, optional
+        End after this many moves (their decisions still come in).
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
@@ -216,6 +219,7 @@ def run_session(
         log=log,
         first_move_id=streams.next_move_id,
         send_label=source.send_label if mode == "calibration" else None,
+        max_moves=max_moves,
     )
     from app.session.feeds import BlockCapture, ReceiverFeed
 
@@ -271,7 +275,7 @@ def run_session(
         if on_start is not None:
             on_start()
         if gui:
-            _run_with_gui(runner, window)
+            _run_with_gui(runner, window, max_timeline_seconds)
         else:
             runner.run(max_timeline_seconds)
         wall = time.perf_counter() - wall0
@@ -314,7 +318,9 @@ def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
     return out
 
 
-def _run_with_gui(runner: SessionRunner, window: Any | None) -> None:
+def _run_with_gui(
+    runner: SessionRunner, window: Any | None, max_timeline_seconds: float | None
+) -> None:
     """Session in a worker thread, Qt in this one; returns when the session ends."""
     from PySide6 import QtCore
 
@@ -331,7 +337,7 @@ def _run_with_gui(runner: SessionRunner, window: Any | None) -> None:
         win.show()
     else:
         win.set_provider(runner.snapshot, on_pause=runner.pause, on_stop=runner.request_stop)
-    runner.start_thread()
+    runner.start_thread(max_timeline_seconds)
     loop = QtCore.QEventLoop()
     timer = QtCore.QTimer()
     timer.setInterval(100)

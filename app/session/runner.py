@@ -201,13 +201,13 @@ class SessionRunner:
             self.core.add_truth(float(t), label[0] == ERROR_LABEL)
         return len(labels)
 
-    def start_thread(self) -> threading.Thread:
+    def start_thread(self, max_timeline_seconds: float | None = None) -> threading.Thread:
         """Run in a background thread (the GUI keeps the main thread)."""
 
         def target() -> None:
             # An error is kept in self.error, shown by the GUI and re-raised by join().
             with contextlib.suppress(BaseException):
-                self.run()
+                self.run(max_timeline_seconds)
 
         self._thread = threading.Thread(target=target, name="errp-session", daemon=True)
         self._thread.start()
