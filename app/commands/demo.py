@@ -38,6 +38,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_display() -> None:
+    """Refuse to open a window where there is no display (instead of Qt aborting)."""
+    import os
+    import sys
+
+    from app.errors import UserError
+
+    if os.environ.get("QT_QPA_PLATFORM"):
+        return
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise UserError(
+            "no display for the session window: add --headless, or set QT_QPA_PLATFORM=offscreen"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     import time
@@ -62,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--speed must be > 0, got {speed}")
     if not 16 <= args.channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
+    if not args.headless:
+        check_display()
     t0 = time.perf_counter()
     out = Path(args.out)
     summary = run_demo(

@@ -111,6 +111,11 @@ def run(args: argparse.Namespace) -> int:
         model = load_model(config.decoder.model)
     elif config.mode == "online":
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
+    gui = not args.headless and config.gui
+    if gui:
+        from app.commands.demo import check_display
+
+        check_display()
     origin = config.pacing.clock_origin or None
     if config.pacing.speed != 1.0 and origin is None:
         raise UserError(
@@ -127,8 +132,9 @@ def run(args: argparse.Namespace) -> int:
         streams=streams,
         model=model,
         truth_stream=config.streams.truth or None,
-        gui=not args.headless and config.gui,
+        gui=gui,
         rng=np.random.default_rng(config.seed),
+        wait_for_start=True,
     )
     s = result.summary
     keys = (

@@ -192,12 +192,13 @@ class SessionWindow(QtWidgets.QMainWindow):
         self,
         provider: Callable[[], SessionSnapshot],
         *,
+        on_start: Callable[[], None] | None = None,
         on_pause: Callable[[bool], None] | None = None,
         on_stop: Callable[[], None] | None = None,
     ) -> None:
         """Show another session (the demo's online phase after its calibration block)."""
         self._provider = provider
-        self._on_pause, self._on_stop = on_pause, on_stop
+        self._on_start, self._on_pause, self._on_stop = on_start, on_pause, on_stop
         self._last = None
         if self.pause_button.isChecked():
             self.pause_button.setChecked(False)

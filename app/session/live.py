@@ -160,6 +160,7 @@ def run_session(
     window: Any | None = None,
     on_start: Any | None = None,
     max_moves: int | None = None,
+    wait_for_start: bool = False,
 ) -> SessionResult:
     """Run one live session to its end and write its folder.
 
@@ -189,6 +190,8 @@ def run_session(
         Called just before the first move.
     max_moves : int, optional
         End after this many moves (their decisions still come in).
+    wait_for_start : bool
+        With ``gui``: the first move waits for the Start button.
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
@@ -275,7 +278,7 @@ def run_session(
         if on_start is not None:
             on_start()
         if gui:
-            _run_with_gui(runner, window, max_timeline_seconds)
+            _run_with_gui(runner, window, max_timeline_seconds, wait_for_start)
         else:
             runner.run(max_timeline_seconds)
         wall = time.perf_counter() - wall0
@@ -319,32 +322,50 @@ def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
 
 
 def _run_with_gui(
-    runner: SessionRunner, window: Any | None, max_timeline_seconds: float | None
+    runner: SessionRunner,
+    window: Any | None,
+    max_timeline_seconds: float | None,
+    wait_for_start: bool = False,
 ) -> None:
-    """Session in a worker thread, Qt in this one; returns when the session ends."""
+    """Session in a worker thread, Qt in this one; returns when the session ends.
+
+    With ``wait_for_start`` the first move waits for the window's Start button (a person
+    gets ready first); closing the window stops the session.
+    """
     from PySide6 import QtCore
 
     from app.gui.window import SessionWindow, ensure_app
 
     app = ensure_app()
+    started = {"yes": False}
+
+    def start() -> None:
+        if not started["yes"]:
+            started["yes"] = True
+            runner.start_thread(max_timeline_seconds)
+
     win = window
     if win is None:
-        win = SessionWindow(
-            runner.snapshot,
-            on_pause=runner.pause,
-            on_stop=runner.request_stop,
-        )
+        win = SessionWindow(runner.snapshot)
         win.show()
+    win.set_provider(
+        runner.snapshot, on_start=start, on_pause=runner.pause, on_stop=runner.request_stop
+    )
+    if wait_for_start:
+        runner.core.message = "press Start when the participant is ready"
     else:
-        win.set_provider(runner.snapshot, on_pause=runner.pause, on_stop=runner.request_stop)
-    runner.start_thread(max_timeline_seconds)
+        start()
     loop = QtCore.QEventLoop()
     timer = QtCore.QTimer()
     timer.setInterval(100)
 
     def check() -> None:
-        if not runner.running:
+        if not win.isVisible() and runner.running:
+            runner.request_stop()  # the window was closed: end cleanly
+        if started["yes"] and not runner.running:
             win.refresh()
+            loop.quit()
+        elif not started["yes"] and not win.isVisible():
             loop.quit()
 
     timer.timeout.connect(check)
@@ -352,4 +373,6 @@ def _run_with_gui(
     loop.exec()
     timer.stop()
     app.processEvents()
+    if not started["yes"]:
+        raise UserError("the session window was closed before Start was pressed")
     runner.join()
