@@ -66,7 +66,13 @@ def run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     if args.config is None:
-        config = override(config, task_calibration_moves=80, streams_prefix="errp-irl-demo")
+        # A short block and short pauses between rollouts keep --fast under two minutes.
+        config = override(
+            config,
+            task_calibration_moves=80,
+            pacing_iteration_pause=0.75,
+            streams_prefix="errp-irl-demo",
+        )
     config = override(
         config,
         seed=args.seed,

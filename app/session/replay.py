@@ -103,7 +103,7 @@ def replay_session(
     model: Any,
     *,
     eeg_stream: str | None = None,
-    chunk: int = 16,
+    chunk: int = 32,
     tolerance: float = 1e-3,
     out: Path | None = None,
 ) -> dict[str, Any]:
@@ -148,16 +148,24 @@ def replay_session(
     if rec["decoder_start"] is not None:
         start = int(np.argmin(np.abs(times - rec["decoder_start"])))
     decoder = OnlineDecoder(model)
-    for t, move_id in rec["markers"]:
-        decoder.add_marker(move_id, t)
+    markers = list(rec["markers"])
+    k = 0
     replayed: dict[int, float | None] = {}
     reasons: dict[int, str | None] = {}
     for i in range(start, times.size, chunk):
         decoder.push(data[:, i : i + chunk], times[i : i + chunk])
+        # Markers join as the replay reaches them, as they did live (and so that each poll
+        # looks at a handful of pending moves, not all of them).
+        end = times[min(i + chunk, times.size) - 1]
+        while k < len(markers) and markers[k][0] <= end:
+            decoder.add_marker(markers[k][1], markers[k][0])
+            k += 1
         for d in decoder.poll():
             replayed[d.move_id] = d.p_error
             reasons[d.move_id] = d.reason
-    for d in decoder.expire(math.inf, 0.0):
+    for t, move_id in markers[k:]:
+        decoder.add_marker(move_id, t)
+    for d in decoder.poll() + decoder.expire(math.inf, 0.0):
         replayed[d.move_id] = None
         reasons[d.move_id] = d.reason
 
