@@ -77,6 +77,7 @@ class IRLConfig:
     """Online IRL settings (passed to agent.online.OnlineIRL)."""
 
     max_iterations: int = 40
+    max_rollout_moves: int = 0  # moves per rollout at most; 0 = the demonstration's + 5
     epsilon: float = 0.1
     gamma: float = 0.9
     algorithm: str = "projection"
@@ -210,6 +211,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("task.calibration_moves must be at least 1")
     if config.irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")
+    if config.irl.max_rollout_moves < 0:
+        raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
     return config

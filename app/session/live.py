@@ -74,12 +74,17 @@ def make_planner(
     memory = MajorityErrPFeature(
         world.n_states, world.n_actions, prior=irl_cfg.prior, threshold=float(threshold)
     )
+    # Every executed move costs the person 1.5 s: a rollout that wanders far beyond the
+    # demonstration's length teaches little more than its first steps (simulated with a
+    # 0.1/0.65 decoder: median 81 watched moves to converge at +5, 170 at 30).
+    max_moves = irl_cfg.max_rollout_moves or len(demo.pairs) + 5
     irl = OnlineIRL(
         world,
         [demo],
         gamma=irl_cfg.gamma,
         epsilon=irl_cfg.epsilon,
         max_iterations=irl_cfg.max_iterations,
+        max_rollout_moves=max_moves,
         memory=memory,
         algorithm=irl_cfg.algorithm,
         rng=rng,
