@@ -57,6 +57,10 @@ def check_display() -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import logging
+
+    # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     import time
     from pathlib import Path
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import threading
 import time
 from pathlib import Path
@@ -25,6 +26,8 @@ from app.session.decoding import DecoderService, EEGFeed
 from app.session.feeds import BlockCapture
 from app.session.live_source import LiveErrPSource, SyncedInlet
 from app.session.state import SessionSnapshot
+
+logger = logging.getLogger(__name__)
 
 #: Agent events also published on the ``{prefix}-agent`` stream (and so recorded).
 _PUBLISHED = ("iteration", "status", "stop", "decoder-start")
@@ -49,6 +52,10 @@ class EventLog:
             self.lines += 1
             if self._source is not None and event.get("event") in _PUBLISHED:
                 self._source.publish_event(event)
+        if event.get("event") == "status":
+            # Said where a headless run's operator sees it, too (the window shows it anyway).
+            level = logging.WARNING if event.get("status") == "stream-lost" else logging.INFO
+            logger.log(level, "session %s: %s", event.get("status"), event.get("message"))
 
     def close(self) -> None:
         with self._lock:
