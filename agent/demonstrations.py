@@ -85,11 +85,6 @@ def demonstration_from_cells(
             f"{label} does not start at the start {world.start} but at {parsed[0]}: "
             f"make its first cell {list(world.start)}"
         )
-    if parsed[-1] != world.goal:
-        raise AgentInputError(
-            f"{label} does not end at the goal {world.goal} but at {parsed[-1]}: "
-            f"make its last cell {list(world.goal)}"
-        )
     pairs: list[tuple[int, int]] = []
     for k in range(len(parsed) - 1):
         (x0, y0), (x1, y1) = parsed[k], parsed[k + 1]
@@ -101,6 +96,11 @@ def demonstration_from_cells(
                 "consecutive cells must be one step up, down, left or right"
             )
         pairs.append((world.state_index(x0, y0), action))
+    if parsed[-1] != world.goal:
+        raise AgentInputError(
+            f"{label} does not end at the goal {world.goal} but at {parsed[-1]}: "
+            f"make its last cell {list(world.goal)}"
+        )
     pairs.append((world.goal_state, FINAL))
     return Demonstration(id=id, name=name, cells=tuple(parsed), pairs=tuple(pairs))
 
