@@ -49,10 +49,11 @@ def test_demo_fast_headless_learns_trajectory_1(tmp_path: Path, source_id: str) 
     assert sum(e["event"] == "iteration" for e in events) == s["irl_iterations"]
 
     # The online recording replays through the same decoder to the same decisions.
-    from app.session.replay import replay_session
-    from decoder.persistence import load_model
-
-    report = replay_session(online / "recording.xdf", load_model(out / "model.skops"))
+    replay_dir = tmp_path / "replay"
+    argv = ["session", "--mode", "replay", "--recording", str(online / "recording.xdf")]
+    argv += ["--model", str(out / "model.skops"), "--out", str(replay_dir)]
+    assert main(argv) == 0
+    report = json.loads((replay_dir / "replay.json").read_text())
     assert report["started_at_decoder_start"]
     assert report["compared"] >= s["decoded_moves"] - 2
     assert report["median_abs_difference"] < 1e-6
