@@ -203,6 +203,9 @@ def run_demo(
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
         t_cal = time.perf_counter()
+        if window is not None:
+            window.status_label.setText("calibrating the decoder on the recorded block…")
+            window.repaint()
         model_path, report = calibrate_block(calib, eeg_name, out)
         from decoder.persistence import load_model
 
@@ -230,6 +233,8 @@ def run_demo(
             subject = killer.join()
         if window is not None and screenshot is not None:
             window.grab().save(str(screenshot))
+        if window is not None and screenshot is None and _interactive():
+            _wait_for_close(window)
     finally:
         subject.stop()
         if window is not None:
@@ -251,6 +256,26 @@ def run_demo(
     summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": 512.0}
     write_summary(out / "summary.json", summary)
     return summary
+
+
+def _interactive() -> bool:
+    import os
+
+    return os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal")
+
+
+def _wait_for_close(window: Any) -> None:
+    """Keep the final state on screen until the user closes the window."""
+    from PySide6 import QtCore
+
+    window.status_label.setText(window.status_label.text() + " — close the window to exit")
+    loop = QtCore.QEventLoop()
+    timer = QtCore.QTimer()
+    timer.setInterval(200)
+    timer.timeout.connect(lambda: None if window.isVisible() else loop.quit())
+    timer.start()
+    loop.exec()
+    timer.stop()
 
 
 class _SubjectKiller:
