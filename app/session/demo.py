@@ -268,6 +268,7 @@ def _wait_for_close(window: Any) -> None:
     """Keep the final state on screen until the user closes the window."""
     from PySide6 import QtCore
 
+    window.timer.stop()  # the session is over: freeze its last picture
     window.status_label.setText(window.status_label.text() + " — close the window to exit")
     loop = QtCore.QEventLoop()
     timer = QtCore.QTimer()
