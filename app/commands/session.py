@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
 
     from agent.gridworld import GridWorld
+    from app.session.demo import _interactive
     from app.session.live import SessionStreams, run_session
 
     model = None
@@ -138,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
         truth_stream=config.streams.truth or None,
         gui=gui,
         rng=np.random.default_rng(config.seed),
-        wait_for_start=True,
+        # Nobody can press Start on an offscreen window.
+        wait_for_start=gui and _interactive(),
     )
     s = result.summary
     keys = (
