@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
 
     from agent.gridworld import GridWorld
-    from app.session.demo import _interactive
+    from app.session.demo import interactive_display
     from app.session.live import SessionStreams, run_session
 
     model = None
@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         gui=gui,
         rng=np.random.default_rng(config.seed),
         # Nobody can press Start on an offscreen window.
-        wait_for_start=gui and _interactive(),
+        wait_for_start=gui and interactive_display(),
     )
     s = result.summary
     keys = (

@@ -233,7 +233,7 @@ def run_demo(
             subject = killer.join()
         if window is not None and screenshot is not None:
             window.grab().save(str(screenshot))
-        if window is not None and screenshot is None and _interactive():
+        if window is not None and screenshot is None and interactive_display():
             _wait_for_close(window)
     finally:
         subject.stop()
@@ -258,7 +258,8 @@ def run_demo(
     return summary
 
 
-def _interactive() -> bool:
+def interactive_display() -> bool:
+    """Whether a window can be seen (not an offscreen Qt platform)."""
     import os
 
     return os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal")
