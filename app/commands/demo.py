@@ -60,7 +60,9 @@ def run(args: argparse.Namespace) -> int:
     import logging
 
     # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
+    logging.basicConfig(format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
+    for name in ("app", "decoder.calibration"):
+        logging.getLogger(name).setLevel(logging.INFO)
     import time
     from pathlib import Path
 
