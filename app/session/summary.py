@@ -83,6 +83,7 @@ def build_summary(
         "latency_ms_p50": _percentile(lat, 50),
         "latency_ms_p99": _percentile(lat, 99),
         "latency_ms_max": max(lat) if lat else None,
+        "latency_ms_min": min(lat) if lat else None,
         "stream_pauses": core.pauses,
         "timeline_seconds": duration,
         "clock_speed": clock_speed,

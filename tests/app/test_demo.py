@@ -30,7 +30,8 @@ def test_demo_fast_headless_learns_trajectory_1(tmp_path: Path, source_id: str) 
     assert sum(s["undecoded_reasons"].values()) == s["undecoded_moves"]
     # Window end -> decision at the agent, on the session timeline.
     assert s["latency_ms_p99"] < 50.0
-    assert s["latency_ms_p50"] >= 0.0
+    # ...and no decision was taken before its window had ended.
+    assert s["latency_ms_min"] >= 0.0
     # The shape of time is real: 1.5 s per move on the timeline, 4x faster on the wall clock.
     assert s["clock_speed"] == 4.0
     assert s["timeline_seconds"] >= 1.5 * s["moves"]
