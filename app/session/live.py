@@ -307,7 +307,7 @@ def run_session(
         core, threshold=threshold, clock_speed=clock.speed, wall_seconds=wall, extra=extra
     )
     write_summary(out / "summary.json", summary)
-    plot_session(core, out / "session.png")
+    plot_session(core, out / "session.png", threshold)
     if recorder is None:
         recording = None
     return SessionResult(summary, out, recording, core, raw)

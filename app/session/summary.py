@@ -112,7 +112,7 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def plot_session(core: SessionCore, path: Path) -> None:
+def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> None:
     """P(error) per move (coloured by ground truth), IRL t per iteration, latency histogram."""
     import matplotlib
 
@@ -133,7 +133,7 @@ def plot_session(core: SessionCore, path: Path) -> None:
     bad = [r.move_id for r in records if r.p_error is None]
     if bad:
         ax.scatter(bad, np.zeros(len(bad)), marker="x", c="k", label="undecoded")
-    ax.axhline(0.5, ls="--", c="grey")
+    ax.axhline(threshold, ls="--", c="grey", label=f"threshold {threshold:.2f}")
     ax.set(xlabel="move id", ylabel="decoded P(error)", title="P(error) per move")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize=8)
