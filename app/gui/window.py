@@ -145,7 +145,9 @@ class SessionWindow(QtWidgets.QMainWindow):
         )
         self.perr_plot.setLabel("bottom", "move id")
         self.perr_plot.setYRange(-0.05, 1.05)
-        self.perr_plot.addLine(y=0.5, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.DashLine))
+        self._threshold_line = self.perr_plot.addLine(
+            y=0.5, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.DashLine)
+        )
         self._perr_scatter = pg.ScatterPlotItem(size=8, pxMode=True)
         self.perr_plot.addItem(self._perr_scatter)
 
@@ -311,6 +313,7 @@ class SessionWindow(QtWidgets.QMainWindow):
                 label.setText("")
 
     def _draw_perr(self, snap: SessionSnapshot) -> None:
+        self._threshold_line.setValue(snap.threshold)
         spots = []
         for m in snap.moves:
             if m.p_error is None:

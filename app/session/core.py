@@ -145,6 +145,8 @@ class SessionCore:
         person's calibration recording carries its class labels.
     max_moves : int, optional
         Stop (as with :meth:`stop`: pending decisions still come in) after this many moves.
+    threshold : float
+        The decoder's threshold on P(error) (drawn by the GUI).
     """
 
     def __init__(
@@ -160,6 +162,7 @@ class SessionCore:
         first_move_id: int = 0,
         send_label: Callable[[str, float], None] | None = None,
         max_moves: int | None = None,
+        threshold: float = 0.5,
     ) -> None:
         self.world = world
         self.planner = planner
@@ -168,6 +171,7 @@ class SessionCore:
         self._send = send_move
         self._send_label = send_label
         self.max_moves = max_moves
+        self.threshold = float(threshold)
         self._log = log or (lambda event: None)
         self.demonstration = list(demonstration or [])
         self.moves: dict[int, MoveRecord] = {}
@@ -512,4 +516,5 @@ class SessionCore:
                 eeg_labels=list(eeg_labels or []),
                 health=health or StreamHealth(),
                 decision_latency_ms=lat,
+                threshold=self.threshold,
             )

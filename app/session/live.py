@@ -228,6 +228,7 @@ def run_session(
         first_move_id=streams.next_move_id,
         send_label=source.send_label if mode == "calibration" else None,
         max_moves=max_moves,
+        threshold=threshold,
     )
     from app.session.feeds import BlockCapture, ReceiverFeed
 

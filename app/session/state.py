@@ -106,6 +106,8 @@ class SessionSnapshot:
         EEG stream health.
     decision_latency_ms : list of float
         Window end → decision reaching the agent, per decided move (timeline ms).
+    threshold : float
+        The decoder's threshold on P(error).
     """
 
     mode: str = "online"
@@ -123,6 +125,7 @@ class SessionSnapshot:
     eeg_labels: list[str] = field(default_factory=list)
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
+    threshold: float = 0.5
 
     @property
     def decoded(self) -> int:
