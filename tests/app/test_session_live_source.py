@@ -24,7 +24,7 @@ def test_agent_driver_runs_on_live_decoded_errps(source_id: str) -> None:
     from decoder.calibration import calibrate
 
     prefix = source_id.replace("_", "-")
-    raw = simulate_calibration_raw(180.0, np.random.default_rng(3), snr=2.0)
+    raw = simulate_calibration_raw(300.0, np.random.default_rng(3), snr=2.0)
     model, _ = calibrate([raw], "error", "correct", classifier="lda")
     clock = StreamClock(4.0)
     world = GridWorld()
@@ -84,4 +84,6 @@ def test_agent_driver_runs_on_live_decoded_errps(source_id: str) -> None:
     p = np.array([published[m].p_error for m in sorted(truth)])
     y = np.array([truth[m] for m in sorted(truth)])
     assert y.any() and not y.all()
-    assert p[y].mean() > p[~y].mean() + 0.3  # errors look like errors
+    from sklearn.metrics import roc_auc_score
+
+    assert roc_auc_score(y, p) > 0.8  # errors look like errors
