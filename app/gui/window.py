@@ -273,18 +273,17 @@ class SessionWindow(QtWidgets.QMainWindow):
             self._demo_line.setData(demo[:, 0], demo[:, 1])
         else:
             self._demo_line.setData([], [])
-        spots = []
+        xs, ys, symbols, brushes = [], [], [], []
         for (x, y, action), p in snap.latest_by_state_action().items():
             (dx, dy), symbol = _ACTION_GLYPH[ACTIONS[action]]
-            spots.append(
-                {
-                    "pos": (x + dx, y + dy),
-                    "symbol": symbol,
-                    "brush": _brush(p_error_brush(None if p is None else round(p, 2))),
-                    "pen": _pen((40, 40, 40)),
-                }
-            )
-        self._moves_scatter.setData(spots)
+            xs.append(x + dx)
+            ys.append(y + dy)
+            symbols.append(symbol)
+            brushes.append(_brush(p_error_brush(None if p is None else round(p, 2))))
+        # Arrays, not one dict per spot: a third of the cost of a redraw.
+        self._moves_scatter.setData(
+            x=xs, y=ys, symbol=symbols, brush=brushes, pen=_pen((40, 40, 40))
+        )
         if snap.agent is not None:
             self._agent.setData([snap.agent[0]], [snap.agent[1]])
         else:
@@ -314,19 +313,22 @@ class SessionWindow(QtWidgets.QMainWindow):
 
     def _draw_perr(self, snap: SessionSnapshot) -> None:
         self._threshold_line.setValue(snap.threshold)
-        spots = []
+        xs, ys, symbols, brushes = [], [], [], []
         for m in snap.moves:
-            if m.p_error is None:
-                continue
-            if m.truth is None:
-                brush = _brush((60, 110, 230, 200))
-            else:
-                brush = _brush((220, 40, 40, 220) if m.truth else (40, 170, 60, 220))
-            spots.append({"pos": (m.move_id, m.p_error), "brush": brush, "symbol": "o"})
-        undecoded = [m for m in snap.moves if m.undecoded_reason is not None]
-        for m in undecoded:
-            spots.append({"pos": (m.move_id, 0.0), "symbol": "x", "brush": _brush((0, 0, 0, 255))})
-        self._perr_scatter.setData(spots)
+            if m.p_error is not None:
+                xs.append(m.move_id)
+                ys.append(m.p_error)
+                symbols.append("o")
+                if m.truth is None:
+                    brushes.append(_brush((60, 110, 230, 200)))
+                else:
+                    brushes.append(_brush((220, 40, 40, 220) if m.truth else (40, 170, 60, 220)))
+            elif m.undecoded_reason is not None:
+                xs.append(m.move_id)
+                ys.append(0.0)
+                symbols.append("x")
+                brushes.append(_brush((0, 0, 0, 255)))
+        self._perr_scatter.setData(x=xs, y=ys, symbol=symbols, brush=brushes)
 
     def _draw_status(self, snap: SessionSnapshot) -> None:
         text = f"{snap.mode} · {snap.status}"
