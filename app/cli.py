@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from agent.errors import AgentInputError
 from app.errors import UserError
@@ -30,6 +32,20 @@ COMMANDS = (
 )
 
 USER_ERRORS = (UserError, AgentInputError, DecoderInputError, FileNotFoundError)
+
+
+def quiet_liblsl() -> None:
+    """Keep liblsl's INFO lines off the terminal unless the user configured liblsl.
+
+    liblsl reads one config file: ``$LSLAPICFG``, else ``./lsl_api.cfg``,
+    ``~/lsl_api/lsl_api.cfg`` or ``/etc/lsl_api/lsl_api.cfg``. A researcher's own file (e.g.
+    with ``KnownPeers`` for a multi-host setup) always wins; ours only sets the log level.
+    """
+    own = [Path("lsl_api.cfg"), Path.home() / "lsl_api" / "lsl_api.cfg"]
+    own.append(Path("/etc/lsl_api/lsl_api.cfg"))
+    if "LSLAPICFG" in os.environ or any(p.is_file() for p in own):
+        return
+    os.environ["LSLAPICFG"] = str(Path(__file__).with_name("lsl_api.cfg"))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    quiet_liblsl()  # before any command touches liblsl, which reads its config once
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:

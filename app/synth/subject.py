@@ -258,6 +258,8 @@ class SyntheticSubject:
                 outlet.push_chunk(data.astype(np.float32), last_stamp)
                 self.n_pushed += n_due
             if end is not None and now >= end:
+                # the end of --duration ends the moves listener too, so join() returns
+                self._stop.set()
                 break
             time.sleep(self.chunk_seconds)
 
