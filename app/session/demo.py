@@ -29,51 +29,6 @@ logger = logging.getLogger(__name__)
 FAST_SPEED = 4.0
 
 
-def prompt_subject_class():
-    """:class:`~app.synth.subject.SyntheticSubject` that hears each move as soon as it is sent.
-
-    The streams issue's subject reads the moves stream with ``pull_chunk(timeout=0.1)``,
-    which liblsl only returns from when the timeout expires: a move is heard up to 100 ms
-    of wall time late, i.e. up to 400 ms of timeline at ``--fast``, and the part of its ErrP
-    that falls before that is lost (measured: median 200 ms, max 386 ms at speed 4). Waiting
-    with ``pull_sample`` wakes on arrival instead. Remove once ``app/synth/subject.py`` does so.
-    """
-    import pylsl
-
-    from app.markers import MARKER_TYPE, parse_move
-    from app.synth.subject import SyntheticSubject
-
-    class PromptSubject(SyntheticSubject):
-        def _run_moves(self) -> None:
-            model = self._error_model
-            inlet = None
-            while not self._stop.is_set():
-                if inlet is None:
-                    found = pylsl.resolve_bypred(
-                        f"name='{self.moves_stream}' and type='{MARKER_TYPE}'",
-                        minimum=1,
-                        timeout=0.5,
-                    )
-                    if not found:
-                        continue
-                    inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=True)
-                    inlet.open_stream(timeout=5.0)
-                    self.connected_to_agent.set()
-                try:
-                    sample, ts = inlet.pull_sample(timeout=0.1)
-                except pylsl.util.LostError:
-                    inlet = None
-                    self.connected_to_agent.clear()
-                    continue
-                if sample is None:
-                    continue
-                move = parse_move(sample[0])
-                if move is not None:
-                    self.add_move(float(ts), model.is_error(move.state, move.action), move.move_id)
-
-    return PromptSubject
-
-
 def calibrate_block(
     result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
 ) -> tuple[Path, dict[str, Any]]:
@@ -152,7 +107,6 @@ def run_demo(
     """
     from app.synth.subject import SyntheticSubject
 
-    subject_class = prompt_subject_class()
     wall0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)
@@ -166,7 +120,7 @@ def run_demo(
     subject_seed = int(rng.integers(2**31))
 
     def make_subject() -> SyntheticSubject:
-        return subject_class(
+        return SyntheticSubject(
             np.random.default_rng(subject_seed),
             name=eeg_name,
             n_channels=n_channels,

@@ -13,8 +13,8 @@ pytest.importorskip("PySide6")
 from agent.gridworld import GridWorld
 from app.clock import StreamClock
 from app.config import SessionConfig
-from app.session.demo import prompt_subject_class
 from app.session.live import SessionStreams, run_session
+from app.synth.subject import SyntheticSubject
 
 pytestmark = [pytest.mark.gui, pytest.mark.lsl]
 
@@ -34,7 +34,7 @@ def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -
         task=replace(config.task, calibration_moves=8),
         pacing=replace(config.pacing, lead_in=0.5),
     )
-    subject = prompt_subject_class()(
+    subject = SyntheticSubject(
         np.random.default_rng(2),
         name=config.streams.eeg,
         clock=clock,

@@ -11,9 +11,9 @@ from agent.gridworld import GridWorld
 from agent.online import OnlineIRL, run_online
 from app.clock import StreamClock
 from app.session.decoding import DecoderService
-from app.session.demo import prompt_subject_class
 from app.session.feeds import ReceiverFeed
 from app.session.live_source import LiveErrPSource
+from app.synth.subject import SyntheticSubject
 
 pytestmark = pytest.mark.lsl
 
@@ -40,7 +40,7 @@ def test_agent_driver_runs_on_live_decoded_errps(source_id: str) -> None:
         decision_timeout=3.0,
     )
     assert isinstance(source, ErrPSource)
-    subject = prompt_subject_class()(
+    subject = SyntheticSubject(
         np.random.default_rng(4),
         name=f"{prefix}-synth",
         clock=clock,

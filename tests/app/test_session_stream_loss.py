@@ -12,8 +12,8 @@ import pytest
 from agent.gridworld import GridWorld
 from app.clock import StreamClock
 from app.config import SessionConfig
-from app.session.demo import prompt_subject_class
 from app.session.live import SessionStreams, run_session
+from app.synth.subject import SyntheticSubject
 
 pytestmark = pytest.mark.lsl
 
@@ -30,10 +30,9 @@ def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id:
         task=replace(config.task, calibration_moves=24),
         pacing=replace(config.pacing, lead_in=1.0),
     )
-    subject_cls = prompt_subject_class()
 
     def make_subject():
-        return subject_cls(
+        return SyntheticSubject(
             np.random.default_rng(7),
             name=config.streams.eeg,
             clock=clock,
