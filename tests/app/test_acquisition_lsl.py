@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pylsl
 import pytest
+from waiting import wait_until
 
 from app.acquisition import MarkerReceiver, StreamReceiver
 from app.clock import StreamClock
@@ -16,15 +17,6 @@ from app.lsl_info import stream_info
 from app.synth.subject import INDEX_CHANNEL, SyntheticSubject
 
 pytestmark = pytest.mark.lsl
-
-
-def _wait(cond, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return cond()
 
 
 def _subject(source_id: str, **kw) -> SyntheticSubject:
@@ -50,7 +42,7 @@ def _no_lost_sample(source_id: str, seconds: float, speed: float = 1.0) -> None:
         assert subject.join(timeout=seconds / speed + 10)
         n = subject.n_pushed
         # samples pushed before the inlet connected are not sent to it (LSL semantics)
-        assert _wait(lambda: rx.n_samples and rx.get_data()[0][-1, -1] == n - 1, 5.0)
+        assert wait_until(lambda: rx.n_samples and rx.get_data()[0][-1, -1] == n - 1, 5.0)
         data, ts = rx.get_data()
         rx.check()
         assert rx.gaps == [] and rx.n_missing == 0
@@ -89,13 +81,13 @@ def test_outlet_vanishing_and_returning(source_id):
         ).connect()
         assert rx.wait_for_samples(256, timeout=5.0)
     # the outlet is gone: the caller is told at once
-    assert _wait(lambda: rx.status == "lost", 3.0)
+    assert wait_until(lambda: rx.status == "lost", 3.0)
     assert any(e.kind == "lost" for e in events)
     assert not rx.connected
     n_before = rx.n_samples
     time.sleep(0.3)  # a real interruption, so the gap has a length
     with _subject(source_id) as second:
-        assert _wait(lambda: rx.status == "connected", 10.0)
+        assert wait_until(lambda: rx.status == "connected", 10.0)
         assert rx.wait_for_samples(n_before + 256, timeout=5.0)
         rx.check()
         assert [e.kind for e in events if e.kind in ("lost", "resumed")] == ["lost", "resumed"]
@@ -114,13 +106,13 @@ def test_dropped_samples_are_counted(source_id, dejitter):
     info = stream_info("dropper", "EEG", ["C3", "C4", "idx"], 250.0, source_id)
     outlet = pylsl.StreamOutlet(info)
     with StreamReceiver(source_id=source_id, index_channel="idx", dejitter=dejitter) as rx:
-        assert _wait(outlet.have_consumers, 5.0)
+        assert wait_until(outlet.have_consumers, 5.0)
         t0 = pylsl.local_clock()
         idx = np.r_[np.arange(0, 50), np.arange(57, 100)].astype(np.float32)
         data = np.stack([np.zeros_like(idx), np.ones_like(idx), idx], axis=1)
         outlet.push_chunk(data, [t0 + i / 250 for i in idx])
         assert rx.wait_for_samples(len(idx), timeout=5.0)
-        assert _wait(lambda: rx.gaps, 1.0)
+        assert wait_until(lambda: rx.gaps, 1.0)
     (gap,) = rx.gaps
     assert (gap.n_missing, gap.reason) == (7, "dropped")
     if not dejitter:  # liblsl's dejittering spreads a jump over its smoothing half-time
@@ -131,10 +123,10 @@ def test_worker_error_reaches_caller(source_id):
     with _subject(source_id):
         rx = StreamReceiver(source_id=source_id).connect()
         assert rx.wait_for_samples(10, timeout=5.0)
-    assert _wait(lambda: rx.status == "lost", 3.0)
+    assert wait_until(lambda: rx.status == "lost", 3.0)
     # the stream comes back with another channel count: the worker cannot go on
     with _subject(source_id, n_channels=16):
-        assert _wait(lambda: rx.status == "failed", 10.0)
+        assert wait_until(lambda: rx.status == "failed", 10.0)
         with pytest.raises(RuntimeError, match="another shape"):
             rx.get_data()
         with pytest.raises(RuntimeError, match="another shape"):

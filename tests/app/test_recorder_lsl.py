@@ -6,12 +6,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pylsl
 import pytest
 import pyxdf
+from waiting import wait_until
 
 from app.errors import UserError
 from app.recorder import Recorder
@@ -20,15 +20,6 @@ from app.synth.subject import SyntheticSubject
 from decoder.readers import read_recording
 
 pytestmark = pytest.mark.lsl
-
-
-def _wait(cond, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return cond()
 
 
 def _subject(source_id: str) -> SyntheticSubject:
@@ -54,7 +45,7 @@ def test_record_in_process_reads_back(tmp_path, source_id):
         names = [subject.name, subject.truth_name]
         with Recorder(out, names=names, flush_interval=0.2) as rec:
             assert rec.wait_for_streams(2, timeout=10.0)
-            assert _wait(lambda: len(subject.truth) >= 6, 10.0)
+            assert wait_until(lambda: len(subject.truth) >= 6, 10.0)
         n_recorded = {r.name: r.n_samples for r in rec.streams.values()}
     streams = _streams(out)
     eeg, truth = streams[subject.name], streams[subject.truth_name]
@@ -93,7 +84,7 @@ def test_kill_9_loses_at_most_the_last_second(tmp_path, source_id):
             env=env,
         )  # fmt: skip
         try:
-            assert _wait(lambda: out.exists() and out.stat().st_size > 200_000, 30.0)
+            assert wait_until(lambda: out.exists() and out.stat().st_size > 200_000, 30.0)
             t_kill = pylsl.local_clock()
             proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=10)
@@ -129,7 +120,7 @@ def test_ctrl_c_closes_the_file_cleanly(tmp_path, source_id):
             stderr=subprocess.DEVNULL,
         )
         try:
-            assert _wait(lambda: out.exists() and out.stat().st_size > 40_000, 30.0)
+            assert wait_until(lambda: out.exists() and out.stat().st_size > 40_000, 30.0)
             proc.send_signal(signal.SIGINT)
             assert proc.wait(timeout=15) == 0
         finally:
@@ -145,11 +136,11 @@ def test_recording_survives_a_lost_stream(tmp_path, source_id):
     first = _subject(source_id).start()
     with Recorder(out, names=[first.name], flush_interval=0.2) as rec:
         assert rec.wait_for_streams(1, timeout=10.0)
-        assert _wait(lambda: rec.streams[1].n_samples > 300, 10.0)
+        assert wait_until(lambda: rec.streams[1].n_samples > 300, 10.0)
         first.stop()
         n_before = rec.streams[1].n_samples
         with _subject(source_id):  # same source id: liblsl reconnects the inlet
-            assert _wait(lambda: rec.streams[1].n_samples > n_before + 300, 15.0)
+            assert wait_until(lambda: rec.streams[1].n_samples > n_before + 300, 15.0)
     eeg = _streams(out)[first.name]
     idx = eeg["time_series"][:, -1]
     # one discontinuity: the second subject counts from 0 again; the recorder reconnects

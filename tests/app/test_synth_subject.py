@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pylsl
 import pytest
+from waiting import wait_until
 
 from agent.gridworld import DOWN, LEFT, UP, GridWorld
 from app.acquisition import MarkerReceiver, StreamReceiver
@@ -17,15 +18,6 @@ from app.markers import MoveMarker, format_move
 from app.synth.subject import SyntheticSubject
 
 pytestmark = pytest.mark.lsl
-
-
-def _wait(cond, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return cond()
 
 
 def test_closed_loop_truth_matches_trajectory_model(source_id):
@@ -46,7 +38,7 @@ def test_closed_loop_truth_matches_trajectory_model(source_id):
             MarkerReceiver(source_id=f"{source_id}-truth") as truth,
             StreamReceiver(source_id=source_id, bufsize=5.0) as eeg,
         ):
-            assert _wait(outlet.have_consumers, 5.0)
+            assert wait_until(outlet.have_consumers, 5.0)
             s0 = world.state_index(0, 0)
             s1 = world.state_index(0, 1)
             plan = [(s0, UP, False), (s1, LEFT, True), (s1, UP, False), (s1, DOWN, True)]
@@ -57,7 +49,7 @@ def test_closed_loop_truth_matches_trajectory_model(source_id):
                 outlet.push_sample([format_move(MoveMarker(move_id, state, action, x, y))], ts)
                 stamps.append(ts)
                 time.sleep(0.05)
-            assert _wait(lambda: len(subject.truth) == len(plan), 5.0)
+            assert wait_until(lambda: len(subject.truth) == len(plan), 5.0)
             assert truth.wait_for_markers(len(plan), timeout=5.0)
             got = truth.read_new()
             assert eeg.wait_for_samples(256, timeout=5.0)
@@ -119,10 +111,10 @@ def test_closed_loop_follows_a_new_agent_outlet(source_id):
     with subject:
         for session in range(2):  # a new session: same stream name, another source id
             outlet = pylsl.StreamOutlet(marker_info(moves_name, f"{source_id}-moves-{session}"))
-            assert _wait(outlet.have_consumers, 10.0)
+            assert wait_until(outlet.have_consumers, 10.0)
             marker = MoveMarker(session, world.start_state, LEFT, *world.start)
             outlet.push_sample([format_move(marker)], pylsl.local_clock())
-            assert _wait(lambda n=session + 1: len(subject.truth) == n, 5.0)
+            assert wait_until(lambda n=session + 1: len(subject.truth) == n, 5.0)
             del outlet
-            assert _wait(lambda: not subject.connected_to_agent.is_set(), 5.0)
+            assert wait_until(lambda: not subject.connected_to_agent.is_set(), 5.0)
     assert [(e.move_id, e.error) for e in subject.truth] == [(0, True), (1, True)]
