@@ -56,7 +56,6 @@ def check_display() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
     import logging
 
     # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
@@ -69,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     from app.config import load_config, override
     from app.errors import UserError
     from app.session.demo import FAST_SPEED, run_demo
+    from app.session.summary import headline
 
     config = load_config(args.config)
     if args.config is None:
@@ -105,21 +105,10 @@ def run(args: argparse.Namespace) -> int:
         screenshot=Path(args.screenshot) if args.screenshot else None,
     )
     cal = summary["calibration"]
-    keys = (
-        "moves",
-        "decoded_moves",
-        "undecoded_moves",
-        "online_auc",
-        "online_balanced_accuracy",
-        "irl_converged",
-        "irl_iterations",
-        "latency_ms_p50",
-        "latency_ms_p99",
-    )
     print(
         f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "
         f"CV AUC {cal['cv_auc']:.3f} ({cal['classifier']})"
     )
-    print(json.dumps({k: summary[k] for k in keys}, indent=2))
+    print(headline(summary))
     print(f"demo folder: {out} (summary.json); {time.perf_counter() - t0:.0f} s wall")
     return 0

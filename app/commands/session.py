@@ -45,7 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
     import logging
 
     # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
@@ -110,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     from agent.gridworld import GridWorld
     from app.session.demo import interactive_display
     from app.session.live import SessionStreams, run_session
+    from app.session.summary import headline
 
     model = None
     if config.decoder.model:
@@ -145,18 +145,7 @@ def run(args: argparse.Namespace) -> int:
         wait_for_start=gui and interactive_display(),
     )
     s = result.summary
-    keys = (
-        "moves",
-        "decoded_moves",
-        "undecoded_moves",
-        "online_auc",
-        "online_balanced_accuracy",
-        "irl_converged",
-        "irl_iterations",
-        "latency_ms_p50",
-        "latency_ms_p99",
-    )
-    print(json.dumps({k: s[k] for k in keys}, indent=2))
+    print(headline(s))
     if config.mode == "calibration" and args.calibrate:
         from app.session.demo import calibrate_block
 

@@ -97,6 +97,25 @@ def build_summary(
     return summary
 
 
+#: The figures ``errp-irl demo`` and ``errp-irl session`` print when a session ends.
+HEADLINE_KEYS = (
+    "moves",
+    "decoded_moves",
+    "undecoded_moves",
+    "online_auc",
+    "online_balanced_accuracy",
+    "irl_converged",
+    "irl_iterations",
+    "latency_ms_p50",
+    "latency_ms_p99",
+)
+
+
+def headline(summary: dict[str, Any]) -> str:
+    """The headline figures of a session summary as indented JSON."""
+    return json.dumps({k: summary[k] for k in HEADLINE_KEYS}, indent=2)
+
+
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
     """Write ``summary`` as indented JSON (atomically: a crash never leaves half a file)."""
     tmp = path.with_suffix(".json.tmp")
