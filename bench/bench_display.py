@@ -1,0 +1,178 @@
+"""Benchmark: marker time vs what the participant sees, frame-locked vs timer-driven.
+
+Moves are sent from a worker thread (as the session does) at random intervals, to a
+:class:`~app.gui.participant.ParticipantWindow` with its photodiode patch:
+
+- ``timer``: today's model. The marker is stamped when the move is sent; the window redraws
+  every ``--refresh-ms`` on a Qt timer and the move appears at the next tick.
+- ``frame-locked``: the move is painted on demand and its marker is the time of the first
+  frame showing it (``frameSwapped``), as a session with a participant display does.
+
+For each move: marker → frame-swap lag (the first frame showing the move). With a real X
+display (``QT_QPA_PLATFORM=xcb``, e.g. under ``xvfb-run``) and ``--sensor``, an emulated
+photodiode (:mod:`app.gui.screen_sensor`, a separate process reading the patch's pixel from
+the X server) also gives marker → light lag. Jitter = ``|lag - median lag|``.
+
+Run: ``python bench/bench_display.py [--moves 200] [--sensor]`` (offscreen or under
+``xvfb-run -a -s "-screen 0 1280x1024x24" env QT_QPA_PLATFORM=xcb python ...``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pylsl
+
+
+def _sensor(window, name: str) -> tuple[subprocess.Popen, pylsl.StreamInlet]:
+    from app.gui.screen_sensor import SENSOR_TYPE
+
+    ratio = window.devicePixelRatio()
+    x, y = 2, int(window.height() * ratio) - 3  # inside the bottom-left patch
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.gui.screen_sensor", str(int(window.winId())), str(x), str(y),
+         name],
+    )
+    found = [s for s in pylsl.resolve_byprop("name", name, 1, 10.0) if s.type() == SENSOR_TYPE]
+    if not found:
+        proc.terminate()
+        raise RuntimeError("screen sensor did not start")
+    inlet = pylsl.StreamInlet(found[0], max_buflen=100000)
+    inlet.open_stream(10.0)
+    return proc, inlet
+
+
+def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) -> dict:
+    from PySide6 import QtCore, QtWidgets
+
+    from app.gui.participant import ParticipantWindow
+    from app.session.display import DisplayMove
+    from app.session.display_timing import light_changes, match_lags, summarize_lags
+    from app.session.state import GridGeometry
+
+    app = QtWidgets.QApplication.instance()
+    rng = np.random.default_rng(seed)
+    grid = GridGeometry()
+    win = ParticipantWindow(grid, pylsl.local_clock, photodiode=True)
+    win.resize(400, 400)
+    win.show_on()
+    t_end = time.perf_counter() + 0.5
+    while time.perf_counter() < t_end:
+        app.processEvents()
+    proc = inlet = None
+    samples: list[tuple[list, list]] = []
+    if sensor:
+        proc, inlet = _sensor(win, f"bench-display-sensor-{os.getpid()}-{mode}")
+    timer = QtCore.QTimer()
+    if mode == "timer":
+        timer.setInterval(refresh_ms)
+        timer.timeout.connect(win.request_frame)
+        timer.start()
+    markers: list[tuple[int, float]] = []  # (scene version, marker time)
+    done = threading.Event()
+
+    def worker() -> None:
+        y = 0
+        time.sleep(0.3)
+        for k in range(moves):
+            # Intervals not locked to the refresh period, so every phase of it occurs.
+            time.sleep(float(rng.uniform(0.12, 0.3)))
+            ny = (y + 1) % grid.height
+            move = DisplayMove(k, 0, y, 0, ny, 2)
+            y = ny
+            if mode == "timer":
+                t = pylsl.local_clock()
+                version = win.stage_move(move)
+            else:
+                t = win.show_move(move)
+                version = win.scene.version
+            markers.append((version, t))
+            if inlet is not None:
+                samples.append(inlet.pull_chunk(timeout=0.0, max_samples=100000))
+        time.sleep(0.4)  # the last move's light
+        done.set()
+
+    thread = threading.Thread(target=worker, daemon=True)
+    thread.start()
+    while not done.is_set():
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 20)
+        done.wait(0.001)
+    timer.stop()
+    frames = dict(win.frames)
+    versions = np.array(sorted(frames))
+    swap_t = np.array([frames[v] for v in versions])
+    lag_swap = []
+    for version, t in markers:
+        i = np.searchsorted(versions, version)
+        lag_swap.append(swap_t[i] - t if i < versions.size else np.nan)
+    out = {
+        "mode": mode,
+        "platform": app.platformName(),
+        "graphics": str(win.rendererInterface().graphicsApi()).rsplit(".", 1)[-1],
+        "moves": moves,
+        "missed_frames": win.missed,
+        "swap": summarize_lags(np.array(lag_swap)).to_dict(),
+    }
+    if inlet is not None:
+        samples.append(inlet.pull_chunk(timeout=0.0, max_samples=100000))
+        values = np.array([v[0] for chunk, _ in samples for v in chunk])
+        stamps = np.array([t for _, ts in samples for t in ts])
+        inlet.close_stream()
+        proc.terminate()
+        proc.wait(5)
+        rate = values.size / (stamps[-1] - stamps[0]) if values.size > 1 else 0.0
+        lags = match_lags(
+            np.array([t for _, t in markers]),
+            light_changes(stamps, values),
+            window=(-0.05, refresh_ms / 1000 + 0.15),
+        )
+        out["sensor_rate_hz"] = float(rate)
+        out["light"] = summarize_lags(lags).to_dict()
+    win.close()
+    win.deleteLater()
+    app.processEvents()
+    return out
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--moves", type=int, default=200)
+    parser.add_argument("--refresh-ms", type=int, default=100, help="timer mode's period")
+    parser.add_argument("--mode", choices=("both", "timer", "frame-locked"), default="both")
+    parser.add_argument("--sensor", action="store_true", help="emulated photodiode (X only)")
+    parser.add_argument("--graphics", choices=("auto", "opengl", "software"), default="auto")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    from PySide6 import QtWidgets
+
+    from app.gui.participant import choose_graphics
+
+    choose_graphics(args.graphics)
+    QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    modes = ("frame-locked", "timer") if args.mode == "both" else (args.mode,)
+    results = [run_mode(m, args.moves, args.refresh_ms, args.sensor, args.seed) for m in modes]
+    for r in results:
+        line = (
+            f"{r['mode']:>12} [{r['platform']}/{r['graphics']}]: marker→swap median "
+            f"{r['swap']['offset_ms_median']:.3f} ms, jitter p99 {r['swap']['jitter_ms_p99']:.3f} ms"
+        )
+        if "light" in r:
+            line += (
+                f"; marker→light median {r['light']['offset_ms_median']:.2f} ms, jitter median "
+                f"{r['light']['jitter_ms_median']:.2f} / p99 {r['light']['jitter_ms_p99']:.2f} ms "
+                f"({r['light']['n_matched']}/{r['moves']} seen, sensor {r['sensor_rate_hz']:.0f} Hz)"
+            )
+        print(line, file=sys.stderr)
+    print(json.dumps(results, indent=1))
+    return results
+
+
+if __name__ == "__main__":
+    main()
