@@ -37,8 +37,15 @@ def _sensor(window, name: str) -> tuple[subprocess.Popen, pylsl.StreamInlet]:
     ratio = window.devicePixelRatio()
     x, y = 2, int(window.height() * ratio) - 3  # inside the bottom-left patch
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app.gui.screen_sensor", str(int(window.winId())), str(x), str(y),
-         name],
+        [
+            sys.executable,
+            "-m",
+            "app.gui.screen_sensor",
+            str(int(window.winId())),
+            str(x),
+            str(y),
+            name,
+        ],
     )
     found = [s for s in pylsl.resolve_byprop("name", name, 1, 10.0) if s.type() == SENSOR_TYPE]
     if not found:
@@ -159,15 +166,17 @@ def main(argv: list[str] | None = None) -> list[dict]:
     modes = ("frame-locked", "timer") if args.mode == "both" else (args.mode,)
     results = [run_mode(m, args.moves, args.refresh_ms, args.sensor, args.seed) for m in modes]
     for r in results:
+        swap = r["swap"]
         line = (
             f"{r['mode']:>12} [{r['platform']}/{r['graphics']}]: marker→swap median "
-            f"{r['swap']['offset_ms_median']:.3f} ms, jitter p99 {r['swap']['jitter_ms_p99']:.3f} ms"
+            f"{swap['offset_ms_median']:.3f} ms, jitter p99 {swap['jitter_ms_p99']:.3f} ms"
         )
         if "light" in r:
+            light = r["light"]
             line += (
-                f"; marker→light median {r['light']['offset_ms_median']:.2f} ms, jitter median "
-                f"{r['light']['jitter_ms_median']:.2f} / p99 {r['light']['jitter_ms_p99']:.2f} ms "
-                f"({r['light']['n_matched']}/{r['moves']} seen, sensor {r['sensor_rate_hz']:.0f} Hz)"
+                f"; marker→light median {light['offset_ms_median']:.2f} ms, jitter median "
+                f"{light['jitter_ms_median']:.2f} / p99 {light['jitter_ms_p99']:.2f} ms "
+                f"({light['n_matched']}/{r['moves']} seen, sensor {r['sensor_rate_hz']:.0f} Hz)"
             )
         print(line, file=sys.stderr)
     print(json.dumps(results, indent=1))
