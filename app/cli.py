@@ -7,8 +7,11 @@ stream, model) end with one line on stderr and a non-zero exit, never a tracebac
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
+import json
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -29,6 +32,8 @@ COMMANDS = (
     "export-bids",
     "calibrate",
     "evaluate",
+    "check",
+    "check-display",
 )
 
 USER_ERRORS = (UserError, AgentInputError, DecoderInputError, FileNotFoundError)
@@ -48,22 +53,73 @@ def quiet_liblsl() -> None:
     os.environ["LSLAPICFG"] = str(Path(__file__).with_name("lsl_api.cfg"))
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("errp-irl")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown"
+
+
+def _common_options() -> argparse.ArgumentParser:
+    """``-v``/``-q``/``--json``, accepted by every sub-command."""
+    common = argparse.ArgumentParser(add_help=False)
+    talk = common.add_mutually_exclusive_group()
+    talk.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more progress lines (-vv: debug)"
+    )
+    talk.add_argument(
+        "-q", "--quiet", action="store_true", help="only warnings and errors on stderr"
+    )
+    common.add_argument(
+        "--json",
+        action="store_true",
+        help="machine-readable result on stdout (one JSON document); prose goes to stderr",
+    )
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every available sub-command."""
     parser = argparse.ArgumentParser(
         prog="errp-irl",
         description="Closed-loop ErrP-driven inverse reinforcement learning.",
     )
+    parser.add_argument("--version", action="version", version=f"errp-irl {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    common = _common_options()
     for name in COMMANDS:
         module_name = f"app.commands.{name.replace('-', '_')}"
         if importlib.util.find_spec(module_name) is None:
             continue
         module = importlib.import_module(module_name)
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP, parents=[common])
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
+
+
+def configure_logging(verbose: int = 0, quiet: bool = False) -> None:
+    """Progress lines of ``app`` and ``decoder`` on stderr, at the level -v/-q ask for.
+
+    Default: INFO (a line per IRL iteration, per calibration step); ``-q``: warnings only;
+    ``-v``: INFO for every library logger too; ``-vv``: DEBUG.
+    """
+    level = logging.WARNING if quiet else logging.DEBUG if verbose >= 2 else logging.INFO
+    root = logging.getLogger()
+    if not root.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
+        root.addHandler(handler)
+    root.setLevel(logging.INFO if verbose >= 1 and not quiet else logging.WARNING)
+    for name in ("app", "decoder", "agent"):
+        logging.getLogger(name).setLevel(level)
+
+
+def _print_json(result: object, code: int) -> None:
+    doc = result if isinstance(result, dict) else {"exit_status": code}
+    print(json.dumps(doc, indent=1, default=str), file=sys.stdout, flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -74,8 +130,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
+    configure_logging(args.verbose, args.quiet)
     try:
-        return int(args._run(args) or 0)
+        if not args.json:
+            result = args._run(args)
+            return result if isinstance(result, int) else 0
+        # Everything a command prints is prose: stderr. Its result dict is the JSON.
+        with contextlib.redirect_stdout(sys.stderr):
+            result = args._run(args)
+        code = result if isinstance(result, int) else 0
+        _print_json(result, code)
+        return code
     except USER_ERRORS as exc:
         message = exc.strerror if isinstance(exc, FileNotFoundError) and exc.strerror else str(exc)
         if isinstance(exc, FileNotFoundError) and exc.filename:

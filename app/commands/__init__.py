@@ -1,5 +1,8 @@
 """One module per ``errp-irl`` sub-command.
 
-Each module defines ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) -> int``.
-Heavy imports happen inside ``run`` so that ``errp-irl --help`` stays fast.
+Each module defines ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args)``, which
+returns the exit status or, on success, its result as a dict (what ``--json`` prints on stdout;
+everything a command prints goes to stderr then). ``-v``, ``-q`` and ``--json`` are added to
+every sub-command by :mod:`app.cli`. Heavy imports happen inside ``run`` so that
+``errp-irl --help`` stays fast.
 """

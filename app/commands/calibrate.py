@@ -79,7 +79,7 @@ def chain_settings(args: argparse.Namespace):
     return fs, es
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Calibrate, write the model, its JSON summary and the report figure."""
     from pathlib import Path
 
@@ -129,4 +129,4 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}, {out.name}.json, {png.name}")
     if not report["usable"]:
         print(f"warning: {report['warning']}")
-    return 0
+    return summary

@@ -55,13 +55,8 @@ def check_display() -> None:
         )
 
 
-def run(args: argparse.Namespace) -> int:
-    import logging
-
-    # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
-    logging.basicConfig(format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
-    for name in ("app", "decoder.calibration"):
-        logging.getLogger(name).setLevel(logging.INFO)
+def run(args: argparse.Namespace) -> int | dict:
+    # Progress lines (IRL iterations, stream loss, calibration) are set up by app.cli (-v/-q).
     import time
     from pathlib import Path
 
@@ -111,4 +106,4 @@ def run(args: argparse.Namespace) -> int:
     )
     print(headline(summary))
     print(f"demo folder: {out} (summary.json); {time.perf_counter() - t0:.0f} s wall")
-    return 0
+    return summary

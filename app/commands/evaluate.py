@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
@@ -37,4 +37,4 @@ def run(args: argparse.Namespace) -> int:
         f"specificity {result['specificity']:.3f}"
     )
     print(f"wrote {args.out}")
-    return 0
+    return result

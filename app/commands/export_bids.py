@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace existing files")
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Export and print the written path."""
     from app.bids_export import export_bids
 
@@ -36,4 +36,4 @@ def run(args: argparse.Namespace) -> int:
         overwrite=args.overwrite,
     )
     print(f"wrote {path.fpath}")
-    return 0
+    return {"bids_file": str(path.fpath)}

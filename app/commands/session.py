@@ -44,13 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recording", default=None, help="replay: the session's recording.xdf")
 
 
-def run(args: argparse.Namespace) -> int:
-    import logging
-
-    # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
-    logging.basicConfig(format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
-    for name in ("app", "decoder.calibration"):
-        logging.getLogger(name).setLevel(logging.INFO)
+def run(args: argparse.Namespace) -> int | dict:
+    # Progress lines (IRL iterations, stream loss, calibration) are set up by app.cli (-v/-q).
     from pathlib import Path
 
     import numpy as np
@@ -104,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             f"{len(report['threshold_disagreements'])} called differently at the threshold"
         )
         print(f"report: {out / 'replay.json'}")
-        return 0
+        return report
 
     from agent.gridworld import GridWorld
     from app.session.demo import interactive_display
@@ -158,4 +153,4 @@ def run(args: argparse.Namespace) -> int:
         if report.get("warning"):
             print(f"warning: {report['warning']}")
     print(f"session folder: {out}")
-    return 0
+    return s

@@ -105,7 +105,7 @@ def _register_backend(name: str) -> None:
         raise UserError(f"--backend {name!r} is not a joblib backend: use one of {known}")
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Run every (condition, run), then write the summary, table and figure."""
     import json
     import time
@@ -186,4 +186,4 @@ def run(args: argparse.Namespace) -> int:
     png = plot_convergence(summary, records, out / "convergence.png")
     print(table)
     print(f"{len(tasks)} runs in {elapsed:.1f} s; wrote {out / 'summary.json'}, {png}")
-    return 0
+    return summary
