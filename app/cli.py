@@ -117,6 +117,13 @@ def configure_logging(verbose: int = 0, quiet: bool = False) -> None:
         logging.getLogger(name).setLevel(level)
 
 
+def _exit_status(result: object) -> int:
+    """A command returns its exit status, its result dict (success), or both as a pair."""
+    if isinstance(result, tuple):
+        return int(result[0])
+    return result if isinstance(result, int) else 0
+
+
 def _print_json(result: object, code: int) -> None:
     doc = result if isinstance(result, dict) else {"exit_status": code}
     print(json.dumps(doc, indent=1, default=str), file=sys.stdout, flush=True)
@@ -133,13 +140,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure_logging(args.verbose, args.quiet)
     try:
         if not args.json:
-            result = args._run(args)
-            return result if isinstance(result, int) else 0
+            return _exit_status(args._run(args))
         # Everything a command prints is prose: stderr. Its result dict is the JSON.
         with contextlib.redirect_stdout(sys.stderr):
             result = args._run(args)
-        code = result if isinstance(result, int) else 0
-        _print_json(result, code)
+        code = _exit_status(result)
+        _print_json(result[1] if isinstance(result, tuple) else result, code)
         return code
     except USER_ERRORS as exc:
         message = exc.strerror if isinstance(exc, FileNotFoundError) and exc.strerror else str(exc)

@@ -1,0 +1,240 @@
+"""The montage check before a session: is every EEG channel usable, is the stream sane?
+
+:func:`check_stream` records a few seconds of an LSL EEG stream and judges it:
+
+- per EEG channel, :func:`decoder.quality.assess_channels`: RMS, line-noise ratio, robust z,
+  and a flag (``ok``, ``flat``, ``railed``, ``noisy``);
+- the sampling rate measured from the timestamps against the nominal one (drift beyond
+  :data:`MAX_RATE_DRIFT` fails: a stream that does not deliver what it promises shifts every
+  epoch window) and samples lost;
+- units: data declared in µV whose median RMS is below :data:`decoder.quality.FLAT_UV` while
+  being far from zero is a stream in volts labelled µV (every channel would read "flat").
+
+``errp-irl check`` prints the table; a session runs the same check at its start and refuses
+to calibrate on a failing montage unless told to.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.errors import UserError
+from decoder.quality import FLAT_UV, ChannelQuality, assess_channels
+
+#: Relative difference between measured and nominal rate that fails the check.
+MAX_RATE_DRIFT = 0.005
+
+#: Unit strings that mean microvolts (as LSL sources write them).
+_MICROVOLTS = {"microvolts", "microvolt", "µv", "uv", "μv"}
+_SCALE_TO_UV = {"volts": 1e6, "volt": 1e6, "v": 1e6, "millivolts": 1e3, "mv": 1e3}
+_SCALE_TO_UV.update({"nanovolts": 1e-3, "nv": 1e-3})
+
+
+@dataclass
+class SignalCheck:
+    """The verdict on one stretch of a stream.
+
+    Attributes
+    ----------
+    stream : str
+    seconds : float
+        Length recorded (stream time).
+    nominal_rate, measured_rate : float
+        Hz.
+    rate_drift : float
+        ``measured / nominal - 1``.
+    lost_samples : int
+        Samples the acquisition counted as missing.
+    quality : ChannelQuality
+        Per EEG channel.
+    skipped : dict of str to str
+        Channels not judged (not EEG), with their type.
+    units : str
+        ``"ok"`` or what is wrong with them.
+    problems : list of str
+        One line per reason to fail (empty: passed).
+    """
+
+    stream: str
+    seconds: float
+    nominal_rate: float
+    measured_rate: float
+    rate_drift: float
+    lost_samples: int
+    quality: ChannelQuality
+    skipped: dict[str, str]
+    units: str
+    problems: list[str]
+
+    @property
+    def passed(self) -> bool:
+        return not self.problems
+
+    def table(self) -> str:
+        """The pass/fail table, one line per channel, then the stream's verdict."""
+        q = self.quality
+        lines = [f"{'channel':<8} {'RMS µV':>9} {'line':>6} {'z':>6}  verdict"]
+        for i, name in enumerate(q.ch_names):
+            line = q.line_noise_ratio[i]
+            lines.append(
+                f"{name:<8} {q.rms_uv[i]:>9.3g} "
+                f"{'-' if not np.isfinite(line) else f'{line:.2f}':>6} {q.z_rms[i]:>6.1f}  "
+                f"{'ok' if q.flags[i] == 'ok' else 'FAIL ' + q.flags[i]}"
+            )
+        for name, kind in self.skipped.items():
+            lines.append(f"{name:<8} {'':>9} {'':>6} {'':>6}  not checked (type {kind})")
+        lines.append(
+            f"rate: {self.measured_rate:.3f} Hz measured, {self.nominal_rate:g} nominal "
+            f"({self.rate_drift * 100:+.3f} %), lost samples {self.lost_samples}; "
+            f"line {q.line_freq or '?'} Hz; units: {self.units}"
+        )
+        verdict = "PASS" if self.passed else "FAIL: " + "; ".join(self.problems)
+        lines.append(f"{self.stream}: {verdict}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {
+            "stream": self.stream,
+            "passed": self.passed,
+            "problems": list(self.problems),
+            "seconds": self.seconds,
+            "nominal_rate": self.nominal_rate,
+            "measured_rate": self.measured_rate,
+            "rate_drift": self.rate_drift,
+            "lost_samples": self.lost_samples,
+            "units": self.units,
+            "skipped": dict(self.skipped),
+            **self.quality.to_dict(),
+        }
+
+
+def _channel_types(info) -> list[str]:
+    types: list[str] = []
+    ch = info.desc().child("channels").child("channel")
+    while not ch.empty() and len(types) < info.channel_count():
+        types.append(ch.child_value("type") or info.type())
+        ch = ch.next_sibling("channel")
+    return types + [info.type()] * (info.channel_count() - len(types))
+
+
+def judge(
+    stream: str,
+    data: np.ndarray,
+    times: np.ndarray,
+    ch_names: list[str],
+    units: list[str],
+    types: list[str],
+    nominal_rate: float,
+    lost_samples: int = 0,
+    line_freq: float | None = None,
+) -> SignalCheck:
+    """Judge recorded data (the part of :func:`check_stream` that needs no stream).
+
+    Parameters
+    ----------
+    data : ndarray, shape (n_channels, n_samples)
+        As the stream delivered it, in its declared ``units``.
+    times : ndarray, shape (n_samples,)
+        Timestamps (seconds).
+    ch_names, units, types : list of str
+        Per channel, from the stream description.
+    """
+    if data.shape[1] < 2 or not times[-1] > times[0]:
+        raise UserError(f"stream {stream!r} delivered no data to check: is it streaming?")
+    measured = (times.size - 1) / (times[-1] - times[0])
+    rate = nominal_rate if nominal_rate > 0 else measured
+    drift = measured / rate - 1.0
+    eeg = [i for i, t in enumerate(types) if t.upper() == "EEG"] or list(range(len(ch_names)))
+    skipped = {ch_names[i]: types[i] for i in range(len(ch_names)) if i not in eeg}
+    scale = np.ones(len(eeg))
+    unknown = []
+    for k, i in enumerate(eeg):
+        u = units[i].strip().lower()
+        if u in _SCALE_TO_UV:
+            scale[k] = _SCALE_TO_UV[u]
+        elif u not in _MICROVOLTS:
+            unknown.append(units[i] or "none")
+    data_uv = data[eeg].astype(np.float64) * scale[:, None]
+    quality = assess_channels(data_uv, rate, [ch_names[i] for i in eeg], line_freq)
+    problems = []
+    units_verdict = "ok"
+    med_rms = float(np.median(quality.rms_uv))
+    peak = float(np.nanmax(np.abs(data_uv))) if data_uv.size else 0.0
+    if unknown:
+        units_verdict = f"unknown unit {sorted(set(unknown))[0]!r} (read as µV)"
+        problems.append(f"units {units_verdict}: declare microvolts in the stream description")
+    if med_rms < FLAT_UV and peak > 0:
+        units_verdict = (
+            f"implausible: median RMS {med_rms:.3g} µV (scalp EEG is 5–50 µV); "
+            f"×1e6 gives {med_rms * 1e6:.3g} µV — volts labelled µV?"
+        )
+        problems.append(f"units {units_verdict}")
+    elif med_rms > 1e4:
+        units_verdict = f"implausible: median RMS {med_rms:.3g} µV — raw counts or nV?"
+        problems.append(f"units {units_verdict}")
+    if units_verdict == "ok" or not units_verdict.startswith("implausible"):
+        bad = quality.describe_bad()
+        if bad:
+            problems.append(f"bad channels: {bad}")
+    if abs(drift) > MAX_RATE_DRIFT:
+        problems.append(
+            f"sampling rate {measured:.2f} Hz is {drift * 100:+.2f} % off the nominal "
+            f"{nominal_rate:g} Hz"
+        )
+    if lost_samples:
+        problems.append(f"{lost_samples} samples lost in {times[-1] - times[0]:.1f} s")
+    return SignalCheck(
+        stream=stream,
+        seconds=float(times[-1] - times[0]),
+        nominal_rate=float(nominal_rate),
+        measured_rate=float(measured),
+        rate_drift=float(drift),
+        lost_samples=int(lost_samples),
+        quality=quality,
+        skipped=skipped,
+        units=units_verdict,
+        problems=problems,
+    )
+
+
+def check_stream(
+    name: str,
+    seconds: float = 10.0,
+    *,
+    timeout: float = 10.0,
+    line_freq: float | None = None,
+    clock=None,
+) -> SignalCheck:
+    """Record ``seconds`` of the EEG stream ``name`` and judge it (see the module)."""
+    from app.acquisition import StreamReceiver
+
+    if not seconds >= 2:
+        raise UserError(f"--seconds must be at least 2 (line noise needs it), got {seconds:g}")
+    receiver = StreamReceiver(
+        name=name, bufsize=seconds + 5.0, timeout=timeout, dejitter=False, clock=clock
+    )
+    receiver.connect()
+    try:
+        rate = receiver.sfreq or 1000.0
+        end = time.monotonic() + seconds * 3 + timeout
+        while receiver.n_samples < seconds * rate and time.monotonic() < end:
+            receiver.check()
+            time.sleep(0.05)
+        data, times = receiver.get_data()
+        types = _channel_types(receiver.info)
+        return judge(
+            name,
+            data,
+            times,
+            list(receiver.ch_names),
+            list(receiver.units),
+            types,
+            receiver.sfreq,
+            receiver.n_missing,
+            line_freq,
+        )
+    finally:
+        receiver.disconnect()

@@ -1,0 +1,133 @@
+"""``errp-irl check``: a healthy synthetic stream passes; flat, railed, 10× noisy channels and a
+stream in volts labelled µV fail, each named."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pylsl
+import pytest
+
+from app.cli import main
+from app.lsl_info import stream_info
+from app.session.signal_check import judge
+from app.synth.signal import EEGGenerator
+
+SFREQ = 256.0
+
+
+def _eeg(rng: np.random.Generator, seconds: float) -> tuple[np.ndarray, list[str]]:
+    gen = EEGGenerator(rng, n_channels=16, sfreq=SFREQ)
+    return gen.generate(int(seconds * SFREQ)), list(gen.ch_names)
+
+
+def _faulty(data: np.ndarray) -> np.ndarray:
+    out = data.copy()
+    out[2] = 0.0  # flat: a disconnected input
+    out[5] = np.clip(out[5] * 20, -60.0, 60.0)  # railed: the amplifier saturates
+    out[9] = out[9] * 10.0  # noisy: ten times its neighbours
+    return out
+
+
+def _judge(data: np.ndarray, names: list[str], units: str = "microvolts"):
+    times = np.arange(data.shape[1]) / SFREQ
+    n = len(names)
+    return judge("test", data, times, names, [units] * n, ["EEG"] * n, SFREQ)
+
+
+def test_healthy_synthetic_eeg_passes(rng: np.random.Generator) -> None:
+    data, names = _eeg(rng, 8.0)
+    result = _judge(data, names)
+    assert result.passed, result.problems
+    assert set(result.quality.flags) == {"ok"}
+    assert abs(result.rate_drift) < 1e-9
+    assert "PASS" in result.table()
+
+
+def test_flat_railed_and_noisy_channels_fail_by_name(rng: np.random.Generator) -> None:
+    data, names = _eeg(rng, 8.0)
+    result = _judge(_faulty(data), names)
+    assert not result.passed
+    flags = dict(zip(result.quality.ch_names, result.quality.flags, strict=True))
+    assert flags[names[2]] == "flat"
+    assert flags[names[5]] == "railed"
+    assert flags[names[9]] == "noisy"
+    assert sorted(result.quality.bad_channels) == sorted([names[2], names[5], names[9]])
+    table = result.table()
+    for i, flag in ((2, "flat"), (5, "railed"), (9, "noisy")):
+        assert f"FAIL {flag}" in next(
+            line for line in table.splitlines() if line.startswith(names[i])
+        )
+
+
+def test_volts_labelled_microvolts_fail_as_units(rng: np.random.Generator) -> None:
+    data, names = _eeg(rng, 8.0)
+    result = _judge(data * 1e-6, names)
+    assert not result.passed
+    assert result.units.startswith("implausible")
+    assert any("volts labelled µV" in p for p in result.problems)
+    # Declared as volts, the same numbers are fine.
+    assert _judge(data * 1e-6, names, units="volts").passed
+
+
+def test_rate_drift_fails(rng: np.random.Generator) -> None:
+    data, names = _eeg(rng, 8.0)
+    times = np.arange(data.shape[1]) / (SFREQ * 1.02)  # delivers 2 % more than promised
+    n = len(names)
+    result = judge("drifty", data, times, names, ["microvolts"] * n, ["EEG"] * n, SFREQ)
+    assert any("off the nominal" in p for p in result.problems)
+
+
+class _Outlet:
+    """A real LSL EEG stream of generated data, pushed in real time from a thread."""
+
+    def __init__(self, name: str, data: np.ndarray, names: list[str], units: str) -> None:
+        info = stream_info(name, "EEG", names, SFREQ, f"{name}-src", units=units)
+        self.outlet = pylsl.StreamOutlet(info, chunk_size=8)
+        self.data = data
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        t0 = pylsl.local_clock()
+        k = 0
+        step = int(SFREQ / 50)
+        while not self._stop.is_set() and k + step <= self.data.shape[1]:
+            due = t0 + (k + step) / SFREQ
+            time.sleep(max(0.0, due - pylsl.local_clock()))
+            stamps = t0 + np.arange(k, k + step) / SFREQ
+            self.outlet.push_chunk(self.data[:, k : k + step].T.astype(np.float32), stamps)
+            k += step
+
+    def __enter__(self) -> _Outlet:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self.thread.join(5)
+
+
+@pytest.mark.lsl
+def test_check_command_over_lsl(
+    rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data, names = _eeg(rng, 20.0)
+    with _Outlet("check-healthy", data, names, "microvolts"):
+        assert main(["check", "--eeg-stream", "check-healthy", "--seconds", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "check-healthy: PASS" in out
+    with _Outlet("check-faulty", _faulty(data), names, "microvolts"):
+        code = main(["check", "--eeg-stream", "check-faulty", "--seconds", "3", "--json"])
+    assert code == 1
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)  # stdout is one JSON document
+    assert doc["passed"] is False
+    assert sorted(doc["bad_channels"]) == sorted([names[2], names[5], names[9]])
+    assert "FAIL flat" in captured.err  # the table went to stderr
+    with _Outlet("check-volts", data * 1e-6, names, "microvolts"):
+        assert main(["check", "--eeg-stream", "check-volts", "--seconds", "3"]) == 1
+    assert "volts labelled µV" in capsys.readouterr().out
