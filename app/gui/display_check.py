@@ -154,6 +154,16 @@ class SensorReader:
         self._values: list[float] = []
         self._stamps: list[float] = []
 
+    def wait_for_data(self, seconds: float, timeout: float) -> None:
+        """Block until the sensor has delivered ``seconds`` of data (it is looking)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.pull()
+            if len(self._stamps) > 1 and self._stamps[-1] - self._stamps[0] >= seconds:
+                return
+            time.sleep(0.02)
+        raise UserError("the light sensor's stream delivers no samples: is it running?")
+
     def pull(self) -> None:
         """Take everything the stream delivered so far (never waits)."""
         values, stamps = self._synced.pull_chunk()
