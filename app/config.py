@@ -85,6 +85,26 @@ class IRLConfig:
 
 
 @dataclass(frozen=True)
+class DisplayConfig:
+    """The participant's window (see app.gui.participant)."""
+
+    participant: bool = True  # open the participant window (with the GUI)
+    screen: int = -1  # screen index for it (-1: windowed on the default screen)
+    offset_ms: float = 0.0  # light on screen minus frame swap (errp-irl check-display)
+    photodiode: bool = False  # the light-sensor patch, bottom-left, toggling on every move
+    show_demonstration: bool = False  # reveal the demonstrated path (only if the protocol does)
+    graphics: str = "auto"  # Qt Quick backend: auto, opengl or software
+
+
+@dataclass(frozen=True)
+class BidsConfig:
+    """What ``errp-irl export-bids --config`` writes into dataset_description.json."""
+
+    name: str = ""  # dataset name ("" leaves mne-bids' default)
+    authors: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class SessionConfig:
     """A whole session."""
 
@@ -99,6 +119,8 @@ class SessionConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     pacing: PacingConfig = field(default_factory=PacingConfig)
     irl: IRLConfig = field(default_factory=IRLConfig)
+    display: DisplayConfig = field(default_factory=DisplayConfig)
+    bids: BidsConfig = field(default_factory=BidsConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for the session folder's ``config.json``)."""
@@ -215,4 +237,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
+    if config.display.graphics not in ("auto", "opengl", "software"):
+        raise UserError("display.graphics must be auto, opengl or software")
+    if abs(config.display.offset_ms) > 200:
+        raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
     return config

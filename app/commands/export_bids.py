@@ -18,11 +18,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eeg-stream", default=None, help="XDF: EEG stream name")
     parser.add_argument("--line-freq", type=float, default=50.0, help="mains Hz (default 50)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing files")
+    parser.add_argument(
+        "--config", default=None, help="session TOML: [bids] name and authors of the dataset"
+    )
 
 
 def run(args: argparse.Namespace) -> int | dict:
     """Export and print the written path."""
     from app.bids_export import export_bids
+    from app.config import load_config
+
+    bids = load_config(args.config).bids
 
     path = export_bids(
         args.recording,
@@ -34,6 +40,8 @@ def run(args: argparse.Namespace) -> int | dict:
         eeg_stream=args.eeg_stream,
         line_freq=args.line_freq,
         overwrite=args.overwrite,
+        dataset_name=bids.name,
+        authors=bids.authors,
     )
     print(f"wrote {path.fpath}")
     return {"bids_file": str(path.fpath)}
