@@ -312,7 +312,9 @@ def _seed_staging(root: Path, staging: Path, final) -> None:
     for item in root.iterdir():
         if item.is_file():
             shutil.copy2(item, staging / item.name)
-    scans = list(final.fpath.parent.parent.glob("*_scans.tsv")) if final.fpath.parent.exists() else []
+    scans = (
+        list(final.fpath.parent.parent.glob("*_scans.tsv")) if final.fpath.parent.exists() else []
+    )
     for file in scans:
         target = staging / file.relative_to(root)
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int | dict:
             np.random.default_rng(),
             after_move=after_move,
         )
-        reader.pull()
+        reader.wait_until(markers[-1][1] + 0.3, args.timeout)
     finally:
         if reader is not None:
             reader.close()
@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int | dict:
             proc.terminate()
             proc.wait(5)
         window.close()
+        window.destroy()  # its render loop goes before the application does
         app.processEvents()
     times, values = reader.data()
     # A light change belongs to a marker if it comes before the next move could.
@@ -122,4 +123,5 @@ def run(args: argparse.Namespace) -> int | dict:
         "sensor": name,
         "channel": reader.channel,
         "missed_frames": window.missed,
+        "lags_ms": [None if not np.isfinite(x) else round(x * 1000, 3) for x in lags],
     }

@@ -164,6 +164,15 @@ class SensorReader:
             time.sleep(0.02)
         raise UserError("the light sensor's stream delivers no samples: is it running?")
 
+    def wait_until(self, t: float, timeout: float) -> None:
+        """Block until the sensor has delivered data up to time ``t`` (or ``timeout`` s)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.pull()
+            if self._stamps and self._stamps[-1] >= t:
+                return
+            time.sleep(0.02)
+
     def pull(self) -> None:
         """Take everything the stream delivered so far (never waits)."""
         values, stamps = self._synced.pull_chunk()

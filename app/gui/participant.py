@@ -181,8 +181,11 @@ def choose_graphics(requested: str = "auto") -> None:
     ``minimal`` platforms (which have no OpenGL). The basic render loop renders in the GUI
     thread, so paint, swap and timestamp happen in one place, in order.
     """
+    from app.gui.qt_messages import install
+
     if requested not in ("auto", "opengl", "software"):
         raise UserError(f"display.graphics must be auto, opengl or software, got {requested!r}")
+    install()
     os.environ.setdefault("QSG_RENDER_LOOP", "basic")
     platform = os.environ.get("QT_QPA_PLATFORM", "")
     api = QtQuick.QSGRendererInterface.GraphicsApi

@@ -36,6 +36,9 @@ _COLORMAP = pg.ColorMap(
 
 def ensure_app() -> QtWidgets.QApplication:
     """Return the running ``QApplication``, creating one if needed."""
+    from app.gui.qt_messages import install
+
+    install()
     app = QtWidgets.QApplication.instance()
     if app is None:
         pg.setConfigOptions(antialias=True, background="w", foreground="k")

@@ -44,11 +44,13 @@ class DisplayTiming:
         return asdict(self)
 
 
-def light_changes(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+def light_changes(times: np.ndarray, values: np.ndarray, max_bracket: float = 0.01) -> np.ndarray:
     """Times where the sensor crosses the midpoint of its dark and bright levels.
 
-    Each crossing is placed at the first sample past the midpoint (what a sampled sensor
-    can say; its sampling interval bounds the error).
+    The change happened between the last sample before the midpoint and the first after; it
+    is placed halfway (half a sampling interval of error at most for a regular sensor). A
+    crossing bracketed by more than ``max_bracket`` seconds is dropped: the sensor was not
+    looking (a polling sensor descheduled by a busy machine), so its time is unknown.
 
     Parameters
     ----------
@@ -56,6 +58,8 @@ def light_changes(times: np.ndarray, values: np.ndarray) -> np.ndarray:
         Sample times, increasing.
     values : ndarray, shape (n_samples,)
         Sensor readings.
+    max_bracket : float
+        Longest interval (s) between the samples around a change for it to count.
     """
     times = np.asarray(times, dtype=float)
     values = np.asarray(values, dtype=float)
@@ -68,7 +72,9 @@ def light_changes(times: np.ndarray, values: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     bright = values > (low + high) / 2
     idx = np.flatnonzero(bright[1:] != bright[:-1]) + 1
-    return times[idx]
+    bracket = times[idx] - times[idx - 1]
+    keep = bracket <= max_bracket
+    return (times[idx - 1] + bracket / 2)[keep]
 
 
 def match_lags(

@@ -300,6 +300,9 @@ def run_session(
             raw = capture.to_raw(calibration_events(core))
         receiver.disconnect()
         source.disconnect()
+        if truth is not None:
+            # Closed before the subject's outlet goes: no "transmission broke off" from liblsl.
+            truth.close()
         log.close()
     extra: dict[str, Any] = {"trajectory": config.task.trajectory}
     if decoder is not None and decoder.decision_cost_ms:
