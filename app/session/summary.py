@@ -131,16 +131,45 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> None:
-    """P(error) per move (coloured by ground truth), IRL t per iteration, latency histogram."""
+def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> list[str]:
+    """The session's figure, one panel per thing it has (no empty panels).
+
+    - decoded moves: P(error) per move, coloured by ground truth, with the threshold;
+    - moves without a decoder (a first calibration block): each move's class label (the
+      script's and, for the synthetic subject, the perceived truth), in move order;
+    - IRL margin t per iteration, when IRL ran;
+    - window end → decision latency, when decisions came.
+
+    Returns the panels' titles.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     records = core.records()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    ax = axes[0]
+    decoded = [r for r in records if r.p_error is not None]
+    lat = [r.latency_ms for r in records if r.latency_ms is not None]
+    panels = []
+    if decoded or not records:
+        panels.append(lambda ax: _plot_p_error(ax, records, threshold))
+    else:
+        panels.append(lambda ax: _plot_labels(ax, records))
+    if core.irl_t:
+        panels.append(lambda ax: _plot_irl(ax, core.irl_t))
+    if lat:
+        panels.append(lambda ax: _plot_latency(ax, lat))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels) + 1, 4), squeeze=False)
+    for draw, ax in zip(panels, axes[0], strict=True):
+        draw(ax)
+    titles = [ax.get_title() for ax in axes[0]]
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return titles
+
+
+def _plot_p_error(ax, records, threshold: float) -> None:
     for label, colour, sel in (
         ("error (truth)", "tab:red", lambda r: r.truth is True),
         ("correct (truth)", "tab:green", lambda r: r.truth is False),
@@ -151,20 +180,37 @@ def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> None:
             ax.scatter(*zip(*pts, strict=True), s=12, c=colour, label=label)
     bad = [r.move_id for r in records if r.p_error is None]
     if bad:
-        ax.scatter(bad, np.zeros(len(bad)), marker="x", c="k", label="undecoded")
+        ax.scatter(bad, np.full(len(bad), -0.03), marker="x", c="k", label="undecoded")
     ax.axhline(threshold, ls="--", c="grey", label=f"threshold {threshold:.2f}")
     ax.set(xlabel="move id", ylabel="decoded P(error)", title="P(error) per move")
-    ax.set_ylim(-0.05, 1.05)
+    ax.set_ylim(-0.07, 1.05)
     ax.legend(fontsize=8)
-    ax = axes[1]
-    if core.irl_t:
-        ax.plot(np.arange(1, len(core.irl_t) + 1), core.irl_t, "o-")
+
+
+def _plot_labels(ax, records) -> None:
+    rows = [("script", lambda r: r.scripted_error), ("subject (truth)", lambda r: r.truth)]
+    rows = [(name, get) for name, get in rows if any(get(r) is not None for r in records)]
+    for y, (_name, get) in enumerate(rows):
+        for value, colour, label in ((True, "tab:red", "error"), (False, "tab:green", "correct")):
+            ids = [r.move_id for r in records if get(r) is value]
+            if ids:
+                ax.scatter(ids, np.full(len(ids), y), s=18, c=colour, marker="s",
+                           label=label if y == 0 else None)  # fmt: skip
+    n_err = sum(bool(r.scripted_error if r.truth is None else r.truth) for r in records)
+    ax.set_yticks(range(len(rows)), [name for name, _ in rows])
+    ax.set_ylim(-0.8, len(rows) - 0.2)
+    ax.set(
+        xlabel="move id",
+        title=f"calibration labels: {n_err} error, {len(records) - n_err} correct (no decoder)",
+    )
+    ax.legend(fontsize=8, loc="upper right")
+
+
+def _plot_irl(ax, irl_t) -> None:
+    ax.plot(np.arange(1, len(irl_t) + 1), irl_t, "o-")
     ax.set(xlabel="IRL iteration", ylabel="t = ||mu_E - mu||", title="IRL convergence")
-    ax = axes[2]
-    lat = [r.latency_ms for r in records if r.latency_ms is not None]
-    if lat:
-        ax.hist(lat, bins=30)
+
+
+def _plot_latency(ax, lat) -> None:
+    ax.hist(lat, bins=30)
     ax.set(xlabel="ms (timeline)", ylabel="moves", title="window end -> decision at the agent")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
