@@ -26,7 +26,8 @@ _ACTION_GLYPH = {
     "final": ((0.0, 0.0), "s"),
 }
 
-_SCOPE_SPACING_UV = 40.0
+_SCOPE_SPACING_UV = 40.0  # least distance between two scope traces
+_NICE_UV = (10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0)
 _UNDECIDED = (150, 150, 150, 200)
 _COLORMAP = pg.ColorMap(
     pos=np.array([0.0, 0.5, 1.0]),
@@ -127,6 +128,13 @@ class SessionWindow(QtWidgets.QMainWindow):
         self._goal_text = pg.TextItem(html="<b>G</b>", anchor=(0.5, 0.5))
         self._start_text.setZValue(10)
         self._goal_text.setZValue(10)
+        # What the move colours mean (P(error) 0 → 1), beside the grid.
+        self._colour_bar = pg.ColorBarItem(
+            values=(0.0, 1.0), colorMap=_COLORMAP, label="P(error)", interactive=False, width=14
+        )
+        self._colour_bar.axis.setTicks([[(0.0, "0"), (0.5, ".5"), (1.0, "1")]])
+        self._colour_bar.axis.setWidth(34)
+        self.grid_plot.getPlotItem().layout.addItem(self._colour_bar, 2, 5)
         for item in (
             self._grid_lines,
             self._demo_line,
@@ -142,6 +150,11 @@ class SessionWindow(QtWidgets.QMainWindow):
         self.scope_plot.hideAxis("left")
         self._scope_curves: list[pg.PlotDataItem] = []
         self._scope_labels: list[pg.TextItem] = []
+        self._scope_spacing = _SCOPE_SPACING_UV
+        self._scale_bar = pg.PlotDataItem(pen=pg.mkPen((0, 0, 0), width=3))
+        self._scale_text = pg.TextItem("", color=(0, 0, 0), anchor=(1.05, 0.5))
+        self.scope_plot.addItem(self._scale_bar)
+        self.scope_plot.addItem(self._scale_text)
 
         self.perr_plot = pg.PlotWidget(
             title="Decoded P(error) per move (red: error, green: correct by ground truth)"
@@ -164,7 +177,8 @@ class SessionWindow(QtWidgets.QMainWindow):
         self.status_label = QtWidgets.QLabel("idle")
         self.status_label.setStyleSheet("font-weight: bold;")
         self.health_label = QtWidgets.QLabel("")
-        self.health_label.setWordWrap(True)
+        # One fact per line, never wrapped inside one (a number split over two lines).
+        self.health_label.setWordWrap(False)
         self.start_button = QtWidgets.QPushButton("Start")
         self.pause_button = QtWidgets.QPushButton("Pause")
         self.pause_button.setCheckable(True)
@@ -301,11 +315,14 @@ class SessionWindow(QtWidgets.QMainWindow):
             self.scope_plot.addItem(label)
             self._scope_curves.append(curve)
             self._scope_labels.append(label)
+        if n_ch and snap.eeg_times.size:
+            self._scope_spacing = scope_spacing(snap.eeg, self._scope_spacing)
+        spacing = self._scope_spacing
         for i, (curve, label) in enumerate(
             zip(self._scope_curves, self._scope_labels, strict=True)
         ):
             if i < n_ch and snap.eeg_times.size:
-                offset = -i * _SCOPE_SPACING_UV
+                offset = -i * spacing
                 rel = snap.eeg_times - snap.eeg_times[-1]
                 curve.setData(rel, snap.eeg[i] + offset)
                 label.setText(snap.eeg_labels[i] if i < len(snap.eeg_labels) else "")
@@ -313,6 +330,16 @@ class SessionWindow(QtWidgets.QMainWindow):
             else:
                 curve.setData([], [])
                 label.setText("")
+        if n_ch and snap.eeg_times.size:
+            # Amplitude scale bar above the newest samples, half a trace spacing tall.
+            bar = max(v for v in _NICE_UV if v <= max(spacing / 2, _NICE_UV[0]))
+            bottom = spacing / 2
+            self._scale_bar.setData([0.0, 0.0], [bottom, bottom + bar])
+            self._scale_text.setText(f"{bar:g} µV")
+            self._scale_text.setPos(0.0, bottom + bar / 2)
+        else:
+            self._scale_bar.setData([], [])
+            self._scale_text.setText("")
 
     def _draw_perr(self, snap: SessionSnapshot) -> None:
         self._threshold_line.setValue(snap.threshold)
@@ -354,7 +381,24 @@ class SessionWindow(QtWidgets.QMainWindow):
         self.health_label.setText(
             f"EEG '{h.name}': {'connected' if h.connected else 'NOT CONNECTED'}, "
             f"{h.measured_rate:.0f} Hz (nominal {h.nominal_rate:.0f}), gaps {h.gaps}, "
-            f"lost samples {h.lost_samples} {acq}\n"
-            f"moves {len(snap.moves)}, decoded {snap.decoded}, undecoded {snap.undecoded}; {dec}"
+            f"lost samples {h.lost_samples}" + (f", {acq}" if acq else "") + "\n"
+            f"moves {len(snap.moves)}, decoded {snap.decoded}, undecoded {snap.undecoded}\n"
+            f"{dec}"
             + (f"; IRL converged after {len(snap.irl_t)} iterations" if snap.irl_converged else "")
         )
+
+
+def scope_spacing(eeg: np.ndarray, current: float) -> float:
+    """Distance between scope traces so that they never overlap.
+
+    The largest robust peak-to-peak (0.5–99.5 percentile) of the traces, rounded up to a nice
+    value; it grows at once, and shrinks only when the traces need less than half of it (so
+    the scope does not jump with every blink).
+    """
+    lo, hi = np.percentile(eeg, [0.5, 99.5], axis=1)
+    need = float(np.max(hi - lo)) * 1.1 if eeg.size else 0.0
+    nice = next((v for v in _NICE_UV if v >= need), _NICE_UV[-1])
+    nice = max(nice, _SCOPE_SPACING_UV)
+    if nice > current or nice < current / 2:
+        return nice
+    return current

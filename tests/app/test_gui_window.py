@@ -88,3 +88,16 @@ def test_window_draws_grid_moves_and_traces(tmp_path: Path, rng: np.random.Gener
     win.pause_button.click()
     assert paused == [True]
     win.close()
+
+
+def test_scope_traces_never_overlap(rng: np.random.Generator) -> None:
+    from app.gui.window import scope_spacing
+
+    quiet = rng.normal(0, 5, (4, 512))
+    assert scope_spacing(quiet, 40.0) == 40.0  # the least spacing
+    blink = quiet.copy()
+    blink[0, 100:150] += 300.0  # a 300 µV blink on one channel
+    wide = scope_spacing(blink, 40.0)
+    lo, hi = np.percentile(blink, [0.5, 99.5], axis=1)
+    assert wide >= (hi - lo).max()  # the traces keep apart
+    assert scope_spacing(quiet, wide) == 40.0  # and close up again once it is over
