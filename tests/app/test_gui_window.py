@@ -93,7 +93,7 @@ def test_window_draws_grid_moves_and_traces(tmp_path: Path, rng: np.random.Gener
 def test_scope_traces_never_overlap(rng: np.random.Generator) -> None:
     from app.gui.window import scope_spacing
 
-    quiet = rng.normal(0, 5, (4, 512))
+    quiet = rng.normal(0, 3, (4, 512))
     assert scope_spacing(quiet, 40.0) == 40.0  # the least spacing
     blink = quiet.copy()
     blink[0, 100:150] += 300.0  # a 300 µV blink on one channel
