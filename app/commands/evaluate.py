@@ -13,6 +13,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", nargs="+", metavar="FILE", help="recordings to evaluate")
     parser.add_argument("--out", required=True, metavar="JSON", help="results file to write")
     parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
+    parser.add_argument(
+        "--online",
+        choices=("auto", "truth", "scripted", "rule"),
+        help="score the decisions an online session recorded, labels from (app.session.scoring)",
+    )
+    parser.add_argument("--trajectory", type=int, default=1, help="--online rule's trajectory")
 
 
 def run(args: argparse.Namespace) -> int | dict:
@@ -24,6 +30,10 @@ def run(args: argparse.Namespace) -> int | dict:
     from decoder.persistence import load_model
 
     model = load_model(args.model)
+    if args.online:
+        from app.session.scoring import report_online
+
+        return report_online(args, float(model.threshold))
     raws = read_all(args.files, args.eeg_stream)
     result = evaluate(model, raws, names=[Path(f).name for f in args.files])
     result["model"] = str(args.model)
