@@ -11,7 +11,9 @@ name                      type      content
 ``{subject}``             EEG       float32 EEG in microvolts (synthetic subject, replay
                                     or amplifier), channel labels/units/types in the
                                     description (LabRecorder/XDF convention).
-``{prefix}-moves``        Markers   one JSON string per move: see :func:`format_move`.
+``{prefix}-moves``        Markers   one JSON string per move: see :func:`format_move`;
+                                    placements (:func:`format_placement`, never
+                                    decoded) and breaks (:func:`format_break`).
 ``{subject}-truth``       Markers   synthetic subject only: ``"error"`` or ``"correct"``,
                                     stamped with the exact timestamp of the move it
                                     labels (ground truth for online AUC; calibration
@@ -84,3 +86,16 @@ def parse_move(text: str) -> MoveMarker | None:
         )
     except (ValueError, KeyError, TypeError):
         return None
+
+
+def format_placement(state: int, x: int, y: int) -> str:
+    """The agent was put on a cell without a move (a rollout starting there); not a move.
+
+    Example: ``{"placement": 43, "x": 0, "y": 0}`` (no ``"move"`` key: never decoded).
+    """
+    return json.dumps({"placement": int(state), "x": int(x), "y": int(y)}, separators=(",", ":"))
+
+
+def format_break(paused: bool) -> str:
+    """A break starts (``{"event": "pause"}``) or ends (``{"event": "resume"}``)."""
+    return json.dumps({"event": "pause" if paused else "resume"}, separators=(",", ":"))

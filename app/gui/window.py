@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from app.markers import ACTIONS
 from app.session.state import SessionSnapshot
@@ -145,6 +145,14 @@ class SessionWindow(QtWidgets.QMainWindow):
         ):
             self.grid_plot.addItem(item)
 
+        # What the participant sees, small, in the grid's top-left corner.
+        self._participant = None
+        self._participant_version = -1
+        self.participant_thumb = QtWidgets.QLabel(self.grid_plot)
+        self.participant_thumb.setStyleSheet("border: 1px solid #888;")
+        self.participant_thumb.move(8, 34)
+        self.participant_thumb.hide()
+
         self.scope_plot = pg.PlotWidget(title="EEG (µV), last seconds")
         self.scope_plot.setLabel("bottom", "time relative to now (s)")
         self.scope_plot.hideAxis("left")
@@ -224,6 +232,30 @@ class SessionWindow(QtWidgets.QMainWindow):
         if not self.timer.isActive():
             self.timer.start()
 
+    def set_participant(self, participant) -> None:
+        """Show a thumbnail of the participant's window (``None``: there is none).
+
+        ``participant`` is an :class:`app.gui.participant.ParticipantWindow` (anything with
+        ``thumbnail(width, height) -> QImage`` and ``scene.version``).
+        """
+        self._participant = participant
+        self._participant_version = -1
+        self.participant_thumb.setVisible(participant is not None)
+        self._draw_participant()
+
+    def _draw_participant(self) -> None:
+        p = self._participant
+        if p is None or p.scene.version == self._participant_version:
+            return
+        self._participant_version = p.scene.version
+        img = p.thumbnail(132, 132)
+        painter = QtGui.QPainter(img)
+        painter.setPen(QtGui.QColor(230, 230, 230))
+        painter.drawText(4, 12, "participant view")
+        painter.end()
+        self.participant_thumb.setPixmap(QtGui.QPixmap.fromImage(img))
+        self.participant_thumb.adjustSize()
+
     # -- controls -------------------------------------------------------------------------
     def _start_clicked(self) -> None:
         if self._on_start is not None:
@@ -267,6 +299,7 @@ class SessionWindow(QtWidgets.QMainWindow):
                 self._irl_curve.setData([], [])
         self._draw_scope(snap)
         self._draw_status(snap)
+        self._draw_participant()
 
     def _draw_grid(self, snap: SessionSnapshot) -> None:
         g = snap.grid

@@ -32,7 +32,7 @@ FAST_SPEED = 4.0
 def calibrate_block(
     result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
 ) -> tuple[Path, dict[str, Any]]:
-    """Calibrate a decoder on a calibration block and write ``out/model.skops`` + ``model.json``.
+    """Calibrate a decoder on a block: ``out/model.skops``, ``model.json``, ``model.png``.
 
     Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
     ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
@@ -57,6 +57,10 @@ def calibrate_block(
     if raw is None:
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
     model, report = calibrate([raw], error_marker, correct_marker, names=[source])
+    from decoder.report import write_report
+
+    # The calibration report errp-irl calibrate writes: ERP, ROC, confusion matrix.
+    report["report"] = str(write_report(report, out / "model.png", title="calibration block"))
     report.pop("_erp", None)
     report["calibrated_on"] = source
     path = save_model(model, out / "model.skops")

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-from app.markers import MoveMarker
+from app.markers import MoveMarker, format_break, format_move, format_placement
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,44 +77,78 @@ class NoDisplay:
         return self._now()
 
 
-class FrameLockedSender:
-    """``send_move`` for :class:`~app.session.core.SessionCore`: display first, marker second.
+class ParticipantLink:
+    """The session's side of the participant display: display first, marker second.
 
-    The marker of a move is stamped ``presented + offset_ms / 1000``, where ``presented`` is
-    what the display port reports for the move's first frame. The core paces the move's epoch
-    window from the returned stamp.
+    :meth:`send_move` is the core's ``send_move``: the move is shown, and its marker is
+    stamped ``presented + offset_ms / 1000``, where ``presented`` is what the port reports
+    for the move's first frame; the core paces the move's epoch window from that stamp.
+    :meth:`place` shows the agent put on a rollout's first cell (distinct, never decoded) and
+    :meth:`pause` the break screen; both are marked on the moves stream too.
 
     Parameters
     ----------
     port : ParticipantPort
-        The participant display.
+        The participant display (:class:`NoDisplay` without one).
     publish : callable
-        ``publish(marker, timestamp)`` pushes the marker (the moves outlet).
-    next_cell : callable
-        ``next_cell(state, action) -> (x, y)``: where the agent is after the move.
+        ``publish(text, timestamp)`` pushes a marker on the moves stream.
+    coords : callable
+        ``coords(state) -> (x, y)`` of the gridworld.
+    next_state : callable
+        ``next_state(state, action) -> state`` of the gridworld.
     offset_ms : float
         The setup's static display offset (light on screen minus frame swap).
+    start : (x, y), optional
+        Where the display shows the agent before the first move.
     """
 
     def __init__(
         self,
         port: ParticipantPort,
-        publish: Callable[[MoveMarker, float], None],
-        next_cell: Callable[[int, int], tuple[int, int]],
+        publish: Callable[[str, float], None],
+        coords: Callable[[int], tuple[int, int]],
+        next_state: Callable[[int, int], int],
         offset_ms: float = 0.0,
+        start: tuple[int, int] | None = None,
     ) -> None:
         self.port = port
         self._publish = publish
-        self._next_cell = next_cell
+        self._coords = coords
+        self._next_state = next_state
         self.offset = float(offset_ms) / 1000.0
+        self.shown_at: tuple[int, int] | None = start
         #: ``(move_id, presented, marker timestamp)`` per move, for the summary and tests.
         self.presented: list[tuple[int, float, float]] = []
+        self.placements = 0
 
-    def __call__(self, marker: MoveMarker) -> float:
-        nx, ny = self._next_cell(marker.state, marker.action)
+    def send_move(self, marker: MoveMarker) -> float:
+        """Show ``marker``'s move; publish its marker at its first frame (+ offset)."""
+        if self.shown_at is not None and self.shown_at != (marker.x, marker.y):
+            self.place(marker.state)  # the core did not say; the participant must not guess
+        nx, ny = self._coords(self._next_state(marker.state, marker.action))
         move = DisplayMove(marker.move_id, marker.x, marker.y, nx, ny, marker.action)
         presented = float(self.port.show_move(move))
         stamp = presented + self.offset
-        self._publish(marker, stamp)
+        self._publish(format_move(marker), stamp)
         self.presented.append((marker.move_id, presented, stamp))
+        self.shown_at = (nx, ny)
+        return stamp
+
+    def place(self, state: int) -> float | None:
+        """Put the agent on ``state`` (a rollout's start) if it is not there already."""
+        x, y = self._coords(state)
+        if self.shown_at == (x, y):
+            return None
+        here = self.shown_at or (x, y)
+        move = DisplayMove(-1, here[0], here[1], x, y, 4, placement=True)
+        stamp = float(self.port.show_move(move)) + self.offset
+        self._publish(format_placement(state, x, y), stamp)
+        self.shown_at = (x, y)
+        self.placements += 1
+        return stamp
+
+    def pause(self, paused: bool) -> float:
+        """Show or end the break screen and mark it."""
+        stamp = float(self.port.show_pause(paused)) + self.offset
+        self._publish(format_break(paused), stamp)
         return stamp

@@ -162,6 +162,10 @@ class LiveErrPSource:
         self._sent[marker.move_id] = t
         return t
 
+    def publish_marker(self, text: str, timestamp: float) -> None:
+        """Push ``text`` on the moves stream at ``timestamp`` (a participant frame's time)."""
+        self._moves.push_sample([text], timestamp)
+
     def send_label(self, text: str, timestamp: float) -> None:
         """Publish a scripted move's class label, stamped like its move marker."""
         if self._labels is not None:

@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("PySide6")
 
-from app.session.display import DisplayMove, FrameLockedSender
+from app.session.display import DisplayMove, ParticipantLink
 from app.session.display_timing import light_changes, match_lags, summarize_lags
 from app.session.state import GridGeometry
 
@@ -58,17 +58,33 @@ def test_show_move_returns_the_frame_swap_time_from_any_thread(qapp) -> None:
     win.close()
 
 
-def test_frame_locked_sender_stamps_presented_plus_offset(qapp) -> None:
-    from app.markers import MoveMarker
+def test_link_stamps_presented_plus_offset_and_marks_placements(qapp) -> None:
+    from agent.gridworld import GridWorld
+    from app.markers import MoveMarker, parse_move
 
+    world = GridWorld()
     win = _window(qapp)
-    published: list[tuple[MoveMarker, float]] = []
-    sender = FrameLockedSender(
-        win, lambda m, t: published.append((m, t)), lambda s, a: (0, 1), offset_ms=12.5
+    published: list[tuple[str, float]] = []
+    link = ParticipantLink(
+        win,
+        lambda text, t: published.append((text, t)),
+        world.coords,
+        lambda s, a: int(world.next_state[s, a]),
+        offset_ms=12.5,
+        start=world.start,
     )
-    stamp = sender(MoveMarker(7, 0, 2, 0, 0))
-    assert published == [(MoveMarker(7, 0, 2, 0, 0), stamp)]
+    state = world.start_state
+    stamp = link.send_move(MoveMarker(7, state, 2, *world.start))
+    assert parse_move(published[-1][0]).move_id == 7 and published[-1][1] == stamp
     assert stamp == pytest.approx(dict(win.frames)[win.scene.version] + 0.0125, abs=1e-9)
+    # The next rollout starts back at the start cell: a placement first, never a move.
+    link.send_move(MoveMarker(8, state, 2, *world.start))
+    texts = [t for t, _ in published]
+    assert parse_move(texts[1]) is None and '"placement"' in texts[1]
+    assert parse_move(texts[2]).move_id == 8
+    assert link.placements == 1
+    link.pause(True)
+    assert published[-1][0] == '{"event":"pause"}' and win.scene.paused
     win.close()
 
 
