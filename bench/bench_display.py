@@ -165,6 +165,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     modes = ("frame-locked", "timer") if args.mode == "both" else (args.mode,)
     results = [run_mode(m, args.moves, args.refresh_ms, args.sensor, args.seed) for m in modes]
+    load = os.getloadavg()[0]
     for r in results:
         swap = r["swap"]
         line = (
@@ -175,10 +176,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
             light = r["light"]
             line += (
                 f"; marker→light median {light['offset_ms_median']:.2f} ms, jitter median "
-                f"{light['jitter_ms_median']:.2f} / p99 {light['jitter_ms_p99']:.2f} ms "
+                f"{light['jitter_ms_median']:.2f} / p95 {light['jitter_ms_p95']:.2f} / p99 "
+                f"{light['jitter_ms_p99']:.2f} ms "
                 f"({light['n_matched']}/{r['moves']} seen, sensor {r['sensor_rate_hz']:.0f} Hz)"
             )
-        print(line, file=sys.stderr)
+        print(line + f" [load average {load:.1f}]", file=sys.stderr)
     print(json.dumps(results, indent=1))
     return results
 

@@ -26,8 +26,8 @@ class DisplayTiming:
         Markers sent, and those with a light change in their search window.
     offset_ms_median : float
         Median lag (light minus marker): the static display offset.
-    jitter_ms_median, jitter_ms_p99 : float
-        Median and 99th percentile of ``|lag - median lag|``.
+    jitter_ms_median, jitter_ms_p95, jitter_ms_p99 : float
+        Median, 95th and 99th percentile of ``|lag - median lag|``.
     lag_ms_min, lag_ms_max : float
         Extremes of the lag.
     """
@@ -36,6 +36,7 @@ class DisplayTiming:
     n_matched: int
     offset_ms_median: float
     jitter_ms_median: float
+    jitter_ms_p95: float
     jitter_ms_p99: float
     lag_ms_min: float
     lag_ms_max: float
@@ -107,6 +108,7 @@ def summarize_lags(lags_s: np.ndarray) -> DisplayTiming:
         n_matched=int(ok.size),
         offset_ms_median=median,
         jitter_ms_median=float(np.median(dev)),
+        jitter_ms_p95=float(np.percentile(dev, 95)),
         jitter_ms_p99=float(np.percentile(dev, 99)),
         lag_ms_min=float(ok.min()),
         lag_ms_max=float(ok.max()),
