@@ -95,6 +95,13 @@ def run(args: argparse.Namespace) -> int | dict:
     bands = None
     if args.choose_band:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
+    import logging
+
+    logging.getLogger(__name__).info(
+        "reading %d recording(s), then cross-validating the candidate pipelines "
+        "(a line per candidate; about a minute for 100 epochs on 2 cores)",
+        len(args.files),
+    )
     model, report = calibrate_files(
         args.files,
         args.error_marker,
