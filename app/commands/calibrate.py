@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     logging.getLogger(__name__).info(
         "reading %d recording(s), then cross-validating the candidate pipelines "
-        "(a line per candidate; about a minute for 100 epochs on 2 cores)",
+        "(a line per candidate)",
         len(args.files),
     )
     model, report = calibrate_files(
