@@ -106,11 +106,15 @@ def paint_scene(painter: QtGui.QPainter, width: float, height: float, scene: Par
             cell * (1 - 2 * shrink),
         )
 
+    painter.fillRect(QtCore.QRectF(x0, y0, cell * g.width, cell * g.height), _CELL)
     painter.setPen(QtGui.QPen(_GRID, max(1.0, cell / 40)))
-    painter.setBrush(_CELL)
-    for x in range(g.x_min, g.x_min + g.width):
-        for y in range(g.y_min, g.y_min + g.height):
-            painter.drawRect(rect(x, y))
+    # Lines on whole pixels: one fractional position would look thicker than the others.
+    for i in range(g.width + 1):
+        x = round(x0 + i * cell) + 0.5
+        painter.drawLine(QtCore.QLineF(x, y0, x, y0 + g.height * cell))
+    for j in range(g.height + 1):
+        y = round(y0 + j * cell) + 0.5
+        painter.drawLine(QtCore.QLineF(x0, y, x0 + g.width * cell, y))
     if scene.demonstration:
         painter.setPen(QtCore.Qt.PenStyle.NoPen)
         painter.setBrush(_PATH)
@@ -141,7 +145,7 @@ def paint_scene(painter: QtGui.QPainter, width: float, height: float, scene: Par
         )
     if scene.photodiode is not None:
         # Bottom-left corner, where a light sensor is taped; it toggles with every move.
-        side = max(4.0, min(width, height) * 0.06)
+        side = max(4.0, min(width, height) * 0.04)  # inside the grid's margin
         painter.fillRect(
             QtCore.QRectF(0, height - side, side, side),
             QtGui.QColor(255, 255, 255) if scene.photodiode else QtGui.QColor(0, 0, 0),
