@@ -49,6 +49,7 @@ class DecoderConfig:
 
     model: str = ""  # skops model file written by `errp-irl calibrate`
     decision_timeout: float = 1.0  # s after a window's end before a move is undecodable
+    remote: bool = False  # decisions from another process's ErrP stream ({prefix}-errp)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ import pylsl
 
 
 def push(args: argparse.Namespace) -> None:
-    from app.lsl_info import stream_info
+    from app.streams.info import stream_info
 
     names = [f"ch{i}" for i in range(args.channels)] + ["idx"]
     outlet = pylsl.StreamOutlet(stream_info("bench", "EEG", names, args.srate, args.source_id))
@@ -48,7 +48,7 @@ def push(args: argparse.Namespace) -> None:
 
 
 def measure(kind: str, args: argparse.Namespace) -> dict:
-    from app.acquisition import StreamReceiver
+    from app.streams.receivers import StreamReceiver
 
     sid = f"bench-{uuid.uuid4().hex[:8]}"
     pusher = subprocess.Popen(

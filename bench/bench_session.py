@@ -47,10 +47,10 @@ def calibrated_model(n_channels: int, out: Path):
 
 def run_once(model, args, gui: bool, out: Path) -> dict:
     from agent.gridworld import GridWorld
-    from app.clock import StreamClock
     from app.config import SessionConfig
     from app.session.demo import prompt_subject_class
     from app.session.live import SessionStreams, run_session
+    from app.streams.clock import StreamClock
 
     prefix = f"bench-session-{uuid.uuid4().hex[:6]}"
     clock = StreamClock(args.speed)

@@ -43,7 +43,7 @@ def generator_cost(n_channels: int, seconds: float = 60.0, chunk_s: float = 0.02
 
 
 def subject_cost(n_channels: int, speed: float, seconds: float) -> dict:
-    from app.clock import StreamClock
+    from app.streams.clock import StreamClock
     from app.synth.subject import SyntheticSubject
 
     proc = psutil.Process()

@@ -95,14 +95,13 @@ def run(args: argparse.Namespace) -> int:
         check_display()
     t0 = time.perf_counter()
     out = Path(args.out)
+    view = None
+    if not args.headless:
+        from app.gui.qt_loop import DemoWindow
+
+        view = DemoWindow(Path(args.screenshot) if args.screenshot else None)
     summary = run_demo(
-        config,
-        out=out,
-        speed=speed,
-        gui=not args.headless,
-        n_channels=args.channels,
-        snr=args.snr,
-        screenshot=Path(args.screenshot) if args.screenshot else None,
+        config, out=out, speed=speed, view=view, n_channels=args.channels, snr=args.snr
     )
     cal = summary["calibration"]
     print(

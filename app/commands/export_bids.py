@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Export and print the written path."""
-    from app.bids_export import export_bids
+    from app.recording.bids_export import export_bids
 
     path = export_bids(
         args.recording,

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.errors import UserError
-    from app.recorder import Recorder
+    from app.recording.recorder import Recorder
 
     out = Path(args.output)
     if out.exists() and not args.overwrite:

@@ -25,9 +25,9 @@ def run(args: argparse.Namespace) -> int:
     """Replay until the end (or Ctrl-C with --loop)."""
     import sys
 
-    from app.clock import StreamClock
     from app.errors import UserError
-    from app.replay import Replayer, read_streams
+    from app.recording.player import Replayer, read_streams
+    from app.streams.clock import StreamClock
 
     if not args.speed > 0:
         raise UserError(f"--speed must be > 0, got {args.speed}")

@@ -55,9 +55,9 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from app.clock import StreamClock
     from app.config import load_config, override
     from app.errors import UserError
+    from app.streams.clock import StreamClock
 
     config = load_config(args.config)
     config = (
@@ -106,9 +106,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"report: {out / 'replay.json'}")
         return 0
 
-    from agent.gridworld import GridWorld
-    from app.session.demo import interactive_display
-    from app.session.live import SessionStreams, run_session
+    from app.session.live import run_session
+    from app.session.ports import SessionOutlets
     from app.session.summary import headline
 
     model = None
@@ -119,10 +118,16 @@ def run(args: argparse.Namespace) -> int:
     elif config.mode == "online":
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
     gui = not args.headless and config.gui
+    drive = None
     if gui:
+        import functools
+
         from app.commands.demo import check_display
+        from app.gui.qt_loop import drive_in_window, interactive_display
 
         check_display()
+        # Nobody can press Start on an offscreen window.
+        drive = functools.partial(drive_in_window, wait_for_start=interactive_display())
     origin = config.pacing.clock_origin or None
     if config.pacing.speed != 1.0 and origin is None:
         raise UserError(
@@ -130,24 +135,21 @@ def run(args: argparse.Namespace) -> int:
             "pass the same --clock-origin to both"
         )
     clock = StreamClock(config.pacing.speed, origin)
-    streams = SessionStreams(config, clock, GridWorld())
     result = run_session(
         config,
         mode=config.mode,
         out=out,
         clock=clock,
-        streams=streams,
+        outlets=SessionOutlets.from_config(config.streams),
         model=model,
         truth_stream=config.streams.truth or None,
-        gui=gui,
+        drive=drive,
         rng=np.random.default_rng(config.seed),
-        # Nobody can press Start on an offscreen window.
-        wait_for_start=gui and interactive_display(),
     )
     s = result.summary
     print(headline(s))
     if config.mode == "calibration" and args.calibrate:
-        from app.session.demo import calibrate_block
+        from app.session.calibration import calibrate_block
 
         labels = "truth" if config.streams.truth else "scripted"
         model_path, report = calibrate_block(result, config.streams.eeg, out, labels=labels)

@@ -15,10 +15,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the command's options."""
     parser.add_argument(
         "--task",
-        choices=("irl", "rl", "online"),
+        choices=("irl", "rl", "online", "closed-loop"),
         default="irl",
         help="irl: the report's IRL tables; rl: plain Q-learning with the distance model; "
-        "online: watched-moves online IRL (value iteration on an ErrP memory). Default irl.",
+        "online: watched-moves online IRL (value iteration on an ErrP memory); closed-loop: "
+        "synthetic subject -> calibrated decoder -> online IRL at CPU speed. Default irl.",
     )
     parser.add_argument(
         "--trajectory", type=int, default=1, help="demonstrated trajectory id (1, 2, 3)"
@@ -78,6 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="runs/simulate", help="output folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from app.commands.simulate_closed_loop import add_arguments as closed_loop_arguments
+
+    closed_loop_arguments(parser)
 
 
 def _register_backend(name: str) -> None:
@@ -126,6 +130,10 @@ def run(args: argparse.Namespace) -> int:
     )
     from app.errors import UserError
 
+    if args.task == "closed-loop":
+        from app.commands.simulate_closed_loop import run_command
+
+        return run_command(args)
     conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))
     labels = [condition_label(c) for c in conditions]
     if len(set(labels)) != len(labels):

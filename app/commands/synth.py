@@ -59,8 +59,8 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from app.clock import StreamClock
     from app.errors import UserError
+    from app.streams.clock import StreamClock
     from app.synth.subject import SyntheticSubject
 
     if not args.clock_speed > 0:

@@ -1,10 +1,10 @@
 """The session's logic, free of threads and sleeps: drive it step by step with timeline times.
 
-The core decides when the next move is shown, matches decisions to moves by id, declares a
-move undecodable when its decision does not come (with the reason), closes IRL iterations and
-pauses while the EEG stream is lost. Whatever moves markers and decisions over LSL
-(:mod:`app.session.runner`) calls :meth:`SessionCore.tick` and :meth:`SessionCore.deliver`;
-tests call them directly with made-up times.
+The core decides when the next move is shown, matches decisions and ground truth to moves by
+id, declares a move undecoded when its decision does not come in time (the one place that
+decides "late"), closes IRL iterations, pauses while the EEG stream is lost and says how the
+session ended. :class:`app.session.loop.SessionLoop` calls :meth:`SessionCore.tick` and
+:meth:`SessionCore.deliver`; tests call them directly with made-up times.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ import numpy as np
 
 from agent.errp_source import Move
 from agent.gridworld import GridWorld
-from app.markers import MoveMarker
 from app.session.planners import Planner
 from app.session.state import GridGeometry, MoveView, SessionSnapshot, StreamHealth
+from app.streams.markers import MoveMarker
 
 #: Reasons a move can end without a decoded P(error).
 UNDECODED_REASONS = (
@@ -34,6 +34,19 @@ UNDECODED_REASONS = (
     "no-decoder",
 )
 
+
+#: How a session can end (``summary.json``'s ``ending``).
+ENDINGS = (
+    "converged",  # the IRL agent converged
+    "not-converged",  # the iteration budget ran out first
+    "stalled",  # the agent reported it stopped learning (if it says so)
+    "calibration-done",  # the scripted block is complete
+    "stopped",  # the user (Stop, window closed) or --max-moves
+    "time-limit",  # the session's timeline limit
+    "interrupted",  # Ctrl-C / SIGTERM
+    "failed",  # an error in the session or one of its workers
+    "recording-failed",  # the recorder failed (disk full...)
+)
 
 #: Labels of scripted calibration moves on the labels stream.
 SCRIPTED_ERROR = "scripted-error"
@@ -128,9 +141,9 @@ class SessionCore:
         Where moves come from (calibration script or online IRL).
     pacing : Pacing
         Timing.
-    send_move : callable
+    send_move : callable, optional
         ``send_move(marker) -> float`` shows the move (sends its marker) and returns the
-        marker's timestamp on the timeline.
+        marker's timestamp on the timeline (:meth:`bind` sets it later).
     mode : str
         ``"calibration"`` or ``"online"`` (also the markers' ``phase``).
     demonstration : list of (state, action)
@@ -154,7 +167,7 @@ class SessionCore:
         world: GridWorld,
         planner: Planner,
         pacing: Pacing,
-        send_move: Callable[[MoveMarker], float],
+        send_move: Callable[[MoveMarker], float] | None = None,
         *,
         mode: str = "online",
         demonstration: list[tuple[int, int]] | None = None,
@@ -185,14 +198,26 @@ class SessionCore:
         self._user_paused = False
         self._stream_ok = True
         self._stopping = False
+        self._stop_reason = "stopped"
         self._next_id = int(first_move_id)
         self._iteration = 0
         self._agent_xy: tuple[int, int] | None = None
-        self._pending_truth: list[tuple[float, bool]] = []
+        self._pending_truth: dict[int, bool] = {}
+        self.ending: str | None = None
         self._now = 0.0
         self.started_at: float | None = None
         self.finished_at: float | None = None
         self.pauses: list[dict[str, Any]] = []
+
+    def bind(
+        self,
+        send_move: Callable[[MoveMarker], float],
+        send_label: Callable[[str, float], None] | None = None,
+    ) -> None:
+        """Say where moves (and scripted labels) go: the session loop's outlets."""
+        self._send = send_move
+        if send_label is not None:
+            self._send_label = send_label
 
     # -- control -----------------------------------------------------------------------------
     def start(self, now: float) -> None:
@@ -215,19 +240,21 @@ class SessionCore:
             elif self._stream_ok:
                 self._resume(now, "resumed by the user")
 
-    def stop(self, now: float) -> None:
+    def stop(self, now: float, reason: str = "stopped") -> None:
         """Stop showing moves; pending moves still get their decision or time out."""
         with self.lock:
-            self._stopping = True
-            self._log({"event": "stop", "time": now})
+            if not self._stopping:
+                self._stopping = True
+                self._stop_reason = reason
+                self._log({"event": "stop", "time": now, "reason": reason})
 
     def abort(self, now: float, reason: str = "stopped") -> None:
-        """End now: moves still waiting for a decision are counted as undecoded."""
+        """End now: moves still waiting for a decision are counted as undecoded (``reason``)."""
         with self.lock:
             for rec in self.moves.values():
                 if not rec.resolved:
                     self._resolve(rec, None, reason, now)
-            self._finish(now, f"session ended ({reason})")
+            self._finish(now, f"session ended ({reason})", reason)
 
     @property
     def finished(self) -> bool:
@@ -276,25 +303,14 @@ class SessionCore:
             self._resolve(rec, p_error, reason, arrival_time)
             return True
 
-    def add_truth(self, time: float, is_error: bool, tolerance: float = 0.05) -> None:
-        """Ground truth from the synthetic subject, stamped at its move's marker time."""
+    def add_truth(self, move_id: int, is_error: bool) -> None:
+        """Ground truth from the synthetic subject for move ``move_id`` (matched by id)."""
         with self.lock:
-            self._pending_truth.append((float(time), bool(is_error)))
-            self._match_truth(tolerance)
-
-    def _match_truth(self, tolerance: float) -> None:
-        if not self._pending_truth or not self.moves:
-            return
-        times = np.array([r.marker_time for r in self.moves.values()])
-        ids = list(self.moves)
-        keep = []
-        for t, err in self._pending_truth:
-            i = int(np.argmin(np.abs(times - t)))
-            if abs(times[i] - t) <= tolerance:
-                self.moves[ids[i]].truth = err
-            elif t > times.max():
-                keep.append((t, err))  # its move marker is not known yet
-        self._pending_truth = keep
+            rec = self.moves.get(int(move_id))
+            if rec is not None:
+                rec.truth = bool(is_error)
+            else:
+                self._pending_truth[int(move_id)] = bool(is_error)  # its move is not shown yet
 
     # -- the clock ---------------------------------------------------------------------------
     def tick(self, now: float) -> None:
@@ -313,7 +329,8 @@ class SessionCore:
                     self._resolve(rec, None, reason, now)
             if self._stopping:
                 if all(r.resolved for r in self.moves.values()):
-                    self._finish(now, "stopped by the user")
+                    reason = self._stop_reason
+                    self._finish(now, f"session ended ({reason})", reason)
                 return
             if self.status != "running":
                 return
@@ -324,7 +341,7 @@ class SessionCore:
             if self._rollout is None:
                 pairs = self.planner.next_rollout()
                 if pairs is None:
-                    self._finish(now, self._finish_message())
+                    self._finish(now, self._finish_message(), self._natural_ending())
                     return
                 self._iteration += 1
                 self._rollout = _Rollout(pairs)
@@ -340,6 +357,11 @@ class SessionCore:
             if self.status == "running" and not self._stopping:
                 times.append(self._next_move_time)
             return min(times) if times else math.inf
+
+    def pending_window_ends(self) -> list[float]:
+        """Window ends of the moves still waiting for a decision (when one can come)."""
+        with self.lock:
+            return [r.window_end for r in self.moves.values() if not r.resolved]
 
     # -- internals ---------------------------------------------------------------------------
     def _show_next(self, now: float) -> None:
@@ -379,7 +401,8 @@ class SessionCore:
         self._next_move_time = t0 + self.pacing.move_interval
         if last:
             self._next_move_time += self.pacing.iteration_pause
-        self._match_truth(0.05)
+        if move_id in self._pending_truth:
+            rec.truth = self._pending_truth.pop(move_id)
         if self.max_moves is not None and len(self.moves) >= self.max_moves:
             self._stopping = True
         self._log(
@@ -447,9 +470,17 @@ class SessionCore:
             return f"IRL converged after {len(self.iterations)} iterations"
         return f"IRL stopped after {len(self.iterations)} iterations without converging"
 
-    def _finish(self, now: float, message: str) -> None:
+    def _natural_ending(self) -> str:
+        if self.mode == "calibration":
+            return "calibration-done"
+        if self.planner.converged:
+            return "converged"
+        return getattr(self.planner, "stop_reason", None) or "not-converged"
+
+    def _finish(self, now: float, message: str, ending: str) -> None:
         if self.finished:
             return
+        self.ending = ending
         self.finished_at = now
         self._set_status(now, "finished", message)
 

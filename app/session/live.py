@@ -1,7 +1,8 @@
-"""Putting a live session together: streams, decoder, recorder, runner, GUI, session folder.
+"""Putting a live session together: EEG source, decoder, recorder, loop, runner, folder.
 
-:func:`run_session` runs one session (calibration or online) against whatever EEG stream the
-config names and writes its folder::
+:func:`run_session` runs one session (calibration or online) against the EEG stream the
+config names (or an in-process source: the demo's simulated subject) and writes its folder,
+``summary.json`` included whatever the ending::
 
     OUT/recording.xdf     every stream of the session (EEG, moves, truth, ErrP, agent events)
     OUT/agent_log.jsonl   moves, decisions, IRL iterations and status changes, one JSON a line
@@ -16,6 +17,7 @@ import gc
 import json
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,15 +26,16 @@ import numpy as np
 
 from agent.demonstrations import Demonstration, load_trajectory
 from agent.gridworld import GridWorld
-from app.clock import StreamClock
 from app.config import SessionConfig
 from app.errors import UserError
 from app.session.core import Pacing, SessionCore
-from app.session.decoding import DecoderService
-from app.session.live_source import LiveErrPSource
+from app.session.eeg import BlockCapture
+from app.session.loop import SessionLoop
 from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
-from app.session.runner import EventLog, SessionRunner, open_truth_inlet
+from app.session.ports import ErrPStreamDecisions, NoDecisions, SessionOutlets, TruthInlet
+from app.session.runner import EventLog, SessionRunner
 from app.session.summary import build_summary, plot_session, write_summary
+from app.streams.clock import StreamClock
 
 logger = logging.getLogger(__name__)
 
@@ -92,32 +95,69 @@ def make_planner(
     return OnlineIRLPlanner(irl, irl_cfg.max_iterations)
 
 
-class SessionStreams:
-    """The session's own LSL side: moves/agent outlets and the ErrP inlet (one per process).
-
-    Kept across the calibration and online phases of the demo so that listeners (the
-    synthetic subject, LabRecorder) see one moves stream for the whole run.
-    """
-
-    def __init__(self, config: SessionConfig, clock: StreamClock, world: GridWorld) -> None:
-        s = config.streams
-        self.source = LiveErrPSource(
-            clock,
-            world,
-            moves_stream=s.moves(),
-            errp_stream=s.errp(),
-            agent_stream=s.agent(),
-            labels_stream=s.labels(),
-            source_id=s.prefix,
-            decision_timeout=config.decoder.decision_timeout,
-        )
-        self.next_move_id = 0
+def pacing_for(config: SessionConfig, model: Any | None) -> Pacing:
+    """The session's timing: the config's pacing, the model's epoch window."""
+    return Pacing(
+        move_interval=config.pacing.move_interval,
+        window_end=float(model.epochs.tmax) if model is not None else 0.8,
+        decision_timeout=config.decoder.decision_timeout,
+        iteration_pause=config.pacing.iteration_pause,
+        lead_in=config.pacing.lead_in,
+        expect_decisions=model is not None,
+    )
 
 
-def _open_feed(config: SessionConfig, clock: StreamClock):
-    """Resolve the EEG stream through the acquisition thread and wrap it as a feed."""
-    from app.acquisition import StreamReceiver
-    from app.session.feeds import ReceiverFeed
+def make_core(
+    config: SessionConfig,
+    mode: str,
+    model: Any | None,
+    rng: np.random.Generator,
+    *,
+    log: Callable[[dict], None] | None = None,
+    first_move_id: int = 0,
+    max_moves: int | None = None,
+) -> SessionCore:
+    """The session core of one block (calibration script or online IRL), as configured."""
+    world = GridWorld()
+    demo = load_demonstration(config, world)
+    threshold = float(model.threshold) if model is not None else 0.5
+    return SessionCore(
+        world,
+        make_planner(config, mode, world, demo, rng, threshold),
+        pacing_for(config, model),
+        mode=mode,
+        demonstration=list(demo.pairs),
+        log=log,
+        first_move_id=first_move_id,
+        max_moves=max_moves,
+        threshold=threshold,
+    )
+
+
+def make_decisions(
+    config: SessionConfig, model: Any | None, eeg: Any, log: Callable[[dict], None] | None
+):
+    """The decision port: the in-process decoder, another process's ErrP stream, or none."""
+    from app.session.decoding import InProcessDecoder
+
+    if model is None:
+        return NoDecisions()
+    if config.decoder.remote:
+        return ErrPStreamDecisions(config.streams.errp(), config.streams.resolve_timeout)
+    return InProcessDecoder(
+        model,
+        eeg.ch_names,
+        eeg.sfreq,
+        stream=eeg.name,
+        decision_timeout=config.decoder.decision_timeout,
+        on_event=log,
+    )
+
+
+def open_receiver(config: SessionConfig, clock: StreamClock):
+    """Resolve the EEG stream through the acquisition thread; return it as an EEG source."""
+    from app.session.eeg import ReceiverSource
+    from app.streams.receivers import StreamReceiver
 
     receiver = StreamReceiver(
         name=config.streams.eeg,
@@ -126,26 +166,20 @@ def _open_feed(config: SessionConfig, clock: StreamClock):
         clock=clock,
     )
     receiver.connect()
-    return receiver, ReceiverFeed(receiver, clock)
+    return ReceiverSource(receiver, clock)
 
 
 def _start_recorder(path: Path, names: list[str], timeout: float):
-    """Record the named streams to ``path`` (XDF) with the streams issue's recorder.
+    """Record the named streams to ``path`` (XDF); every one must be in before the first move."""
+    from app.recording.recorder import Recorder
 
-    Returns ``None`` (and logs a warning) when the recorder is not available.
-    """
-    try:
-        from app.recorder import Recorder
-    except ImportError:
-        logger.warning("app.recorder is not available: the session is not recorded")
-        return None
     recorder = Recorder(path, names=names).start()
-    # Every stream must be in the file before the first move is shown.
     if not recorder.wait_for_streams(len(names), timeout):
-        missing = sorted(set(names) - {s.name for s in recorder.streams.values()})
+        recorded = sorted(r.name for r in recorder.streams.values())
         recorder.stop()
         raise UserError(
-            f"the recorder did not find the streams {', '.join(missing)} within {timeout:g} s"
+            f"the recorder found only {recorded} of {sorted(names)} within {timeout:g} s: "
+            "check that every stream is running"
         )
     return recorder
 
@@ -156,18 +190,18 @@ def run_session(
     mode: str,
     out: Path,
     clock: StreamClock,
-    streams: SessionStreams,
-    model: Any | None = None,
-    truth_stream: str | None = None,
-    gui: bool = False,
+    outlets: SessionOutlets,
     rng: np.random.Generator,
+    model: Any | None = None,
+    eeg: Any | None = None,
+    subject: Any | None = None,
+    truth_stream: str | None = None,
     max_timeline_seconds: float | None = None,
-    window: Any | None = None,
-    on_start: Any | None = None,
+    drive: Callable[[SessionRunner], None] | None = None,
+    on_start: Callable[[], None] | None = None,
     max_moves: int | None = None,
-    wait_for_start: bool = False,
 ) -> SessionResult:
-    """Run one live session to its end and write its folder.
+    """Run one live session to its end and write its folder (``summary.json`` always).
 
     Parameters
     ----------
@@ -177,103 +211,82 @@ def run_session(
         Session folder (created).
     clock : StreamClock
         Session timeline (shared with the synthetic subject in the demo).
-    streams : SessionStreams
-        The session's outlets (see :class:`SessionStreams`).
-    model : decoder.model.ErrPModel, optional
-        Required online; in calibration, decisions are made (and logged) only when given.
-    truth_stream : str, optional
-        The synthetic subject's ground-truth stream (``None``: a person).
-    gui : bool
-        Show the session window (Qt main loop in this thread, session in a worker).
+    outlets : SessionOutlets
+        The session's outlets (kept across the demo's two phases).
     rng : numpy.random.Generator
         The agent's / the script's randomness.
+    model : decoder.model.ErrPModel, optional
+        Required online; in calibration, decisions are made (and logged) only when given.
+    eeg : EEGSource, optional
+        Where EEG comes from; default: the LSL stream ``config.streams.eeg``.
+    subject : app.session.eeg.SimulatedEEG, optional
+        The in-process synthetic subject: EEG source, move watcher and truth source at once.
+    truth_stream : str, optional
+        Ground-truth stream of a synthetic subject in another process.
     max_timeline_seconds : float, optional
-        End the session (moves still pending count as undecoded) after this long.
-    window : app.gui.window.SessionWindow, optional
-        Reuse this window (the demo shows both of its phases in one).
+        End the session (``"time-limit"``) after this long.
+    drive : callable, optional
+        ``drive(runner)`` runs the session (the GUI: :func:`app.gui.qt_loop.drive_in_window`);
+        default ``runner.run()``.
     on_start : callable, optional
         Called just before the first move.
     max_moves : int, optional
         End after this many moves (their decisions still come in).
-    wait_for_start : bool
-        With ``gui``: the first move waits for the Start button.
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
-    world = GridWorld()
-    demo = load_demonstration(config, world)
-    threshold = float(model.threshold) if model is not None else 0.5
-    window_end = float(model.epochs.tmax) if model is not None else 0.8
-    pacing = Pacing(
-        move_interval=config.pacing.move_interval,
-        window_end=window_end,
-        decision_timeout=config.decoder.decision_timeout,
-        iteration_pause=config.pacing.iteration_pause,
-        lead_in=config.pacing.lead_in,
-        expect_decisions=model is not None,
+    log = EventLog(out / "agent_log.jsonl", outlets)
+    core = make_core(
+        config, mode, model, rng, log=log, first_move_id=outlets.next_move_id, max_moves=max_moves
     )
-    planner = make_planner(config, mode, world, demo, rng, threshold)
-    source = streams.source
-    log = EventLog(out / "agent_log.jsonl", source)
-    core = SessionCore(
-        world,
-        planner,
-        pacing,
-        source.send,
-        mode=mode,
-        demonstration=list(demo.pairs),
-        log=log,
-        first_move_id=streams.next_move_id,
-        send_label=source.send_label if mode == "calibration" else None,
-        max_moves=max_moves,
-        threshold=threshold,
-    )
-    from app.session.feeds import BlockCapture, ReceiverFeed
-
-    receiver, feed = _open_feed(config, clock)
-    capture = BlockCapture(ReceiverFeed(receiver, clock)) if mode == "calibration" else None
-    decoder = None
-    recorder = None
-    truth = None
+    own_eeg = eeg is None and subject is None
+    if subject is not None:
+        eeg = subject
+    workers: list[tuple[str, Any]] = []
+    truth = recorder = runner = None
+    capture = None
     recording = out / "recording.xdf" if config.record else None
+    wall = None
     try:
-        if model is not None:
-            decoder = DecoderService(
-                model,
-                feed,
-                clock,
-                moves_stream=config.streams.moves(),
-                errp_stream=config.streams.errp(),
-                source_id=config.streams.prefix,
-                decision_timeout=config.decoder.decision_timeout,
-                on_event=log,
-            )
+        if own_eeg:
+            eeg = open_receiver(config, clock)
+        workers.append(("acquisition", eeg))
+        decisions = make_decisions(config, model, eeg, log)
+        if subject is not None:
+            truth = subject
+        elif truth_stream:
+            truth = TruthInlet(truth_stream, config.streams.resolve_timeout)
+        if mode == "calibration":
+            capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)
         if recording is not None:
-            # Started before the decoder, so the file holds every sample the decoder saw.
-            names = [config.streams.eeg, config.streams.moves(), config.streams.agent()]
+            # Started before the first move, so the file holds every sample the decoder saw.
+            names = [eeg.name, config.streams.moves(), config.streams.agent()]
             if mode == "calibration":
                 names.append(config.streams.labels())
-            if truth_stream:
+            if subject is not None and subject.publisher is not None:
+                names.append(subject.publisher.truth_name)
+            elif truth_stream:
                 names.append(truth_stream)
-            if decoder is not None:
+            if model is not None and not config.decoder.remote:
                 names.append(config.streams.errp())
             recorder = _start_recorder(recording, names, config.streams.resolve_timeout)
-        if decoder is not None:
-            decoder.connect(config.streams.resolve_timeout)
-            decoder.start()
-            source.connect(config.streams.resolve_timeout)
-        if truth_stream:
-            truth = open_truth_inlet(truth_stream, config.streams.resolve_timeout)
-        runner = SessionRunner(
+            workers.append(("recording", recorder))
+        loop = SessionLoop(
             core,
-            source,
-            clock,
-            decoder=decoder,
-            feed=feed,
+            eeg=eeg,
+            decisions=decisions,
+            outlets=outlets,
             truth=truth,
+            watchers=[subject.see] if subject is not None else [],
             capture=capture,
+        )
+        runner = SessionRunner(
+            loop,
+            clock,
+            workers=workers,
+            max_timeline_seconds=max_timeline_seconds,
             scope_channels=tuple(config.montage.scope),
         )
         # Everything built so far lives for the whole session: keep the garbage collector
@@ -283,41 +296,60 @@ def run_session(
         wall0 = time.perf_counter()
         if on_start is not None:
             on_start()
-        if gui:
-            _run_with_gui(runner, window, max_timeline_seconds, wait_for_start)
-        else:
-            runner.run(max_timeline_seconds)
+        (drive or SessionRunner.run)(runner)
         wall = time.perf_counter() - wall0
     finally:
         gc.unfreeze()
-        streams.next_move_id = core.next_move_id
-        if decoder is not None:
-            decoder.stop()
-        if recorder is not None:
-            recorder.stop()
-        raw = None
-        if capture is not None and core.records():
-            raw = capture.to_raw(calibration_events(core))
-        receiver.disconnect()
-        source.disconnect()
-        log.close()
-    extra: dict[str, Any] = {"trajectory": config.task.trajectory}
-    if decoder is not None and decoder.decision_cost_ms:
-        extra["decision_compute_ms_p50"] = float(np.percentile(decoder.decision_cost_ms, 50))
-    summary = build_summary(
-        core, threshold=threshold, clock_speed=clock.speed, wall_seconds=wall, extra=extra
-    )
-    write_summary(out / "summary.json", summary)
-    plot_session(core, out / "session.png", threshold)
+        outlets.next_move_id = core.next_move_id
+        if not core.finished:  # set-up failed, or an error before the first step
+            core.abort(clock.now(), "failed")
+        ending = runner.ending if runner is not None and runner.ending else core.ending
+        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)
+        if recording_error and ending not in ("failed", "interrupted"):
+            ending = "recording-failed"
+        extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
+        if recording_error:
+            extra["recording_error"] = recording_error
+        cost = getattr(getattr(runner, "loop", None), "decisions", None)
+        if cost is not None and getattr(cost, "decision_cost_ms", None):
+            extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
+        summary = build_summary(
+            core,
+            threshold=core.threshold,
+            clock_speed=clock.speed,
+            wall_seconds=wall,
+            extra=extra,
+        )
+        write_summary(out / "summary.json", summary)
+    plot_session(core, out / "session.png", core.threshold)
     if recorder is None:
         recording = None
+    raw = None
+    if capture is not None and core.records():
+        raw = capture.to_raw(calibration_events(core))
     return SessionResult(summary, out, recording, core, raw)
+
+
+def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str | None:
+    """Stop what the session started; return the recorder's error (the file stays readable)."""
+    error = None
+    if recorder is not None:
+        try:
+            recorder.stop()
+        except Exception as exc:
+            error = str(exc)
+    if receiver is not None:
+        receiver.receiver.disconnect()
+    if isinstance(truth, TruthInlet):
+        truth.close()
+    log.close()
+    return error
 
 
 def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
     """``(marker time, "error"|"correct")`` per move: the subject's truth when known, else the
     script's label."""
-    from app.markers import CORRECT_LABEL, ERROR_LABEL
+    from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 
     out = []
     for r in core.records():
@@ -325,60 +357,3 @@ def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
         if err is not None:
             out.append((r.marker_time, ERROR_LABEL if err else CORRECT_LABEL))
     return out
-
-
-def _run_with_gui(
-    runner: SessionRunner,
-    window: Any | None,
-    max_timeline_seconds: float | None,
-    wait_for_start: bool = False,
-) -> None:
-    """Session in a worker thread, Qt in this one; returns when the session ends.
-
-    With ``wait_for_start`` the first move waits for the window's Start button (a person
-    gets ready first); closing the window stops the session.
-    """
-    from PySide6 import QtCore
-
-    from app.gui.window import SessionWindow, ensure_app
-
-    app = ensure_app()
-    started = {"yes": False}
-
-    def start() -> None:
-        if not started["yes"]:
-            started["yes"] = True
-            runner.start_thread(max_timeline_seconds)
-
-    win = window
-    if win is None:
-        win = SessionWindow(runner.snapshot)
-        win.show()
-    win.set_provider(
-        runner.snapshot, on_start=start, on_pause=runner.pause, on_stop=runner.request_stop
-    )
-    if wait_for_start:
-        runner.core.message = "press Start when the participant is ready"
-    else:
-        start()
-    loop = QtCore.QEventLoop()
-    timer = QtCore.QTimer()
-    timer.setInterval(100)
-
-    def check() -> None:
-        if not win.isVisible() and runner.running:
-            runner.request_stop()  # the window was closed: end cleanly
-        if started["yes"] and not runner.running:
-            win.refresh()
-            loop.quit()
-        elif not started["yes"] and not win.isVisible():
-            loop.quit()
-
-    timer.timeout.connect(check)
-    timer.start()
-    loop.exec()
-    timer.stop()
-    app.processEvents()
-    if not started["yes"]:
-        raise UserError("the session window was closed before Start was pressed")
-    runner.join()

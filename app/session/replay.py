@@ -1,11 +1,12 @@
-"""Offline replay of a recorded session through the same decoder, against its online decisions.
+"""Offline replay of a recorded session through the same :class:`~app.session.loop.SessionLoop`.
 
 The recording (XDF written by the session's recorder) holds the EEG, the move markers, the
 decoder's online output (``ErrP`` stream: ``[move_id, p_error]``) and the agent events. The
-replay feeds the EEG in small chunks to a fresh :class:`decoder.online.OnlineDecoder`,
-starting at the first sample the online decoder saw (the ``decoder-start`` agent event), with
-the markers at their recorded times — the causal chain that ran live, run again — and reports
-every move whose decision differs.
+replay drives a session loop from the file: the EEG source releases the recorded samples up
+to each step's time, starting at the first sample the online decoder saw (the
+``decoder-start`` agent event); :class:`RecordedMoves` shows each recorded marker at its
+recorded time; a fresh in-process decoder decides. It is the online code path, run again,
+and reports every move whose decision differs.
 """
 
 from __future__ import annotations
@@ -18,84 +19,81 @@ from typing import Any
 import numpy as np
 
 from app.errors import UserError
-from app.markers import ERRP_TYPE, parse_move
+from app.recording.session_file import load_session_recording
+from app.session.loop import SessionLoop
+from app.session.state import StreamHealth
+from app.streams.markers import MoveMarker
 
 
-def _field(info: dict, key: str) -> str:
-    value = info.get(key, [""])
-    return value[0] if isinstance(value, list) and value else str(value or "")
+class RecordedEEG:
+    """EEG source over recorded samples: each read releases those stamped up to ``now``."""
+
+    def __init__(self, data: np.ndarray, times: np.ndarray, name: str, ch_names, sfreq) -> None:
+        self.data, self.times = data, times
+        self.name, self.ch_names, self.sfreq = name, list(ch_names), float(sfreq)
+        self._next = 0
+
+    def read(self, now: float) -> tuple[np.ndarray, np.ndarray]:
+        stop = int(np.searchsorted(self.times, now, side="right"))
+        start, self._next = self._next, max(self._next, stop)
+        return self.data[:, start : self._next], self.times[start : self._next]
+
+    @property
+    def exhausted(self) -> bool:
+        return self._next >= self.times.size
+
+    connected = True
+
+    def health(self) -> StreamHealth:
+        return StreamHealth(self.name, True, self.sfreq, self.sfreq)
+
+    def recent(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+        n = int(seconds * self.sfreq)
+        lo = max(0, self._next - n)
+        return self.times[lo : self._next], self.data[:, lo : self._next]
+
+    def wait(self, timeout: float) -> bool:
+        return True
+
+    def check(self) -> None:
+        return None
 
 
-def _labels(stream: dict) -> list[str]:
-    try:
-        chans = stream["info"]["desc"][0]["channels"][0]["channel"]
-        return [c["label"][0] for c in chans]
-    except (KeyError, IndexError, TypeError):
-        n = int(_field(stream["info"], "channel_count") or 0)
-        return [f"ch{i + 1}" for i in range(n)]
+class RecordedMoves:
+    """Stands in for the session core in a replay: the recorded moves, at their times."""
 
+    def __init__(self, markers: list[tuple[float, int]]) -> None:
+        self.markers = list(markers)
+        self.decided: dict[int, float | None] = {}
+        self.reasons: dict[int, str | None] = {}
+        self._shown = 0
+        self._send = None
 
-def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> dict[str, Any]:
-    """The streams of a session recording a replay needs.
+    def bind(self, send_move, send_label=None) -> None:
+        self._send = send_move
 
-    Returns a dict with ``eeg`` (data ``(n_channels, n)`` µV, ``times``, ``ch_names``,
-    ``sfreq``, ``name``), ``markers`` (``[(time, move_id)]``), ``online`` (move id →
-    P(error) or ``None``) and ``decoder_start`` (first EEG timestamp the online decoder saw,
-    or ``None``).
-    """
-    import pyxdf
+    def start(self, now: float) -> None:
+        return None
 
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"recording not found: {path}")
-    try:
-        streams, _ = pyxdf.load_xdf(str(path), synchronize_clocks=True, dejitter_timestamps=False)
-    except Exception as exc:  # pyxdf raises many types for a damaged file
-        raise UserError(
-            f"cannot read {path.name} as XDF ({exc}): is it a session recording?"
-        ) from None
-    eegs = [
-        s
-        for s in streams
-        if _field(s["info"], "type") == "EEG"
-        and (eeg_stream is None or _field(s["info"], "name") == eeg_stream)
-    ]
-    if len(eegs) != 1:
-        names = [_field(s["info"], "name") for s in eegs]
-        raise UserError(
-            f"{path.name} holds {len(eegs)} EEG streams {names}: pick one with --eeg-stream NAME"
-        )
-    eeg = eegs[0]
-    markers: list[tuple[float, int]] = []
-    online: dict[int, float | None] = {}
-    decoder_start = None
-    for s in streams:
-        if s is eeg or len(s["time_stamps"]) == 0:
-            continue
-        kind = _field(s["info"], "type")
-        if kind == ERRP_TYPE:
-            for (move_id, p), _t in zip(s["time_series"], s["time_stamps"], strict=True):
-                online[round(move_id)] = None if math.isnan(p) else float(p)
-        elif _field(s["info"], "channel_format") == "string":
-            for (text,), t in zip(s["time_series"], s["time_stamps"], strict=True):
-                move = parse_move(text)
-                if move is not None and _field(s["info"], "name").endswith("-moves"):
-                    markers.append((float(t), move.move_id))
-                elif text.startswith("{") and '"decoder-start"' in text:
-                    decoder_start = float(json.loads(text)["first_sample"])
-    series = np.asarray(eeg["time_series"], dtype=np.float64).T
-    return {
-        "eeg": {
-            "data": series,
-            "times": np.asarray(eeg["time_stamps"], dtype=np.float64),
-            "ch_names": _labels(eeg),
-            "sfreq": float(_field(eeg["info"], "nominal_srate")),
-            "name": _field(eeg["info"], "name"),
-        },
-        "markers": sorted(markers),
-        "online": online,
-        "decoder_start": decoder_start,
-    }
+    def tick(self, now: float) -> None:
+        while self._shown < len(self.markers) and self.markers[self._shown][0] <= now:
+            t, move_id = self.markers[self._shown]
+            self._send(MoveMarker(move_id, 0, 0, 0, 0, "replay"), t)
+            self._shown += 1
+
+    def deliver(self, move_id: int, p_error, arrival: float, reason=None) -> bool:
+        self.decided[int(move_id)] = p_error
+        self.reasons[int(move_id)] = reason
+        return True
+
+    def set_stream_state(self, now: float, ok: bool, message: str = "") -> None:
+        return None
+
+    def add_truth(self, move_id: int, is_error: bool) -> None:
+        return None
+
+    def next_event_time(self) -> float:
+        return math.inf
 
 
 def replay_session(
@@ -132,8 +130,7 @@ def replay_session(
         ``threshold_disagreements`` (ids called differently at the model's threshold),
         ``only_online`` / ``only_replay`` (decoded in one run, undecodable in the other).
     """
-    from app.session.decoding import channel_index
-    from decoder.online import OnlineDecoder
+    from app.session.decoding import InProcessDecoder
 
     rec = load_session_recording(path, eeg_stream)
     eeg = rec["eeg"]
@@ -142,32 +139,27 @@ def replay_session(
             f"the recording's EEG runs at {eeg['sfreq']:g} Hz, the model at {model.sfreq:g} Hz: "
             "replay with the model the session used"
         )
-    rows = channel_index(list(model.ch_names), eeg["ch_names"], eeg["name"])
-    data, times = eeg["data"][rows], eeg["times"]
+    times = eeg["times"]
     start = 0
     if rec["decoder_start"] is not None:
         start = int(np.argmin(np.abs(times - rec["decoder_start"])))
-    decoder = OnlineDecoder(model)
-    markers = list(rec["markers"])
-    k = 0
-    replayed: dict[int, float | None] = {}
-    reasons: dict[int, str | None] = {}
-    for i in range(start, times.size, chunk):
-        decoder.push(data[:, i : i + chunk], times[i : i + chunk])
-        # Markers join as the replay reaches them, as they did live (and so that each poll
-        # looks at a handful of pending moves, not all of them).
-        end = times[min(i + chunk, times.size) - 1]
-        while k < len(markers) and markers[k][0] <= end:
-            decoder.add_marker(markers[k][1], markers[k][0])
-            k += 1
-        for d in decoder.poll():
-            replayed[d.move_id] = d.p_error
-            reasons[d.move_id] = d.reason
-    for t, move_id in markers[k:]:
-        decoder.add_marker(move_id, t)
-    for d in decoder.poll() + decoder.expire(math.inf, 0.0):
-        replayed[d.move_id] = None
-        reasons[d.move_id] = d.reason
+    source = RecordedEEG(
+        eeg["data"][:, start:], times[start:], eeg["name"], eeg["ch_names"], eeg["sfreq"]
+    )
+    moves = RecordedMoves(rec["markers"])
+    decoder = InProcessDecoder(
+        model, eeg["ch_names"], eeg["sfreq"], stream=eeg["name"], decision_timeout=math.inf
+    )
+    loop = SessionLoop(moves, eeg=source, decisions=decoder)
+    # Step at the end of each chunk, as the online loop stepped on each arriving chunk
+    # (the decisions do not depend on the chunking: causal chain).
+    for i in range(chunk - 1, source.times.size + chunk - 1, chunk):
+        loop.step(float(source.times[min(i, source.times.size - 1)]))
+    loop.step(math.inf)  # markers after the last sample
+    replayed, reasons = moves.decided, moves.reasons
+    for _t, move_id in rec["markers"]:
+        if move_id not in replayed:  # its window never got covered
+            replayed[move_id], reasons[move_id] = None, "end of recording"
 
     online = rec["online"]
     both = sorted(m for m in online if online[m] is not None and replayed.get(m) is not None)

@@ -1,9 +1,12 @@
-"""The real-time runner: drives :class:`~app.session.core.SessionCore` from LSL streams.
+"""The real-time runner: steps a :class:`~app.session.loop.SessionLoop` on the session clock.
 
-One thread (the caller's, or :meth:`SessionRunner.start_thread`) ticks the core on the
-session timeline, waits on the ErrP inlet between events (woken by each decision's arrival,
-so latency is not a polling period), forwards the synthetic subject's truth markers and the
-EEG stream's health, and writes every event to the agent log.
+One thread (the caller's, or :meth:`SessionRunner.start_thread` when the GUI keeps the main
+thread) repeats: check every worker (acquisition, recorder, subject) and surface its error,
+step the loop at ``clock.now()``, then wait for the next EEG chunk or the core's next event
+(at most 20 ms of wall clock). The session has ONE stop path, :meth:`SessionRunner.stop`
+(``reason``), callable from any thread or a signal handler; every ending — converged, budget,
+stopped, interrupted, failed, recording-failed — leaves :attr:`SessionRunner.ending` set and
+the core finished, so the caller can write ``summary.json`` saying how it ended.
 """
 
 from __future__ import annotations
@@ -13,45 +16,55 @@ import json
 import logging
 import threading
 import time
+import weakref
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-import pylsl
 
-from app.clock import StreamClock
-from app.markers import ERROR_LABEL, MARKER_TYPE
-from app.session.core import SessionCore
-from app.session.decoding import DecoderService, EEGFeed
-from app.session.feeds import BlockCapture
-from app.session.live_source import LiveErrPSource, SyncedInlet
+from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
+from app.streams.clock import StreamClock
 
 logger = logging.getLogger(__name__)
 
 #: Agent events also published on the ``{prefix}-agent`` stream (and so recorded).
-_PUBLISHED = ("iteration", "status", "stop", "decoder-start")
+PUBLISHED_EVENTS = ("iteration", "status", "stop", "decoder-start")
+
+_RUNNING: weakref.WeakSet[SessionRunner] = weakref.WeakSet()
+
+
+def running_sessions() -> list[SessionRunner]:
+    """Runners currently running (a signal handler stops them: ``r.stop("interrupted")``)."""
+    return [r for r in list(_RUNNING) if r.running]
+
+
+class RecordingFailed(RuntimeError):
+    """The session's recorder died (disk full, unwritable file...)."""
 
 
 class EventLog:
-    """JSON-lines agent log, flushed per line so a crash loses nothing already logged."""
+    """JSON-lines agent log, flushed per line so a crash loses nothing already logged.
 
-    def __init__(self, path: Path | None, source: LiveErrPSource | None = None) -> None:
+    Events named in :data:`PUBLISHED_EVENTS` also go out on the agent stream.
+    """
+
+    def __init__(self, path: Path | None, outlets: Any | None = None) -> None:
         self._file: IO[str] | None = path.open("w", encoding="utf-8") if path else None
-        self._source = source
+        self._outlets = outlets
         self._lock = threading.Lock()
         self.lines = 0
 
     def __call__(self, event: dict[str, Any]) -> None:
         line = json.dumps(event, separators=(",", ":"), default=_jsonable)
-        # Moves and decisions come from the runner, decoder-start from the decoder thread.
         with self._lock:
             if self._file is not None:
                 self._file.write(line + "\n")
                 self._file.flush()
             self.lines += 1
-            if self._source is not None and event.get("event") in _PUBLISHED:
-                self._source.publish_event(event)
+            if self._outlets is not None and event.get("event") in PUBLISHED_EVENTS:
+                self._outlets.publish_event(event, float(event.get("time", 0.0)))
         if event.get("event") == "status":
             # Said where a headless run's operator sees it, too (the window shows it anyway).
             level = logging.WARNING if event.get("status") == "stream-lost" else logging.INFO
@@ -72,150 +85,141 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-def open_truth_inlet(name: str, timeout: float) -> SyncedInlet | None:
-    """The synthetic subject's truth stream, or ``None`` (a person has none)."""
-    found = [
-        s
-        for s in pylsl.resolve_byprop("name", name, minimum=1, timeout=timeout)
-        if s.type() == MARKER_TYPE
-    ]
-    if not found:
-        return None
-    return SyncedInlet(found[0], timeout)
-
-
 class SessionRunner:
-    """Runs a session core in real time (on the possibly accelerated timeline).
+    """Runs a session loop in real time (on the possibly accelerated timeline).
 
     Parameters
     ----------
-    core : SessionCore
-        The session logic; its ``send_move`` should be ``source.send``.
-    source : LiveErrPSource
-        Moves out, decisions in.
+    loop : SessionLoop
+        The closed loop.
     clock : StreamClock
         Session timeline.
-    decoder : DecoderService, optional
-        The in-process decoder (its errors are re-raised here). ``None`` when the decoder
-        runs elsewhere or not at all (a first calibration block).
-    feed : EEGFeed, optional
-        The EEG stream: its loss pauses the agent; it feeds the scope and the health line.
-        Defaults to the decoder's feed.
-    truth : SyncedInlet, optional
-        The synthetic subject's ground-truth markers.
-    capture : BlockCapture, optional
-        Keeps the block's EEG in memory (calibration on it right after the block).
-    scope_channels : list of str
+    workers : sequence of (str, object)
+        ``(kind, obj)`` whose ``obj.check()`` is called every step; an error ends the
+        session as ``"recording-failed"`` when ``kind == "recording"``, else ``"failed"``.
+    max_timeline_seconds : float, optional
+        End the session (``"time-limit"``) after this long.
+    scope_channels : sequence of str
         Channels shown in the GUI's scope.
     """
 
     def __init__(
         self,
-        core: SessionCore,
-        source: LiveErrPSource,
+        loop: SessionLoop,
         clock: StreamClock,
         *,
-        decoder: DecoderService | None = None,
-        feed: EEGFeed | None = None,
-        truth: SyncedInlet | None = None,
-        capture: BlockCapture | None = None,
-        scope_channels: tuple[str, ...] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz"),
+        workers: Sequence[tuple[str, Any]] = (),
+        max_timeline_seconds: float | None = None,
+        scope_channels: Sequence[str] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz"),
         scope_seconds: float = 5.0,
     ) -> None:
-        self.core = core
-        self.source = source
+        self.loop = loop
+        self.core = loop.core
         self.clock = clock
-        self.decoder = decoder
-        self.truth = truth
-        self.capture = capture
+        self.workers = list(workers)
+        self.max_timeline_seconds = max_timeline_seconds
         self.scope_seconds = scope_seconds
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self.ending: str | None = None
         self.wall_started: float | None = None
         self.wall_finished: float | None = None
-        if feed is None and decoder is not None:
-            feed = decoder.feed
-        self.feed = feed
-        names = list(feed.ch_names) if feed is not None else []
+        self._stop_request: tuple[str, bool] | None = None
+        self._thread: threading.Thread | None = None
+        self._active = False
+        names = list(loop.eeg.ch_names) if loop.eeg is not None else []
         self._scope_rows = [names.index(c) for c in scope_channels if c in names][:6]
         self._scope_labels = [names[i] for i in self._scope_rows]
 
-    # -- control (any thread) ----------------------------------------------------------------
+    # -- the one stop path (any thread, a signal handler) -------------------------------
+    def stop(self, reason: str = "stopped", *, drain: bool | None = None) -> None:
+        """End the session for ``reason`` (``"stopped"``, ``"interrupted"``...).
+
+        ``drain`` (default: only for ``"stopped"``) lets the decisions of moves already
+        shown come in (≤ window end + decision timeout); otherwise they are counted as
+        undecoded with ``reason`` at the next step, within one step (≤ 20 ms wall).
+        """
+        if drain is None:
+            drain = reason == "stopped"
+        if self._stop_request is None or not drain:
+            self._stop_request = (reason, drain)
+
     def pause(self, paused: bool) -> None:
         self.core.pause(self.clock.now(), paused)
 
-    def request_stop(self) -> None:
-        """Stop showing moves; the run ends when pending decisions are in."""
-        self.core.stop(self.clock.now())
-
-    def abort(self) -> None:
-        """End the run at once."""
-        self._stop.set()
-
-    # -- the loop ----------------------------------------------------------------------------
-    def run(self, max_timeline_seconds: float | None = None) -> None:
-        """Run until the session finishes (blocking)."""
+    # -- the loop ----------------------------------------------------------------------
+    def run(self) -> None:
+        """Run until the session ends (blocking); re-raises what ended it abnormally."""
         self.wall_started = time.perf_counter()
-        core = self.core
-        core.start(self.clock.now())
-        deadline = (
-            self.clock.now() + max_timeline_seconds if max_timeline_seconds is not None else None
-        )
+        core, loop, clock = self.core, self.loop, self.clock
+        self._active = True
+        _RUNNING.add(self)
+        core.start(clock.now())
+        deadline = None
+        if self.max_timeline_seconds is not None:
+            deadline = clock.now() + self.max_timeline_seconds
         try:
             while not core.finished:
-                if self._stop.is_set():
-                    core.abort(self.clock.now(), "stopped")
-                    break
-                now = self.clock.now()
+                now = clock.now()
+                request = self._stop_request
+                if request is not None:
+                    reason, drain = request
+                    if drain:
+                        core.stop(now, reason)
+                    else:
+                        core.abort(now, reason)
+                        break
                 if deadline is not None and now > deadline:
-                    core.abort(now, "session time limit")
+                    core.abort(now, "time-limit")
                     break
-                if self.decoder is not None:
-                    self.decoder.check()
-                if self.feed is not None:
-                    core.set_stream_state(
-                        now, self.feed.connected, f"EEG stream {self.feed.name!r} lost"
-                    )
-                core.tick(now)
-                self._forward_truth()
-                if self.capture is not None:
-                    self.capture.step()
-                wait = core.next_event_time() - self.clock.now()
-                wall = min(max(self.clock.to_wall_seconds(wait), 0.0), 0.02)
-                for d in self.source.wait(wall):
-                    reason = self.decoder.reason_for(d.move_id) if self.decoder else None
-                    core.deliver(d.move_id, d.p_error, d.arrival, reason)
-            # Ground truth of the last moves may still be in flight.
-            end = time.perf_counter() + 0.2
-            while time.perf_counter() < end:
-                if not self._forward_truth():
-                    time.sleep(0.01)
+                self._check_workers()
+                loop.step(now)
+                wait = loop.next_event_time() - clock.now()
+                wall = min(max(clock.to_wall_seconds(wait), 0.0), 0.02)
+                if loop.eeg is not None:
+                    loop.eeg.wait(wall)
+                else:
+                    time.sleep(wall)
+            self.ending = core.ending
+        except KeyboardInterrupt as exc:
+            self._end_abnormally("interrupted", exc)
+            raise
+        except RecordingFailed as exc:
+            self._end_abnormally("recording-failed", exc)
+            raise
         except BaseException as exc:
-            self.error = exc
-            core.abort(self.clock.now(), "failed")
-            core.status = "failed"
-            core.message = f"session failed: {exc}"
+            self._end_abnormally("failed", exc)
             raise
         finally:
+            self._active = False
             self.wall_finished = time.perf_counter()
 
-    def _forward_truth(self) -> int:
-        if self.truth is None:
-            return 0
-        labels, stamps = self.truth.pull_chunk()
-        for label, t in zip(labels, stamps, strict=True):
-            self.core.add_truth(float(t), label[0] == ERROR_LABEL)
-        return len(labels)
+    def _check_workers(self) -> None:
+        for kind, worker in self.workers:
+            try:
+                worker.check()
+            except Exception as exc:
+                if kind == "recording":
+                    raise RecordingFailed(str(exc)) from exc
+                raise
 
-    def start_thread(self, max_timeline_seconds: float | None = None) -> threading.Thread:
+    def _end_abnormally(self, ending: str, exc: BaseException) -> None:
+        self.error = exc
+        self.ending = ending
+        self.core.abort(self.clock.now(), ending)
+        self.core.ending = ending
+        if ending != "interrupted":
+            self.core.status = "failed"
+            self.core.message = f"session {ending}: {exc}"
+
+    def start_thread(self) -> threading.Thread:
         """Run in a background thread (the GUI keeps the main thread)."""
 
         def target() -> None:
             # An error is kept in self.error, shown by the GUI and re-raised by join().
             with contextlib.suppress(BaseException):
-                self.run(max_timeline_seconds)
+                self.run()
 
+        self._active = True
         self._thread = threading.Thread(target=target, name="errp-session", daemon=True)
         self._thread.start()
         return self._thread
@@ -228,8 +232,10 @@ class SessionRunner:
 
     @property
     def running(self) -> bool:
-        """Whether the background thread is still running the session."""
-        return self._thread is not None and self._thread.is_alive()
+        """Whether the session is running (in this thread or a background one)."""
+        if self._thread is not None:
+            return self._thread.is_alive()
+        return self._active
 
     @property
     def wall_seconds(self) -> float | None:
@@ -237,22 +243,21 @@ class SessionRunner:
             return None
         return self.wall_finished - self.wall_started
 
-    # -- the view ----------------------------------------------------------------------------
+    # -- the view ----------------------------------------------------------------------
     def snapshot(self) -> SessionSnapshot:
         """What the GUI draws (cheap: a copy of the core's state and the scope's last seconds)."""
-        feed = self.feed
-        if feed is None:
+        eeg = self.loop.eeg
+        if eeg is None:
             return self.core.snapshot()
-        ts, data = feed.recent(self.scope_seconds)
-        eeg = np.zeros((0, 0))
+        ts, data = eeg.recent(self.scope_seconds)
+        scope = np.zeros((0, 0))
         if ts.size and self._scope_rows:
-            step = max(1, int(feed.sfreq // 128))  # ~128 Hz is plenty for a scope
+            step = max(1, int(eeg.sfreq // 128))  # ~128 Hz is plenty for a scope
             ts = ts[::step]
-            eeg = data[self._scope_rows, ::step]
-            eeg = eeg - np.median(eeg, axis=1, keepdims=True)
+            scope = data[self._scope_rows, ::step]
+            scope = scope - np.median(scope, axis=1, keepdims=True)
         else:
             ts = np.zeros(0)
-        health = feed.health()
         return self.core.snapshot(
-            eeg_times=ts, eeg=eeg, eeg_labels=self._scope_labels, health=health
+            eeg_times=ts, eeg=scope, eeg_labels=self._scope_labels, health=eeg.health()
         )

@@ -39,14 +39,18 @@ def build_summary(
     core: SessionCore,
     *,
     threshold: float = 0.5,
-    clock_speed: float = 1.0,
+    clock_speed: float | None = 1.0,
     wall_seconds: float | None = None,
     extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The session's ``summary.json`` content.
 
-    Latencies are measured on the session timeline, from the end of a move's epoch window to
-    its decision reaching the agent.
+    Latencies are measured from the end of a move's epoch window to its decision reaching the
+    agent: ``latency_ms_*`` on the session timeline, ``latency_wall_ms_*`` in wall-clock
+    milliseconds (the timeline's divided by ``clock_speed``; ``None`` on a simulated clock,
+    where the timeline does not follow the wall clock). ``speed_factor`` is timeline seconds
+    per wall second of the session. ``ending`` says how the session ended (one of
+    :data:`app.session.core.ENDINGS`).
     """
     records = core.records()
     auc, bacc, n_scored = decoder_scores(records, threshold)
@@ -62,8 +66,10 @@ def build_summary(
         if core.finished_at is not None and core.started_at is not None
         else None
     )
+    wall_lat = [v / clock_speed for v in lat] if clock_speed else []
     summary: dict[str, Any] = {
         "mode": core.mode,
+        "ending": core.ending,
         "status": core.status,
         "message": core.message,
         "moves": len(records),
@@ -84,10 +90,15 @@ def build_summary(
         "latency_ms_p99": _percentile(lat, 99),
         "latency_ms_max": max(lat) if lat else None,
         "latency_ms_min": min(lat) if lat else None,
+        "latency_wall_ms_p50": _percentile(wall_lat, 50),
+        "latency_wall_ms_p99": _percentile(wall_lat, 99),
         "stream_pauses": core.pauses,
         "timeline_seconds": duration,
         "clock_speed": clock_speed,
         "wall_seconds": wall_seconds,
+        "speed_factor": (
+            duration / wall_seconds if duration is not None and wall_seconds else None
+        ),
     }
     if core.mode == "calibration":
         scripted = [r.scripted_error for r in records if r.scripted_error is not None]
@@ -99,6 +110,7 @@ def build_summary(
 
 #: The figures ``errp-irl demo`` and ``errp-irl session`` print when a session ends.
 HEADLINE_KEYS = (
+    "ending",
     "moves",
     "decoded_moves",
     "undecoded_moves",
@@ -108,12 +120,23 @@ HEADLINE_KEYS = (
     "irl_iterations",
     "latency_ms_p50",
     "latency_ms_p99",
+    "latency_wall_ms_p50",
+    "latency_wall_ms_p99",
 )
 
 
 def headline(summary: dict[str, Any]) -> str:
-    """The headline figures of a session summary as indented JSON."""
-    return json.dumps({k: summary[k] for k in HEADLINE_KEYS}, indent=2)
+    """The headline figures of a session summary as indented JSON, then what the latencies
+    are measured in."""
+    text = json.dumps({k: summary.get(k) for k in HEADLINE_KEYS}, indent=2)
+    speed = summary.get("clock_speed")
+    note = (
+        "latency: window end -> decision at the agent; latency_ms_* in ms of the session "
+        f"timeline (clock speed {speed:g}x), latency_wall_ms_* in ms of wall clock"
+        if speed
+        else "latency: ms of the simulated timeline (no wall-clock latency on a simulated clock)"
+    )
+    return f"{text}\n{note}"
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:

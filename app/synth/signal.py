@@ -386,7 +386,7 @@ def simulate_calibration_raw(
     """
     import mne
 
-    from app.markers import CORRECT_LABEL, ERROR_LABEL
+    from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 
     onsets, is_error = calibration_schedule(duration_s, rng, error_rate, interval)
     gen = EEGGenerator(rng, n_channels=n_channels, sfreq=sfreq, **signal_kwargs)

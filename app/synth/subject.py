@@ -1,45 +1,81 @@
 """The synthetic subject on LSL: an EEG outlet and a ground-truth marker outlet.
 
-:class:`SyntheticSubject` runs one worker thread that paces chunks of
-:class:`~app.synth.signal.EEGGenerator` on a :class:`~app.clock.StreamClock` (sample ``k`` is
-stamped ``t0 + k / sfreq`` on the timeline, so at ``speed > 1`` samples come faster than real
-time and every waveform keeps its latency in stream time).
+:class:`SyntheticSubject` puts a :class:`~app.synth.person.SimulatedSubject` on LSL for
+another process (``errp-irl synth``). One worker paces its chunks on a
+:class:`~app.streams.clock.StreamClock` (sample ``k`` is stamped ``t0 + k / sfreq`` on the
+timeline, so at ``speed > 1`` samples come faster than real time and every waveform keeps its
+latency in stream time).
 
-* **Closed loop** (default): a second thread listens to the agent's moves stream
-  (:mod:`app.markers` format). For every move it asks the trajectory ErrP model of the agent
-  package whether the subject perceives an error, publishes ``"error"``/``"correct"`` on
-  ``{name}-truth`` stamped with the move marker's own timestamp, and injects the response
-  into the EEG.
+* **Closed loop** (default): a second worker listens to the agent's moves stream through
+  the guarded :class:`~app.streams.inlet.Inlet` (it follows a new session's outlet of the same
+  name). For every move it asks the trajectory ErrP model of the agent package whether the
+  subject perceives an error, publishes ``[label, move_id]`` on ``{name}-truth`` stamped with
+  the move marker's own timestamp, and injects the response into the EEG.
 * **Open loop** (``open_loop=True``): the subject scripts its own moves, one every 1.5–2 s
-  with ~20 % errors (the calibration protocol), and publishes only the truth markers.
+  with ~20 % errors (the calibration protocol), numbers them itself and publishes only the
+  truth markers.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import pylsl
 
-from app.clock import StreamClock
 from app.errors import UserError
-from app.lsl_info import marker_info, stream_info
-from app.markers import CORRECT_LABEL, EEG_TYPE, ERROR_LABEL, MARKER_TYPE, parse_move
-from app.synth.signal import EEGGenerator
+from app.streams.clock import StreamClock
+from app.streams.info import marker_info, stream_info
+from app.streams.inlet import Inlet
+from app.streams.markers import EEG_TYPE, MARKER_TYPE, format_truth, parse_move
+from app.streams.worker import Worker
+from app.synth.person import SimulatedSubject, TruthEvent
+
+__all__ = ["INDEX_CHANNEL", "SyntheticSubject", "TruthEvent", "default_source_id"]
 
 #: Label of the optional sample-counter channel (proves that no sample is lost).
 INDEX_CHANNEL = "sample_index"
 
 
-@dataclass(frozen=True, slots=True)
-class TruthEvent:
-    """One labelled move: its timeline timestamp, label and (closed loop) move id."""
+class SubjectPublisher:
+    """The subject's two LSL outlets: EEG (µV, labels/units/types) and truth ``[label, id]``.
 
-    timestamp: float
-    error: bool
-    move_id: int | None
+    Parameters
+    ----------
+    name : str
+        EEG stream name; the truth stream is ``{name}-truth``.
+    ch_names : list of str
+        EEG channels (an optional sample counter last, typed MISC).
+    sfreq : float
+        Nominal rate.
+    source_id : str
+        Source id of the EEG stream (``{source_id}-truth`` for the truth stream).
+    """
+
+    def __init__(
+        self, name: str, ch_names: list[str], sfreq: float, source_id: str, *, index: bool = False
+    ) -> None:
+        n_eeg = len(ch_names) - int(index)
+        types = [EEG_TYPE] * n_eeg + ["MISC"] * int(index)
+        units = ["microvolts"] * n_eeg + ["samples"] * int(index)
+        info = stream_info(
+            name, EEG_TYPE, ch_names, sfreq, source_id, units=units, ch_types=types,
+            model="synthetic subject",
+        )  # fmt: skip
+        self.name = name
+        self.truth_name = f"{name}-truth"
+        self._eeg = pylsl.StreamOutlet(info, chunk_size=0, max_buffered=360)
+        self._truth = pylsl.StreamOutlet(
+            marker_info(self.truth_name, f"{source_id}-truth", channels=2)
+        )
+
+    def publish_eeg(self, data: np.ndarray, timestamps: np.ndarray) -> None:
+        """Samples ``(n, n_channels)`` float32, stamped ``timestamps`` (regular)."""
+        self._eeg.push_chunk(np.ascontiguousarray(data, dtype=np.float32), float(timestamps[-1]))
+
+    def publish_truth(self, event: TruthEvent) -> None:
+        self._truth.push_sample(format_truth(event.error, event.move_id), event.timestamp)
 
 
 class SyntheticSubject:
@@ -95,14 +131,18 @@ class SyntheticSubject:
         index_channel: bool = False,
         **signal_kwargs: float,
     ) -> None:
-        try:
-            self.generator = EEGGenerator(rng, n_channels, sfreq, **signal_kwargs)
-        except (ValueError, TypeError) as exc:
-            raise UserError(f"synthetic subject: {exc}") from None
         if not 0 <= error_rate <= 1:
             raise UserError(f"--error-rate must be between 0 and 1, got {error_rate}")
         if not 0 < interval[0] <= interval[1]:
             raise UserError(f"move interval must be 0 < low <= high, got {interval}")
+        self.person = SimulatedSubject(
+            rng,
+            n_channels=n_channels,
+            sfreq=sfreq,
+            trajectory=None if open_loop else trajectory,
+            **signal_kwargs,
+        )
+        self.generator = self.person.generator
         self.name = name
         self.truth_name = f"{name}-truth"
         self.sfreq = float(sfreq)
@@ -116,94 +156,80 @@ class SyntheticSubject:
         self.source_id = source_id or f"{name}-eeg"
         self.index_channel = index_channel
         self._move_rng = np.random.default_rng(rng.integers(0, 2**63 - 1))
-        self._error_model = None if open_loop else self._make_error_model(trajectory)
+        self._next_own_id = 0
 
         self.ch_names = list(self.generator.ch_names)
         if index_channel:
             self.ch_names.append(INDEX_CHANNEL)
-        self.truth: list[TruthEvent] = []
         self.n_pushed = 0
         self.t0: float | None = None
         self.connected_to_agent = threading.Event()
         self._lock = threading.Lock()
-        self._stop = threading.Event()
         self._started = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._error: BaseException | None = None
-        self._eeg_outlet: pylsl.StreamOutlet | None = None
-        self._truth_outlet: pylsl.StreamOutlet | None = None
+        self._workers: list[Worker] = []
+        self._moves_inlet: Inlet | None = None
+        self._end: float | None = None
+        self._publisher: SubjectPublisher | None = None
+        self._next_move: float | None = None
 
-    @staticmethod
-    def _make_error_model(trajectory: int):
-        from agent.demonstrations import load_trajectory
-        from agent.errp_models import TrajectoryErrPModel
-        from agent.gridworld import GridWorld
-
-        world = GridWorld()
-        return TrajectoryErrPModel(world, load_trajectory(trajectory, world))
+    @property
+    def truth(self) -> list[TruthEvent]:
+        """Every labelled move so far."""
+        return self.person.truth
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> SyntheticSubject:
         """Create the outlets and start streaming (returns at once)."""
-        if self._threads:
+        if self._workers:
             raise RuntimeError("the synthetic subject is already running")
-        types = [EEG_TYPE] * self.generator.n_channels
-        units = ["microvolts"] * self.generator.n_channels
-        if self.index_channel:
-            types.append("MISC")
-            units.append("samples")
-        info = stream_info(
-            self.name,
-            EEG_TYPE,
-            self.ch_names,
-            self.sfreq,
-            self.source_id,
-            units=units,
-            ch_types=types,
-            model="synthetic subject",
+        self._publisher = SubjectPublisher(
+            self.name, self.ch_names, self.sfreq, self.source_id, index=self.index_channel
         )
-        self._eeg_outlet = pylsl.StreamOutlet(info, chunk_size=0, max_buffered=360)
-        self._truth_outlet = pylsl.StreamOutlet(
-            marker_info(self.truth_name, f"{self.source_id}-truth")
-        )
-        self._stop.clear()
-        self._threads = [threading.Thread(target=self._guard(self._run_eeg), daemon=True)]
+        self.t0 = self.person.t0 = self.clock.now()
+        if self.open_loop:
+            self._next_move = self.t0 + 1.0 + self._move_rng.uniform(*self.interval)
+        self._end = None if self.duration is None else self.t0 + self.duration
+        self._workers = [Worker(f"synthetic subject {self.name!r}", self._push_due)]
         if not self.open_loop:
-            self._threads.append(threading.Thread(target=self._guard(self._run_moves), daemon=True))
-        for th in self._threads:
-            th.start()
-        self._started.wait(5.0)
+            self._moves_inlet = Inlet(
+                name=self.moves_stream, stype=MARKER_TYPE, max_buflen=60, follow="query"
+            )
+            self._workers.append(
+                Worker(f"moves listener of {self.name!r}", self._listen, on_exit=self._close)
+            )
+        for w in self._workers:
+            w.start()
         return self
 
     def stop(self) -> None:
         """Stop streaming, close the outlets, and re-raise an error of a worker."""
-        self._stop.set()
-        for th in self._threads:
-            th.join(timeout=5.0)
-        self._threads = []
-        self._eeg_outlet = None  # destroying the outlet makes it vanish from the network
-        self._truth_outlet = None
-        self.check()
+        for w in self._workers:
+            w.stop()
+        workers, self._workers = self._workers, []
+        self._publisher = None  # destroying the outlets makes them vanish from the network
+        for w in workers:
+            w.check()
 
     def join(self, timeout: float | None = None) -> bool:
         """Wait for the end of ``duration``; return True when finished."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        for th in self._threads:
-            left = None if deadline is None else max(0.0, deadline - time.monotonic())
-            th.join(left)
+        while any(w.alive for w in self._workers):
+            self.check()
+            if deadline is not None and time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
         self.check()
-        return not any(th.is_alive() for th in self._threads)
+        return True
 
     @property
     def running(self) -> bool:
         """Whether the EEG worker is streaming."""
-        return bool(self._threads) and self._threads[0].is_alive()
+        return bool(self._workers) and self._workers[0].alive
 
     def check(self) -> None:
         """Re-raise in the caller an exception that ended a worker thread."""
-        if self._error is not None:
-            err, self._error = self._error, None
-            raise RuntimeError(f"synthetic subject worker failed: {err!r}") from err
+        for w in self._workers:
+            w.check()
 
     def __enter__(self) -> SyntheticSubject:
         return self.start()
@@ -211,87 +237,70 @@ class SyntheticSubject:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def _guard(self, fn):
-        def run() -> None:
-            try:
-                fn()
-            except BaseException as exc:  # handed to the caller by check()
-                self._error = exc
-                self._stop.set()
-
-        return run
-
     # -- events ------------------------------------------------------------------------
     def add_move(self, timestamp: float, error: bool, move_id: int | None = None) -> None:
         """Label a move shown at timeline ``timestamp`` and evoke the subject's response."""
-        assert self._truth_outlet is not None and self.t0 is not None
-        self._truth_outlet.push_sample([ERROR_LABEL if error else CORRECT_LABEL], timestamp)
+        publisher = self._publisher
+        assert publisher is not None and self.t0 is not None
+        if move_id is None:  # open loop: the subject numbers its own moves
+            move_id, self._next_own_id = self._next_own_id, self._next_own_id + 1
         with self._lock:
-            self.generator.add_event(timestamp - self.t0, error)
-            self.truth.append(TruthEvent(timestamp, error, move_id))
+            event = self.person.add_event(timestamp, error, move_id)
+        publisher.publish_truth(event)
 
     # -- workers -----------------------------------------------------------------------
-    def _run_eeg(self) -> None:
-        outlet = self._eeg_outlet
-        assert outlet is not None
-        gen = self.generator
-        self.t0 = t0 = self.clock.now()
-        next_move = t0 + 1.0 + self._move_rng.uniform(*self.interval) if self.open_loop else None
-        end = None if self.duration is None else t0 + self.duration
-        self._started.set()
-        while not self._stop.is_set():
-            now = self.clock.now()
-            if end is not None:
-                now = min(now, end)
-            while next_move is not None and next_move <= now:
-                self.add_move(next_move, bool(self._move_rng.random() < self.error_rate))
-                next_move += self._move_rng.uniform(*self.interval)
-            n_due = int((now - t0) * self.sfreq) + 1 - gen.n_generated
-            if n_due > 0:
-                with self._lock:
-                    first = gen.n_generated
-                    data = gen.generate(n_due).T
-                if self.index_channel:
-                    idx = np.arange(first, first + n_due, dtype=np.float64)[:, None]
-                    data = np.hstack([data, idx])
-                last_stamp = t0 + (first + n_due - 1) / self.sfreq
-                outlet.push_chunk(data.astype(np.float32), last_stamp)
-                self.n_pushed += n_due
-            if end is not None and now >= end:
-                # the end of --duration ends the moves listener too, so join() returns
-                self._stop.set()
-                break
-            time.sleep(self.chunk_seconds)
+    def _push_due(self) -> bool:
+        publisher = self._publisher
+        assert publisher is not None
+        now = self.clock.now()
+        if self._end is not None:
+            now = min(now, self._end)
+        while self._next_move is not None and self._next_move <= now:
+            self.add_move(self._next_move, bool(self._move_rng.random() < self.error_rate))
+            self._next_move += self._move_rng.uniform(*self.interval)
+        with self._lock:
+            first = self.person.n_generated
+            data, ts = self.person.generate(self.person.samples_due(now))
+        n_due = data.shape[1]
+        if n_due > 0:
+            data = data.T
+            if self.index_channel:
+                idx = np.arange(first, first + n_due, dtype=np.float64)[:, None]
+                data = np.hstack([data, idx])
+            publisher.publish_eeg(data, ts)
+            self.n_pushed += n_due
+        if self._end is not None and now >= self._end:
+            # the end of --duration ends the moves listener too, so join() returns
+            for w in self._workers[1:]:
+                w.stopping.set()
+            return False
+        time.sleep(self.chunk_seconds)
+        return True
 
-    def _run_moves(self) -> None:
-        model = self._error_model
-        inlet = None
-        while not self._stop.is_set():
-            if inlet is None:
-                found = pylsl.resolve_bypred(
-                    f"name='{self.moves_stream}' and type='{MARKER_TYPE}'", minimum=1, timeout=0.5
-                )
-                if not found:
-                    continue
-                # recover=False: when the agent's outlet goes away we hear it (LostError)
-                # and resolve by name again, which also finds a new session's outlet
-                inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
-                inlet.open_stream(timeout=5.0)
-                self.connected_to_agent.set()
-            try:
-                # min_samples=1: wake as soon as a move arrives (not at the timeout)
-                texts, stamps = inlet.pull_chunk(timeout=0.1, min_samples=1)
-            except pylsl.util.LostError:
-                inlet = None
-                self.connected_to_agent.clear()
+    def _listen(self) -> None:
+        inlet = self._moves_inlet
+        assert inlet is not None
+        if not inlet.connected and not inlet.try_open(timeout=0.5):
+            # not there yet, or lost: look again (by name, so a new session's outlet is found)
+            self.connected_to_agent.clear()
+            return
+        self.connected_to_agent.set()
+        # min_samples=1: wake as soon as a move arrives (not at the timeout)
+        texts, stamps = inlet.pull(timeout=0.1, min_samples=1)
+        if not inlet.connected:
+            self.connected_to_agent.clear()
+            return
+        for (text, *_), ts in zip(texts, stamps, strict=True):
+            move = parse_move(text)
+            if move is None:
                 continue
-            if not stamps:
-                continue
-            for (text,), ts in zip(texts, stamps, strict=True):
-                move = parse_move(text)
-                if move is None:
-                    continue
-                self.add_move(float(ts), model.is_error(move.state, move.action), move.move_id)
+            with self._lock:
+                error = bool(self.person.error_model.is_error(move.state, move.action))
+            self.add_move(float(ts), error, move.move_id)
+
+    def _close(self) -> None:
+        if self._moves_inlet is not None:
+            self._moves_inlet.close()
 
 
 def default_source_id(name: str) -> str:

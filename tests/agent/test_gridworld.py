@@ -7,7 +7,7 @@ import pytest
 
 from agent.errors import AgentInputError
 from agent.gridworld import ACTIONS, DOWN, FINAL, LEFT, RIGHT, UP, GridWorld
-from app.markers import ACTIONS as MARKER_ACTIONS
+from app.streams.markers import ACTIONS as MARKER_ACTIONS
 
 
 def test_default_layout_and_action_order():

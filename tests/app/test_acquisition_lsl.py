@@ -10,10 +10,10 @@ import pylsl
 import pytest
 from waiting import wait_until
 
-from app.acquisition import MarkerReceiver, StreamReceiver
-from app.clock import StreamClock
 from app.errors import UserError
-from app.lsl_info import stream_info
+from app.streams.clock import StreamClock
+from app.streams.info import stream_info
+from app.streams.receivers import MarkerReceiver, StreamReceiver
 from app.synth.subject import INDEX_CHANNEL, SyntheticSubject
 
 pytestmark = pytest.mark.lsl
@@ -127,9 +127,9 @@ def test_worker_error_reaches_caller(source_id):
     # the stream comes back with another channel count: the worker cannot go on
     with _subject(source_id, n_channels=16):
         assert wait_until(lambda: rx.status == "failed", 10.0)
-        with pytest.raises(RuntimeError, match="another shape"):
+        with pytest.raises(UserError, match="another shape"):
             rx.get_data()
-        with pytest.raises(RuntimeError, match="another shape"):
+        with pytest.raises(UserError, match="another shape"):
             rx.disconnect()
 
 
@@ -155,7 +155,7 @@ def test_marker_receiver_and_string_check(source_id):
 
 _CTRL_C_SCRIPT = """
 import sys, numpy as np
-from app.acquisition import StreamReceiver
+from app.streams.receivers import StreamReceiver
 from app.synth.subject import SyntheticSubject
 sid = sys.argv[1]
 try:

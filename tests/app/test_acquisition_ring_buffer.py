@@ -7,7 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from app.ring_buffer import RingBuffer
+from app.streams.ring_buffer import RingBuffer
 
 
 def _chunk(start: int, n: int, n_ch: int = 3) -> tuple[np.ndarray, np.ndarray]:

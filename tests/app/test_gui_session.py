@@ -10,10 +10,10 @@ import pytest
 
 pytest.importorskip("PySide6")
 
-from agent.gridworld import GridWorld
-from app.clock import StreamClock
 from app.config import SessionConfig
-from app.session.live import SessionStreams, run_session
+from app.session.live import run_session
+from app.session.ports import SessionOutlets
+from app.streams.clock import StreamClock
 from app.synth.subject import SyntheticSubject
 
 pytestmark = [pytest.mark.gui, pytest.mark.lsl]
@@ -22,6 +22,7 @@ pytestmark = [pytest.mark.gui, pytest.mark.lsl]
 def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -> None:
     from PySide6 import QtCore
 
+    from app.gui.qt_loop import drive_in_window
     from app.gui.window import SessionWindow, ensure_app
 
     app = ensure_app()
@@ -71,12 +72,10 @@ def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -
             mode="calibration",
             out=tmp_path / "cal",
             clock=clock,
-            streams=SessionStreams(config, clock, GridWorld()),
+            outlets=SessionOutlets.from_config(config.streams),
             truth_stream=subject.truth_name,
-            gui=True,
-            window=window,
+            drive=lambda runner: drive_in_window(runner, window, wait_for_start=True),
             rng=np.random.default_rng(0),
-            wait_for_start=True,
         )
     finally:
         poll.stop()

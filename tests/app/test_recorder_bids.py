@@ -8,8 +8,8 @@ from mne_bids import BIDSPath, read_raw_bids
 
 from app.cli import main
 from app.errors import UserError
+from app.recording.xdf_writer import XdfWriter, description_xml
 from app.synth.signal import simulate_calibration_raw
-from app.xdf_writer import XdfWriter, description_xml
 
 
 def _session_xdf(path, rng) -> tuple[np.ndarray, list[tuple[float, str]]]:
@@ -47,7 +47,7 @@ def test_export_bids_round_trip(tmp_path, rng, capsys):
 
 
 def test_export_bids_refuses_bad_labels(tmp_path, rng):
-    from app.bids_export import export_bids
+    from app.recording.bids_export import export_bids
 
     xdf = tmp_path / "session.xdf"
     _session_xdf(xdf, rng)

@@ -14,8 +14,8 @@ import pyxdf
 from waiting import wait_until
 
 from app.errors import UserError
-from app.recorder import Recorder
-from app.replay import read_streams
+from app.recording.player import read_streams
+from app.recording.recorder import Recorder
 from app.synth.subject import SyntheticSubject
 from decoder.readers import read_recording
 
@@ -54,13 +54,13 @@ def test_record_in_process_reads_back(tmp_path, source_id):
     assert len(idx) == n_recorded[subject.name] > 512
     assert eeg["info"]["desc"][0]["channels"][0]["channel"][9]["label"] == ["FCz"]
     assert int(eeg["footer"]["info"]["sample_count"][0]) == len(idx)
-    # markers: labels and timestamps as the subject published them
-    published = {e.timestamp: "error" if e.error else "correct" for e in subject.truth}
+    # markers: labels, move ids and timestamps as the subject published them
+    published = {e.move_id: (e.timestamp, "error" if e.error else "correct") for e in subject.truth}
     got = list(zip(truth["time_stamps"], truth["time_series"], strict=True))
     assert len(got) >= 5
-    for t, (label,) in got:
-        nearest = min(published, key=lambda p: abs(p - t))
-        assert abs(nearest - t) < 1e-3 and published[nearest] == label
+    for t, (label, move_id) in got:
+        stamp, text = published[int(move_id)]
+        assert abs(stamp - t) < 1e-3 and text == label
     # the decoder's reader (and so MNE) reads it with the truth markers as annotations
     raw = read_recording(out)
     assert raw.ch_names[:2] == ["Fp1", "Fp2"] and raw.info["sfreq"] == 512.0

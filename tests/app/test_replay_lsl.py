@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import pyxdf
 
-from app.acquisition import MarkerReceiver, StreamReceiver
-from app.clock import StreamClock
 from app.errors import UserError
-from app.replay import Replayer, read_streams
-from app.xdf_writer import XdfWriter, description_xml
+from app.recording.player import Replayer, read_streams
+from app.recording.xdf_writer import XdfWriter, description_xml
+from app.streams.clock import StreamClock
+from app.streams.receivers import MarkerReceiver, StreamReceiver
 
 BCI_XDF = "bci-essentials/sub-P001_ses-S001_task-P300Checkboard_run-001_eeg.xdf"
 
@@ -42,8 +42,8 @@ def test_replay_of_real_xdf_reproduces_samples_and_markers(shared_data, source_i
         responses = resp.read_new()
         assert eeg.ch_names == ["F3", "Fz", "F4", "FC3", "FCz", "FC4", "C5", "C3", "C1", "Cz",
                                 "C2", "C4", "C6", "CP5", "CP4", "Pz"]  # fmt: skip
-        assert eeg.sfreq == 256.0 and eeg.info.type() == "EEG"
-        assert unity.info.type() == "LSL_Marker_Strings"
+        assert eeg.sfreq == 256.0 and eeg.info.type == "EEG"
+        assert unity.info.type == "LSL_Marker_Strings"
     player.stop()
     src = original["g.USBamp-1"]
     np.testing.assert_array_equal(data.T, src["time_series"])

@@ -7,10 +7,10 @@ import pytest
 
 from agent.demonstrations import load_trajectory
 from agent.gridworld import GridWorld
-from app.markers import MoveMarker
 from app.session.core import Pacing, SessionCore
 from app.session.planners import CalibrationPlanner
-from app.session.summary import build_summary
+from app.session.summary import build_summary, decoder_scores
+from app.streams.markers import MoveMarker
 
 
 def _calibration_core(rng: np.random.Generator, n_moves: int = 40):
@@ -102,24 +102,29 @@ def test_missing_decisions_time_out_and_stream_loss_pauses(rng: np.random.Genera
     assert s["undecoded_reasons"] == {"stream-lost": 1, "stopped": 1}
 
 
-def test_truth_markers_match_moves_by_time_and_score(rng: np.random.Generator) -> None:
+def test_truth_markers_match_moves_by_id_and_score(rng: np.random.Generator) -> None:
     core, _sent, clock, planner = _calibration_core(rng, n_moves=60)
     core.start(0.0)
+    # Truth for a move not shown yet waits for it; a stray id is ignored.
+    core.add_truth(0, True)
+    core.add_truth(10_000, False)
     t = 0.0
     while not core.finished:
         clock["now"] = t
         core.tick(t)
         for rec in core.records():
-            if rec.truth is None and rec.marker_time <= t:
+            if rec.truth is None and rec.move_id > 0:
                 err = planner.is_scripted_error(rec.state, rec.action)
-                core.add_truth(rec.marker_time + 0.001, err)
+                core.add_truth(rec.move_id, err)
             if not rec.resolved and t >= rec.window_end:
                 p = 0.8 if planner.is_scripted_error(rec.state, rec.action) else 0.2
                 core.deliver(rec.move_id, p, t)
         t += 0.1
     s = build_summary(core)
-    assert s["truth_moves"] == 60
-    assert s["online_auc"] == 1.0 and s["online_balanced_accuracy"] == 1.0
+    assert s["truth_moves"] == 60 and core.records()[0].truth is True
+    assert s["ending"] == "calibration-done"
+    auc, bacc, n = decoder_scores(core.records()[1:])
+    assert (auc, bacc, n) == (1.0, 1.0, 59)
 
 
 def test_online_irl_driven_by_decisions_in_any_order_converges(rng: np.random.Generator) -> None:

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.gridworld import GridWorld
-from app.clock import StreamClock
 from app.config import SessionConfig
-from app.session.live import SessionStreams, run_session
+from app.session.live import run_session
+from app.session.ports import SessionOutlets
+from app.streams.clock import StreamClock
 from app.synth.subject import SyntheticSubject
 
 pytestmark = pytest.mark.lsl
@@ -41,7 +41,7 @@ def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id:
             source_id=f"{prefix}-synth-eeg",
         )
 
-    streams = SessionStreams(config, clock, GridWorld())
+    outlets = SessionOutlets.from_config(config.streams)
     subjects = [make_subject().start()]
     seen: dict[str, object] = {}
     recording = tmp_path / "calibration" / "recording.xdf"
@@ -67,7 +67,7 @@ def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id:
             mode="calibration",
             out=tmp_path / "calibration",
             clock=clock,
-            streams=streams,
+            outlets=outlets,
             truth_stream=subjects[0].truth_name,
             rng=np.random.default_rng(0),
             on_start=killer.start,
@@ -79,7 +79,7 @@ def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id:
             s.stop()
 
     s = result.summary
-    assert s["status"] == "finished"
+    assert s["status"] == "finished" and s["ending"] == "calibration-done"
     # Told at once, and resumed when the stream came back.
     pauses = s["stream_pauses"]
     assert len(pauses) == 1

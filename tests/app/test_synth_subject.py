@@ -11,10 +11,10 @@ import pytest
 from waiting import wait_until
 
 from agent.gridworld import DOWN, LEFT, UP, GridWorld
-from app.acquisition import MarkerReceiver, StreamReceiver
-from app.clock import StreamClock
-from app.lsl_info import marker_info
-from app.markers import MoveMarker, format_move
+from app.streams.clock import StreamClock
+from app.streams.info import marker_info
+from app.streams.markers import MoveMarker, format_move
+from app.streams.receivers import MarkerReceiver, StreamReceiver
 from app.synth.subject import SyntheticSubject
 
 pytestmark = pytest.mark.lsl

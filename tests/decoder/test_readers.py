@@ -110,7 +110,7 @@ def _info_xml(name, kind, n_ch, srate, fmt, labels=None):
 
 
 def test_xdf_markers_use_clock_offsets_and_stream_choice(tmp_path, rng):
-    from app.xdf_writer import XdfWriter
+    from app.recording.xdf_writer import XdfWriter
 
     sfreq, n, t0 = 256.0, 256 * 20, 5000.0
     labels = ["Fz", "FCz", "Cz", "Pz"]

@@ -12,11 +12,12 @@ name                      type      content
                                     or amplifier), channel labels/units/types in the
                                     description (LabRecorder/XDF convention).
 ``{prefix}-moves``        Markers   one JSON string per move: see :func:`format_move`.
-``{subject}-truth``       Markers   synthetic subject only: ``"error"`` or ``"correct"``,
-                                    stamped with the exact timestamp of the move it
-                                    labels (ground truth for online AUC; calibration
-                                    labels ``--error-marker error --correct-marker
-                                    correct``).
+``{subject}-truth``       Markers   synthetic subject only: two string channels
+                                    ``[label, move_id]``, label ``"error"`` or
+                                    ``"correct"``, stamped with the exact timestamp of
+                                    the move it labels and matched to it by id (ground
+                                    truth for online AUC; calibration labels
+                                    ``--error-marker error --correct-marker correct``).
 ``{prefix}-errp``         ErrP      float64 ``[move_id, p_error]`` per decoded move,
                                     ``p_error`` NaN when the move could not be decoded.
 ``{prefix}-agent``        Markers   JSON agent events (IRL iterations, session state).
@@ -38,6 +39,7 @@ ERROR_LABEL = "error"
 CORRECT_LABEL = "correct"
 
 ERRP_CHANNELS = ("move_id", "p_error")
+TRUTH_CHANNELS = ("label", "move_id")
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,4 +85,19 @@ def parse_move(text: str) -> MoveMarker | None:
             phase=str(d.get("phase", "online")),
         )
     except (ValueError, KeyError, TypeError):
+        return None
+
+
+def format_truth(error: bool, move_id: int) -> list[str]:
+    """A truth-stream sample: ``[label, move_id]``."""
+    return [ERROR_LABEL if error else CORRECT_LABEL, str(int(move_id))]
+
+
+def parse_truth(sample: list[str]) -> tuple[int, bool] | None:
+    """``(move_id, is_error)`` of a truth-stream sample; ``None`` if it is not one."""
+    if len(sample) < 2 or sample[0] not in (ERROR_LABEL, CORRECT_LABEL):
+        return None
+    try:
+        return int(sample[1]), sample[0] == ERROR_LABEL
+    except ValueError:
         return None

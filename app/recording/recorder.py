@@ -2,7 +2,7 @@
 
 :class:`Recorder` discovers the streams to record (exact names, a name pattern, source ids
 or types), opens one inlet per stream, and in one worker thread pulls every inlet and writes
-what arrived to an :class:`~app.xdf_writer.XdfWriter`, flushing to the kernel every
+what arrived to an :class:`~app.recording.xdf_writer.XdfWriter`, flushing to the kernel every
 ``flush_interval`` seconds (0.5 s by default): a SIGKILL loses at most that much, and the
 file always ends on a chunk boundary so pyxdf, :func:`decoder.readers.read_recording` and
 ``errp-irl replay`` read it. Like LabRecorder, timestamps are stored as sent (source
@@ -28,17 +28,9 @@ import numpy as np
 import pylsl
 
 from app.errors import UserError
-from app.xdf_writer import NUMERIC_FORMATS, XdfWriter
-
-_FORMAT_NAMES = {
-    pylsl.cf_float32: "float32",
-    pylsl.cf_double64: "double64",
-    pylsl.cf_string: "string",
-    pylsl.cf_int8: "int8",
-    pylsl.cf_int16: "int16",
-    pylsl.cf_int32: "int32",
-    pylsl.cf_int64: "int64",
-}
+from app.recording.xdf_writer import NUMERIC_FORMATS, XdfWriter
+from app.streams.inlet import Inlet
+from app.streams.worker import Worker
 
 
 @dataclass
@@ -57,7 +49,7 @@ class RecordedStream:
     last_timestamp: float | None = None
     offsets: list[tuple[float, float]] = field(default_factory=list)
     n_losses: int = 0
-    inlet: pylsl.StreamInlet | None = field(default=None, repr=False)
+    inlet: Inlet | None = field(default=None, repr=False)
     next_offset: float = 0.0
 
 
@@ -117,11 +109,11 @@ class Recorder:
         self._active: set[str] = set()  # keys with an open inlet (or being handed over)
         self._by_key: dict[str, RecordedStream] = {}
         self._opened: queue.SimpleQueue = queue.SimpleQueue()
-        self._opener: threading.Thread | None = None
+        self._opener: Worker | None = None
         self._writer: XdfWriter | None = None
-        self._thread: threading.Thread | None = None
+        self._thread: Worker | None = None
         self._stop = threading.Event()
-        self._error: BaseException | None = None
+        self._next_flush = 0.0
         self._lock = threading.Lock()
         self._resolver: pylsl.ContinuousResolver | None = None
         self._to_add: list[pylsl.StreamInfo] = []
@@ -151,22 +143,22 @@ class Recorder:
             raise RuntimeError("the recorder is already running")
         self._writer = XdfWriter(self.path)
         self._resolver = pylsl.ContinuousResolver(forget_after=2.0)
+        self._next_flush = time.monotonic() + self.flush_interval
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="xdf-recorder", daemon=True)
-        self._opener = threading.Thread(target=self._run_opener, name="xdf-opener", daemon=True)
-        self._thread.start()
-        self._opener.start()
+        name = f"recorder of {self.path}"
+        self._thread = Worker(name, self._write_step, on_exit=self._finish).start()
+        self._opener = Worker(f"{name} (stream discovery)", self._open_step).start()
         return self
 
     def stop(self) -> None:
         """Pull what is left, write the stream footers, close the file."""
         self._stop.set()
-        for th in (self._opener, self._thread):
-            if th is not None:
-                th.join(timeout=10.0)
-        self._thread = self._opener = None
+        for worker in (self._opener, self._thread):
+            if worker is not None:
+                worker.stop(timeout=10.0)
         self._resolver = None
         self.check()
+        self._thread = self._opener = None
 
     def __enter__(self) -> Recorder:
         return self.start()
@@ -175,16 +167,16 @@ class Recorder:
         self.stop()
 
     def check(self) -> None:
-        """Re-raise in the caller an exception that ended a worker."""
-        if self._error is not None:
-            raise RuntimeError(f"recorder of {self.path} failed: {self._error!r}") from (
-                self._error
-            )
+        """Re-raise in the caller an exception that ended a worker (the session polls this
+        every step)."""
+        for worker in (self._thread, self._opener):
+            if worker is not None:
+                worker.check()
 
     @property
     def running(self) -> bool:
         """Whether the worker is recording."""
-        return self._thread is not None and self._thread.is_alive()
+        return self._thread is not None and self._thread.alive
 
     def wait_for_streams(self, n: int, timeout: float) -> bool:
         """Block until ``n`` streams are being recorded; False on timeout."""
@@ -202,110 +194,104 @@ class Recorder:
             self._to_add.append(info)
 
     # -- opener thread: discovery and (re)connection, so the writer never blocks ---------
-    def _run_opener(self) -> None:
-        try:
-            while not self._stop.is_set():
-                assert self._resolver is not None
-                with self._lock:
-                    candidates, self._to_add = self._to_add, []
-                candidates += [i for i in self._resolver.results() if self.wants(i)]
-                for info in candidates:
-                    key = self._key(info)
-                    with self._lock:
-                        if key in self._active:
-                            continue
-                    try:
-                        # recover=False: a loss raises LostError at once; this thread then
-                        # reconnects as soon as the stream is back (liblsl's own recovery
-                        # took ~3.5 s here)
-                        inlet = pylsl.StreamInlet(
-                            info, max_buflen=360, recover=False, processing_flags=0
-                        )
-                        inlet.open_stream(timeout=2.0)
-                        full = inlet.info(timeout=2.0)
-                        # the first clock-offset estimate takes ~0.6 s; later ones are
-                        # cached by liblsl, so the writer's calls return at once
-                        inlet.time_correction(timeout=2.0)
-                    except (pylsl.util.TimeoutError, pylsl.util.LostError):
-                        continue  # a stale entry of a vanished outlet, or gone again
-                    with self._lock:
-                        self._active.add(key)
-                    self._opened.put((key, inlet, full))
-                self._stop.wait(self.discover_interval)
-        except BaseException as exc:  # kept for the caller: no silent thread death
-            self._error = exc
+    def _open_step(self) -> None:
+        assert self._resolver is not None
+        with self._lock:
+            candidates, self._to_add = self._to_add, []
+        candidates += [i for i in self._resolver.results() if self.wants(i)]
+        for info in candidates:
+            key = self._key(info)
+            with self._lock:
+                if key in self._active:
+                    continue
+            # Timestamps as sent (processing 0) with clock offsets written beside them, as
+            # LabRecorder does; comebacks are found here, so the writer never waits.
+            inlet = Inlet(info=info, max_buflen=360, processing=0, reconnect=False)
+            if not inlet.try_open(open_timeout=2.0):
+                continue  # a stale entry of a vanished outlet, or gone again
+            # the first clock-offset estimate takes ~0.6 s; later ones are cached by liblsl,
+            # so the writer's calls return at once
+            inlet.time_correction(timeout=2.0)
+            with self._lock:
+                self._active.add(key)
+            self._opened.put((key, inlet))
+        self._stop.wait(self.discover_interval)
 
-    def _attach(self, key: str, inlet: pylsl.StreamInlet, full: pylsl.StreamInfo) -> None:
+    def _attach(self, key: str, inlet: Inlet) -> None:
         """Worker side: start writing a newly opened inlet (new stream or a comeback)."""
         writer = self._writer
-        assert writer is not None
+        assert writer is not None and inlet.description is not None
         rec = self._by_key.get(key)
         if rec is not None:
             rec.inlet = inlet
             rec.next_offset = 0.0
             return
-        fmt = _FORMAT_NAMES.get(full.channel_format())
-        if fmt is None:
-            inlet.close_stream()
-            raise UserError(f"stream {full.name()!r} has an unsupported channel format")
+        d = inlet.description
+        if d.channel_format not in NUMERIC_FORMATS and d.channel_format != "string":
+            inlet.close()
+            raise UserError(f"stream {d.name!r} has an unsupported channel format")
         sid = len(self.streams) + 1
-        writer.add_stream(sid, full.as_xml())
+        writer.add_stream(sid, inlet.info_xml)
         writer.flush()
         rec = RecordedStream(
             stream_id=sid,
-            name=full.name(),
-            type=full.type(),
-            source_id=full.source_id(),
-            channel_format=fmt,
-            n_channels=full.channel_count(),
-            sfreq=full.nominal_srate(),
+            name=d.name,
+            type=d.type,
+            source_id=d.source_id,
+            channel_format=d.channel_format,
+            n_channels=d.n_channels,
+            sfreq=d.sfreq,
             inlet=inlet,
         )
         self._by_key[key] = rec
         self.streams[sid] = rec
 
     # -- writer thread -----------------------------------------------------------------
-    def _run(self) -> None:
+    def _write_step(self) -> None:
+        writer = self._writer
+        assert writer is not None
+        self._drain_opened()
+        self._pull_all(writer)
+        if time.monotonic() >= self._next_flush:
+            writer.flush()
+            self._next_flush = time.monotonic() + self.flush_interval
+        self._stop.wait(0.02)
+
+    def _finish(self) -> None:
+        """Last pull, stream footers, close the file (also after an error: what was
+        written stays readable)."""
         writer = self._writer
         assert writer is not None
         try:
-            next_flush = time.monotonic() + self.flush_interval
-            while not self._stop.is_set():
+            if self._thread is None or self._thread.error is None:
                 self._drain_opened()
                 self._pull_all(writer)
-                if time.monotonic() >= next_flush:
-                    writer.flush()
-                    next_flush = time.monotonic() + self.flush_interval
-                self._stop.wait(0.02)
-            self._drain_opened()
-            self._pull_all(writer)
+                for rec in self.streams.values():
+                    if rec.first_timestamp is not None and rec.last_timestamp is not None:
+                        writer.write_footer(
+                            rec.stream_id,
+                            rec.first_timestamp,
+                            rec.last_timestamp,
+                            rec.n_samples,
+                            rec.offsets,
+                        )
             for rec in self.streams.values():
-                if rec.first_timestamp is not None and rec.last_timestamp is not None:
-                    writer.write_footer(
-                        rec.stream_id,
-                        rec.first_timestamp,
-                        rec.last_timestamp,
-                        rec.n_samples,
-                        rec.offsets,
-                    )
                 if rec.inlet is not None:
-                    rec.inlet.close_stream()
-        except BaseException as exc:  # kept for the caller: no silent thread death
-            self._error = exc
+                    rec.inlet.close()
         finally:
             writer.close()
 
     def _drain_opened(self) -> None:
         while True:
             try:
-                key, inlet, full = self._opened.get_nowait()
+                key, inlet = self._opened.get_nowait()
             except queue.Empty:
                 return
-            self._attach(key, inlet, full)
+            self._attach(key, inlet)
 
     def _lose(self, key: str, rec: RecordedStream) -> None:
         assert rec.inlet is not None
-        rec.inlet.close_stream()
+        rec.inlet.close()
         rec.inlet = None
         rec.n_losses += 1
         with self._lock:
@@ -317,35 +303,26 @@ class Recorder:
             inlet = rec.inlet
             if inlet is None:
                 continue
-            try:
-                self._pull_one(writer, rec, inlet, now)
-            except pylsl.util.LostError:
+            self._pull_one(writer, rec, inlet, now)
+            if inlet.status == "lost":
                 self._lose(key, rec)
 
-    def _pull_one(
-        self, writer: XdfWriter, rec: RecordedStream, inlet: pylsl.StreamInlet, now: float
-    ) -> None:
+    def _pull_one(self, writer: XdfWriter, rec: RecordedStream, inlet: Inlet, now: float) -> None:
         if now >= rec.next_offset:
-            try:
-                offset = inlet.time_correction(timeout=0.2)
-            except pylsl.util.TimeoutError:
-                pass
-            else:
+            offset = inlet.time_correction(timeout=0.2)
+            if offset is not None:
                 t = pylsl.local_clock()
                 rec.offsets.append((t, offset))
                 writer.write_clock_offset(rec.stream_id, t, offset)
             rec.next_offset = now + self.clock_offset_interval
+        string = rec.channel_format == "string"
         while True:
-            if rec.channel_format == "string":
-                values, stamps = inlet.pull_chunk(timeout=0.0, max_samples=4096)
-                if not stamps:
-                    return
-                writer.write_strings(rec.stream_id, values, stamps)
-                ts = np.asarray(stamps)
+            values, ts = inlet.pull(timeout=0.0, max_samples=4096 if string else 8192)
+            if len(ts) == 0:
+                return
+            if string:
+                writer.write_strings(rec.stream_id, values, ts)
             else:
-                values, ts = inlet.pull_chunk(timeout=0.0, max_samples=8192, as_numpy=True)
-                if len(ts) == 0:
-                    return
                 writer.write_numeric(
                     rec.stream_id,
                     np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),

@@ -36,14 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 import pylsl
 
-from app.clock import StreamClock
 from app.errors import UserError
-from app.lsl_info import channel_labels, channel_units, describe, resolve
-from app.ring_buffer import RingBuffer
-
-#: liblsl post-processing of timestamps: clock offset to the local clock, monotonic order,
-#: thread safety; dejittering is added per receiver (``dejitter=True``, the default).
-PROCESSING = pylsl.proc_clocksync | pylsl.proc_monotonize | pylsl.proc_threadsafe
+from app.streams.clock import StreamClock
+from app.streams.info import StreamDescription
+from app.streams.inlet import CLOCKSYNC, Inlet, InletEvent
+from app.streams.ring_buffer import RingBuffer
+from app.streams.worker import Worker
 
 #: Values of :attr:`StreamReceiver.status`.
 STATUSES = ("disconnected", "connected", "stalled", "lost", "stopped", "failed")
@@ -80,7 +78,8 @@ class StreamEvent:
 
 
 class _InletWorker:
-    """Resolve, open, pull in a thread, survive loss; subclasses store what they pull."""
+    """An :class:`~app.streams.inlet.Inlet` pulled by a :class:`~app.streams.worker.Worker`;
+    subclasses store what they pull."""
 
     numeric = True
 
@@ -100,47 +99,49 @@ class _InletWorker:
         self.on_event = on_event
         self.clock = clock or StreamClock()
         self.dejitter = False
-        self.info: pylsl.StreamInfo | None = None
+        self.info: StreamDescription | None = None
         self.status = "disconnected"
-        self._inlet: pylsl.StreamInlet | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._error: BaseException | None = None
+        self.inlet: Inlet | None = None
+        self._worker: Worker | None = None
         self._events: queue.SimpleQueue[StreamEvent] = queue.SimpleQueue()
-        self.n_losses = 0
         self.connected_event = threading.Event()
+        self._last_data = 0.0
 
     # -- life cycle --------------------------------------------------------------------
     def connect(self):
         """Resolve the stream (UserError when absent), open it, start the worker."""
-        if self._thread is not None:
+        if self._worker is not None:
             raise RuntimeError("already connected")
-        info = resolve(**self.query, timeout=self.timeout)
-        inlet = self._open(info)
+        flags = CLOCKSYNC | (pylsl.proc_dejitter if self.dejitter else 0)
+        inlet = Inlet(
+            **self.query,
+            timeout=self.timeout,
+            max_buflen=30,
+            processing=flags,
+            on_event=self._on_inlet_event,
+        )
+        inlet.open()
         try:
-            self.info = inlet.info(timeout=self.timeout)
+            assert inlet.description is not None
+            self.info = inlet.description
             self._setup(self.info)
         except BaseException:
-            inlet.close_stream()
+            inlet.close()
             raise
-        self._inlet = inlet
-        self._stop.clear()
-        self._set_status("connected", f"connected to {describe(self.info)}")
-        self._thread = threading.Thread(
-            target=self._run, name=f"lsl-{self.info.name()}", daemon=True
-        )
-        self._thread.start()
+        self.inlet = inlet
+        self._set_status("connected", f"connected to {self.info.name!r}")
+        self._last_data = time.monotonic()
+        self._worker = Worker(
+            f"acquisition of {self.info.name!r}", self._step, on_error=self._failed
+        ).start()
         return self
 
     def disconnect(self) -> None:
         """Stop the worker, close the inlet, re-raise a worker error."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
-        if self._inlet is not None:
-            self._inlet.close_stream()
-            self._inlet = None
+        if self._worker is not None:
+            self._worker.stop()
+        if self.inlet is not None:
+            self.inlet.close()
         if self.status != "failed":
             self._set_status("stopped", "acquisition stopped")
         self.check()
@@ -159,14 +160,17 @@ class _InletWorker:
     @property
     def name(self) -> str:
         """Name of the resolved stream."""
-        return self.info.name() if self.info is not None else str(self.query["name"])
+        return self.info.name if self.info is not None else str(self.query["name"])
+
+    @property
+    def n_losses(self) -> int:
+        """How often the stream was lost."""
+        return self.inlet.n_losses if self.inlet is not None else 0
 
     def check(self) -> None:
         """Re-raise in the caller the exception that ended the worker, if any."""
-        if self._error is not None:
-            raise RuntimeError(f"acquisition of {self.name!r} failed: {self._error!r}") from (
-                self._error
-            )
+        if self._worker is not None:
+            self._worker.check()
 
     def events(self) -> list[StreamEvent]:
         """Drain the events that happened since the last call."""
@@ -178,14 +182,6 @@ class _InletWorker:
                 return out
 
     # -- internals ---------------------------------------------------------------------
-    def _open(self, info: pylsl.StreamInfo) -> pylsl.StreamInlet:
-        # recover=False: liblsl then raises LostError instead of silently reconnecting,
-        # which is what lets us tell the caller at once and mark the gap.
-        flags = PROCESSING | (pylsl.proc_dejitter if self.dejitter else 0)
-        inlet = pylsl.StreamInlet(info, max_buflen=30, recover=False, processing_flags=flags)
-        inlet.open_stream(timeout=self.timeout)
-        return inlet
-
     def _set_status(self, status: str, message: str, gap: Gap | None = None, kind=None) -> None:
         self.status = status
         if status in ("connected", "stalled"):
@@ -199,76 +195,35 @@ class _InletWorker:
         if self.on_event is not None:
             self.on_event(event)
 
-    def _run(self) -> None:
-        try:
-            self._loop()
-        except BaseException as exc:  # kept for the caller: no silent thread death
-            self._error = exc
-            self._set_status("failed", f"acquisition worker failed: {exc!r}")
-
-    def _loop(self) -> None:
-        last_data = time.monotonic()
-        while not self._stop.is_set():
-            inlet = self._inlet
-            assert inlet is not None
-            try:
-                got = self._pull(inlet)
-            except pylsl.util.LostError:
-                self._handle_loss()
-                last_data = time.monotonic()
-                continue
-            now = time.monotonic()
-            if got:
-                last_data = now
-                if self.status == "stalled":
-                    self._set_status("connected", "samples flow again")
-            elif self.status == "connected" and now - last_data > self.stall_timeout:
-                self._set_status(
-                    "stalled", f"no sample from {self.name!r} for {self.stall_timeout:g} s"
-                )
-
-    def _handle_loss(self) -> None:
-        self.n_losses += 1
-        self._set_status("lost", f"stream {self.name!r} lost: waiting for it to come back")
-        old = self._inlet
-        self._inlet = None
-        if old is not None:
-            old.close_stream()
-        assert self.info is not None
-        if self.info.source_id():
-            predicate = f"source_id='{self.info.source_id()}'"
-        else:
-            predicate = f"name='{self.info.name()}' and type='{self.info.type()}'"
-        while not self._stop.is_set():
-            found = pylsl.resolve_bypred(predicate, minimum=1, timeout=0.5)
-            if not found:
-                continue
-            try:
-                inlet = self._open(found[0])
-                full = inlet.info(timeout=self.timeout)
-            except (pylsl.util.TimeoutError, pylsl.util.LostError):
-                continue
-            self._check_same_shape(full)
-            self._inlet = inlet
+    def _on_inlet_event(self, event: InletEvent) -> None:
+        if event.kind == "lost":
+            self._set_status("lost", event.message)
+        elif event.kind == "resumed":
             self._on_resume()
-            self._set_status("connected", f"stream {self.name!r} is back", kind="resumed")
-            return
+            self._last_data = time.monotonic()
+            self._set_status("connected", event.message, kind="resumed")
 
-    def _check_same_shape(self, info: pylsl.StreamInfo) -> None:
-        assert self.info is not None
-        old = (self.info.channel_count(), self.info.nominal_srate(), self.info.channel_format())
-        new = (info.channel_count(), info.nominal_srate(), info.channel_format())
-        if old != new:
-            raise UserError(
-                f"stream {self.name!r} came back with another shape "
-                f"(channels, rate, format) {new} instead of {old}: restart the session"
+    def _failed(self, exc: BaseException) -> None:
+        self._set_status("failed", f"acquisition worker failed: {exc}")
+
+    def _step(self) -> None:
+        assert self.inlet is not None
+        got = self._pull(self.inlet)
+        now = time.monotonic()
+        if got:
+            self._last_data = now
+            if self.status == "stalled":
+                self._set_status("connected", "samples flow again")
+        elif self.status == "connected" and now - self._last_data > self.stall_timeout:
+            self._set_status(
+                "stalled", f"no sample from {self.name!r} for {self.stall_timeout:g} s"
             )
 
     # subclass hooks
-    def _setup(self, info: pylsl.StreamInfo) -> None:
+    def _setup(self, info: StreamDescription) -> None:
         raise NotImplementedError
 
-    def _pull(self, inlet: pylsl.StreamInlet) -> int:
+    def _pull(self, inlet: Inlet) -> int:
         raise NotImplementedError
 
     def _on_resume(self) -> None:
@@ -331,6 +286,7 @@ class StreamReceiver(_InletWorker):
         self.buffer: RingBuffer | None = None
         self.ch_names: list[str] = []
         self.units: list[str] = []
+        self.ch_types: list[str] = []
         self.sfreq = 0.0
         self._read_count = 0
         self._last_ts: float | None = None
@@ -341,18 +297,19 @@ class StreamReceiver(_InletWorker):
         self._n_latency = 0
         self._rate_window: list[tuple[float, int]] = []
 
-    def _setup(self, info: pylsl.StreamInfo) -> None:
-        if info.channel_format() == pylsl.cf_string:
-            raise UserError(f"{describe(info)} is a string stream: use MarkerReceiver for markers")
-        self.ch_names = channel_labels(info)
-        self.units = channel_units(info)
-        self.sfreq = float(info.nominal_srate())
+    def _setup(self, info: StreamDescription) -> None:
+        if info.channel_format == "string":
+            raise UserError(f"{info.name!r} is a string stream: use MarkerReceiver for markers")
+        self.ch_names = list(info.ch_names)
+        self.units = list(info.units)
+        self.ch_types = list(info.ch_types)
+        self.sfreq = float(info.sfreq)
         rate = self.sfreq if self.sfreq > 0 else 1000.0
         self.buffer = RingBuffer(len(self.ch_names), max(1, round(self.bufsize * rate)))
         self._chunk = max(32, int(rate * 0.1))
         if self.index_channel is not None:
             if self.index_channel not in self.ch_names:
-                raise UserError(f"index channel {self.index_channel!r} is not in {describe(info)}")
+                raise UserError(f"index channel {self.index_channel!r} is not in {info.name!r}")
             self._index_col = self.ch_names.index(self.index_channel)
 
     @property
@@ -370,10 +327,8 @@ class StreamReceiver(_InletWorker):
         """Samples received since :meth:`connect` (the new-sample counter)."""
         return self.buffer.n_written if self.buffer else 0
 
-    def _pull(self, inlet: pylsl.StreamInlet) -> int:
-        data, ts = inlet.pull_chunk(
-            timeout=0.05, max_samples=self._chunk, min_samples=1, as_numpy=True
-        )
+    def _pull(self, inlet: Inlet) -> int:
+        data, ts = inlet.pull(timeout=0.05, max_samples=self._chunk, min_samples=1)
         n = len(ts)
         if n == 0:
             return 0
@@ -522,13 +477,13 @@ class MarkerReceiver(_InletWorker):
         self._lock = threading.Condition()
         self._read_count = 0
 
-    def _setup(self, info: pylsl.StreamInfo) -> None:
-        if info.channel_format() != pylsl.cf_string:
-            raise UserError(f"{describe(info)} is numeric: use StreamReceiver for it")
+    def _setup(self, info: StreamDescription) -> None:
+        if info.channel_format != "string":
+            raise UserError(f"{info.name!r} is numeric: use StreamReceiver for it")
 
-    def _pull(self, inlet: pylsl.StreamInlet) -> int:
-        texts, ts = inlet.pull_chunk(timeout=0.05, max_samples=256, min_samples=1)
-        if not ts:
+    def _pull(self, inlet: Inlet) -> int:
+        texts, ts = inlet.pull(timeout=0.05, max_samples=256, min_samples=1)
+        if not len(ts):
             return 0
         with self._lock:
             self._markers.extend((float(t), str(s[0])) for s, t in zip(texts, ts, strict=True))

@@ -9,134 +9,26 @@
   and the annotations a ``Markers`` string stream.
 
 Timing: sample times keep their original spacing relative to the first sample of the file.
-With ``speed != 1`` the replay runs on a :class:`~app.clock.StreamClock` of that speed, so
+With ``speed != 1`` the replay runs on a :class:`~app.streams.clock.StreamClock` of that speed, so
 the stamps stay true to the nominal rate on the accelerated timeline (like ``errp-irl synth
 --clock-speed``). ``loop`` starts over after the end, timestamps still increasing.
 """
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pylsl
 
-from app.clock import StreamClock
 from app.errors import UserError
-from app.lsl_info import stream_info
+from app.recording.session_file import ReplayStream, read_xdf_streams
+from app.streams.clock import StreamClock
+from app.streams.info import stream_info
 
-_FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
 _MARKERS = "Markers"
-
-
-@dataclass
-class ReplayStream:
-    """One stream of a recording, ready to be replayed.
-
-    Attributes
-    ----------
-    timestamps : ndarray, shape (n_samples,)
-        Recording times in seconds (any origin).
-    data : ndarray, shape (n_samples, n_channels), or list of list of str
-        Samples; a list of string samples for string streams.
-    """
-
-    name: str
-    type: str
-    ch_names: list[str]
-    units: list[str]
-    ch_types: list[str]
-    sfreq: float
-    channel_format: str
-    source_id: str
-    timestamps: np.ndarray
-    data: np.ndarray | list[list[str]]
-
-    @property
-    def n_samples(self) -> int:
-        """Samples in the stream."""
-        return len(self.timestamps)
-
-
-def _field(d: dict, key: str, default: str = "") -> str:
-    v = d.get(key)
-    if isinstance(v, list) and v and isinstance(v[0], str):
-        return v[0]
-    return default
-
-
-def _xdf_channels(info: dict, n: int, stype: str) -> tuple[list[str], list[str], list[str]]:
-    labels, units, types = [], [], []
-    try:
-        chans = info["desc"][0]["channels"][0]["channel"]
-    except (KeyError, IndexError, TypeError):
-        chans = []
-    for i in range(n):
-        ch = chans[i] if i < len(chans) and isinstance(chans[i], dict) else {}
-        labels.append(_field(ch, "label") or f"ch{i + 1}")
-        units.append(_field(ch, "unit"))
-        types.append(_field(ch, "type") or stype)
-    return labels, units, types
-
-
-def read_xdf_streams(path: Path) -> tuple[list[ReplayStream], list[str]]:
-    """Every stream of an XDF file that holds samples, and the names of the empty ones."""
-    import pyxdf
-
-    with path.open("rb") as f:
-        if f.read(4) != b"XDF:":
-            raise UserError(f"{path.name} is not an XDF file (no XDF: header)")
-    # pyxdf logs damage with tracebacks on stderr (logger.exception); the user gets one line
-    log = logging.getLogger("pyxdf.pyxdf")
-    was_disabled, log.disabled = log.disabled, True
-    try:
-        raw_streams, _ = pyxdf.load_xdf(
-            str(path), synchronize_clocks=True, dejitter_timestamps=True
-        )
-    except Exception as exc:  # pyxdf raises many types on damaged files
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise UserError(f"cannot read {path.name} as XDF: {first}") from None
-    finally:
-        log.disabled = was_disabled
-    out, empty = [], []
-    for s in raw_streams:
-        info = s["info"]
-        name = _field(info, "name", "unnamed")
-        ts = np.asarray(s["time_stamps"], dtype=np.float64)
-        if ts.size == 0:
-            empty.append(name)
-            continue
-        fmt = _field(info, "channel_format", "float32")
-        if fmt not in _FORMATS:
-            raise UserError(f"{path.name}: stream {name!r} has unknown channel format {fmt!r}")
-        stype = _field(info, "type")
-        n_ch = int(_field(info, "channel_count", "1"))
-        labels, units, types = _xdf_channels(info, n_ch, stype)
-        if fmt == "string":
-            data: np.ndarray | list[list[str]] = [
-                [str(v) for v in sample] for sample in s["time_series"]
-            ]
-        else:
-            data = np.asarray(s["time_series"]).reshape(len(ts), n_ch)
-        out.append(
-            ReplayStream(
-                name=name,
-                type=stype,
-                ch_names=labels,
-                units=units,
-                ch_types=types,
-                sfreq=float(_field(info, "nominal_srate", "0")),
-                channel_format=fmt,
-                source_id=_field(info, "source_id"),
-                timestamps=ts,
-                data=data,
-            )
-        )
-    return out, empty
 
 
 def read_mne_streams(path: Path) -> list[ReplayStream]:

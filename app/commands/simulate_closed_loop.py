@@ -1,0 +1,71 @@
+"""``errp-irl simulate --task closed-loop``: flags and run (a part of the simulate command).
+
+The simulation itself is :mod:`app.session.closed_loop`; this module only reads the flags,
+checks them (one line per mistake) and prints the per-SNR table.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from app.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags only ``--task closed-loop`` reads."""
+    group = parser.add_argument_group("--task closed-loop")
+    group.add_argument(
+        "--snr",
+        type=float,
+        action="append",
+        default=None,
+        help="synthetic subject's ErrP strength, repeatable (default 2)",
+    )
+    group.add_argument("--channels", type=int, default=32, help="synthetic cap size (16-64)")
+    group.add_argument(
+        "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
+    )
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
+    from app.commands.simulate import _register_backend
+    from app.config import SessionConfig, override
+    from app.session.closed_loop import markdown_table, run_sweep
+
+    snrs = args.snr or [2.0]
+    if any(not s >= 0 for s in snrs):
+        raise UserError(f"--snr must be >= 0, got {snrs}")
+    if not 16 <= args.channels <= 64:
+        raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
+    if args.runs < 1:
+        raise UserError(f"--runs {args.runs} must be at least 1")
+    if args.jobs == 0:
+        raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
+    config = SessionConfig(seed=args.seed)
+    # The demo's defaults: short pauses between rollouts, as `errp-irl demo` runs.
+    config = override(
+        config,
+        task_trajectory=args.trajectory,
+        task_calibration_moves=args.calibration_moves,
+        task_trajectories_file=args.trajectories,
+        pacing_iteration_pause=0.75,
+    )
+    out = Path(args.out)
+    _register_backend(args.backend)
+    summary = run_sweep(
+        config,
+        snrs=snrs,
+        runs=args.runs,
+        n_channels=args.channels,
+        out=out,
+        jobs=args.jobs,
+        backend=args.backend,
+    )
+    print(markdown_table(summary), end="")
+    print(
+        f"{len(summary['runs'])} closed-loop runs in {summary['wall_seconds']:.1f} s wall; "
+        f"wrote {out / 'summary.json'}"
+    )
+    return 0

@@ -1,0 +1,109 @@
+"""The Qt loop around a session runner: the session in a worker thread, Qt in this one.
+
+The session package never imports the GUI; the commands hand :func:`drive_in_window` (bound
+with :func:`functools.partial`) to :func:`app.session.live.run_session` as its ``drive``.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from app.errors import UserError
+from app.gui.window import SessionWindow, ensure_app
+
+
+def interactive_display() -> bool:
+    """Whether a window can be seen (not an offscreen Qt platform)."""
+    return os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal")
+
+
+def drive_in_window(
+    runner: Any, window: SessionWindow | None = None, wait_for_start: bool = False
+) -> None:
+    """Run ``runner`` in a worker thread and show it in ``window``; return when it ends.
+
+    With ``wait_for_start`` the first move waits for the window's Start button (a person
+    gets ready first); closing the window stops the session (``runner.stop("stopped")``).
+    """
+    from PySide6 import QtCore
+
+    app = ensure_app()
+    started = {"yes": False}
+
+    def start() -> None:
+        if not started["yes"]:
+            started["yes"] = True
+            runner.start_thread()
+
+    win = window
+    if win is None:
+        win = SessionWindow(runner.snapshot)
+        win.show()
+    win.set_provider(runner.snapshot, on_start=start, on_pause=runner.pause, on_stop=runner.stop)
+    if wait_for_start:
+        runner.core.message = "press Start when the participant is ready"
+    else:
+        start()
+    loop = QtCore.QEventLoop()
+    timer = QtCore.QTimer()
+    timer.setInterval(100)
+
+    def check() -> None:
+        if not win.isVisible() and runner.running:
+            runner.stop("stopped")  # the window was closed: end cleanly
+        if started["yes"] and not runner.running:
+            win.refresh()
+            loop.quit()
+        elif not started["yes"] and not win.isVisible():
+            loop.quit()
+
+    timer.timeout.connect(check)
+    timer.start()
+    loop.exec()
+    timer.stop()
+    app.processEvents()
+    if not started["yes"]:
+        raise UserError("the session window was closed before Start was pressed")
+    runner.join()
+
+
+def wait_for_close(window: SessionWindow) -> None:
+    """Keep the final state on screen until the user closes the window."""
+    from PySide6 import QtCore
+
+    window.timer.stop()  # the session is over: freeze its last picture
+    window.status_label.setText(window.status_label.text() + " — close the window to exit")
+    loop = QtCore.QEventLoop()
+    timer = QtCore.QTimer()
+    timer.setInterval(200)
+    timer.timeout.connect(lambda: None if window.isVisible() else loop.quit())
+    timer.start()
+    loop.exec()
+    timer.stop()
+
+
+class DemoWindow:
+    """The demo's one window over both phases (the ``view`` of :func:`run_demo`)."""
+
+    def __init__(self, screenshot: Any = None) -> None:
+        ensure_app()
+        self.window = SessionWindow(None)
+        self.window.show()
+        self.screenshot = screenshot
+
+    def drive(self, runner: Any) -> None:
+        drive_in_window(runner, self.window)
+
+    def say(self, text: str) -> None:
+        self.window.status_label.setText(text)
+        self.window.repaint()
+
+    def finish(self) -> None:
+        if self.screenshot is not None:
+            self.window.grab().save(str(self.screenshot))
+        elif interactive_display():
+            wait_for_close(self.window)
+
+    def close(self) -> None:
+        self.window.close()

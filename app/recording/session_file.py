@@ -1,0 +1,196 @@
+"""One reader of XDF session files: every stream with its metadata, and a session's parts.
+
+:func:`read_xdf_streams` reads every stream of an XDF file (the player replays them);
+:func:`load_session_recording` picks what a replay of the decoder needs from a session's
+recording: the EEG, the move markers (with ids), the decoder's online output and where the
+online decoder started.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.errors import UserError
+from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move
+
+_FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
+
+
+@dataclass
+class ReplayStream:
+    """One stream of a recording, ready to be replayed.
+
+    Attributes
+    ----------
+    timestamps : ndarray, shape (n_samples,)
+        Recording times in seconds (any origin).
+    data : ndarray, shape (n_samples, n_channels), or list of list of str
+        Samples; a list of string samples for string streams.
+    """
+
+    name: str
+    type: str
+    ch_names: list[str]
+    units: list[str]
+    ch_types: list[str]
+    sfreq: float
+    channel_format: str
+    source_id: str
+    timestamps: np.ndarray
+    data: np.ndarray | list[list[str]]
+    hostname: str = ""
+    clock_offsets: np.ndarray | None = None  # offsets measured while recording (seconds)
+
+    @property
+    def n_samples(self) -> int:
+        """Samples in the stream."""
+        return len(self.timestamps)
+
+
+def _field(d: dict, key: str, default: str = "") -> str:
+    v = d.get(key)
+    if isinstance(v, list) and v and isinstance(v[0], str):
+        return v[0]
+    return default
+
+
+def _xdf_channels(info: dict, n: int, stype: str) -> tuple[list[str], list[str], list[str]]:
+    labels, units, types = [], [], []
+    try:
+        chans = info["desc"][0]["channels"][0]["channel"]
+    except (KeyError, IndexError, TypeError):
+        chans = []
+    for i in range(n):
+        ch = chans[i] if i < len(chans) and isinstance(chans[i], dict) else {}
+        labels.append(_field(ch, "label") or f"ch{i + 1}")
+        units.append(_field(ch, "unit"))
+        types.append(_field(ch, "type") or stype)
+    return labels, units, types
+
+
+def read_xdf_streams(
+    path: Path, *, dejitter: bool = True, synchronize: bool = True
+) -> tuple[list[ReplayStream], list[str]]:
+    """Every stream of an XDF file that holds samples, and the names of the empty ones.
+
+    ``synchronize`` applies the recorded clock offsets (pyxdf's fit), ``dejitter`` smooths
+    regular streams' stamps; both off keep each timestamp as sent.
+    """
+    import pyxdf
+
+    with path.open("rb") as f:
+        if f.read(4) != b"XDF:":
+            raise UserError(f"{path.name} is not an XDF file (no XDF: header)")
+    # pyxdf logs damage with tracebacks on stderr (logger.exception); the user gets one line
+    log = logging.getLogger("pyxdf.pyxdf")
+    was_disabled, log.disabled = log.disabled, True
+    try:
+        raw_streams, _ = pyxdf.load_xdf(
+            str(path), synchronize_clocks=synchronize, dejitter_timestamps=dejitter
+        )
+    except Exception as exc:  # pyxdf raises many types on damaged files
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise UserError(f"cannot read {path.name} as XDF: {first}") from None
+    finally:
+        log.disabled = was_disabled
+    out, empty = [], []
+    for s in raw_streams:
+        info = s["info"]
+        name = _field(info, "name", "unnamed")
+        ts = np.asarray(s["time_stamps"], dtype=np.float64)
+        if ts.size == 0:
+            empty.append(name)
+            continue
+        fmt = _field(info, "channel_format", "float32")
+        if fmt not in _FORMATS:
+            raise UserError(f"{path.name}: stream {name!r} has unknown channel format {fmt!r}")
+        stype = _field(info, "type")
+        n_ch = int(_field(info, "channel_count", "1"))
+        labels, units, types = _xdf_channels(info, n_ch, stype)
+        if fmt == "string":
+            data: np.ndarray | list[list[str]] = [
+                [str(v) for v in sample] for sample in s["time_series"]
+            ]
+        else:
+            data = np.asarray(s["time_series"]).reshape(len(ts), n_ch)
+        out.append(
+            ReplayStream(
+                name=name,
+                type=stype,
+                ch_names=labels,
+                units=units,
+                ch_types=types,
+                sfreq=float(_field(info, "nominal_srate", "0")),
+                channel_format=fmt,
+                source_id=_field(info, "source_id"),
+                timestamps=ts,
+                data=data,
+                hostname=_field(info, "hostname"),
+                clock_offsets=np.asarray(s.get("clock_values", []), dtype=np.float64),
+            )
+        )
+    return out, empty
+
+
+def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> dict[str, Any]:
+    """The streams of a session recording a replay needs.
+
+    Returns a dict with ``eeg`` (data ``(n_channels, n)`` µV, ``times``, ``ch_names``,
+    ``sfreq``, ``name``), ``markers`` (``[(time, move_id)]``), ``online`` (move id →
+    P(error) or ``None``) and ``decoder_start`` (first EEG timestamp the online decoder saw,
+    or ``None``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"recording not found: {path}")
+    # The stamps the online decoder saw: as sent, in the session's clock. The session's own
+    # streams and a same-host EEG source share that clock; an EEG stream from another host
+    # is moved by its median recorded offset (what the online receiver's clock sync does).
+    streams, _ = read_xdf_streams(path, dejitter=False, synchronize=False)
+    session_hosts = {s.hostname for s in streams if s.name.endswith("-moves")}
+    for s in streams:
+        moved = session_hosts and s.hostname not in session_hosts
+        if moved and s.clock_offsets is not None and s.clock_offsets.size:
+            s.timestamps = s.timestamps + float(np.median(s.clock_offsets))
+    eegs = [s for s in streams if s.type == EEG_TYPE and eeg_stream in (None, s.name)]
+    if len(eegs) != 1:
+        names = [s.name for s in eegs]
+        raise UserError(
+            f"{path.name} holds {len(eegs)} EEG streams {names}: pick one with --eeg-stream NAME"
+        )
+    eeg = eegs[0]
+    markers: list[tuple[float, int]] = []
+    online: dict[int, float | None] = {}
+    decoder_start = None
+    for s in streams:
+        if s is eeg:
+            continue
+        if s.type == ERRP_TYPE:
+            for move_id, p in np.asarray(s.data, dtype=np.float64).reshape(-1, 2):
+                online[round(move_id)] = None if math.isnan(p) else float(p)
+        elif s.channel_format == "string":
+            for (text, *_), t in zip(s.data, s.timestamps, strict=True):
+                move = parse_move(text)
+                if move is not None and s.name.endswith("-moves"):
+                    markers.append((float(t), move.move_id))
+                elif text.startswith("{") and '"decoder-start"' in text:
+                    decoder_start = float(json.loads(text)["first_sample"])
+    return {
+        "eeg": {
+            "data": np.asarray(eeg.data, dtype=np.float64).T,
+            "times": eeg.timestamps,
+            "ch_names": eeg.ch_names,
+            "sfreq": eeg.sfreq,
+            "name": eeg.name,
+        },
+        "markers": sorted(markers),
+        "online": online,
+        "decoder_start": decoder_start,
+    }

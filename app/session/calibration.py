@@ -1,0 +1,73 @@
+"""Calibrating a decoder on a session's calibration block (the demo, ``session --calibrate``,
+the simulated closed loop)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.errors import UserError
+from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
+
+
+def calibrate_block(
+    result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
+) -> tuple[Path, dict[str, Any]]:
+    """Calibrate a decoder on a calibration block and write ``out/model.skops`` + ``model.json``.
+
+    Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
+    ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
+    (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
+    """
+    from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
+    from decoder.persistence import save_model
+
+    if labels not in ("truth", "scripted"):
+        raise UserError(f"labels must be truth or scripted, got {labels!r}")
+    source = "in-memory block"
+    raw = result.raw
+    error_marker, correct_marker = ERROR_LABEL, CORRECT_LABEL
+    if result.recording is not None and result.recording.is_file():
+        from decoder.readers import read_recording
+
+        raw = read_recording(result.recording, eeg_stream=eeg_stream)
+        source = str(result.recording)
+        if labels == "scripted":
+            error_marker, correct_marker = SCRIPTED_ERROR, SCRIPTED_CORRECT
+    if raw is None:
+        raise UserError("the calibration block recorded no EEG: check the EEG stream")
+    model, report = calibrate_raw(raw, source, error_marker, correct_marker)
+    path = save_model(model, out / "model.skops")
+    (out / "model.json").write_text(json.dumps(report, indent=2, default=_jsonable) + "\n")
+    return path, report
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def calibrate_raw(
+    raw: Any, source: str, error_marker: str = ERROR_LABEL, correct_marker: str = CORRECT_LABEL
+) -> tuple[Any, dict[str, Any]]:
+    """Calibrate on one block's ``Raw``; the report says what it was calibrated on."""
+    from decoder.calibration import calibrate
+
+    model, report = calibrate([raw], error_marker, correct_marker, names=[source])
+    report.pop("_erp", None)
+    report["calibrated_on"] = source
+    return model, report
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)

@@ -1,0 +1,241 @@
+"""The whole closed loop at CPU speed: ``errp-irl simulate --task closed-loop``.
+
+One run is the demo without LSL and without waiting: the synthetic subject's generator, a
+scripted calibration block, calibration of the decoder on the block, then the online session
+— the causal decoder and the online IRL — joined by the same
+:class:`~app.session.loop.SessionLoop` the live session uses, on a simulated clock
+(:func:`~app.session.loop.run_offline`). This measures the whole system, not an oracle:
+convergence versus subject SNR and calibration length. The same seed gives the same result to
+the bit (every random draw comes from the run's seed; nothing depends on the wall clock).
+
+Runs are independent; :func:`run_sweep` spreads them with joblib (``--jobs``, ``--backend``;
+``dask`` runs them on a dask.distributed cluster, see ``docs/session.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.config import SessionConfig
+from app.session.calibration import calibrate_raw
+from app.session.demo import calibration_summary
+from app.session.eeg import BlockCapture, SimulatedEEG
+from app.session.live import calibration_events, make_core, make_decisions
+from app.session.loop import SessionLoop, run_offline
+from app.session.ports import NoDecisions
+from app.session.runner import EventLog
+from app.session.summary import build_summary, write_summary
+
+#: Timeline seconds per simulated step (decisions reach the agent within one step).
+STEP = 1.0 / 32.0
+
+
+def simulate_run(
+    config: SessionConfig,
+    *,
+    snr: float,
+    n_channels: int = 32,
+    out: Path | None = None,
+    dt: float = STEP,
+) -> dict[str, Any]:
+    """One closed-loop run (calibration block, calibration, online session); its summary.
+
+    Parameters
+    ----------
+    config : SessionConfig
+        Task (trajectory, calibration moves, error rate), pacing, IRL settings and the run's
+        ``seed`` (the only source of randomness).
+    snr : float
+        The synthetic subject's ErrP strength.
+    n_channels : int
+        Synthetic cap size.
+    out : Path, optional
+        Run folder: ``summary.json`` and the two blocks' ``agent_log.jsonl``.
+    dt : float
+        Timeline seconds per step.
+    """
+    from app.synth.person import SimulatedSubject
+
+    wall0 = time.perf_counter()
+    rng = np.random.default_rng(config.seed)
+    seeds = rng.integers(2**31, size=3)
+    person = SimulatedSubject(
+        np.random.default_rng(seeds[0]),
+        n_channels=n_channels,
+        trajectory=config.task.trajectory,
+        snr=snr,
+    )
+    subject = SimulatedEEG(person)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+
+    def log_for(name: str) -> EventLog:
+        return EventLog(out / f"{name}_log.jsonl" if out is not None else None)
+
+    log = log_for("calibration")
+    core = make_core(config, "calibration", None, np.random.default_rng(seeds[1]), log=log)
+    capture = BlockCapture(subject.ch_names, subject.sfreq, subject.name)
+    loop = SessionLoop(
+        core,
+        eeg=subject,
+        decisions=NoDecisions(),
+        truth=subject,
+        watchers=[subject.see],
+        capture=capture,
+    )
+    t_end = run_offline(loop, start=0.0, dt=dt)
+    log.close()
+    block = build_summary(core, clock_speed=None)
+    t_cal = time.perf_counter()
+    model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
+    calibration_seconds = time.perf_counter() - t_cal
+
+    log = log_for("online")
+    online = make_core(
+        config,
+        "online",
+        model,
+        np.random.default_rng(seeds[2]),
+        log=log,
+        first_move_id=core.next_move_id,
+    )
+    decisions = make_decisions(config, model, subject, log)
+    loop = SessionLoop(
+        online, eeg=subject, decisions=decisions, truth=subject, watchers=[subject.see]
+    )
+    t_done = run_offline(loop, start=t_end, dt=dt)
+    log.close()
+    wall = time.perf_counter() - wall0
+    summary = build_summary(
+        online,
+        threshold=online.threshold,
+        clock_speed=None,
+        wall_seconds=wall,
+        extra={"trajectory": config.task.trajectory, "seed": config.seed},
+    )
+    summary["calibration"] = calibration_summary(block, report, calibration_seconds)
+    summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    # Timeline of the whole run (calibration block + online session) per wall second.
+    summary["run_timeline_seconds"] = t_done
+    summary["speed_factor"] = t_done / wall
+    summary["step_seconds"] = dt
+    if out is not None:
+        write_summary(out / "summary.json", summary)
+    return summary
+
+
+def _one(config: SessionConfig, snr: float, n_channels: int, out: str | None) -> dict[str, Any]:
+    """One sweep task (module level, so process and cluster backends can pickle it)."""
+    return simulate_run(
+        config, snr=snr, n_channels=n_channels, out=Path(out) if out is not None else None
+    )
+
+
+def run_sweep(
+    config: SessionConfig,
+    *,
+    snrs: list[float],
+    runs: int,
+    n_channels: int = 32,
+    out: Path | None = None,
+    jobs: int = 1,
+    backend: str = "loky",
+) -> dict[str, Any]:
+    """``runs`` closed-loop runs per SNR (seeds ``config.seed + i``); the aggregate summary.
+
+    Run ``i`` of every SNR uses seed ``config.seed + i``, so SNRs are compared on the same
+    scripts, agents and backgrounds; the result does not depend on ``jobs`` or ``backend``.
+    """
+    from joblib import Parallel, delayed, parallel_config
+
+    tasks = [(snr, i) for snr in snrs for i in range(runs)]
+
+    def folder(snr: float, i: int) -> str | None:
+        return None if out is None else str(out / f"snr-{snr:g}" / f"run-{i:03d}")
+
+    wall0 = time.perf_counter()
+    with parallel_config(backend=backend, n_jobs=jobs):
+        results = Parallel()(
+            delayed(_one)(replace(config, seed=config.seed + i), snr, n_channels, folder(snr, i))
+            for snr, i in tasks
+        )
+    wall = time.perf_counter() - wall0
+    table = []
+    for snr in snrs:
+        rows = [r for (s, _), r in zip(tasks, results, strict=True) if s == snr]
+        table.append(aggregate(snr, rows))
+    summary = {
+        "task": "closed-loop",
+        "trajectory": config.task.trajectory,
+        "calibration_moves": config.task.calibration_moves,
+        "channels": n_channels,
+        "runs_per_snr": runs,
+        "seed": config.seed,
+        "wall_seconds": wall,
+        "by_snr": table,
+        "runs": [
+            {"snr": s, "run": i, **{k: r[k] for k in RUN_KEYS}}
+            for (s, i), r in zip(tasks, results, strict=True)
+        ],
+    }
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        write_summary(out / "summary.json", summary)
+        (out / "summary.md").write_text(markdown_table(summary), encoding="utf-8")
+    return summary
+
+
+#: Per-run figures kept in the aggregate summary.
+RUN_KEYS = (
+    "irl_converged",
+    "ending",
+    "moves",
+    "online_auc",
+    "irl_iterations",
+    "undecoded_moves",
+    "speed_factor",
+)
+
+
+def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Converged share, watched moves (mean, p90), online AUC and calibration CV AUC."""
+    moves = np.array([r["moves"] for r in rows], dtype=float)
+    aucs = [r["online_auc"] for r in rows if r["online_auc"] is not None]
+    cv = [r["calibration"]["cv_auc"] for r in rows if r["calibration"]["cv_auc"] is not None]
+    speed = np.array([r["speed_factor"] for r in rows], dtype=float)
+    return {
+        "snr": snr,
+        "runs": len(rows),
+        "converged_share": float(np.mean([bool(r["irl_converged"]) for r in rows])),
+        "watched_moves_mean": float(moves.mean()),
+        "watched_moves_p90": float(np.percentile(moves, 90)),
+        "online_auc_mean": float(np.mean(aucs)) if aucs else None,
+        "calibration_cv_auc_mean": float(np.mean(cv)) if cv else None,
+        "speed_factor_median": float(np.median(speed)),
+    }
+
+
+def markdown_table(summary: dict[str, Any]) -> str:
+    """The per-SNR table of a sweep, as Markdown."""
+    lines = [
+        "| SNR | runs | converged | watched moves mean | p90 | online AUC | calibration CV AUC |"
+        " speed factor |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in summary["by_snr"]:
+
+        def f(v: float | None, fmt: str = ".3f") -> str:
+            return "–" if v is None else format(v, fmt)
+
+        lines.append(
+            f"| {row['snr']:g} | {row['runs']} | {row['converged_share']:.0%} | "
+            f"{row['watched_moves_mean']:.1f} | {row['watched_moves_p90']:.0f} | "
+            f"{f(row['online_auc_mean'])} | {f(row['calibration_cv_auc_mean'])} | "
+            f"{row['speed_factor_median']:.0f}× |"
+        )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,236 @@
+"""The edges of a session loop: where EEG, decisions and truth come from, where moves go.
+
+A port is a small object the :class:`~app.session.loop.SessionLoop` calls; what is behind it
+(LSL, the in-process decoder, the simulated subject, a recording) is invisible to the loop.
+
+* :class:`EEGSource` — new EEG samples up to a time (:mod:`app.session.eeg`).
+* :class:`DecisionPort` — moves in, P(error) out: :class:`app.session.decoding.InProcessDecoder`
+  (the default), :class:`ErrPStreamDecisions` (a decoder in another process, read from its
+  ``ErrP`` stream: ``decoder.remote = true`` in the config) or :class:`NoDecisions`.
+* :class:`TruthSource` — ``(move_id, is_error)`` of the synthetic subject.
+* :class:`SessionOutlets` — the session's own LSL outlets, so LabRecorder, the recorder and
+  other tools hear every stream. The session never reads them back.
+
+One representation of "undecodable" crosses every port: ``p_error is None`` with a
+``reason`` string (NaN exists only on the ``ErrP`` LSL stream and is converted at its edge).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import pylsl
+
+from app.session.state import StreamHealth
+from app.streams.info import marker_info, stream_info
+from app.streams.inlet import Inlet
+from app.streams.markers import (
+    ERRP_CHANNELS,
+    ERRP_TYPE,
+    MARKER_TYPE,
+    MoveMarker,
+    format_move,
+    parse_truth,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class PortDecision:
+    """A decision as a port hands it to the loop (``p_error is None``: see ``reason``)."""
+
+    move_id: int
+    p_error: float | None
+    reason: str | None = None
+
+
+class EEGSource(Protocol):
+    """New EEG samples (µV, channels as rows) up to a timeline time."""
+
+    name: str
+    ch_names: list[str]
+    sfreq: float
+
+    def read(self, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """Samples since the last call: ``(data (n_channels, n), timestamps (n,))``."""
+        ...
+
+    @property
+    def connected(self) -> bool: ...
+
+    def health(self) -> StreamHealth: ...
+
+    def recent(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+        """The last ``seconds``: ``(timestamps (n,), data (n_channels, n))`` (the scope)."""
+        ...
+
+    def wait(self, timeout: float) -> bool:
+        """Real-time runners only: block until new samples or ``timeout`` wall seconds."""
+        ...
+
+    def check(self) -> None:
+        """Re-raise an error of whatever produces the samples."""
+        ...
+
+
+class DecisionPort(Protocol):
+    """Moves in, decisions out."""
+
+    def show(self, move_id: int, timestamp: float) -> None:
+        """A move was shown at ``timestamp`` (its marker time)."""
+        ...
+
+    def push(self, data: np.ndarray, timestamps: np.ndarray) -> None:
+        """New EEG samples (the EEG source's channels, µV)."""
+        ...
+
+    def poll(self, now: float) -> list[PortDecision]:
+        """Decisions available at ``now``."""
+        ...
+
+
+class TruthSource(Protocol):
+    """Ground truth of the synthetic subject, by move id."""
+
+    def poll(self) -> list[tuple[int, bool]]: ...
+
+
+class NoDecisions:
+    """No decoder (a first calibration block): every move ends as ``"no-decoder"``."""
+
+    def show(self, move_id: int, timestamp: float) -> None:
+        return None
+
+    def push(self, data: np.ndarray, timestamps: np.ndarray) -> None:
+        return None
+
+    def poll(self, now: float) -> list[PortDecision]:
+        return []
+
+
+class ErrPStreamDecisions:
+    """Decisions of a decoder running in another process, from its ``ErrP`` stream.
+
+    The other decoder listens to the session's moves stream itself and answers
+    ``[move_id, p_error]``; NaN (undecodable) becomes ``None`` with reason
+    ``"undecodable"`` here, at the edge.
+    """
+
+    def __init__(self, name: str, timeout: float = 10.0) -> None:
+        self.inlet = Inlet(name=name, stype=ERRP_TYPE, timeout=timeout, fixed_offset=True)
+        self.inlet.open()
+
+    def show(self, move_id: int, timestamp: float) -> None:
+        return None
+
+    def push(self, data: np.ndarray, timestamps: np.ndarray) -> None:
+        return None
+
+    def poll(self, now: float) -> list[PortDecision]:
+        values, _ = self.inlet.pull(timeout=0.0)
+        out = []
+        for move_id, p in np.asarray(values, dtype=np.float64).reshape(-1, 2):
+            ok = math.isfinite(p)
+            out.append(
+                PortDecision(
+                    round(move_id), float(p) if ok else None, None if ok else "undecodable"
+                )
+            )
+        return out
+
+    def close(self) -> None:
+        self.inlet.close()
+
+
+class TruthInlet:
+    """The synthetic subject's truth stream of another process (``[label, move_id]``)."""
+
+    def __init__(self, name: str, timeout: float = 10.0) -> None:
+        self.inlet = Inlet(name=name, stype=MARKER_TYPE, timeout=timeout, fixed_offset=True)
+        self.inlet.open()
+
+    def poll(self) -> list[tuple[int, bool]]:
+        samples, _ = self.inlet.pull(timeout=0.0)
+        return [t for t in (parse_truth(list(s)) for s in samples) if t is not None]
+
+    def close(self) -> None:
+        self.inlet.close()
+
+
+class SessionOutlets:
+    """The session's LSL outlets: moves, labels, agent events and the decoder's ``ErrP``.
+
+    Kept across the calibration and online phases of the demo so that listeners (an
+    external synthetic subject, LabRecorder) see one moves stream for the whole run.
+
+    Parameters
+    ----------
+    moves, agent, labels, errp : str or None
+        Stream names (``None``: no such outlet).
+    source_id : str
+        Prefix of the outlets' LSL source ids.
+    """
+
+    def __init__(
+        self,
+        *,
+        moves: str,
+        agent: str | None = None,
+        labels: str | None = None,
+        errp: str | None = None,
+        source_id: str = "errp-irl",
+    ) -> None:
+        self.moves_name = moves
+        self._moves = pylsl.StreamOutlet(marker_info(moves, f"{source_id}-moves"))
+        self._agent = self._labels = self._errp = None
+        if agent is not None:
+            self._agent = pylsl.StreamOutlet(marker_info(agent, f"{source_id}-agent"))
+        if labels is not None:
+            self._labels = pylsl.StreamOutlet(marker_info(labels, f"{source_id}-labels"))
+        if errp is not None:
+            info = stream_info(
+                errp,
+                ERRP_TYPE,
+                list(ERRP_CHANNELS),
+                pylsl.IRREGULAR_RATE,
+                f"{source_id}-errp",
+                channel_format="double64",
+                units=["id", "probability"],
+            )
+            self._errp = pylsl.StreamOutlet(info)
+        self.next_move_id = 0
+
+    @classmethod
+    def from_config(cls, streams: Any) -> SessionOutlets:
+        """The outlets a :class:`app.config.StreamsConfig` names."""
+        return cls(
+            moves=streams.moves(),
+            agent=streams.agent(),
+            labels=streams.labels(),
+            errp=streams.errp(),
+            source_id=streams.prefix,
+        )
+
+    def publish_move(self, marker: MoveMarker, timestamp: float) -> None:
+        self._moves.push_sample([format_move(marker)], timestamp)
+
+    def publish_label(self, text: str, timestamp: float) -> None:
+        if self._labels is not None:
+            self._labels.push_sample([text], timestamp)
+
+    def publish_decision(self, move_id: int, p_error: float | None, timestamp: float) -> None:
+        if self._errp is not None:
+            p = math.nan if p_error is None else float(p_error)
+            self._errp.push_sample([float(move_id), p], timestamp)
+
+    def publish_event(self, event: dict[str, Any], timestamp: float) -> None:
+        if self._agent is not None:
+            text = json.dumps(event, separators=(",", ":"), default=str)
+            self._agent.push_sample([text], timestamp)
+
+    def wait_for_consumers(self, timeout: float) -> bool:
+        """Wait until something (an external decoder or subject) listens to the moves."""
+        return bool(self._moves.wait_for_consumers(timeout))

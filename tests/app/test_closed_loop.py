@@ -1,0 +1,100 @@
+"""The whole closed loop offline: synthetic subject → calibrated decoder → online IRL, through
+the same SessionLoop as a live session, on a simulated clock (no LSL, no waiting)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from app.cli import main
+from app.config import SessionConfig
+from app.session.closed_loop import run_sweep, simulate_run
+
+#: Figures that depend on the wall clock (everything else must repeat to the bit).
+WALL_KEYS = {"wall_seconds", "speed_factor", "decision_compute_ms_p50"}
+
+
+def _config(seed: int, **irl) -> SessionConfig:
+    config = SessionConfig(seed=seed)
+    return replace(
+        config,
+        task=replace(config.task, calibration_moves=80),
+        pacing=replace(config.pacing, iteration_pause=0.75),
+        irl=replace(config.irl, **irl),
+    )
+
+
+def _without_wall(summary: dict) -> dict:
+    out = {k: v for k, v in summary.items() if k not in WALL_KEYS}
+    out["calibration"] = {
+        k: v for k, v in summary["calibration"].items() if k != "calibration_seconds"
+    }
+    return out
+
+
+def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
+    s = simulate_run(_config(0), snr=2.0, out=tmp_path / "run")
+
+    # The decoder, calibrated on the simulated calibration block, works online.
+    assert s["calibration"]["moves"] == 80 and s["calibration"]["cv_auc"] > 0.85
+    assert s["online_auc"] > 0.85
+    # The agent learned the demonstrated trajectory, and says so.
+    assert s["irl_converged"] is True and s["ending"] == "converged"
+    assert s["irl_iterations"] >= 1
+    # Every move is decoded or counted as undecoded with its reason; truth matched by id.
+    assert s["unaccounted_moves"] == []
+    assert s["decoded_moves"] + s["undecoded_moves"] == s["moves"] == s["truth_moves"] > 0
+    assert sum(s["undecoded_reasons"].values()) == s["undecoded_moves"]
+    # A decision reaches the agent at the first step after its window is covered.
+    assert s["latency_ms_min"] >= 0.0 and s["latency_ms_max"] <= 1000 * s["step_seconds"]
+    # Simulated time: the shape of time is real, the wall clock plays no part.
+    assert s["timeline_seconds"] >= 1.5 * s["moves"]
+    assert s["latency_wall_ms_p50"] is None and s["clock_speed"] is None
+    assert s["speed_factor"] == pytest.approx(s["run_timeline_seconds"] / s["wall_seconds"])
+    written = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert written["moves"] == s["moves"]
+    events = [
+        json.loads(line)
+        for line in (tmp_path / "run" / "online_log.jsonl").read_text().splitlines()
+    ]
+    assert sum(e["event"] == "move" for e in events) == s["moves"]
+    assert sum(e["event"] == "decision" for e in events) == s["moves"]
+
+
+def test_same_seed_same_result_to_the_bit() -> None:
+    config = _config(3, max_iterations=2)
+    first = simulate_run(config, snr=1.0, n_channels=16)
+    again = simulate_run(config, snr=1.0, n_channels=16)
+    other = simulate_run(replace(config, seed=4), snr=1.0, n_channels=16)
+    assert json.dumps(_without_wall(first)) == json.dumps(_without_wall(again))
+    assert _without_wall(other) != _without_wall(first)
+
+
+def test_sweep_aggregates_per_snr(tmp_path: Path) -> None:
+    config = _config(0, max_iterations=1)
+    s = run_sweep(config, snrs=[0.5, 2.0], runs=2, n_channels=16, out=tmp_path)
+    assert [row["snr"] for row in s["by_snr"]] == [0.5, 2.0]
+    assert all(row["runs"] == 2 for row in s["by_snr"])
+    # Run i of every SNR shares its seed: same script, agent and background.
+    assert [(r["snr"], r["run"]) for r in s["runs"]] == [(0.5, 0), (0.5, 1), (2.0, 0), (2.0, 1)]
+    assert (tmp_path / "snr-2" / "run-001" / "summary.json").is_file()
+    table = (tmp_path / "summary.md").read_text()
+    assert table.count("\n") == 4 and "| 0.5 | 2 |" in table
+
+
+def test_simulate_closed_loop_refuses_bad_arguments(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    base = ["simulate", "--task", "closed-loop", "--out", str(tmp_path), "--runs", "1"]
+    for extra, message in (
+        (["--snr", "-1"], "--snr must be >= 0"),
+        (["--channels", "8"], "--channels must be between 16 and 64"),
+        (["--calibration-moves", "0"], "calibration_moves must be at least 1"),
+        (["--trajectory", "99"], "trajectory"),
+    ):
+        assert main([*base, *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
