@@ -7,6 +7,9 @@ checks them (one line per mistake) and prints the per-SNR table.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+from collections.abc import Iterator
 from pathlib import Path
 
 from app.errors import UserError
@@ -54,18 +57,40 @@ def run_command(args: argparse.Namespace) -> int:
     )
     out = Path(args.out)
     _register_backend(args.backend)
-    summary = run_sweep(
-        config,
-        snrs=snrs,
-        runs=args.runs,
-        n_channels=args.channels,
-        out=out,
-        jobs=args.jobs,
-        backend=args.backend,
-    )
+    with _dask_client(args.backend):
+        summary = run_sweep(
+            config,
+            snrs=snrs,
+            runs=args.runs,
+            n_channels=args.channels,
+            out=out,
+            jobs=args.jobs,
+            backend=args.backend,
+        )
     print(markdown_table(summary), end="")
     print(
         f"{len(summary['runs'])} closed-loop runs in {summary['wall_seconds']:.1f} s wall; "
         f"wrote {out / 'summary.json'}"
     )
     return 0
+
+
+@contextlib.contextmanager
+def _dask_client(backend: str) -> Iterator[None]:
+    """``--backend dask``: connect to ``$DASK_SCHEDULER_ADDRESS`` (a running scheduler), or
+    start a local cluster for the sweep when none is given."""
+    if backend != "dask":
+        yield
+        return
+    from distributed import Client
+
+    address = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    try:
+        client = Client(address) if address else Client(processes=True)
+    except OSError as exc:
+        raise UserError(
+            f"cannot reach the dask scheduler at {address}: {exc} (check "
+            "DASK_SCHEDULER_ADDRESS, e.g. tcp://host:8786)"
+        ) from None
+    with client:
+        yield

@@ -29,6 +29,7 @@ import pylsl
 
 from app.errors import UserError
 from app.recording.xdf_writer import NUMERIC_FORMATS, XdfWriter
+from app.streams.info import StreamDescription
 from app.streams.inlet import Inlet
 from app.streams.worker import Worker
 
@@ -50,7 +51,31 @@ class RecordedStream:
     offsets: list[tuple[float, float]] = field(default_factory=list)
     n_losses: int = 0
     inlet: Inlet | None = field(default=None, repr=False)
+    local: LocalStream | None = field(default=None, repr=False)
     next_offset: float = 0.0
+
+
+class LocalStream:
+    """A stream this process publishes itself, written straight into the recording.
+
+    The session hands every sample it pushes to its outlet here too (:meth:`push`), so the
+    recorder hears it without opening an inlet on its own process's stream. Thread-safe.
+    """
+
+    def __init__(self, info: pylsl.StreamInfo) -> None:
+        self.info = info
+        self._chunks: list[tuple[object, np.ndarray]] = []
+        self._lock = threading.Lock()
+
+    def push(self, values: object, timestamps: np.ndarray | list[float]) -> None:
+        """Samples as pushed to the outlet: a list of string samples or ``(n, ch)`` array."""
+        with self._lock:
+            self._chunks.append((values, np.asarray(timestamps, dtype=np.float64)))
+
+    def drain(self) -> list[tuple[object, np.ndarray]]:
+        with self._lock:
+            out, self._chunks = self._chunks, []
+        return out
 
 
 class Recorder:
@@ -117,6 +142,7 @@ class Recorder:
         self._lock = threading.Lock()
         self._resolver: pylsl.ContinuousResolver | None = None
         self._to_add: list[pylsl.StreamInfo] = []
+        self._local: set[tuple[str, str]] = set()  # (source_id, name) written directly
 
     # -- selection ---------------------------------------------------------------------
     def wants(self, info: pylsl.StreamInfo) -> bool:
@@ -193,6 +219,20 @@ class Recorder:
         with self._lock:
             self._to_add.append(info)
 
+    def add_local(self, info: pylsl.StreamInfo) -> LocalStream:
+        """Record a stream of this process (``outlet.get_info()``) by direct writes.
+
+        Discovery then never opens an inlet on it: a process does not subscribe to a stream
+        it publishes itself.
+        """
+        local = LocalStream(info)
+        key = self._key(info)
+        with self._lock:
+            self._local.add((info.source_id(), info.name()))
+            self._active.add(key)
+        self._opened.put((key, local))
+        return local
+
     # -- opener thread: discovery and (re)connection, so the writer never blocks ---------
     def _open_step(self) -> None:
         assert self._resolver is not None
@@ -202,7 +242,7 @@ class Recorder:
         for info in candidates:
             key = self._key(info)
             with self._lock:
-                if key in self._active:
+                if key in self._active or (info.source_id(), info.name()) in self._local:
                     continue
             # Timestamps as sent (processing 0) with clock offsets written beside them, as
             # LabRecorder does; comebacks are found here, so the writer never waits.
@@ -217,21 +257,27 @@ class Recorder:
             self._opened.put((key, inlet))
         self._stop.wait(self.discover_interval)
 
-    def _attach(self, key: str, inlet: Inlet) -> None:
-        """Worker side: start writing a newly opened inlet (new stream or a comeback)."""
+    def _attach(self, key: str, inlet: Inlet | LocalStream) -> None:
+        """Worker side: start writing a newly opened inlet (new stream or a comeback) or a
+        local stream."""
         writer = self._writer
-        assert writer is not None and inlet.description is not None
+        assert writer is not None
         rec = self._by_key.get(key)
-        if rec is not None:
+        if rec is not None and isinstance(inlet, Inlet):
             rec.inlet = inlet
             rec.next_offset = 0.0
             return
-        d = inlet.description
+        if isinstance(inlet, LocalStream):
+            d, xml = StreamDescription.from_info(inlet.info), inlet.info.as_xml()
+        else:
+            assert inlet.description is not None
+            d, xml = inlet.description, inlet.info_xml
         if d.channel_format not in NUMERIC_FORMATS and d.channel_format != "string":
-            inlet.close()
+            if isinstance(inlet, Inlet):
+                inlet.close()
             raise UserError(f"stream {d.name!r} has an unsupported channel format")
         sid = len(self.streams) + 1
-        writer.add_stream(sid, inlet.info_xml)
+        writer.add_stream(sid, xml)
         writer.flush()
         rec = RecordedStream(
             stream_id=sid,
@@ -241,7 +287,8 @@ class Recorder:
             channel_format=d.channel_format,
             n_channels=d.n_channels,
             sfreq=d.sfreq,
-            inlet=inlet,
+            inlet=inlet if isinstance(inlet, Inlet) else None,
+            local=inlet if isinstance(inlet, LocalStream) else None,
         )
         self._by_key[key] = rec
         self.streams[sid] = rec
@@ -300,6 +347,10 @@ class Recorder:
     def _pull_all(self, writer: XdfWriter) -> None:
         now = time.monotonic()
         for key, rec in list(self._by_key.items()):
+            if rec.local is not None:
+                for values, ts in rec.local.drain():
+                    self._write(writer, rec, values, ts)
+                continue
             inlet = rec.inlet
             if inlet is None:
                 continue
@@ -320,16 +371,22 @@ class Recorder:
             values, ts = inlet.pull(timeout=0.0, max_samples=4096 if string else 8192)
             if len(ts) == 0:
                 return
-            if string:
-                writer.write_strings(rec.stream_id, values, ts)
-            else:
-                writer.write_numeric(
-                    rec.stream_id,
-                    np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),
-                    ts,
-                    rec.channel_format,
-                )
-            if rec.first_timestamp is None:
-                rec.first_timestamp = float(ts[0])
-            rec.last_timestamp = float(ts[-1])
-            rec.n_samples += len(ts)
+            self._write(writer, rec, values, ts)
+
+    @staticmethod
+    def _write(writer: XdfWriter, rec: RecordedStream, values: object, ts: np.ndarray) -> None:
+        if len(ts) == 0:
+            return
+        if rec.channel_format == "string":
+            writer.write_strings(rec.stream_id, values, ts)
+        else:
+            writer.write_numeric(
+                rec.stream_id,
+                np.asarray(values, dtype=NUMERIC_FORMATS[rec.channel_format]),
+                ts,
+                rec.channel_format,
+            )
+        if rec.first_timestamp is None:
+            rec.first_timestamp = float(ts[0])
+        rec.last_timestamp = float(ts[-1])
+        rec.n_samples += len(ts)

@@ -169,19 +169,31 @@ def open_receiver(config: SessionConfig, clock: StreamClock):
     return ReceiverSource(receiver, clock)
 
 
-def _start_recorder(path: Path, names: list[str], timeout: float):
-    """Record the named streams to ``path`` (XDF); every one must be in before the first move."""
+def _start_recorder(path: Path, local: list[Any], remote: list[str], timeout: float):
+    """Record to ``path`` (XDF): this process's ``local`` outlets by direct writes (taps),
+    the ``remote`` streams of other processes through inlets. Every one must be in the file
+    before the first move."""
     from app.recording.recorder import Recorder
 
-    recorder = Recorder(path, names=names).start()
+    names = [o.name for o in local] + remote
+    recorder = Recorder(path, names=names)
+    for outlet in local:
+        outlet.tap(recorder)
+    recorder.start()
     if not recorder.wait_for_streams(len(names), timeout):
         recorded = sorted(r.name for r in recorder.streams.values())
+        _untap(local)
         recorder.stop()
         raise UserError(
             f"the recorder found only {recorded} of {sorted(names)} within {timeout:g} s: "
             "check that every stream is running"
         )
     return recorder
+
+
+def _untap(outlets: list[Any]) -> None:
+    for outlet in outlets:
+        outlet.untap()
 
 
 def run_session(
@@ -246,6 +258,7 @@ def run_session(
         eeg = subject
     workers: list[tuple[str, Any]] = []
     truth = recorder = runner = None
+    taps: list[Any] = []
     capture = None
     recording = out / "recording.xdf" if config.record else None
     wall = None
@@ -262,16 +275,22 @@ def run_session(
             capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)
         if recording is not None:
             # Started before the first move, so the file holds every sample the decoder saw.
-            names = [eeg.name, config.streams.moves(), config.streams.agent()]
-            if mode == "calibration":
-                names.append(config.streams.labels())
+            # This process's own streams are written into it directly; only streams of other
+            # processes (an amplifier's EEG, an external subject's truth) are subscribed to.
+            local = outlets.outlets(
+                labels=mode == "calibration", errp=model is not None and not config.decoder.remote
+            )
+            remote = []
             if subject is not None and subject.publisher is not None:
-                names.append(subject.publisher.truth_name)
-            elif truth_stream:
-                names.append(truth_stream)
-            if model is not None and not config.decoder.remote:
-                names.append(config.streams.errp())
-            recorder = _start_recorder(recording, names, config.streams.resolve_timeout)
+                local += [subject.publisher.eeg, subject.publisher.truth]
+            else:
+                remote.append(eeg.name)
+                if truth_stream:
+                    remote.append(truth_stream)
+            if config.decoder.remote and model is not None:
+                remote.append(config.streams.errp())
+            recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
+            taps = local
             workers.append(("recording", recorder))
         loop = SessionLoop(
             core,
@@ -304,6 +323,7 @@ def run_session(
         if not core.finished:  # set-up failed, or an error before the first step
             core.abort(clock.now(), "failed")
         ending = runner.ending if runner is not None and runner.ending else core.ending
+        _untap(taps)
         recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)
         if recording_error and ending not in ("failed", "interrupted"):
             ending = "recording-failed"

@@ -36,6 +36,7 @@ from app.streams.markers import (
     format_move,
     parse_truth,
 )
+from app.streams.outlet import Outlet
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,7 +165,8 @@ class SessionOutlets:
     """The session's LSL outlets: moves, labels, agent events and the decoder's ``ErrP``.
 
     Kept across the calibration and online phases of the demo so that listeners (an
-    external synthetic subject, LabRecorder) see one moves stream for the whole run.
+    external synthetic subject, LabRecorder) see one moves stream for the whole run. The
+    session's recorder gets their samples by :meth:`tap` (never through an inlet).
 
     Parameters
     ----------
@@ -184,12 +186,12 @@ class SessionOutlets:
         source_id: str = "errp-irl",
     ) -> None:
         self.moves_name = moves
-        self._moves = pylsl.StreamOutlet(marker_info(moves, f"{source_id}-moves"))
+        self._moves = Outlet(marker_info(moves, f"{source_id}-moves"))
         self._agent = self._labels = self._errp = None
         if agent is not None:
-            self._agent = pylsl.StreamOutlet(marker_info(agent, f"{source_id}-agent"))
+            self._agent = Outlet(marker_info(agent, f"{source_id}-agent"))
         if labels is not None:
-            self._labels = pylsl.StreamOutlet(marker_info(labels, f"{source_id}-labels"))
+            self._labels = Outlet(marker_info(labels, f"{source_id}-labels"))
         if errp is not None:
             info = stream_info(
                 errp,
@@ -200,7 +202,7 @@ class SessionOutlets:
                 channel_format="double64",
                 units=["id", "probability"],
             )
-            self._errp = pylsl.StreamOutlet(info)
+            self._errp = Outlet(info)
         self.next_move_id = 0
 
     @classmethod
@@ -213,6 +215,13 @@ class SessionOutlets:
             errp=streams.errp(),
             source_id=streams.prefix,
         )
+
+    def outlets(self, *, labels: bool = True, errp: bool = True) -> list[Outlet]:
+        """The outlets there are (without the labels / ErrP ones when not wanted)."""
+        chosen = [self._moves, self._agent]
+        chosen += [self._labels] if labels else []
+        chosen += [self._errp] if errp else []
+        return [o for o in chosen if o is not None]
 
     def publish_move(self, marker: MoveMarker, timestamp: float) -> None:
         self._moves.push_sample([format_move(marker)], timestamp)
@@ -233,4 +242,4 @@ class SessionOutlets:
 
     def wait_for_consumers(self, timeout: float) -> bool:
         """Wait until something (an external decoder or subject) listens to the moves."""
-        return bool(self._moves.wait_for_consumers(timeout))
+        return self._moves.wait_for_consumers(timeout)

@@ -22,13 +22,13 @@ import threading
 import time
 
 import numpy as np
-import pylsl
 
 from app.errors import UserError
 from app.streams.clock import StreamClock
 from app.streams.info import marker_info, stream_info
 from app.streams.inlet import Inlet
 from app.streams.markers import EEG_TYPE, MARKER_TYPE, format_truth, parse_move
+from app.streams.outlet import Outlet
 from app.streams.worker import Worker
 from app.synth.person import SimulatedSubject, TruthEvent
 
@@ -65,17 +65,15 @@ class SubjectPublisher:
         )  # fmt: skip
         self.name = name
         self.truth_name = f"{name}-truth"
-        self._eeg = pylsl.StreamOutlet(info, chunk_size=0, max_buffered=360)
-        self._truth = pylsl.StreamOutlet(
-            marker_info(self.truth_name, f"{source_id}-truth", channels=2)
-        )
+        self.eeg = Outlet(info, chunk_size=0, max_buffered=360)
+        self.truth = Outlet(marker_info(self.truth_name, f"{source_id}-truth", channels=2))
 
     def publish_eeg(self, data: np.ndarray, timestamps: np.ndarray) -> None:
         """Samples ``(n, n_channels)`` float32, stamped ``timestamps`` (regular)."""
-        self._eeg.push_chunk(np.ascontiguousarray(data, dtype=np.float32), float(timestamps[-1]))
+        self.eeg.push_chunk(np.ascontiguousarray(data, dtype=np.float32), timestamps)
 
     def publish_truth(self, event: TruthEvent) -> None:
-        self._truth.push_sample(format_truth(event.error, event.move_id), event.timestamp)
+        self.truth.push_sample(format_truth(event.error, event.move_id), event.timestamp)
 
 
 class SyntheticSubject:

@@ -98,3 +98,24 @@ def test_simulate_closed_loop_refuses_bad_arguments(
         assert main([*base, *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], err
+
+
+@pytest.mark.slow
+def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    config = _config(5, max_iterations=1)
+    kwargs = {"snrs": [1.0], "runs": 2, "n_channels": 16}
+    alone = run_sweep(config, jobs=1, **kwargs)
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster,
+        distributed.Client(cluster),
+    ):
+        spread = run_sweep(config, jobs=2, backend="dask", out=tmp_path, **kwargs)
+
+    def same(s: dict) -> list:
+        return [
+            (r["snr"], r["run"], r["moves"], r["online_auc"], r["ending"]) for r in s["runs"]
+        ] + [{k: v for k, v in row.items() if k != "speed_factor_median"} for row in s["by_snr"]]
+
+    assert same(spread) == same(alone)
+    assert (tmp_path / "snr-1" / "run-001" / "summary.json").is_file()
