@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int | dict:
         start_screen_sensor,
     )
     from app.gui.participant import ParticipantWindow, choose_graphics
-    from app.markers import MARKER_TYPE
     from app.session.display_timing import light_changes, match_lags, summarize_lags
     from app.session.state import GridGeometry
+    from app.streams.markers import MARKER_TYPE
 
     choose_graphics(args.graphics)
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])

@@ -25,8 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int | dict:
     """Export and print the written path."""
-    from app.bids_export import export_bids
     from app.config import load_config
+    from app.recording.bids_export import export_bids
 
     bids = load_config(args.config).bids
 

@@ -126,32 +126,28 @@ class SensorReader:
     """
 
     def __init__(self, name: str, channel: str | None = None, timeout: float = 10.0) -> None:
-        from app.lsl_info import channel_labels
-        from app.session.live_source import SyncedInlet
+        from app.streams.inlet import Inlet
 
-        found = pylsl.resolve_byprop("name", name, 1, timeout)
-        if not found:
-            raise UserError(
-                f"no LSL stream named {name!r} found within {timeout:g} s: start the "
-                "amplifier (or pass --screen-sensor on an X display)"
-            )
-        self._synced = SyncedInlet(found[0], timeout)
-        info = self._synced.inlet.info()
-        labels = channel_labels(info) or [f"ch{i + 1}" for i in range(info.channel_count())]
+        # Samples of an irregular sensor stream are buffered in hundreds: 60 s at ~5 kHz.
+        self._inlet = Inlet(name=name, timeout=timeout, max_buflen=3000, fixed_offset=True)
+        self._inlet.open()
+        labels = list(self._inlet.description.ch_names)
         if channel is None:
             if len(labels) != 1:
+                self._inlet.close()
                 raise UserError(
                     f"stream {name!r} has {len(labels)} channels: name the sensor's with "
                     f"--sensor-channel (one of {', '.join(labels)})"
                 )
             channel = labels[0]
         if channel not in labels:
+            self._inlet.close()
             raise UserError(
                 f"stream {name!r} has no channel {channel!r}: it has {', '.join(labels)}"
             )
         self.channel = channel
         self._index = labels.index(channel)
-        self._values: list[float] = []
+        self._values: list[np.ndarray] = []
         self._stamps: list[float] = []
 
     def wait_for_data(self, seconds: float, timeout: float) -> None:
@@ -175,16 +171,18 @@ class SensorReader:
 
     def pull(self) -> None:
         """Take everything the stream delivered so far (never waits)."""
-        values, stamps = self._synced.pull_chunk()
-        self._values.extend(float(v[self._index]) for v in values)
-        self._stamps.extend(stamps)
+        values, stamps = self._inlet.pull(timeout=0.0, max_samples=100_000)
+        if len(stamps):
+            self._values.append(np.asarray(values, dtype=np.float64)[:, self._index])
+            self._stamps.extend(np.asarray(stamps, dtype=np.float64).tolist())
 
     def data(self) -> tuple[np.ndarray, np.ndarray]:
         """``(times, values)`` read so far."""
-        return np.asarray(self._stamps), np.asarray(self._values)
+        values = np.concatenate(self._values) if self._values else np.zeros(0)
+        return np.asarray(self._stamps), values
 
     def close(self) -> None:
-        self._synced.close()
+        self._inlet.close()
 
 
 def start_screen_sensor(window: ParticipantWindow, name: str) -> subprocess.Popen:

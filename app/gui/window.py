@@ -14,8 +14,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from app.markers import ACTIONS
 from app.session.state import SessionSnapshot
+from app.streams.markers import ACTIONS
 
 #: Where a move's marker is drawn relative to its cell centre, and with which symbol.
 _ACTION_GLYPH = {
@@ -40,9 +40,10 @@ def ensure_app() -> QtWidgets.QApplication:
     from app.gui.qt_messages import install
 
     install()
+    # Also when another part (the participant window) created the application first.
+    pg.setConfigOptions(antialias=True, background="w", foreground="k")
     app = QtWidgets.QApplication.instance()
     if app is None:
-        pg.setConfigOptions(antialias=True, background="w", foreground="k")
         app = QtWidgets.QApplication([])
     return app  # type: ignore[return-value]
 

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-from app.markers import MoveMarker, format_break, format_move, format_placement
+from app.streams.markers import MoveMarker, format_break, format_move, format_placement
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,7 +31,7 @@ class DisplayMove:
     next_x, next_y : int
         Cell the agent is in once the move is shown.
     action : int
-        Index into :data:`app.markers.ACTIONS`.
+        Index into :data:`app.streams.markers.ACTIONS`.
     placement : bool
         The agent is *put* at ``(next_x, next_y)`` (a rollout starting elsewhere): drawn
         distinctly and never decoded.

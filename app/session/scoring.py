@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import UserError
-from app.markers import CORRECT_LABEL, ERROR_LABEL, ERRP_TYPE, MARKER_TYPE, parse_move
+from app.streams.markers import CORRECT_LABEL, ERROR_LABEL, ERRP_TYPE, MARKER_TYPE, parse_move
 
 _LABEL_SETS = {
     "truth": {ERROR_LABEL: True, CORRECT_LABEL: False},

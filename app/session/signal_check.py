@@ -111,15 +111,6 @@ class SignalCheck:
         }
 
 
-def _channel_types(info) -> list[str]:
-    types: list[str] = []
-    ch = info.desc().child("channels").child("channel")
-    while not ch.empty() and len(types) < info.channel_count():
-        types.append(ch.child_value("type") or info.type())
-        ch = ch.next_sibling("channel")
-    return types + [info.type()] * (info.channel_count() - len(types))
-
-
 def judge(
     stream: str,
     data: np.ndarray,
@@ -209,7 +200,7 @@ def check_stream(
     clock=None,
 ) -> SignalCheck:
     """Record ``seconds`` of the EEG stream ``name`` and judge it (see the module)."""
-    from app.acquisition import StreamReceiver
+    from app.streams.receivers import StreamReceiver
 
     if not seconds >= 2:
         raise UserError(f"--seconds must be at least 2 (line noise needs it), got {seconds:g}")
@@ -224,7 +215,7 @@ def check_stream(
             receiver.check()
             time.sleep(0.05)
         data, times = receiver.get_data()
-        types = _channel_types(receiver.info)
+        types = list(receiver.ch_types) or ["EEG"] * receiver.n_channels
         return judge(
             name,
             data,

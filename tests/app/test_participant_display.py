@@ -60,7 +60,7 @@ def test_show_move_returns_the_frame_swap_time_from_any_thread(qapp) -> None:
 
 def test_link_stamps_presented_plus_offset_and_marks_placements(qapp) -> None:
     from agent.gridworld import GridWorld
-    from app.markers import MoveMarker, parse_move
+    from app.streams.markers import MoveMarker, parse_move
 
     world = GridWorld()
     win = _window(qapp)
@@ -142,7 +142,7 @@ class _EmulatedPhotodiode:
     """
 
     def __init__(self, markers: str, name: str, lag: float) -> None:
-        from app.lsl_info import stream_info
+        from app.streams.info import stream_info
 
         self.lag = lag
         self.outlet = pylsl.StreamOutlet(

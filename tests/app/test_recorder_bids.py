@@ -8,8 +8,8 @@ from mne_bids import BIDSPath, read_raw_bids
 
 from app.cli import main
 from app.errors import UserError
+from app.recording.xdf_writer import XdfWriter, description_xml
 from app.synth.signal import simulate_calibration_raw
-from app.xdf_writer import XdfWriter, description_xml
 
 
 def _session_xdf(path, rng) -> tuple[np.ndarray, list[tuple[float, str]]]:
@@ -48,7 +48,7 @@ def test_export_bids_round_trip(tmp_path, rng, capsys):
 
 
 def test_export_bids_refuses_bad_labels(tmp_path, rng):
-    from app.bids_export import export_bids
+    from app.recording.bids_export import export_bids
 
     xdf = tmp_path / "session.xdf"
     _session_xdf(xdf, rng)
@@ -60,7 +60,7 @@ def test_export_bids_refuses_bad_labels(tmp_path, rng):
 
 def _online_xdf(path, rng, seconds: float = 12.3):
     """A session-like file: EEG, move markers, labels, agent events and the ErrP stream."""
-    from app.markers import MoveMarker, format_move
+    from app.streams.markers import MoveMarker, format_move
 
     sfreq = 256.0
     raw = simulate_calibration_raw(seconds, rng, n_channels=16, sfreq=sfreq)
@@ -92,12 +92,12 @@ def test_export_bids_normalises_events_and_keeps_the_date(tmp_path, rng, caplog)
     import json
     import logging
 
-    from app.bids_export import export_bids, xdf_datetime
+    from app.recording.bids_export import export_bids, xdf_datetime
 
     xdf = tmp_path / "online.xdf"
     _online_xdf(xdf, rng)
     root = tmp_path / "bids"
-    with caplog.at_level(logging.INFO, logger="app.bids_export"):
+    with caplog.at_level(logging.INFO, logger="app.recording.bids_export"):
         bp = export_bids(
             xdf, root, "02", dataset_name="ErrP pilot", authors=("A. Researcher", "B. Engineer")
         )
@@ -125,7 +125,7 @@ def test_export_bids_normalises_events_and_keeps_the_date(tmp_path, rng, caplog)
 
 
 def test_failed_export_leaves_no_half_written_tree(tmp_path, rng, monkeypatch):
-    import app.bids_export as bids_export
+    import app.recording.bids_export as bids_export
 
     xdf = tmp_path / "online.xdf"
     _online_xdf(xdf, rng)

@@ -9,9 +9,9 @@ from agent.demonstrations import load_trajectory
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from app.errors import UserError
-from app.markers import MoveMarker, format_move
+from app.recording.xdf_writer import XdfWriter, description_xml
 from app.session.scoring import score_online
-from app.xdf_writer import XdfWriter, description_xml
+from app.streams.markers import MoveMarker, format_move
 
 
 def _recording(path, rng: np.random.Generator, n: int = 60, with_truth: bool = True):

@@ -12,8 +12,8 @@ import pylsl
 import pytest
 
 from app.cli import main
-from app.lsl_info import stream_info
 from app.session.signal_check import judge
+from app.streams.info import stream_info
 from app.synth.signal import EEGGenerator
 
 SFREQ = 256.0

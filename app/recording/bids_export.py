@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from app.errors import UserError
-from app.markers import parse_move
+from app.streams.markers import parse_move
 
 logger = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ def xdf_p_errors(path: Path) -> dict[int, float]:
     """``move_id -> P(error)`` from the file's ``ErrP`` stream(s) (empty when none)."""
     import pyxdf
 
-    from app.markers import ERRP_TYPE
+    from app.streams.markers import ERRP_TYPE
 
     try:
         streams, _ = pyxdf.load_xdf(str(path), select_streams=[{"type": ERRP_TYPE}])
