@@ -98,6 +98,14 @@ class DisplayConfig:
 
 
 @dataclass(frozen=True)
+class CheckConfig:
+    """The montage check a session runs on its EEG stream before the first move."""
+
+    seconds: float = 10.0  # how long to record for it (0: no check)
+    ignore: bool = False  # calibrate even on a failing montage (--ignore-check)
+
+
+@dataclass(frozen=True)
 class BidsConfig:
     """What ``errp-irl export-bids --config`` writes into dataset_description.json."""
 
@@ -121,6 +129,7 @@ class SessionConfig:
     pacing: PacingConfig = field(default_factory=PacingConfig)
     irl: IRLConfig = field(default_factory=IRLConfig)
     display: DisplayConfig = field(default_factory=DisplayConfig)
+    check: CheckConfig = field(default_factory=CheckConfig)
     bids: BidsConfig = field(default_factory=BidsConfig)
 
     def to_dict(self) -> dict[str, Any]:
@@ -240,6 +249,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("decoder.decision_timeout must be > 0 s")
     if config.display.graphics not in ("auto", "opengl", "software"):
         raise UserError("display.graphics must be auto, opengl or software")
+    if config.check.seconds != 0 and not config.check.seconds >= 2:
+        raise UserError("check.seconds must be 0 (no check) or at least 2 s")
     if abs(config.display.offset_ms) > 200:
         raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
     return config

@@ -34,8 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
     parser.add_argument(
-        "--screenshot", default=None, help="save the window as PNG at the end (with the GUI)"
+        "--screenshot",
+        default=None,
+        help="save the console as PNG at the end (the participant's window: NAME-participant.png)",
     )
+    from app.commands.session import add_participant_arguments
+
+    add_participant_arguments(parser)
 
 
 def check_display() -> None:
@@ -80,6 +85,8 @@ def run(args: argparse.Namespace) -> int | dict:
         task_trajectory=args.trajectory,
         task_calibration_moves=args.calibration_moves,
         streams_prefix=args.prefix,
+        display_screen=args.participant_screen,
+        display_participant=args.participant,
     )
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
@@ -92,9 +99,12 @@ def run(args: argparse.Namespace) -> int | dict:
     out = Path(args.out)
     view = None
     if not args.headless:
+        from app.commands.session import open_participant_window
         from app.gui.qt_loop import DemoWindow
 
-        view = DemoWindow(Path(args.screenshot) if args.screenshot else None)
+        view = DemoWindow(
+            Path(args.screenshot) if args.screenshot else None, open_participant_window(config)
+        )
     summary = run_demo(
         config, out=out, speed=speed, view=view, n_channels=args.channels, snr=args.snr
     )

@@ -42,6 +42,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="calibration: train a decoder on the block right after it (OUT/model.skops)",
     )
     parser.add_argument("--recording", default=None, help="replay: the session's recording.xdf")
+    add_participant_arguments(parser)
+    parser.add_argument(
+        "--ignore-check",
+        action="store_const",
+        const=True,
+        default=None,
+        help="calibrate even when the montage check at the start fails",
+    )
+
+
+def add_participant_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--participant-screen N`` / ``--no-participant`` (session and demo)."""
+    parser.add_argument(
+        "--participant-screen",
+        type=int,
+        default=None,
+        metavar="N",
+        help="the participant's window fullscreen on screen N (default: windowed)",
+    )
+    parser.add_argument(
+        "--no-participant",
+        action="store_const",
+        const=False,
+        default=None,
+        dest="participant",
+        help="no participant window (the operator console only)",
+    )
+
+
+def open_participant_window(config):
+    """The participant window of a GUI session (``None`` when ``display.participant`` is off)."""
+    if not config.display.participant:
+        return None
+    from agent.gridworld import GridWorld
+    from app.gui.participant import open_participant
+    from app.gui.window import ensure_app
+    from app.session.live import load_demonstration
+    from app.session.state import GridGeometry
+
+    ensure_app()
+    w = GridWorld()
+    grid = GridGeometry(w.x_min, w.y_min, w.width, w.height, w.start, w.goal)
+    cells = tuple(w.coords(s) for s, _ in load_demonstration(config, w).pairs)
+    return open_participant(config.display, grid, cells)
 
 
 def run(args: argparse.Namespace) -> int | dict:
@@ -72,6 +116,9 @@ def run(args: argparse.Namespace) -> int | dict:
             pacing_speed=args.speed,
             pacing_clock_origin=args.clock_origin,
             irl_max_iterations=args.max_iterations,
+            display_screen=args.participant_screen,
+            display_participant=args.participant,
+            check_ignore=args.ignore_check,
         )
         if args.mode != "replay"
         else override(config, out=args.out, decoder_model=args.model)
@@ -113,7 +160,7 @@ def run(args: argparse.Namespace) -> int | dict:
     elif config.mode == "online":
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
     gui = not args.headless and config.gui
-    drive = None
+    drive = participant = None
     if gui:
         import functools
 
@@ -121,8 +168,11 @@ def run(args: argparse.Namespace) -> int | dict:
         from app.gui.qt_loop import drive_in_window, interactive_display
 
         check_display()
+        participant = open_participant_window(config)
         # Nobody can press Start on an offscreen window.
-        drive = functools.partial(drive_in_window, wait_for_start=interactive_display())
+        drive = functools.partial(
+            drive_in_window, wait_for_start=interactive_display(), participant=participant
+        )
     origin = config.pacing.clock_origin or None
     if config.pacing.speed != 1.0 and origin is None:
         raise UserError(
@@ -140,7 +190,10 @@ def run(args: argparse.Namespace) -> int | dict:
         truth_stream=config.streams.truth or None,
         drive=drive,
         rng=np.random.default_rng(config.seed),
+        participant=participant,
     )
+    if participant is not None:
+        participant.close_for_good()
     s = result.summary
     print(headline(s))
     if config.mode == "calibration" and args.calibrate:

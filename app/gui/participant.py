@@ -268,6 +268,15 @@ class ParticipantWindow(QtQuick.QQuickWindow):
         self._item.setSize(self.contentItem().size())
 
     # -- what the session calls (any thread) --------------------------------------------------
+    def use_clock(self, now: Callable[[], float]) -> None:
+        """Read frame times from this clock (the session's timeline; ``--fast`` runs faster)."""
+        self._now = now
+
+    @property
+    def agent_cell(self) -> tuple[int, int] | None:
+        """Where the agent is shown now."""
+        return self._item.scene.agent
+
     @property
     def scene(self) -> ParticipantScene:
         """The scene shown now (or being presented)."""
@@ -338,6 +347,11 @@ class ParticipantWindow(QtQuick.QQuickWindow):
                 k.presented = t
                 k.done.set()
 
+    def close_for_good(self) -> None:
+        """Close and release the window (its render loop must go before the application)."""
+        self.close()
+        self.destroy()
+
     def thumbnail(self, width: int, height: int) -> QtGui.QImage:
         """What the participant sees now, painted at ``width`` × ``height`` for the operator."""
         img = QtGui.QImage(width, height, QtGui.QImage.Format.Format_RGB32)
@@ -353,3 +367,31 @@ class _Requests(QtCore.QObject):
     """Carries changes from the session's thread to the GUI thread (a queued signal)."""
 
     apply = QtCore.Signal(object)
+
+
+def open_participant(
+    display, grid: GridGeometry, demonstration: tuple[tuple[int, int], ...] = ()
+) -> ParticipantWindow:
+    """The participant window a session's ``[display]`` config asks for, shown.
+
+    Parameters
+    ----------
+    display : app.config.DisplayConfig
+        ``screen`` (-1: windowed), ``photodiode``, ``show_demonstration``, ``graphics``.
+    grid : GridGeometry
+        The gridworld.
+    demonstration : tuple of (x, y)
+        The demonstrated path (drawn only with ``show_demonstration``).
+    """
+    import pylsl
+
+    choose_graphics(display.graphics)
+    window = ParticipantWindow(
+        grid,
+        pylsl.local_clock,  # the session sets its own timeline with use_clock
+        photodiode=display.photodiode,
+        demonstration=demonstration if display.show_demonstration else (),
+    )
+    screen = display.screen if display.screen >= 0 else None
+    window.show_on(screen, fullscreen=screen is not None)
+    return window

@@ -7,6 +7,7 @@ with :func:`functools.partial`) to :func:`app.session.live.run_session` as its `
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 from app.errors import UserError
@@ -19,12 +20,16 @@ def interactive_display() -> bool:
 
 
 def drive_in_window(
-    runner: Any, window: SessionWindow | None = None, wait_for_start: bool = False
+    runner: Any,
+    window: SessionWindow | None = None,
+    wait_for_start: bool = False,
+    participant: Any | None = None,
 ) -> None:
     """Run ``runner`` in a worker thread and show it in ``window``; return when it ends.
 
     With ``wait_for_start`` the first move waits for the window's Start button (a person
     gets ready first); closing the window stops the session (``runner.stop("stopped")``).
+    ``participant`` (the participant's window) is shown as a thumbnail in the console.
     """
     from PySide6 import QtCore
 
@@ -41,6 +46,8 @@ def drive_in_window(
         win = SessionWindow(runner.snapshot)
         win.show()
     win.set_provider(runner.snapshot, on_start=start, on_pause=runner.pause, on_stop=runner.stop)
+    if participant is not None:
+        win.set_participant(participant)
     if wait_for_start:
         runner.core.message = "press Start when the participant is ready"
     else:
@@ -86,14 +93,16 @@ def wait_for_close(window: SessionWindow) -> None:
 class DemoWindow:
     """The demo's one window over both phases (the ``view`` of :func:`run_demo`)."""
 
-    def __init__(self, screenshot: Any = None) -> None:
+    def __init__(self, screenshot: Any = None, participant: Any | None = None) -> None:
         ensure_app()
         self.window = SessionWindow(None)
         self.window.show()
         self.screenshot = screenshot
+        #: The participant's window (``app.gui.participant``), or ``None``.
+        self.participant = participant
 
     def drive(self, runner: Any) -> None:
-        drive_in_window(runner, self.window)
+        drive_in_window(runner, self.window, participant=self.participant)
 
     def say(self, text: str) -> None:
         self.window.status_label.setText(text)
@@ -102,8 +111,15 @@ class DemoWindow:
     def finish(self) -> None:
         if self.screenshot is not None:
             self.window.grab().save(str(self.screenshot))
+            if self.participant is not None:
+                shot = Path(self.screenshot)
+                self.participant.grabWindow().save(
+                    str(shot.with_name(f"{shot.stem}-participant{shot.suffix}"))
+                )
         elif interactive_display():
             wait_for_close(self.window)
 
     def close(self) -> None:
         self.window.close()
+        if self.participant is not None:
+            self.participant.close_for_good()

@@ -208,6 +208,7 @@ class SessionCore:
         self.started_at: float | None = None
         self.finished_at: float | None = None
         self.pauses: list[dict[str, Any]] = []
+        self._last_window_end = -math.inf
 
     def bind(
         self,
@@ -349,6 +350,21 @@ class SessionCore:
             if now >= self._next_move_time and self._rollout.index < len(self._rollout.pairs):
                 self._show_next(now)
 
+    def upcoming_state(self) -> int | None:
+        """State the next move starts from (``None``: no rollout under way or none left).
+
+        The participant display puts the agent there before the move (a placement).
+        """
+        with self.lock:
+            ro = self._rollout
+            if ro is None or ro.index >= len(ro.pairs):
+                return None
+            return int(ro.pairs[ro.index][0])
+
+    def quiet(self, now: float) -> bool:
+        """No shown move's epoch window is open at ``now`` (the display may change freely)."""
+        return now >= self._last_window_end
+
     def next_event_time(self) -> float:
         """Earliest timeline time at which :meth:`tick` has something to do."""
         with self.lock:
@@ -374,7 +390,13 @@ class SessionCore:
         move_id = self._next_id
         self._next_id += 1
         marker = MoveMarker(move_id, state, action, x, y, phase=self.mode)
-        t0 = float(self._send(marker))
+        # Showing a move may wait for its frame on the participant's screen (the GUI thread),
+        # which may itself be waiting for this lock (a snapshot, Pause): not while holding it.
+        self.lock.release()
+        try:
+            t0 = float(self._send(marker))
+        finally:
+            self.lock.acquire()
         rec = MoveRecord(
             move_id=move_id,
             iteration=self._iteration,
@@ -395,6 +417,7 @@ class SessionCore:
                 label = SCRIPTED_ERROR if rec.scripted_error else SCRIPTED_CORRECT
                 self._send_label(label, t0)
         self.moves[move_id] = rec
+        self._last_window_end = rec.window_end
         ro.move_ids.append(move_id)
         self._agent_xy = self.world.coords(next_state)
         last = ro.index >= len(ro.pairs)

@@ -119,6 +119,7 @@ def run_demo(
             outlets=outlets,
             subject=subject,
             drive=view.drive,
+            participant=getattr(view, "participant", None),
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
         t_cal = time.perf_counter()
@@ -136,6 +137,7 @@ def run_demo(
             subject=subject,
             model=model,
             drive=view.drive,
+            participant=getattr(view, "participant", None),
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
         view.finish()

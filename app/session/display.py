@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-from app.streams.markers import MoveMarker, format_break, format_move, format_placement
+from app.streams.markers import MoveMarker, format_break, format_placement
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,6 +49,13 @@ class DisplayMove:
 class ParticipantPort(Protocol):
     """What the session needs from a participant display (any thread may call it)."""
 
+    #: Where the display shows the agent now (``None``: nowhere yet).
+    agent_cell: tuple[int, int] | None
+
+    def use_clock(self, now: Callable[[], float]) -> None:
+        """Read presentation times from this clock (the session timeline)."""
+        ...
+
     def show_move(self, move: DisplayMove) -> float:
         """Show ``move``; return the timeline time its first frame was presented."""
         ...
@@ -67,7 +74,12 @@ class NoDisplay:
         The session timeline's clock.
     """
 
+    agent_cell = None
+
     def __init__(self, now: Callable[[], float]) -> None:
+        self._now = now
+
+    def use_clock(self, now: Callable[[], float]) -> None:
         self._now = now
 
     def show_move(self, move: DisplayMove) -> float:
@@ -80,18 +92,20 @@ class NoDisplay:
 class ParticipantLink:
     """The session's side of the participant display: display first, marker second.
 
-    :meth:`send_move` is the core's ``send_move``: the move is shown, and its marker is
-    stamped ``presented + offset_ms / 1000``, where ``presented`` is what the port reports
+    :meth:`present` is what the session loop calls to show a move: it returns the move's
+    marker time, ``presented + offset_ms / 1000``, where ``presented`` is what the port reports
     for the move's first frame; the core paces the move's epoch window from that stamp.
-    :meth:`place` shows the agent put on a rollout's first cell (distinct, never decoded) and
-    :meth:`pause` the break screen; both are marked on the moves stream too.
+    :meth:`update` (every step) puts the agent on the next rollout's first cell once the
+    last epoch window has closed (a placement: drawn distinctly, never decoded) and shows the
+    break screen while the operator pauses; both are marked on the moves stream.
 
     Parameters
     ----------
     port : ParticipantPort
         The participant display (:class:`NoDisplay` without one).
     publish : callable
-        ``publish(text, timestamp)`` pushes a marker on the moves stream.
+        ``publish(text, timestamp)`` pushes a placement or break marker on the moves stream
+        (the loop publishes the moves themselves).
     coords : callable
         ``coords(state) -> (x, y)`` of the gridworld.
     next_state : callable
@@ -120,19 +134,38 @@ class ParticipantLink:
         #: ``(move_id, presented, marker timestamp)`` per move, for the summary and tests.
         self.presented: list[tuple[int, float, float]] = []
         self.placements = 0
+        self.breaks: list[tuple[bool, float]] = []
+        self.paused = False
 
-    def send_move(self, marker: MoveMarker) -> float:
-        """Show ``marker``'s move; publish its marker at its first frame (+ offset)."""
+    def present(self, marker: MoveMarker) -> float:
+        """Show ``marker``'s move; return its marker time (first frame + offset)."""
         if self.shown_at is not None and self.shown_at != (marker.x, marker.y):
-            self.place(marker.state)  # the core did not say; the participant must not guess
+            self.place(marker.state)  # nobody said: the participant must not have to guess
+        if self.paused:
+            self.pause(False)
         nx, ny = self._coords(self._next_state(marker.state, marker.action))
         move = DisplayMove(marker.move_id, marker.x, marker.y, nx, ny, marker.action)
         presented = float(self.port.show_move(move))
         stamp = presented + self.offset
-        self._publish(format_move(marker), stamp)
         self.presented.append((marker.move_id, presented, stamp))
         self.shown_at = (nx, ny)
         return stamp
+
+    def update(self, core, now: float) -> None:
+        """Between moves: placements and breaks, never inside an open epoch window.
+
+        ``core`` is the :class:`~app.session.core.SessionCore` (``status``, ``quiet(now)``,
+        ``upcoming_state()``).
+        """
+        if not core.quiet(now):
+            return
+        want_pause = core.status == "paused"
+        if want_pause != self.paused and (want_pause or core.status == "running"):
+            self.pause(want_pause)
+        if not self.paused:
+            state = core.upcoming_state()
+            if state is not None:
+                self.place(state)
 
     def place(self, state: int) -> float | None:
         """Put the agent on ``state`` (a rollout's start) if it is not there already."""
@@ -147,8 +180,21 @@ class ParticipantLink:
         self.placements += 1
         return stamp
 
+    def summary(self) -> dict:
+        """What ``summary.json`` says about the display."""
+        presented = [p for _, p, _ in self.presented]
+        return {
+            "frame_locked_moves": len(presented),
+            "offset_ms": self.offset * 1000.0,
+            "missed_frames": int(getattr(self.port, "missed", 0)),
+            "placements": self.placements,
+            "breaks": sum(1 for paused, _ in self.breaks if paused),
+        }
+
     def pause(self, paused: bool) -> float:
         """Show or end the break screen and mark it."""
         stamp = float(self.port.show_pause(paused)) + self.offset
         self._publish(format_break(paused), stamp)
+        self.paused = paused
+        self.breaks.append((paused, stamp))
         return stamp

@@ -212,6 +212,7 @@ def run_session(
     drive: Callable[[SessionRunner], None] | None = None,
     on_start: Callable[[], None] | None = None,
     max_moves: int | None = None,
+    participant: Any | None = None,
 ) -> SessionResult:
     """Run one live session to its end and write its folder (``summary.json`` always).
 
@@ -244,6 +245,9 @@ def run_session(
         Called just before the first move.
     max_moves : int, optional
         End after this many moves (their decisions still come in).
+    participant : app.session.display.ParticipantPort, optional
+        The participant's window: each move's marker is stamped with the time its first
+        frame was presented plus ``display.offset_ms`` (see :mod:`app.session.display`).
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
@@ -264,6 +268,7 @@ def run_session(
     wall = None
     try:
         if own_eeg:
+            montage_check(config, mode, out, clock)
             eeg = open_receiver(config, clock)
         workers.append(("acquisition", eeg))
         decisions = make_decisions(config, model, eeg, log)
@@ -292,6 +297,9 @@ def run_session(
             recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
             taps = local
             workers.append(("recording", recorder))
+        presenter = None
+        if participant is not None:
+            presenter = participant_link(participant, core.world, clock, outlets, config)
         loop = SessionLoop(
             core,
             eeg=eeg,
@@ -300,6 +308,7 @@ def run_session(
             truth=truth,
             watchers=[subject.see] if subject is not None else [],
             capture=capture,
+            presenter=presenter,
         )
         runner = SessionRunner(
             loop,
@@ -330,6 +339,9 @@ def run_session(
         extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
         if recording_error:
             extra["recording_error"] = recording_error
+        link = getattr(getattr(runner, "loop", None), "presenter", None)
+        if link is not None:
+            extra["display"] = link.summary()
         cost = getattr(getattr(runner, "loop", None), "decisions", None)
         if cost is not None and getattr(cost, "decision_cost_ms", None):
             extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
@@ -348,6 +360,52 @@ def run_session(
     if capture is not None and core.records():
         raw = capture.to_raw(calibration_events(core))
     return SessionResult(summary, out, recording, core, raw)
+
+
+def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamClock) -> None:
+    """``errp-irl check`` on the session's EEG stream; a failing montage stops a calibration.
+
+    Writes ``OUT/check.json``; an online session only warns (its model already knows its bad
+    channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
+    """
+    if not config.check.seconds:
+        return
+    from app.session.signal_check import check_stream
+
+    logger.info("checking the montage on %r for %g s…", config.streams.eeg, config.check.seconds)
+    result = check_stream(
+        config.streams.eeg,
+        config.check.seconds,
+        timeout=config.streams.resolve_timeout,
+        clock=clock,
+    )
+    (out / "check.json").write_text(json.dumps(result.to_dict(), indent=2, default=str))
+    for line in result.table().splitlines():
+        logger.info("check: %s", line)
+    if result.passed:
+        return
+    problems = "; ".join(result.problems)
+    if mode == "calibration" and not config.check.ignore:
+        raise UserError(
+            f"the montage check failed ({problems}): fix the electrodes and run again, or pass "
+            "--ignore-check to calibrate anyway"
+        )
+    logger.warning("montage check failed (%s): continuing", problems)
+
+
+def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, config):
+    """The session's link to the participant window (frame-locked marker times)."""
+    from app.session.display import ParticipantLink
+
+    participant.use_clock(clock.now)
+    return ParticipantLink(
+        participant,
+        outlets.publish_marker,
+        world.coords,
+        lambda s, a: int(world.next_state[s, a]),
+        offset_ms=config.display.offset_ms,
+        start=participant.agent_cell,
+    )
 
 
 def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str | None:

@@ -51,6 +51,9 @@ class SessionLoop:
     capture : callable, optional
         ``capture(data, timestamps)`` receives every EEG chunk (a calibration block kept in
         memory, :class:`app.session.capture.BlockCapture`).
+    presenter : app.session.display.ParticipantLink, optional
+        The participant display: a move's marker time is its first frame's presentation
+        time plus the display offset; placements and breaks are shown between moves.
     """
 
     def __init__(
@@ -63,6 +66,7 @@ class SessionLoop:
         truth: TruthSource | None = None,
         watchers: Sequence[Callable[[MoveMarker, float], None]] = (),
         capture: Callable[[np.ndarray, np.ndarray], None] | None = None,
+        presenter: Any | None = None,
     ) -> None:
         self.core = core
         self.eeg = eeg
@@ -71,6 +75,7 @@ class SessionLoop:
         self.truth = truth
         self.watchers = list(watchers)
         self.capture = capture
+        self.presenter = presenter
         self.now = -math.inf
         self.steps = 0
         core.bind(self._show_move, self._show_label)
@@ -94,6 +99,8 @@ class SessionLoop:
             for move_id, is_error in self.truth.poll():
                 core.add_truth(move_id, is_error)
         core.tick(now)
+        if self.presenter is not None:
+            self.presenter.update(core, now)
 
     def next_event_time(self) -> float:
         """Timeline time of the next thing to do: a move due, a deadline, or the first sample
@@ -109,6 +116,8 @@ class SessionLoop:
     def _show_move(self, marker: MoveMarker, timestamp: float | None = None) -> float:
         # A move is shown at the step's time (a replay shows recorded moves at their time).
         t = self.now if timestamp is None else float(timestamp)
+        if timestamp is None and self.presenter is not None:
+            t = self.presenter.present(marker)  # its first frame's time + the display offset
         if self.outlets is not None:
             self.outlets.publish_move(marker, t)
         self.decisions.show(marker.move_id, t)

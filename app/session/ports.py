@@ -226,6 +226,10 @@ class SessionOutlets:
     def publish_move(self, marker: MoveMarker, timestamp: float) -> None:
         self._moves.push_sample([format_move(marker)], timestamp)
 
+    def publish_marker(self, text: str, timestamp: float) -> None:
+        """Any other marker on the moves stream (a placement, a break: never decoded)."""
+        self._moves.push_sample([text], timestamp)
+
     def publish_label(self, text: str, timestamp: float) -> None:
         if self._labels is not None:
             self._labels.push_sample([text], timestamp)
