@@ -69,6 +69,17 @@ class EventLog:
             # Said where a headless run's operator sees it, too (the window shows it anyway).
             level = logging.WARNING if event.get("status") == "stream-lost" else logging.INFO
             logger.log(level, "session %s: %s", event.get("status"), event.get("message"))
+        elif event.get("event") == "iteration":
+            # A line per IRL iteration: a headless operator knows it is learning.
+            logger.info(
+                "IRL iteration %s: t = %.3f, %s moves%s",
+                event.get("iteration", "?"),
+                float(event.get("t", float("nan"))),
+                event.get("moves", "?"),
+                ", converged" if event.get("converged") else "",
+            )
+        elif event.get("event") == "move" and int(event.get("move", 0)) % 10 == 9:
+            logger.info("move %d shown (%s)", int(event["move"]) + 1, event.get("phase", ""))
 
     def close(self) -> None:
         with self._lock:

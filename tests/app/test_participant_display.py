@@ -74,15 +74,14 @@ def test_link_stamps_presented_plus_offset_and_marks_placements(qapp) -> None:
         start=world.start,
     )
     state = world.start_state
-    stamp = link.send_move(MoveMarker(7, state, 2, *world.start))
-    assert parse_move(published[-1][0]).move_id == 7 and published[-1][1] == stamp
-    assert stamp == pytest.approx(dict(win.frames)[win.scene.version] + 0.0125, abs=1e-9)
+    stamp = link.present(MoveMarker(7, state, 2, *world.start))
+    assert stamp == dict(win.frames)[win.scene.version] + 0.0125
+    assert link.presented == [(7, stamp - 0.0125, stamp)]
     # The next rollout starts back at the start cell: a placement first, never a move.
-    link.send_move(MoveMarker(8, state, 2, *world.start))
+    link.present(MoveMarker(8, state, 2, *world.start))
     texts = [t for t, _ in published]
-    assert parse_move(texts[1]) is None and '"placement"' in texts[1]
-    assert parse_move(texts[2]).move_id == 8
-    assert link.placements == 1
+    assert len(texts) == 1 and parse_move(texts[0]) is None and '"placement"' in texts[0]
+    assert link.placements == 1 and win.scene.agent == (0, 1)
     link.pause(True)
     assert published[-1][0] == '{"event":"pause"}' and win.scene.paused
     win.close()

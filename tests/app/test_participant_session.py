@@ -33,7 +33,11 @@ def _grey(img) -> bool:
     return bool(np.all(px[..., 0] == px[..., 1]) and np.all(px[..., 1] == px[..., 2]))
 
 
-def test_online_session_with_participant_window(tmp_path: Path, source_id: str) -> None:
+def test_online_session_with_participant_window(
+    tmp_path: Path, source_id: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    import logging
+
     import pyxdf
     from PySide6 import QtCore
 
@@ -93,6 +97,7 @@ def test_online_session_with_participant_window(tmp_path: Path, source_id: str) 
     poll.setInterval(150)
     poll.timeout.connect(watch)
     poll.start()
+    caplog.set_level(logging.INFO, logger="app.session.runner")
     try:
         result = run_session(
             config,
@@ -147,3 +152,6 @@ def test_online_session_with_participant_window(tmp_path: Path, source_id: str) 
     assert result.summary["decoded_moves"] > 0
     assert seen["grey"] and all(seen["grey"])
     assert result.summary["display"]["frame_locked_moves"] == 12
+    # A headless operator hears of every IRL iteration and of every tenth move.
+    assert "IRL iteration 1: t = " in caplog.text
+    assert "move 10 shown (online)" in caplog.text
