@@ -419,7 +419,16 @@ class SessionWindow(QtWidgets.QMainWindow):
             f"moves {len(snap.moves)}, decoded {snap.decoded}, undecoded {snap.undecoded}\n"
             f"{dec}"
             + (f"; IRL converged after {len(snap.irl_t)} iterations" if snap.irl_converged else "")
+            + (f"\nmontage check: {_short(snap.montage_check)}" if snap.montage_check else "")
         )
+
+
+def _short(text: str, limit: int = 100) -> str:
+    """``text`` cut at a list separator before ``limit`` characters (never inside a figure)."""
+    if len(text) <= limit:
+        return text
+    cut = max(text.rfind(", ", 0, limit), text.rfind("; ", 0, limit))
+    return (text[:cut] if cut > 0 else text[:limit]) + ", …"
 
 
 def scope_spacing(eeg: np.ndarray, current: float) -> float:

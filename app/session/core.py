@@ -209,6 +209,8 @@ class SessionCore:
         self.finished_at: float | None = None
         self.pauses: list[dict[str, Any]] = []
         self._last_window_end = -math.inf
+        #: The montage check's verdict at the start (``""``: none ran).
+        self.montage_check = ""
 
     def bind(
         self,
@@ -571,4 +573,5 @@ class SessionCore:
                 health=health or StreamHealth(),
                 decision_latency_ms=lat,
                 threshold=self.threshold,
+                montage_check=self.montage_check,
             )

@@ -268,7 +268,9 @@ def run_session(
     wall = None
     try:
         if own_eeg:
-            montage_check(config, mode, out, clock)
+            checked = montage_check(config, mode, out, clock)
+            if checked is not None:
+                core.montage_check = checked.verdict()  # the console shows it
             eeg = open_receiver(config, clock)
         workers.append(("acquisition", eeg))
         decisions = make_decisions(config, model, eeg, log)
@@ -362,14 +364,14 @@ def run_session(
     return SessionResult(summary, out, recording, core, raw)
 
 
-def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamClock) -> None:
+def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamClock):
     """``errp-irl check`` on the session's EEG stream; a failing montage stops a calibration.
 
     Writes ``OUT/check.json``; an online session only warns (its model already knows its bad
     channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
     """
     if not config.check.seconds:
-        return
+        return None
     from app.session.signal_check import check_stream
 
     logger.info("checking the montage on %r for %g s…", config.streams.eeg, config.check.seconds)
@@ -383,7 +385,7 @@ def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamCloc
     for line in result.table().splitlines():
         logger.info("check: %s", line)
     if result.passed:
-        return
+        return result
     problems = "; ".join(result.problems)
     if mode == "calibration" and not config.check.ignore:
         raise UserError(
@@ -391,6 +393,7 @@ def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamCloc
             "--ignore-check to calibrate anyway"
         )
     logger.warning("montage check failed (%s): continuing", problems)
+    return result
 
 
 def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, config):

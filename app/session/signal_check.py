@@ -73,6 +73,12 @@ class SignalCheck:
     def passed(self) -> bool:
         return not self.problems
 
+    def verdict(self) -> str:
+        """One line: ``PASS (32 EEG channels)`` or ``FAIL: bad channels: T8 (noisy, ...)``."""
+        if self.passed:
+            return f"PASS ({len(self.quality.ch_names)} EEG channels)"
+        return "FAIL: " + "; ".join(self.problems)
+
     def table(self) -> str:
         """The pass/fail table, one line per channel, then the stream's verdict."""
         q = self.quality

@@ -108,6 +108,8 @@ class SessionSnapshot:
         Window end → decision reaching the agent, per decided move (timeline ms).
     threshold : float
         The decoder's threshold on P(error).
+    montage_check : str
+        The montage check's verdict at the session's start (``""``: none ran).
     """
 
     mode: str = "online"
@@ -126,6 +128,7 @@ class SessionSnapshot:
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
     threshold: float = 0.5
+    montage_check: str = ""
 
     @property
     def decoded(self) -> int:

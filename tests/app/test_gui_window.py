@@ -101,3 +101,18 @@ def test_scope_traces_never_overlap(rng: np.random.Generator) -> None:
     lo, hi = np.percentile(blink, [0.5, 99.5], axis=1)
     assert wide >= (hi - lo).max()  # the traces keep apart
     assert scope_spacing(quiet, wide) == 40.0  # and close up again once it is over
+
+
+def test_console_shows_the_montage_check(rng: np.random.Generator) -> None:
+    from dataclasses import replace
+
+    from app.gui.window import SessionWindow, ensure_app
+
+    ensure_app()
+    verdict = "FAIL: bad channels: " + ", ".join(f"C{i} (noisy, 1{i}0 µV)" for i in range(12))
+    win = SessionWindow(None)
+    win.show_snapshot(replace(_snapshot(rng), montage_check=verdict))
+    line = win.health_label.text().splitlines()[-1]
+    assert line.startswith("montage check: FAIL: bad channels: C0 (noisy, 100 µV)")
+    assert line.endswith(", …") and "µV)" in line.split(", ")[-2]  # cut between channels
+    win.close()

@@ -131,3 +131,41 @@ def test_check_command_over_lsl(
     with _Outlet("check-volts", data * 1e-6, names, "microvolts"):
         assert main(["check", "--eeg-stream", "check-volts", "--seconds", "3"]) == 1
     assert "volts labelled µV" in capsys.readouterr().out
+
+
+@pytest.mark.lsl
+def test_session_refuses_to_calibrate_on_a_failing_montage(
+    tmp_path, rng: np.random.Generator, source_id: str
+) -> None:
+    from dataclasses import replace
+
+    from app.config import SessionConfig
+    from app.errors import UserError
+    from app.session.live import run_session
+    from app.session.ports import SessionOutlets
+    from app.streams.clock import StreamClock
+
+    data, names = _eeg(rng, 30.0)
+    prefix = source_id.replace("_", "-")
+    config = SessionConfig(record=False)
+    config = replace(
+        config,
+        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-amp"),
+        check=replace(config.check, seconds=3.0),
+    )
+    with (
+        _Outlet(config.streams.eeg, _faulty(data), names, "microvolts"),
+        pytest.raises(UserError, match=f"montage check failed.*{names[2]} .flat"),
+    ):
+        run_session(
+            config,
+            mode="calibration",
+            out=tmp_path / "cal",
+            clock=StreamClock(),
+            outlets=SessionOutlets.from_config(config.streams),
+            rng=np.random.default_rng(0),
+        )
+    check = json.loads((tmp_path / "cal" / "check.json").read_text())
+    assert check["passed"] is False and names[9] in check["bad_channels"]
+    assert '"event":"move"' not in (tmp_path / "cal" / "agent_log.jsonl").read_text()
+    assert json.loads((tmp_path / "cal" / "summary.json").read_text())["moves"] == 0
