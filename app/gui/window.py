@@ -185,6 +185,9 @@ class SessionWindow(QtWidgets.QMainWindow):
 
         self.status_label = QtWidgets.QLabel("idle")
         self.status_label.setStyleSheet("font-weight: bold;")
+        # Wrapped between words (never inside a figure), so a long message cannot widen
+        # the grid's column and squeeze the plots.
+        self.status_label.setWordWrap(True)
         self.health_label = QtWidgets.QLabel("")
         # One fact per line, never wrapped inside one (a number split over two lines).
         self.health_label.setWordWrap(False)
