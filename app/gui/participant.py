@@ -120,9 +120,11 @@ def paint_scene(painter: QtGui.QPainter, width: float, height: float, scene: Par
         painter.setBrush(_PATH)
         for x, y in scene.demonstration:
             painter.drawRect(rect(x, y, 0.08))
+    # The goal is an outlined square, so the agent (a filled disc) stays visible on it.
+    painter.setPen(QtGui.QPen(_GOAL, max(2.0, cell / 12)))
+    painter.setBrush(QtCore.Qt.BrushStyle.NoBrush)
+    painter.drawRect(rect(*g.goal, 0.1))
     painter.setPen(QtCore.Qt.PenStyle.NoPen)
-    painter.setBrush(_GOAL)
-    painter.drawRect(rect(*g.goal, 0.15))
     painter.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, True)
     if scene.agent is not None:
         r = rect(*scene.agent, 0.2)
