@@ -22,128 +22,72 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-import threading
-import time
 
 import numpy as np
 import pylsl
 
 
-def _sensor(window, name: str) -> tuple[subprocess.Popen, pylsl.StreamInlet]:
-    from app.gui.screen_sensor import SENSOR_TYPE
-
-    ratio = window.devicePixelRatio()
-    x, y = 2, int(window.height() * ratio) - 3  # inside the bottom-left patch
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "app.gui.screen_sensor",
-            str(int(window.winId())),
-            str(x),
-            str(y),
-            name,
-        ],
-    )
-    found = [s for s in pylsl.resolve_byprop("name", name, 1, 10.0) if s.type() == SENSOR_TYPE]
-    if not found:
-        proc.terminate()
-        raise RuntimeError("screen sensor did not start")
-    inlet = pylsl.StreamInlet(found[0], max_buflen=100000)
-    inlet.open_stream(10.0)
-    return proc, inlet
-
-
 def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) -> dict:
     from PySide6 import QtCore, QtWidgets
 
+    from app.gui.display_check import (
+        SensorReader,
+        run_moves,
+        show_window,
+        start_screen_sensor,
+        swap_lags,
+    )
     from app.gui.participant import ParticipantWindow
-    from app.session.display import DisplayMove
     from app.session.display_timing import light_changes, match_lags, summarize_lags
     from app.session.state import GridGeometry
 
     app = QtWidgets.QApplication.instance()
-    rng = np.random.default_rng(seed)
-    grid = GridGeometry()
-    win = ParticipantWindow(grid, pylsl.local_clock, photodiode=True)
+    win = ParticipantWindow(GridGeometry(), pylsl.local_clock, photodiode=True)
     win.resize(400, 400)
-    win.show_on()
-    t_end = time.perf_counter() + 0.5
-    while time.perf_counter() < t_end:
-        app.processEvents()
-    proc = inlet = None
-    samples: list[tuple[list, list]] = []
+    show_window(win, None, False)
+    proc = reader = None
     if sensor:
-        proc, inlet = _sensor(win, f"bench-display-sensor-{os.getpid()}-{mode}")
+        name = f"bench-display-sensor-{os.getpid()}-{mode}"
+        proc = start_screen_sensor(win, name)
+        reader = SensorReader(name, None, 10.0)
+        reader.wait_for_data(0.5, 10.0)
     timer = QtCore.QTimer()
     if mode == "timer":
         timer.setInterval(refresh_ms)
         timer.timeout.connect(win.request_frame)
         timer.start()
-    markers: list[tuple[int, float]] = []  # (scene version, marker time)
-    done = threading.Event()
-
-    def worker() -> None:
-        y = 0
-        time.sleep(0.3)
-        for k in range(moves):
-            # Intervals not locked to the refresh period, so every phase of it occurs.
-            time.sleep(float(rng.uniform(0.12, 0.3)))
-            ny = (y + 1) % grid.height
-            move = DisplayMove(k, 0, y, 0, ny, 2)
-            y = ny
-            if mode == "timer":
-                t = pylsl.local_clock()
-                version = win.stage_move(move)
-            else:
-                t = win.show_move(move)
-                version = win.scene.version
-            markers.append((version, t))
-            if inlet is not None:
-                samples.append(inlet.pull_chunk(timeout=0.0, max_samples=100000))
-        time.sleep(0.4)  # the last move's light
-        done.set()
-
-    thread = threading.Thread(target=worker, daemon=True)
-    thread.start()
-    while not done.is_set():
-        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 20)
-        done.wait(0.001)
+    markers = run_moves(
+        win,
+        moves,
+        (0.12, 0.3),  # not locked to the refresh period, so every phase of it occurs
+        np.random.default_rng(seed),
+        frame_locked=mode == "frame-locked",
+        after_move=(lambda k, t: reader.pull()) if reader is not None else None,
+    )
     timer.stop()
-    frames = dict(win.frames)
-    versions = np.array(sorted(frames))
-    swap_t = np.array([frames[v] for v in versions])
-    lag_swap = []
-    for version, t in markers:
-        i = np.searchsorted(versions, version)
-        lag_swap.append(swap_t[i] - t if i < versions.size else np.nan)
     out = {
         "mode": mode,
         "platform": app.platformName(),
         "graphics": str(win.rendererInterface().graphicsApi()).rsplit(".", 1)[-1],
         "moves": moves,
         "missed_frames": win.missed,
-        "swap": summarize_lags(np.array(lag_swap)).to_dict(),
+        "swap": summarize_lags(swap_lags(win, markers)).to_dict(),
     }
-    if inlet is not None:
-        samples.append(inlet.pull_chunk(timeout=0.0, max_samples=100000))
-        values = np.array([v[0] for chunk, _ in samples for v in chunk])
-        stamps = np.array([t for _, ts in samples for t in ts])
-        inlet.close_stream()
+    if reader is not None:
+        reader.wait_until(markers[-1][1] + 0.3, 5.0)
+        reader.close()
         proc.terminate()
         proc.wait(5)
-        rate = values.size / (stamps[-1] - stamps[0]) if values.size > 1 else 0.0
+        stamps, values = reader.data()
         lags = match_lags(
             np.array([t for _, t in markers]),
             light_changes(stamps, values),
             window=(-0.05, refresh_ms / 1000 + 0.15),
         )
-        out["sensor_rate_hz"] = float(rate)
+        out["sensor_rate_hz"] = float(values.size / (stamps[-1] - stamps[0]))
         out["light"] = summarize_lags(lags).to_dict()
-    win.close()
-    win.deleteLater()
+    win.close_for_good()
     app.processEvents()
     return out
 
