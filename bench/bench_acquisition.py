@@ -61,7 +61,7 @@ def measure(kind: str, args: argparse.Namespace) -> dict:
     lat: list[float] = []
     try:
         if kind == "bare":
-            info = pylsl.resolve_byprop("source_id", sid, timeout=10)[0]
+            info = pylsl.resolve_byprop("source_id", sid, timeout=30)[0]
             inlet = pylsl.StreamInlet(info, processing_flags=pylsl.proc_clocksync)
             inlet.open_stream(timeout=5)
             idx_all = []
@@ -82,7 +82,7 @@ def measure(kind: str, args: argparse.Namespace) -> dict:
                 index_channel="idx",
                 bufsize=args.seconds + 5,
                 dejitter=(kind == "receiver"),
-                timeout=10,
+                timeout=30,  # the pusher is a fresh interpreter: slow to start on a busy host
             ).connect()
             c0, t0 = proc.cpu_times(), time.perf_counter()
             time.sleep(args.seconds)
@@ -104,13 +104,13 @@ def measure(kind: str, args: argparse.Namespace) -> dict:
         "expected": int((t1 - t0) * args.srate),
         "contiguous": contiguous,
         "gaps": gaps,
-        "lat_p50_ms": float(np.median(lat) * 1e3),
-        "lat_p99_ms": float(np.percentile(lat, 99) * 1e3),
+        "lat_p50_ms": float(np.median(lat) * 1e3) if lat else float("nan"),
+        "lat_p99_ms": float(np.percentile(lat, 99) * 1e3) if lat else float("nan"),
         "cpu_pct": cpu,
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--role", default="main", choices=["main", "push"])
     p.add_argument("--source-id", default="")
@@ -118,7 +118,7 @@ def main() -> None:
     p.add_argument("--srate", type=float, default=2048.0)
     p.add_argument("--chunk", type=int, default=32)
     p.add_argument("--seconds", type=float, default=20.0)
-    args = p.parse_args()
+    args = p.parse_args(argv)
     if args.role == "push":
         push(args)
         return

@@ -7,7 +7,7 @@
    64 ch @ 512 Hz in real time for ``--seconds``, and 32 ch at clock speed 10 (the demo's
    accelerated timeline): process CPU as % of one core, samples pushed vs expected.
 
-Run: ``python bench/bench_synth.py [--seconds 10]``.
+Run: ``python bench/bench_synth.py [--seconds 10] [--signal-seconds 60]``.
 """
 
 from __future__ import annotations
@@ -71,13 +71,14 @@ def subject_cost(n_channels: int, speed: float, seconds: float) -> dict:
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seconds", type=float, default=10.0)
-    args = p.parse_args()
-    print("generator alone, 20 ms chunks, 60 s of signal")
+    p.add_argument("--seconds", type=float, default=10.0, help="wall seconds per LSL run")
+    p.add_argument("--signal-seconds", type=float, default=60.0, help="generator-alone signal")
+    args = p.parse_args(argv)
+    print(f"generator alone, 20 ms chunks, {args.signal_seconds:g} s of signal")
     print(f"{'ch':>4}{'CPU s/s':>10}{'chunk p50 µs':>14}{'chunk p99 µs':>14}{'x real time':>13}")
-    rows = [generator_cost(64), generator_cost(32)]
+    rows = [generator_cost(64, args.signal_seconds), generator_cost(32, args.signal_seconds)]
     for r in rows:
         print(
             f"{r['channels']:>4}{r['cpu_per_signal_s']:>10.4f}{r['chunk_p50_us']:>14.0f}"
