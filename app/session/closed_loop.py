@@ -31,9 +31,6 @@ from app.session.ports import NoDecisions
 from app.session.runner import EventLog
 from app.session.summary import build_summary, write_summary
 
-#: Timeline seconds per simulated step (decisions reach the agent within one step).
-STEP = 1.0 / 32.0
-
 
 def simulate_run(
     config: SessionConfig,
@@ -41,7 +38,6 @@ def simulate_run(
     snr: float,
     n_channels: int = 32,
     out: Path | None = None,
-    dt: float = STEP,
 ) -> dict[str, Any]:
     """One closed-loop run (calibration block, calibration, online session); its summary.
 
@@ -56,12 +52,10 @@ def simulate_run(
         Synthetic cap size.
     out : Path, optional
         Run folder: ``summary.json`` and the two blocks' ``agent_log.jsonl``.
-    dt : float
-        Timeline seconds per step.
     """
     from app.synth.person import SimulatedSubject
 
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(config.seed)
     seeds = rng.integers(2**31, size=3)
     person = SimulatedSubject(
@@ -88,7 +82,7 @@ def simulate_run(
         watchers=[subject.see],
         capture=capture,
     )
-    t_end = run_offline(loop, start=0.0, dt=dt)
+    t_end = run_offline(loop, start=0.0)
     log.close()
     block = build_summary(core, clock_speed=None)
     t_cal = time.perf_counter()
@@ -108,9 +102,9 @@ def simulate_run(
     loop = SessionLoop(
         online, eeg=subject, decisions=decisions, truth=subject, watchers=[subject.see]
     )
-    t_done = run_offline(loop, start=t_end, dt=dt)
+    t_done = run_offline(loop, start=t_end)
     log.close()
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     summary = build_summary(
         online,
         threshold=online.threshold,
@@ -120,10 +114,12 @@ def simulate_run(
     )
     summary["calibration"] = calibration_summary(block, report, calibration_seconds)
     summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
-    # Timeline of the whole run (calibration block + online session) per wall second.
+    # Timeline of the whole run (calibration block, calibration, online session) per wall
+    # second, and per CPU second of this process (what one core does on a shared machine).
     summary["run_timeline_seconds"] = t_done
+    summary["cpu_seconds"] = cpu
     summary["speed_factor"] = t_done / wall
-    summary["step_seconds"] = dt
+    summary["speed_factor_cpu"] = t_done / cpu
     if out is not None:
         write_summary(out / "summary.json", summary)
     return summary
@@ -199,6 +195,7 @@ RUN_KEYS = (
     "irl_iterations",
     "undecoded_moves",
     "speed_factor",
+    "speed_factor_cpu",
 )
 
 
@@ -208,6 +205,7 @@ def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
     aucs = [r["online_auc"] for r in rows if r["online_auc"] is not None]
     cv = [r["calibration"]["cv_auc"] for r in rows if r["calibration"]["cv_auc"] is not None]
     speed = np.array([r["speed_factor"] for r in rows], dtype=float)
+    speed_cpu = np.array([r["speed_factor_cpu"] for r in rows], dtype=float)
     return {
         "snr": snr,
         "runs": len(rows),
@@ -217,6 +215,7 @@ def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "online_auc_mean": float(np.mean(aucs)) if aucs else None,
         "calibration_cv_auc_mean": float(np.mean(cv)) if cv else None,
         "speed_factor_median": float(np.median(speed)),
+        "speed_factor_cpu_median": float(np.median(speed_cpu)),
     }
 
 
@@ -224,8 +223,8 @@ def markdown_table(summary: dict[str, Any]) -> str:
     """The per-SNR table of a sweep, as Markdown."""
     lines = [
         "| SNR | runs | converged | watched moves mean | p90 | online AUC | calibration CV AUC |"
-        " speed factor |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        " speed (wall) | speed (CPU) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in summary["by_snr"]:
 
@@ -236,6 +235,6 @@ def markdown_table(summary: dict[str, Any]) -> str:
             f"| {row['snr']:g} | {row['runs']} | {row['converged_share']:.0%} | "
             f"{row['watched_moves_mean']:.1f} | {row['watched_moves_p90']:.0f} | "
             f"{f(row['online_auc_mean'])} | {f(row['calibration_cv_auc_mean'])} | "
-            f"{row['speed_factor_median']:.0f}× |"
+            f"{row['speed_factor_median']:.0f}× | {row['speed_factor_cpu_median']:.0f}× |"
         )
     return "\n".join(lines) + "\n"

@@ -100,9 +100,11 @@ class SessionLoop:
         after a pending window's end (a decision can be taken then)."""
         t = float(self.core.next_event_time())
         if self.eeg is not None and hasattr(self.core, "pending_window_ends"):
+            # A window's last sample is due one period after its end; while a decision is
+            # still missing after that, look again every sample period.
             period = 1.0 / self.eeg.sfreq
-            ends = [w + period for w in self.core.pending_window_ends() if w + period > self.now]
-            t = min([t, *ends])
+            for end in self.core.pending_window_ends():
+                t = min(t, max(end + period, self.now + period))
         return t
 
     # -- what the core shows -----------------------------------------------------------
@@ -125,14 +127,16 @@ def run_offline(
     loop: SessionLoop,
     *,
     start: float = 0.0,
-    dt: float = 1.0 / 32.0,
+    max_step: float = 0.5,
     max_timeline_seconds: float = 36_000.0,
 ) -> float:
     """Drive ``loop`` on a simulated clock until its core finishes; return the end time.
 
-    The clock advances by ``dt`` timeline seconds per step (decisions reach the agent at the
-    first step after their window is covered: latency is quantised to ``dt``). No waiting:
-    a timeline hour of session runs in seconds.
+    The clock jumps from one event to the next (a move due, the sample that completes a
+    window, a deadline), at most ``max_step`` timeline seconds at a time: a decision reaches
+    the agent one sample period after its window's end, as fast as the samples allow, and a
+    timeline hour of session runs in seconds. No waiting, no wall clock: the same seed gives
+    the same run.
     """
     core = loop.core
     now = float(start)
@@ -143,5 +147,5 @@ def run_offline(
             core.abort(now, "time-limit")
             break
         loop.step(now)
-        now += dt
+        now = min(max(loop.next_event_time(), now + 1e-6), now + max_step)
     return now

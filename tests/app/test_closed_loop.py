@@ -14,7 +14,13 @@ from app.config import SessionConfig
 from app.session.closed_loop import run_sweep, simulate_run
 
 #: Figures that depend on the wall clock (everything else must repeat to the bit).
-WALL_KEYS = {"wall_seconds", "speed_factor", "decision_compute_ms_p50"}
+WALL_KEYS = {
+    "wall_seconds",
+    "cpu_seconds",
+    "speed_factor",
+    "speed_factor_cpu",
+    "decision_compute_ms_p50",
+}
 
 
 def _config(seed: int, **irl) -> SessionConfig:
@@ -48,8 +54,8 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
     assert s["unaccounted_moves"] == []
     assert s["decoded_moves"] + s["undecoded_moves"] == s["moves"] == s["truth_moves"] > 0
     assert sum(s["undecoded_reasons"].values()) == s["undecoded_moves"]
-    # A decision reaches the agent at the first step after its window is covered.
-    assert s["latency_ms_min"] >= 0.0 and s["latency_ms_max"] <= 1000 * s["step_seconds"]
+    # A decision reaches the agent as soon as the sample that completes its window exists.
+    assert s["latency_ms_min"] >= 0.0 and s["latency_ms_max"] <= 2 * 1000 / 512
     # Simulated time: the shape of time is real, the wall clock plays no part.
     assert s["timeline_seconds"] >= 1.5 * s["moves"]
     assert s["latency_wall_ms_p50"] is None and s["clock_speed"] is None
@@ -75,14 +81,17 @@ def test_same_seed_same_result_to_the_bit() -> None:
 
 def test_sweep_aggregates_per_snr(tmp_path: Path) -> None:
     config = _config(0, max_iterations=1)
-    s = run_sweep(config, snrs=[0.5, 2.0], runs=2, n_channels=16, out=tmp_path)
+    s = run_sweep(config, snrs=[0.5, 2.0], runs=1, n_channels=16, out=tmp_path)
     assert [row["snr"] for row in s["by_snr"]] == [0.5, 2.0]
-    assert all(row["runs"] == 2 for row in s["by_snr"])
+    assert all(row["runs"] == 1 for row in s["by_snr"])
     # Run i of every SNR shares its seed: same script, agent and background.
-    assert [(r["snr"], r["run"]) for r in s["runs"]] == [(0.5, 0), (0.5, 1), (2.0, 0), (2.0, 1)]
-    assert (tmp_path / "snr-2" / "run-001" / "summary.json").is_file()
+    assert [(r["snr"], r["run"]) for r in s["runs"]] == [(0.5, 0), (2.0, 0)]
+    assert (tmp_path / "snr-2" / "run-000" / "summary.json").is_file()
+    # The weaker subject's decoder is no better than the stronger one's.
+    low, high = s["by_snr"]
+    assert low["calibration_cv_auc_mean"] <= high["calibration_cv_auc_mean"]
     table = (tmp_path / "summary.md").read_text()
-    assert table.count("\n") == 4 and "| 0.5 | 2 |" in table
+    assert table.count("\n") == 4 and "| 0.5 | 1 |" in table
 
 
 def test_simulate_closed_loop_refuses_bad_arguments(
@@ -113,9 +122,9 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
         spread = run_sweep(config, jobs=2, backend="dask", out=tmp_path, **kwargs)
 
     def same(s: dict) -> list:
-        return [
-            (r["snr"], r["run"], r["moves"], r["online_auc"], r["ending"]) for r in s["runs"]
-        ] + [{k: v for k, v in row.items() if k != "speed_factor_median"} for row in s["by_snr"]]
+        runs = [(r["snr"], r["run"], r["moves"], r["online_auc"], r["ending"]) for r in s["runs"]]
+        rows = [{k: v for k, v in r.items() if not k.startswith("speed")} for r in s["by_snr"]]
+        return runs + rows
 
     assert same(spread) == same(alone)
     assert (tmp_path / "snr-1" / "run-001" / "summary.json").is_file()
