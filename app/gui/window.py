@@ -323,7 +323,7 @@ class SessionWindow(QtWidgets.QMainWindow):
                     brushes.append(_brush((60, 110, 230, 200)))
                 else:
                     brushes.append(_brush((220, 40, 40, 220) if m.truth else (40, 170, 60, 220)))
-            elif m.undecoded_reason is not None:
+            elif m.reason is not None:
                 xs.append(m.move_id)
                 ys.append(0.0)
                 symbols.append("x")

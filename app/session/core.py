@@ -20,7 +20,7 @@ import numpy as np
 from agent.errp_source import Move
 from agent.gridworld import GridWorld
 from app.session.planners import Planner
-from app.session.state import GridGeometry, MoveView, SessionSnapshot, StreamHealth
+from app.session.state import GridGeometry, MoveRecord, SessionSnapshot, StreamHealth
 from app.streams.markers import MoveMarker
 
 #: Reasons a move can end without a decoded P(error).
@@ -88,38 +88,6 @@ class Pacing:
             raise ValueError(f"move interval must be > 0 s, got {self.move_interval}")
         if not self.window_end >= 0 or not self.decision_timeout > 0:
             raise ValueError("window end must be >= 0 s and decision timeout > 0 s")
-
-
-@dataclass(slots=True)
-class MoveRecord:
-    """Everything known about one executed move."""
-
-    move_id: int
-    iteration: int
-    state: int
-    action: int
-    next_state: int
-    x: int
-    y: int
-    marker_time: float
-    window_end: float
-    deadline: float
-    phase: str
-    p_error: float | None = None
-    reason: str | None = None
-    arrival_time: float | None = None
-    truth: bool | None = None
-    scripted_error: bool | None = None
-
-    @property
-    def resolved(self) -> bool:
-        return self.p_error is not None or self.reason is not None
-
-    @property
-    def latency_ms(self) -> float | None:
-        if self.p_error is None or self.arrival_time is None:
-            return None
-        return (self.arrival_time - self.window_end) * 1000.0
 
 
 @dataclass
@@ -515,20 +483,7 @@ class SessionCore:
         """An immutable view for the GUI."""
         w = self.world
         with self.lock:
-            moves = [
-                MoveView(
-                    r.move_id,
-                    r.marker_time,
-                    r.x,
-                    r.y,
-                    r.action,
-                    r.p_error,
-                    r.reason,
-                    r.truth,
-                    r.iteration,
-                )
-                for r in self.moves.values()
-            ]
+            moves = [replace(r) for r in self.moves.values()]
             lat = [r.latency_ms for r in self.moves.values() if r.latency_ms is not None]
             demo = [w.coords(s) for s, _ in self.demonstration]
             return SessionSnapshot(

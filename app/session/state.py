@@ -36,24 +36,43 @@ class GridGeometry:
     goal: tuple[int, int] = (0, 9)
 
 
-@dataclass(frozen=True, slots=True)
-class MoveView:
-    """One executed move as a view shows it.
+@dataclass(slots=True)
+class MoveRecord:
+    """Everything known about one executed move (the session core's record, and — as a copy
+    in a snapshot — what a view shows).
 
-    ``p_error`` is ``None`` until decided, and stays ``None`` for an undecodable move
-    (``undecoded_reason`` then says why). ``truth`` is the synthetic subject's label
-    (``True`` = perceived as error) when known.
+    ``p_error`` is ``None`` until decided, and stays ``None`` for an undecoded move (``reason``
+    then says why). ``truth`` is the synthetic subject's label (``True`` = perceived as error)
+    when known; ``scripted_error`` the calibration script's.
     """
 
     move_id: int
-    time: float
+    iteration: int
+    state: int
+    action: int
+    next_state: int
     x: int
     y: int
-    action: int
+    marker_time: float
+    window_end: float
+    deadline: float
+    phase: str
     p_error: float | None = None
-    undecoded_reason: str | None = None
+    reason: str | None = None
+    arrival_time: float | None = None
     truth: bool | None = None
-    iteration: int = 0
+    scripted_error: bool | None = None
+
+    @property
+    def resolved(self) -> bool:
+        return self.p_error is not None or self.reason is not None
+
+    @property
+    def latency_ms(self) -> float | None:
+        """Window end → decision at the agent, in timeline ms (decided moves only)."""
+        if self.p_error is None or self.arrival_time is None:
+            return None
+        return (self.arrival_time - self.window_end) * 1000.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,8 +109,8 @@ class SessionSnapshot:
         Cells of the demonstrated trajectory, in order.
     agent : (x, y) or None
         Where the agent currently is.
-    moves : list of MoveView
-        Every executed move, oldest first.
+    moves : list of MoveRecord
+        Every executed move, oldest first (copies).
     irl_t : list of float
         IRL margin ``t`` per finished iteration.
     irl_converged : bool
@@ -117,7 +136,7 @@ class SessionSnapshot:
     grid: GridGeometry = field(default_factory=GridGeometry)
     demonstration: list[tuple[int, int]] = field(default_factory=list)
     agent: tuple[int, int] | None = None
-    moves: list[MoveView] = field(default_factory=list)
+    moves: list[MoveRecord] = field(default_factory=list)
     irl_t: list[float] = field(default_factory=list)
     irl_converged: bool = False
     eeg_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -135,7 +154,7 @@ class SessionSnapshot:
     @property
     def undecoded(self) -> int:
         """Number of moves that could not be decoded."""
-        return sum(m.undecoded_reason is not None for m in self.moves)
+        return sum(m.p_error is None and m.reason is not None for m in self.moves)
 
     def latest_by_state_action(self) -> dict[tuple[int, int, int], float | None]:
         """Latest decision per visited ``(x, y, action)`` (``None`` if undecided)."""

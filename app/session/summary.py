@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from app.session.core import MoveRecord, SessionCore
+from app.session.core import SessionCore
+from app.session.state import MoveRecord
 
 
 def decoder_scores(

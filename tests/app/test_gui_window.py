@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("pyqtgraph")
 pytest.importorskip("PySide6")
 
-from app.session.state import MoveView, SessionSnapshot, StreamHealth
+from app.session.state import MoveRecord, SessionSnapshot, StreamHealth
 
 pytestmark = pytest.mark.gui
 
@@ -21,12 +21,14 @@ def _snapshot(rng: np.random.Generator) -> SessionSnapshot:
     # Walk up x=0 with a detour to the right at y=3 (an error the subject noticed).
     path = [(0, y, 2) for y in range(3)] + [(0, 3, 1), (1, 3, 0)] + [(0, y, 2) for y in range(3, 9)]
     path.append((0, 9, 4))
+    def move(i: int, x: int, y: int, a: int, **kw) -> MoveRecord:
+        t = 1.5 * i
+        return MoveRecord(i, 1, 0, a, 0, x, y, t, t + 0.8, t + 1.8, "online", **kw)
+
     for i, (x, y, a) in enumerate(path):
         err = (x, y, a) in {(0, 3, 1), (1, 3, 0)}
-        moves.append(
-            MoveView(i, 1.5 * i, x, y, a, p_error=0.9 if err else 0.1, truth=err, iteration=1)
-        )
-    moves.append(MoveView(len(path), 1.5 * len(path), 0, 0, 2, undecoded_reason="gap"))
+        moves.append(move(i, x, y, a, p_error=0.9 if err else 0.1, truth=err))
+    moves.append(move(len(path), 0, 0, 2, reason="gap"))
     t = np.arange(0, 4, 1 / 128)
     eeg = rng.normal(0, 5, (4, t.size)) + 10 * np.sin(2 * np.pi * 10 * t)
     return SessionSnapshot(
