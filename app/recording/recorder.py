@@ -167,7 +167,12 @@ class Recorder:
         """Create the file and start recording (returns at once)."""
         if self._thread is not None:
             raise RuntimeError("the recorder is already running")
-        self._writer = XdfWriter(self.path)
+        try:
+            self._writer = XdfWriter(self.path)
+        except OSError as exc:
+            raise UserError(
+                f"cannot write {self.path}: {exc.strerror}: free disk space or record elsewhere"
+            ) from None
         self._resolver = pylsl.ContinuousResolver(forget_after=2.0)
         self._next_flush = time.monotonic() + self.flush_interval
         self._stop.clear()

@@ -259,6 +259,7 @@ def run_session(
     workers: list[tuple[str, Any]] = []
     truth = recorder = runner = None
     taps: list[Any] = []
+    setup_ending = "failed"
     capture = None
     recording = out / "recording.xdf" if config.record else None
     wall = None
@@ -289,7 +290,13 @@ def run_session(
                     remote.append(truth_stream)
             if config.decoder.remote and model is not None:
                 remote.append(config.streams.errp())
-            recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
+            try:
+                recorder = _start_recorder(
+                    recording, local, remote, config.streams.resolve_timeout
+                )
+            except UserError:
+                setup_ending = "recording-failed"
+                raise
             taps = local
             workers.append(("recording", recorder))
         loop = SessionLoop(
@@ -321,7 +328,7 @@ def run_session(
         gc.unfreeze()
         outlets.next_move_id = core.next_move_id
         if not core.finished:  # set-up failed, or an error before the first step
-            core.abort(clock.now(), "failed")
+            core.abort(clock.now(), setup_ending)
         ending = runner.ending if runner is not None and runner.ending else core.ending
         _untap(taps)
         recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)

@@ -23,6 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from app.errors import UserError
 from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
 from app.streams.clock import StreamClock
@@ -40,8 +41,8 @@ def running_sessions() -> list[SessionRunner]:
     return [r for r in list(_RUNNING) if r.running]
 
 
-class RecordingFailed(RuntimeError):
-    """The session's recorder died (disk full, unwritable file...)."""
+class RecordingFailed(UserError):
+    """The session's recorder died (disk full, unwritable file...): one line for the user."""
 
 
 class EventLog:
@@ -199,7 +200,10 @@ class SessionRunner:
                 worker.check()
             except Exception as exc:
                 if kind == "recording":
-                    raise RecordingFailed(str(exc)) from exc
+                    raise RecordingFailed(
+                        f"{exc} — the recording so far stays readable; free disk space or "
+                        "record elsewhere (--out)"
+                    ) from exc
                 raise
 
     def _end_abnormally(self, ending: str, exc: BaseException) -> None:

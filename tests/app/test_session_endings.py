@@ -1,0 +1,114 @@
+"""Every way a live session ends goes through one stop path and leaves summary.json saying so."""
+
+from __future__ import annotations
+
+import json
+import threading
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.config import SessionConfig
+from app.errors import UserError
+from app.session.eeg import SimulatedEEG
+from app.session.live import run_session
+from app.session.ports import SessionOutlets
+from app.streams.clock import StreamClock
+from app.synth.person import SimulatedSubject
+from app.synth.subject import SubjectPublisher
+
+pytestmark = pytest.mark.lsl
+
+
+def _session(prefix: str, out: Path, drive=None, watchers_error_at: int | None = None):
+    clock = StreamClock(8.0)
+    config = SessionConfig(seed=2)
+    config = replace(
+        config,
+        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
+        task=replace(config.task, calibration_moves=200),
+        pacing=replace(config.pacing, lead_in=0.5),
+    )
+    person = SimulatedSubject(np.random.default_rng(1), n_channels=16, t0=clock.now())
+    publisher = SubjectPublisher(config.streams.eeg, person.ch_names, 512.0, f"{prefix}-eeg")
+    subject = SimulatedEEG(person, publisher)
+    if watchers_error_at is not None:
+        see = subject.see
+
+        def see_then_interrupt(marker, t):
+            see(marker, t)
+            if marker.move_id == watchers_error_at:
+                raise KeyboardInterrupt  # Ctrl-C arriving while the loop steps
+
+        subject.see = see_then_interrupt
+    return run_session(
+        config,
+        mode="calibration",
+        out=out,
+        clock=clock,
+        outlets=SessionOutlets.from_config(config.streams),
+        subject=subject,
+        rng=np.random.default_rng(0),
+        drive=drive,
+    )
+
+
+def _summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def _stop_after(seconds: float, reason: str):
+    def drive(runner):
+        timer = threading.Timer(seconds, runner.stop, args=(reason,))
+        timer.start()
+        try:
+            runner.run()
+        finally:
+            timer.cancel()
+
+    return drive
+
+
+@pytest.mark.parametrize(("reason", "drained"), [("stopped", True), ("interrupted", False)])
+def test_stop_reason_ends_the_session_and_the_summary_says_so(
+    tmp_path: Path, source_id: str, reason: str, drained: bool
+) -> None:
+    import pyxdf
+
+    out = tmp_path / reason
+    result = _session(source_id.replace("_", "-"), out, drive=_stop_after(1.5, reason))
+    s = _summary(out)
+    assert s["ending"] == reason and 0 < s["moves"] < 200
+    assert s["unaccounted_moves"] == []
+    reasons = set(s["undecoded_reasons"])
+    # Stop lets the moves already shown end normally; an interruption closes them at once.
+    assert reasons == {"no-decoder"} if drained else reasons <= {"no-decoder", reason}
+    streams, _ = pyxdf.load_xdf(str(result.recording))
+    moves = next(x for x in streams if x["info"]["name"][0].endswith("-moves"))
+    assert len(moves["time_stamps"]) == s["moves"]
+
+
+def test_ctrl_c_inside_the_loop_writes_the_summary_and_propagates(
+    tmp_path: Path, source_id: str
+) -> None:
+    out = tmp_path / "ctrl-c"
+    with pytest.raises(KeyboardInterrupt):
+        _session(source_id.replace("_", "-"), out, watchers_error_at=3)
+    s = _summary(out)
+    # Interrupted while move 3 was being shown: moves 0-2 are in the summary, all accounted.
+    assert s["ending"] == "interrupted" and s["moves"] == 3 and s["unaccounted_moves"] == []
+
+
+def test_full_disk_is_one_line_and_the_summary_says_recording_failed(
+    tmp_path: Path, source_id: str
+) -> None:
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full on this system")
+    out = tmp_path / "full"
+    out.mkdir()
+    (out / "recording.xdf").symlink_to("/dev/full")  # every write: ENOSPC, a real full disk
+    with pytest.raises(UserError, match="No space left on device.*free disk space"):
+        _session(source_id.replace("_", "-"), out)
+    assert _summary(out)["ending"] == "recording-failed"
