@@ -109,6 +109,6 @@ def test_full_disk_is_one_line_and_the_summary_says_recording_failed(
     out = tmp_path / "full"
     out.mkdir()
     (out / "recording.xdf").symlink_to("/dev/full")  # every write: ENOSPC, a real full disk
-    with pytest.raises(UserError, match="No space left on device.*free disk space"):
+    with pytest.raises(UserError, match=r"No space left on device.*free disk space"):
         _session(source_id.replace("_", "-"), out)
     assert _summary(out)["ending"] == "recording-failed"
