@@ -3,11 +3,8 @@ the simulated closed loop)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from app.errors import UserError
 from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
@@ -23,6 +20,7 @@ def calibrate_block(
     (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
     """
     from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
+    from decoder.jsonio import write_json
     from decoder.persistence import save_model
 
     if labels not in ("truth", "scripted"):
@@ -41,16 +39,9 @@ def calibrate_block(
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
     model, report = calibrate_raw(raw, source, error_marker, correct_marker)
     path = save_model(model, out / "model.skops")
-    (out / "model.json").write_text(json.dumps(report, indent=2, default=_jsonable) + "\n")
+    write_json(report, out / "model.json")
     return path, report
 
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
 
 
 def calibrate_raw(
@@ -64,10 +55,3 @@ def calibrate_raw(
     report["calibrated_on"] = source
     return model, report
 
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)

@@ -37,6 +37,7 @@ from app.streams.markers import (
     parse_truth,
 )
 from app.streams.outlet import Outlet
+from decoder.jsonio import to_jsonable
 
 
 @dataclass(frozen=True, slots=True)
@@ -237,7 +238,7 @@ class SessionOutlets:
 
     def publish_event(self, event: dict[str, Any], timestamp: float) -> None:
         if self._agent is not None:
-            text = json.dumps(event, separators=(",", ":"), default=str)
+            text = json.dumps(to_jsonable(event), separators=(",", ":"), default=str)
             self._agent.push_sample([text], timestamp)
 
     def wait_for_consumers(self, timeout: float) -> bool:

@@ -11,7 +11,6 @@ and reports every move whose decision differs.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from app.recording.session_file import load_session_recording
 from app.session.loop import SessionLoop
 from app.session.state import StreamHealth
 from app.streams.markers import MoveMarker
+from decoder.jsonio import write_json
 
 
 class RecordedEEG:
@@ -192,5 +192,5 @@ def replay_session(
     }
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(report, indent=2) + "\n")
+        write_json(report, out)
     return report

@@ -27,6 +27,7 @@ from app.errors import UserError
 from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
 from app.streams.clock import StreamClock
+from decoder.jsonio import to_jsonable
 
 logger = logging.getLogger(__name__)
 
@@ -58,7 +59,7 @@ class EventLog:
         self.lines = 0
 
     def __call__(self, event: dict[str, Any]) -> None:
-        line = json.dumps(event, separators=(",", ":"), default=_jsonable)
+        line = json.dumps(to_jsonable(event), separators=(",", ":"), default=str)
         with self._lock:
             if self._file is not None:
                 self._file.write(line + "\n")
@@ -77,13 +78,6 @@ class EventLog:
                 self._file.close()
                 self._file = None
 
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
 
 
 class SessionRunner:

@@ -10,6 +10,7 @@ import numpy as np
 
 from app.session.core import SessionCore
 from app.session.state import MoveRecord
+from decoder.jsonio import to_jsonable
 
 
 def decoder_scores(
@@ -143,16 +144,9 @@ def headline(summary: dict[str, Any]) -> str:
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
     """Write ``summary`` as indented JSON (atomically: a crash never leaves half a file)."""
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    tmp.write_text(json.dumps(to_jsonable(summary), indent=2, default=str) + "\n")
     tmp.replace(path)
 
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> None:
