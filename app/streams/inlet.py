@@ -112,6 +112,9 @@ class Inlet:
         self._resolved = info
         self._inlet: pylsl.StreamInlet | None = None
         self._resolver: pylsl.ContinuousResolver | None = None
+        self._uid = ""
+        self._lost_uid = ""
+        self._lost_at = -np.inf
 
     # -- opening -----------------------------------------------------------------------
     def open(self, timeout: float | None = None) -> Inlet:
@@ -131,22 +134,37 @@ class Inlet:
         """Look for the stream for up to ``timeout`` s and open it; ``False`` if not (yet).
 
         Never raises for a stream that is absent, vanishing or slow to open; the caller
-        simply tries again (this is what a listener that waits for a sender calls).
+        simply tries again (this is what a listener that waits for a sender calls). A
+        continuous resolver keeps looking between calls, and the outlet just lost is never
+        taken again.
         """
         if self.status == "connected":
             return True
         if self._resolved is not None and self.status == "disconnected":
-            found = [self._resolved]
+            candidates = [self._resolved]
         else:
-            pred = predicate(**self.query)
-            found = pylsl.resolve_bypred(pred, minimum=1, timeout=timeout)
-        for info in found:
+            candidates = self._candidates(predicate(**self.query), timeout)
+        for info in candidates:
             try:
                 self._attach(info, min(self.timeout, open_timeout))
                 return True
             except (pylsl.util.TimeoutError, pylsl.util.LostError):
                 continue  # a stale entry of a vanished outlet
         return False
+
+    def _candidates(self, pred: str, timeout: float) -> list[pylsl.StreamInfo]:
+        """Streams matching ``pred`` (not the one just lost), waiting up to ``timeout`` s."""
+        if self._resolver is None:
+            self._resolver = pylsl.ContinuousResolver(pred=pred, forget_after=2.0)
+        deadline = time.monotonic() + timeout
+        while True:
+            # The resolver remembers a vanished outlet for a while: skip the one just lost
+            # for that long (it may come back after a mere network break).
+            stale = self._lost_uid if time.monotonic() - self._lost_at < 2.5 else ""
+            found = [i for i in self._resolver.results() if i.uid() != stale]
+            if found or time.monotonic() >= deadline:
+                return found
+            time.sleep(0.02)
 
     def _attach(self, info: pylsl.StreamInfo, timeout: float) -> None:
         # recover=False: a loss raises LostError at once instead of a silent reconnection
@@ -177,6 +195,7 @@ class Inlet:
         self.offset = offset
         self.description = new
         self.info_xml = full.as_xml()
+        self._uid = full.uid()
         back = self.status == "lost"
         self.status = "connected"
         self._resolver = None
@@ -234,18 +253,17 @@ class Inlet:
         if old is not None:
             old.close_stream()
         self.status = "lost"
+        self._lost_uid, self._lost_at = self._uid, time.monotonic()
         name = self.description.name if self.description else self.name
         self._emit("lost", f"stream {name!r} lost: waiting for it to come back")
 
     def _look_for_comeback(self) -> None:
         d = self.description
-        if self._resolver is None:
-            if self.follow == "source_id" and d is not None and d.source_id:
-                pred = f"source_id='{d.source_id}'"
-            else:
-                pred = predicate(**self.query)
-            self._resolver = pylsl.ContinuousResolver(pred=pred, forget_after=2.0)
-        for info in self._resolver.results():
+        if self.follow == "source_id" and d is not None and d.source_id:
+            pred = f"source_id='{d.source_id}'"
+        else:
+            pred = predicate(**self.query)
+        for info in self._candidates(pred, 0.0):
             try:
                 self._attach(info, min(self.timeout, 2.0))
                 return
