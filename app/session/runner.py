@@ -23,9 +23,11 @@ from typing import IO, Any
 
 import numpy as np
 
+from app.errors import UserError
 from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
 from app.streams.clock import StreamClock
+from decoder.jsonio import to_jsonable
 
 logger = logging.getLogger(__name__)
 
@@ -40,8 +42,8 @@ def running_sessions() -> list[SessionRunner]:
     return [r for r in list(_RUNNING) if r.running]
 
 
-class RecordingFailed(RuntimeError):
-    """The session's recorder died (disk full, unwritable file...)."""
+class RecordingFailed(UserError):
+    """The session's recorder died (disk full, unwritable file...): one line for the user."""
 
 
 class EventLog:
@@ -57,7 +59,7 @@ class EventLog:
         self.lines = 0
 
     def __call__(self, event: dict[str, Any]) -> None:
-        line = json.dumps(event, separators=(",", ":"), default=_jsonable)
+        line = json.dumps(to_jsonable(event), separators=(",", ":"), default=str)
         with self._lock:
             if self._file is not None:
                 self._file.write(line + "\n")
@@ -87,13 +89,6 @@ class EventLog:
                 self._file.close()
                 self._file = None
 
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
 
 
 class SessionRunner:
@@ -210,7 +205,10 @@ class SessionRunner:
                 worker.check()
             except Exception as exc:
                 if kind == "recording":
-                    raise RecordingFailed(str(exc)) from exc
+                    raise RecordingFailed(
+                        f"{exc} — the recording so far stays readable; free disk space or "
+                        "record elsewhere (--out)"
+                    ) from exc
                 raise
 
     def _end_abnormally(self, ending: str, exc: BaseException) -> None:
