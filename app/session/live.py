@@ -269,10 +269,10 @@ def run_session(
     wall = None
     try:
         if own_eeg:
-            checked = montage_check(config, mode, out, clock)
+            eeg = open_receiver(config, clock)
+            checked = montage_check(config, mode, out, eeg.receiver)
             if checked is not None:
                 core.montage_check = checked.verdict()  # the console shows it
-            eeg = open_receiver(config, clock)
         workers.append(("acquisition", eeg))
         decisions = make_decisions(config, model, eeg, log)
         if subject is not None:
@@ -371,23 +371,19 @@ def run_session(
     return SessionResult(summary, out, recording, core, raw)
 
 
-def montage_check(config: SessionConfig, mode: str, out: Path, clock: StreamClock):
-    """``errp-irl check`` on the session's EEG stream; a failing montage stops a calibration.
+def montage_check(config: SessionConfig, mode: str, out: Path, receiver: Any):
+    """``errp-irl check`` on the session's EEG inlet; a failing montage stops a calibration.
 
+    Judges the first ``check.seconds`` the session's own receiver gets (no second inlet).
     Writes ``OUT/check.json``; an online session only warns (its model already knows its bad
     channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
     """
     if not config.check.seconds:
         return None
-    from app.session.signal_check import check_stream
+    from app.session.signal_check import check_receiver
 
     logger.info("checking the montage on %r for %g s…", config.streams.eeg, config.check.seconds)
-    result = check_stream(
-        config.streams.eeg,
-        config.check.seconds,
-        timeout=config.streams.resolve_timeout,
-        clock=clock,
-    )
+    result = check_receiver(receiver, config.check.seconds)
     (out / "check.json").write_text(json.dumps(result.to_dict(), indent=2, default=str))
     for line in result.table().splitlines():
         logger.info("check: %s", line)

@@ -197,6 +197,33 @@ def judge(
     )
 
 
+def check_receiver(receiver, seconds: float, line_freq: float | None = None) -> SignalCheck:
+    """Judge the next ``seconds`` of a connected :class:`~app.streams.receivers.StreamReceiver`.
+
+    The samples stay in the receiver's buffer (a session goes on with the same inlet).
+    """
+    if not seconds >= 2:
+        raise UserError(f"check seconds must be at least 2 (line noise needs it), got {seconds:g}")
+    rate = receiver.sfreq or 1000.0
+    want = receiver.n_samples + int(seconds * rate)
+    end = time.monotonic() + seconds * 3 + receiver.timeout
+    while receiver.n_samples < want and time.monotonic() < end:
+        receiver.check()
+        time.sleep(0.05)
+    data, times = receiver.get_data(seconds)
+    return judge(
+        receiver.info.name if receiver.info is not None else "?",
+        data,
+        times,
+        list(receiver.ch_names),
+        list(receiver.units),
+        list(receiver.ch_types) or ["EEG"] * receiver.n_channels,
+        receiver.sfreq,
+        receiver.n_missing,
+        line_freq,
+    )
+
+
 def check_stream(
     name: str,
     seconds: float = 10.0,
@@ -205,7 +232,7 @@ def check_stream(
     line_freq: float | None = None,
     clock=None,
 ) -> SignalCheck:
-    """Record ``seconds`` of the EEG stream ``name`` and judge it (see the module)."""
+    """Record ``seconds`` of the EEG stream ``name`` and judge it (``errp-irl check``)."""
     from app.streams.receivers import StreamReceiver
 
     if not seconds >= 2:
@@ -215,23 +242,6 @@ def check_stream(
     )
     receiver.connect()
     try:
-        rate = receiver.sfreq or 1000.0
-        end = time.monotonic() + seconds * 3 + timeout
-        while receiver.n_samples < seconds * rate and time.monotonic() < end:
-            receiver.check()
-            time.sleep(0.05)
-        data, times = receiver.get_data()
-        types = list(receiver.ch_types) or ["EEG"] * receiver.n_channels
-        return judge(
-            name,
-            data,
-            times,
-            list(receiver.ch_names),
-            list(receiver.units),
-            types,
-            receiver.sfreq,
-            receiver.n_missing,
-            line_freq,
-        )
+        return check_receiver(receiver, seconds, line_freq)
     finally:
         receiver.disconnect()
