@@ -40,7 +40,8 @@ class ErrPFeature(Protocol):
         ...
 
 
-def _check_p(p_error: float) -> float:
+def check_probability(p_error: float) -> float:
+    """``p_error`` as a float in [0, 1]; NaN or out of range is a one-line input error."""
     p = float(p_error)
     if not 0.0 <= p <= 1.0:  # also rejects NaN
         raise AgentInputError(f"P(error) {p_error} is not in [0, 1] (use None for undecodable)")
@@ -58,13 +59,13 @@ class NaiveErrPFeature:
     """
 
     def __init__(self, n_states: int, n_actions: int, unseen: float = 0.0) -> None:
-        self._table = np.full((n_states, n_actions), _check_p(unseen))
+        self._table = np.full((n_states, n_actions), check_probability(unseen))
 
     def observe(self, state: int, action: int, p_error: float | None) -> float:
         """Store and return the observation; ``None`` keeps the previous value."""
         if p_error is None:
             return float(self._table[state, action])
-        p = _check_p(p_error)
+        p = check_probability(p_error)
         self._table[state, action] = p
         return p
 
@@ -95,13 +96,13 @@ class ErrPMemory:
     """
 
     def __init__(self, n_states: int, n_actions: int, prior: float = 0.5) -> None:
-        self.prior = _check_p(prior)
+        self.prior = check_probability(prior)
         self.counts = np.zeros((n_states, n_actions), dtype=np.int64)
         self.sums = np.zeros((n_states, n_actions))
 
     def update(self, state: int, action: int, p_error: float) -> None:
         """Add one decoded probability for (state, action)."""
-        self.sums[state, action] += _check_p(p_error)
+        self.sums[state, action] += check_probability(p_error)
         self.counts[state, action] += 1
 
     def estimate(self) -> np.ndarray:
@@ -141,7 +142,7 @@ class MajorityErrPFeature(ErrPMemory):
         self, n_states: int, n_actions: int, prior: float = 0.5, threshold: float = 0.5
     ) -> None:
         super().__init__(n_states, n_actions, prior=prior)
-        self.threshold = _check_p(threshold)
+        self.threshold = check_probability(threshold)
 
     def estimate(self) -> np.ndarray:
         """Vote per pair: 1 above the threshold, 0 below, the prior when undecided."""

@@ -54,6 +54,9 @@ class ExperimentConfig:
     max_rollout_moves : int
     trajectories_path : str, optional
         TOML file with the demonstrations (packaged file when ``None``).
+    qlearning_patience : int
+        The Q-learning inner solver stops once its greedy rollout has been unchanged for
+        this many episodes (``--qlearning-patience``; it decides the no-ErrP row).
     """
 
     task: str = "irl"
@@ -69,6 +72,7 @@ class ExperimentConfig:
     max_iterations: int = 1000
     max_rollout_moves: int = 50
     trajectories_path: str | None = None
+    qlearning_patience: int = 20
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -81,6 +85,10 @@ class ExperimentConfig:
             raise AgentInputError(
                 f"ErrP feature {self.errp_feature!r} is unknown: use one of "
                 f"{', '.join(ERRP_FEATURES)}"
+            )
+        if self.qlearning_patience < 1:
+            raise AgentInputError(
+                f"--qlearning-patience {self.qlearning_patience} must be at least 1"
             )
         if self.runs < 1:
             raise AgentInputError(f"--runs {self.runs} must be at least 1")
@@ -162,7 +170,11 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
         )
         record = drive(loop, source)
     else:
-        solver = QLearningSolver() if config.solver == "qlearning" else ValueIterationSolver()
+        solver = (
+            QLearningSolver(patience=config.qlearning_patience)
+            if config.solver == "qlearning"
+            else ValueIterationSolver()
+        )
         record = run_irl(
             world, [demo], source, rng=rng, solver=solver, errp_feature=feature, **loop_kwargs
         )
@@ -212,6 +224,7 @@ class ConditionSummary:
     timesteps_std: float | None
     reproduces_demo: int
     top_weights: list
+    top_weights_l1: list = field(default_factory=list)
     sensitivity: float | None = None
     specificity: float | None = None
     watched_moves_mean: float | None = None
@@ -221,6 +234,12 @@ class ConditionSummary:
     extra: dict = field(default_factory=dict)
 
 
+def _top(mean_w: np.ndarray, names: Sequence[str], k: int = 5) -> list:
+    """The ``k`` features of largest |mean weight| as ``[name, weight]`` pairs."""
+    order = np.argsort(-np.abs(mean_w), kind="stable")[:k]
+    return [[names[i], round(float(mean_w[i]), 4)] for i in order]
+
+
 def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> ConditionSummary:
     """Summary of one condition's runs."""
     conv = [r for r in records if r["converged"]]
@@ -228,13 +247,16 @@ def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> Co
     ts_m, ts_s = _mean_std([r["timesteps"] for r in conv])
     wm_m, wm_s = _mean_std([r["watched_moves"] for r in conv])
     top: list = []
+    top_l1: list = []
     pool = conv or list(records)
     if pool and pool[0]["weights"]:
-        # The report ranks features by the mean weight over its 40 runs.
-        mean_w = np.mean([r["weights"] for r in pool], axis=0)
+        # The report ranks features by the mean weight over its 40 runs; its constraint is
+        # ‖w‖₁ ≤ 1, so the same ranking is also given with every run's w scaled to ‖w‖₁ = 1.
+        w = np.asarray([r["weights"] for r in pool], dtype=float)
         names = pool[0]["feature_names"]
-        order = np.argsort(-np.abs(mean_w), kind="stable")[:5]
-        top = [[names[i], round(float(mean_w[i]), 4)] for i in order]
+        top = _top(np.mean(w, axis=0), names)
+        l1 = np.abs(w).sum(axis=1, keepdims=True)
+        top_l1 = _top(np.mean(w / np.where(l1 > 0, l1, 1.0), axis=0), names)
     if cond is None:
         errp: str | float = "none"
     elif cond.is_symmetric:
@@ -252,6 +274,7 @@ def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> Co
         timesteps_std=ts_s,
         reproduces_demo=sum(bool(r["reproduces_demo"]) for r in records),
         top_weights=top,
+        top_weights_l1=top_l1,
         sensitivity=None if cond is None else cond.sensitivity,
         specificity=None if cond is None else cond.specificity,
         watched_moves_mean=wm_m,

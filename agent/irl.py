@@ -135,6 +135,14 @@ class IterationResult:
         Moves executed in this iteration's rollout.
     env_steps : int
         Environment steps of this iteration (solver + rollout).
+    watched : int
+        Moves of this iteration shown to the person (all of ``moves`` here; the online
+        learner shows only what it still needs to learn, see :mod:`agent.online`).
+    kind : str
+        Why the watched moves were chosen: ``policy`` (the greedy rollout), ``expert``,
+        ``retest`` or ``free`` (nothing shown), see :mod:`agent.online`.
+    start_state : int or None
+        Cell the display places the agent on before the first watched move (not a move).
     """
 
     iteration: int
@@ -144,6 +152,9 @@ class IterationResult:
     reproduces_demo: bool
     moves: int
     env_steps: int
+    watched: int = 0
+    kind: str = "policy"
+    start_state: int | None = None
 
 
 class IRLLoop:
@@ -337,6 +348,8 @@ class IRLLoop:
             reproduces_demo=tuple(moves) in self._demo_paths,
             moves=len(moves),
             env_steps=steps,
+            watched=self._observed,
+            start_state=moves[0][0] if moves else None,
         )
         self.results.append(result)
         if not self.done:

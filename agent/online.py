@@ -1,86 +1,145 @@
-"""Step-wise online IRL that a person can watch (no threads, no simulated ErrPs).
+"""Online IRL a person can sit through: evidence memory, active re-tests, stop rules.
 
-Each IRL iteration executes the current greedy policy once, as a rollout from the start
-state; every executed move is shown to the person and gets a decoded P(error) (or ``None``
-when it could not be decoded). The inner solver is value iteration on the known transition
-table, planning on an :class:`ErrPMemory` of the decoded probabilities per (state, action):
-pairs never watched get the memory's prior. No ErrP is ever invented for a simulated step,
-so the number of watched moves is the whole cost to the person.
+Each iteration the learner plans the greedy policy for its current weights (value iteration
+on the known grid, with the evidence memory's ErrP feature table), and decides what the
+person has to *watch* to learn something:
+
+1. the first iteration shows the expert path (the demonstration, see :mod:`agent.expert`):
+   its ErrPs are measured, not assumed;
+2. otherwise the greedy path's **doubtful** pairs — posterior between ``accept`` and
+   ``reject`` of the :class:`~agent.evidence.EvidenceMemory` (never-decoded pairs are at the
+   prior, so doubtful) — and expert pairs not yet confidently correct;
+3. if the greedy path holds none, the expert path's pairs not yet confidently correct
+   (a **re-test**: what the current weights would not show, but the stop rule needs);
+4. if nothing is left to learn, nothing is shown: the iteration is evaluated on what the
+   memory already knows (a *free* iteration; it costs the person nothing).
+
+Pairs already confidently correct are never re-shown. **Rollout start rule**: the watched
+moves are one contiguous piece of the path, from the first pair to show to the last one
+(a run of at most ``gap`` known pairs in between is shown too rather than cut); the display
+places the agent on the piece's first cell (``start_state``) — a placement, not a move, not
+decoded — and the piece ends where it ends. The rest of the path is evaluated from memory.
+
+μ(π) of the iteration is the whole greedy path's discounted features, its ErrP entries the
+memory's feature values after the watched moves were decoded; the projection (or
+max-margin) step follows. The expert's μ_E has ErrP 0: the person intends an error-free path.
+
+Stop rules (``stop_reason``):
+
+* ``converged`` — t ≤ ε **and** the greedy path is the expert path **and** every pair of it
+  has posterior P(error) < ``accept``;
+* ``stalled`` — greedy path and t unchanged for ``stall_iterations`` iterations: first a
+  re-test of that path's pairs off the expert path (and of the expert's undecided pairs),
+  up to ``max_retests`` times; unchanged after that, the run stops;
+* ``budget`` — ``watched_budget`` watched moves (a session can derive it from minutes);
+* ``iterations`` — ``max_iterations`` evaluated policies (free ones included).
 
 Typical use by a closed-loop session::
 
-    irl = OnlineIRL(world, [demo], rng=np.random.default_rng(seed))
+    irl = OnlineIRL(world, [demo], belief=belief, rng=np.random.default_rng(seed))
     while not irl.done:
-        for state, action in irl.plan_rollout():
+        moves = irl.plan_rollout()          # place the agent on irl.start_state first
+        for state, action in moves:
             ...show the move, send its marker, wait for its decoded P(error)...
             irl.observe(state, action, p_error)      # p_error may be None
         result = irl.end_iteration()                  # IterationResult for the GUI
+    irl.stop_reason, irl.pair_report()
 
 :func:`run_online` does the same with any :class:`~agent.errp_source.ErrPSource`.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from agent.decoder_belief import DecoderBelief
 from agent.demonstrations import Demonstration
-from agent.errp_feature import ErrPFeature, ErrPMemory, MajorityErrPFeature
+from agent.errors import AgentInputError
 from agent.errp_source import ErrPSource
-from agent.gridworld import GridWorld
-from agent.irl import IRLLoop, IterationResult, drive
+from agent.evidence import EvidenceMemory, logit
+from agent.expert import most_plausible_path, pair_costs
+from agent.gridworld import ACTIONS, FINAL, GridWorld
+from agent.irl import IRLLoop, IterationResult, drive, normalized
 from agent.value_iteration import ValueIterationSolver
 
 __all__ = [
-    "ErrPMemory",
+    "STOP_REASONS",
+    "EvidenceMemory",
     "IterationResult",
-    "MajorityErrPFeature",
     "OnlineIRL",
     "OnlineRunResult",
+    "rollout_cap",
     "run_online",
 ]
 
+STOP_REASONS = ("converged", "stalled", "budget", "iterations")
+
+#: Belief used when none is given: a typical single-trial ErrP decoder (70–90 % in the
+#: literature); a session takes it from the model file's operating point instead.
+DEFAULT_BELIEF = DecoderBelief(sensitivity=0.8, specificity=0.8)
+
+#: Moves a planned rollout may take beyond the longest demonstration.
+ROLLOUT_SLACK = 5
+
+
+def rollout_cap(demonstrations: Demonstration | Sequence[Demonstration]) -> int:
+    """Moves per planned rollout at most: the longest demonstration's pairs + 5.
+
+    The one rule for the simulator and the session: every shown move costs the person
+    about 1.5 s, and a policy that wanders far beyond the demonstration's length teaches
+    little more than its first steps.
+    """
+    demos = [demonstrations] if isinstance(demonstrations, Demonstration) else demonstrations
+    return max(len(d.pairs) for d in demos) + ROLLOUT_SLACK
+
 
 class OnlineIRL(IRLLoop):
-    """Online apprenticeship learning on a memory of decoded ErrPs.
+    """Online apprenticeship learning that chooses what the person watches.
 
     Parameters
     ----------
     world : GridWorld
     demonstrations : Demonstration or sequence of Demonstration
-    gamma : float
-    epsilon : float
-        Converged when t = ‖μ_E − μ̄‖₂ ≤ ε.
-    max_iterations : int
-        Rollouts (IRL iterations) at most.
-    max_rollout_moves : int
-        Moves per rollout at most (a policy that does not take ``final`` is cut there).
-    memory : ErrPFeature, optional
-        Where decoded P(error)s go. By default a :class:`MajorityErrPFeature` (an
-        :class:`ErrPMemory` whose feature value is the majority vote of a pair's decodings,
-        prior ``prior`` when unseen): with a plain running mean, a decoder's false-alarm
-        rate stays in μ(π)'s ErrP entry and t never reaches ε (measured: no run converges
-        at 90 % accuracy). Pass ``ErrPMemory(...)`` for the plain mean, or any
-        :class:`~agent.errp_feature.ErrPFeature` (e.g. a noise-robust one).
+    belief : DecoderBelief, optional
+        What the agent believes about its decoder (default :data:`DEFAULT_BELIEF`); ignored
+        when ``memory`` is given.
+    memory : EvidenceMemory, optional
+        Where decodings go (default: a new one with ``belief`` and ``prior``).
     prior : float
-        Prior of the default memory for pairs never decoded.
+        P(error) of a never-decoded pair.
+    demo_prior, other_prior : float
+        P(error) the expert-path search assumes, before evidence, for a demonstrated pair
+        and for any other pair (:mod:`agent.expert`).
+    gamma, epsilon : float
+    max_iterations : int
+        Evaluated policies at most (free iterations included).
+    max_rollout_moves : int, optional
+        Moves of a planned path at most; default :func:`rollout_cap`.
+    watched_budget : int
+        Watched moves at most.
+    stall_iterations : int
+        K of the stall detector.
+    max_retests : int
+        Re-test rounds a stall may trigger before the run stops as ``stalled``.
+    gap : int
+        Known pairs allowed inside one watched piece (see the rollout start rule).
     algorithm : {"projection", "max-margin"}
     rng : numpy.random.Generator
-        Initial policy and tie-breaking.
 
     Attributes
     ----------
-    converged : bool
-    iteration : int
-        Completed iterations.
-    t_history : list of float
-    weights : ndarray
-        Unit-norm weights of the policy being executed.
-    feature_names : tuple of str
-    memory : ErrPFeature
-    watched_moves, undecoded_moves : int
+    stop_reason : str or None
+        One of :data:`STOP_REASONS` once done.
+    expert : list of (int, int)
+        The expert path aimed for.
+    start_state : int or None
+        Where the display places the agent before the current watched moves.
+    path : list of (int, int)
+        The current greedy path (planned rollout from the start).
     """
 
     def __init__(
@@ -88,34 +147,334 @@ class OnlineIRL(IRLLoop):
         world: GridWorld,
         demonstrations: Demonstration | Sequence[Demonstration],
         *,
+        belief: DecoderBelief | None = None,
+        memory: EvidenceMemory | None = None,
+        prior: float = 0.5,
+        demo_prior: float = 0.1,
+        other_prior: float = 0.99,
         gamma: float = 0.9,
         epsilon: float = 0.05,
-        max_iterations: int = 200,
-        max_rollout_moves: int = 30,
-        memory: ErrPFeature | None = None,
-        prior: float = 0.5,
+        max_iterations: int = 1000,
+        max_rollout_moves: int | None = None,
+        watched_budget: int = 1500,
+        stall_iterations: int = 10,
+        max_retests: int = 3,
+        gap: int = 0,
         algorithm: str = "projection",
         rng: np.random.Generator,
     ) -> None:
-        self.memory = (
-            memory
-            if memory is not None
-            else MajorityErrPFeature(world.n_states, world.n_actions, prior=prior)
+        demos = (
+            (demonstrations,)
+            if isinstance(demonstrations, Demonstration)
+            else tuple(demonstrations)
         )
+        if not demos:
+            raise AgentInputError("the online learner needs at least one demonstration")
+        if memory is None:
+            memory = EvidenceMemory(
+                world.n_states, world.n_actions, belief or DEFAULT_BELIEF, prior=prior
+            )
+        if not isinstance(memory, EvidenceMemory):
+            raise AgentInputError("OnlineIRL needs an EvidenceMemory (posteriors per pair)")
+        if watched_budget < 1 or stall_iterations < 1 or max_retests < 0 or gap < 0:
+            raise AgentInputError(
+                "watched_budget and stall_iterations must be at least 1, max_retests and "
+                "gap non-negative"
+            )
+        if not 0.0 < demo_prior < other_prior < 1.0:
+            raise AgentInputError(
+                f"expert-path priors must satisfy 0 < demo_prior ({demo_prior}) < "
+                f"other_prior ({other_prior}) < 1"
+            )
+        self.memory = memory
+        self.demo_prior = float(demo_prior)
+        self.other_prior = float(other_prior)
+        self._accept_log_odds = logit(memory.accept)
+        self._override_shift = max(0.0, logit(other_prior) - logit(memory.prior))
+        self.watched_budget = int(watched_budget)
+        self.stall_iterations = int(stall_iterations)
+        self.max_retests = int(max_retests)
+        self.gap = int(gap)
+        self.stop_reason: str | None = None
+        self.expert_changes = 0
+        self.retests = 0
+        self.start_state: int | None = None
+        self._demo_pairs = frozenset(p for d in demos for p in d.pairs)
+        self._segment: list[tuple[int, int]] | None = None
+        self._segment_kind = "free"
+        self._show_expert_first = True
+        self._retest_pending = False
+        self._stall = 0
+        self._retest_rounds = 0
+        self._last_key: tuple | None = None
         super().__init__(
             world,
-            demonstrations,
+            demos,
             rng=rng,
             use_errp=True,
-            errp_feature=self.memory,
+            errp_feature=memory,
             solver=ValueIterationSolver(),
-            query=None,
             algorithm=algorithm,
             gamma=gamma,
             epsilon=epsilon,
             max_iterations=max_iterations,
-            max_rollout_moves=max_rollout_moves,
+            max_rollout_moves=max_rollout_moves or rollout_cap(demos),
         )
+        self.expert: list[tuple[int, int]] = []
+        self._expert_set: frozenset = frozenset()
+        self._update_expert()
+        self.expert_changes = 0
+        self.path = self._path_and_loop()[0]
+
+    # --- state ----------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        """Whether a stop rule has fired (see :data:`STOP_REASONS`)."""
+        return self.stop_reason is not None
+
+    @property
+    def belief(self) -> DecoderBelief:
+        """The decoder belief in use (lowered when repeated decodings disagree too often)."""
+        return self.memory.effective_belief
+
+    def _stop(self, reason: str) -> None:
+        self.stop_reason = reason
+
+    def _update_expert(self) -> None:
+        mem = self.memory
+        costs = pair_costs(
+            mem.log_odds(), mem.prior, self._demo_pairs, self.demo_prior, self.other_prior
+        )
+        expert = most_plausible_path(self.world, costs)
+        if expert != self.expert:
+            self.expert = expert
+            self._expert_set = frozenset(expert)
+            self.expert_changes += 1
+            # The person intends an error-free path: μ_E's ErrP entry is 0.
+            self.updater.mu_expert = self.fmap.expectations(
+                expert, np.zeros(len(expert)), self.gamma
+            )
+            self.mu_expert = self.updater.mu_expert
+
+    # --- what to show ---------------------------------------------------------------------
+    def _accepted(self, state: int, action: int) -> bool:
+        """Confidently correct for the stop rule.
+
+        A demonstrated pair needs posterior < ``accept`` (memory prior); a pair the expert
+        path takes *against* the demonstration needs it under ``other_prior`` too: the
+        agent overrides what the person showed only on strong evidence.
+        """
+        mem = self.memory
+        lo = mem.log_odds_of(state, action)
+        if (state, action) not in self._demo_pairs:
+            lo += self._override_shift
+        return lo < self._accept_log_odds
+
+    def _needs_showing(self, state: int, action: int) -> bool:
+        if (state, action) in self._expert_set:
+            return not self._accepted(state, action)
+        return self.memory.is_doubtful(state, action)
+
+    def _piece(self, path: list[tuple[int, int]], marks: list[int]) -> list[tuple[int, int]]:
+        """The contiguous piece of ``path`` from its first marked index (gap rule)."""
+        if not marks:
+            return []
+        end = marks[0]
+        for i in marks[1:]:
+            if i - end > self.gap + 1:
+                break
+            end = i
+        piece = path[marks[0] : end + 1]
+        # A greedy policy that loops repeats its pairs until the cap: one showing each.
+        seen: set[tuple[int, int]] = set()
+        for k, pair in enumerate(piece):
+            if pair in seen:
+                return piece[:k]
+            seen.add(pair)
+        return piece
+
+    def _choose(self) -> tuple[list[tuple[int, int]], str]:
+        mem = self.memory
+        expert_marks = [i for i, (s, a) in enumerate(self.expert) if not self._accepted(s, a)]
+        if self._show_expert_first:
+            self._show_expert_first = False
+            if expert_marks:
+                return self._piece(self.expert, expert_marks), "expert"
+        if self._retest_pending:
+            self._retest_pending = False
+            off = [i for i, p in enumerate(self.path) if p not in self._expert_set]
+            if off:
+                return self._piece(self.path, off), "retest"
+            if expert_marks:
+                return self._piece(self.expert, expert_marks), "retest"
+        marks = [i for i, (s, a) in enumerate(self.path) if self._needs_showing(s, a)]
+        if marks:
+            return self._piece(self.path, marks), "policy"
+        if expert_marks:
+            return self._piece(self.expert, expert_marks), "expert"
+        return [], "free"
+
+    # --- the step-wise API ----------------------------------------------------------------
+    def plan_rollout(self) -> list[tuple[int, int]]:
+        """The moves the person watches this iteration (``[]`` once done).
+
+        Iterations with nothing to show are evaluated on the spot (free); the agent is
+        placed on :attr:`start_state` before the first returned move. Calling it again in
+        the same iteration returns the same moves.
+        """
+        if self._segment is not None:
+            return list(self._segment)
+        while not self.done:
+            remaining = self.watched_budget - self.watched_moves
+            if remaining <= 0:
+                self._stop("budget")
+                break
+            piece, kind = self._choose()
+            if piece:
+                self._segment = piece[: min(remaining, self.max_rollout_moves)]
+                self._segment_kind = kind
+                self._watched_before = self.watched_moves
+                self.start_state = self._segment[0][0]
+                return list(self._segment)
+            self._segment_kind = "free"
+            self._watched_before = self.watched_moves
+            self.start_state = None
+            self._evaluate()
+        return []
+
+    def observe(self, state: int, action: int, p_error: float | None) -> None:
+        """Record the decoded P(error) of a watched move (``None`` or NaN: undecodable)."""
+        if p_error is not None and math.isnan(p_error):
+            p_error = None  # the ErrP stream marks undecodable moves with NaN
+        self.watched_moves += 1
+        self.env_steps += 1
+        if p_error is None:
+            self.undecoded_moves += 1
+        self.memory.observe(state, action, p_error)
+
+    def end_iteration(self) -> IterationResult:
+        """Close the watched moves: update the evidence, the IRL step, the stop rules."""
+        if self._segment is None:
+            self.plan_rollout()
+        if self._segment is None:  # finished while evaluating free iterations
+            if not self.results:
+                raise RuntimeError("the online learner stopped before its first iteration")
+            return self.results[-1]
+        return self._evaluate()
+
+    def _evaluate(self) -> IterationResult:
+        mem = self.memory
+        mem.refresh_belief()
+        self._update_expert()
+        moves = self.path
+        t, w_next = self.updater.add(self._policy_expectations())
+        self.iteration += 1
+        self.t_history.append(t)
+        on_expert = moves == self.expert
+        self.converged = (
+            t <= self.epsilon and on_expert and all(self._accepted(s, a) for s, a in moves)
+        )
+        watched = self.watched_moves - self._watched_before
+        result = IterationResult(
+            iteration=self.iteration,
+            t=t,
+            weights=self.weights.copy(),
+            converged=self.converged,
+            reproduces_demo=tuple(moves) in self._demo_paths,
+            moves=len(moves),
+            env_steps=watched,
+            watched=watched,
+            kind=self._segment_kind,
+            start_state=self.start_state,
+        )
+        self.results.append(result)
+        self._segment = None
+        if self.converged:
+            self._stop("converged")
+        elif self.iteration >= self.max_iterations:
+            self._stop("iterations")
+        else:
+            self._check_stall(moves, t)
+        if not self.done:
+            self.weights = normalized(w_next)
+            self._plan()
+            self.path = self._path_and_loop()[0]
+        return result
+
+    def _policy_expectations(self) -> np.ndarray:
+        """μ(π) of the greedy policy, exactly: its path from the start, and if the policy
+        loops instead of taking ``final``, the loop repeated forever (a geometric series).
+
+        A cut-off rollout would disagree with the values value iteration planned on, and
+        the projection could then stall on a looping policy it keeps preferring.
+        """
+        mem = self.memory
+        path, loop_start = self._path_and_loop()
+        values = np.array([mem.value(s, a) for s, a in path])
+        g = self.gamma
+        mu = self.fmap.expectations(path[:loop_start], values[:loop_start], g)
+        if loop_start < len(path):
+            cycle = self.fmap.expectations(path[loop_start:], values[loop_start:], g)
+            mu = mu + g**loop_start / (1.0 - g ** (len(path) - loop_start)) * cycle
+        return mu
+
+    def _path_and_loop(self) -> tuple[list[tuple[int, int]], int]:
+        """The greedy path up to ``final`` or its first repeated cell, and where its loop
+        starts (``len(path)`` when it ends with ``final``)."""
+        first: dict[int, int] = {}
+        path: list[tuple[int, int]] = []
+        s = self.world.start_state
+        while s not in first:
+            first[s] = len(path)
+            a = int(self.policy[s])
+            path.append((s, a))
+            if a == FINAL:
+                return path, len(path)
+            s = int(self.world.next_state[s, a])
+        return path, first[s]
+
+    def _check_stall(self, moves: list[tuple[int, int]], t: float) -> None:
+        key = tuple(moves)
+        same = (
+            self._last_key is not None
+            and key == self._last_key[0]
+            and abs(t - self._last_key[1]) <= 1e-9 * max(1.0, t)
+        )
+        self._last_key = (key, t)
+        if not same:
+            self._stall = 0
+            self._retest_rounds = 0
+            return
+        self._stall += 1
+        if self._stall < self.stall_iterations:
+            return
+        self._stall = 0
+        if self._retest_rounds < self.max_retests:
+            self._retest_rounds += 1
+            self.retests += 1
+            self._retest_pending = True
+        else:
+            self._stop("stalled")
+
+    # --- reports --------------------------------------------------------------------------
+    def pair_report(self) -> list[dict]:
+        """Every decoded pair: cell, action, decodings, alarms, posterior P(error)."""
+        mem = self.memory
+        out = []
+        for s, a in zip(*np.nonzero(mem.counts), strict=True):
+            x, y = self.world.coords(int(s))
+            out.append(
+                {
+                    "x": x,
+                    "y": y,
+                    "action": ACTIONS[int(a)],
+                    "decodings": int(mem.counts[s, a]),
+                    "alarms": int(mem.alarms[s, a]),
+                    "posterior": round(mem.posterior_of(int(s), int(a)), 6),
+                    "on_expert_path": (int(s), int(a)) in self._expert_set,
+                }
+            )
+        return out
 
 
 @dataclass
@@ -125,46 +484,60 @@ class OnlineRunResult:
     Attributes
     ----------
     converged : bool
+        The stop rule ``converged`` fired.
+    stop_reason : str
     iterations : int
     watched_moves : int
-        Moves executed and decoded (the person's cost).
+        Moves shown and decoded (the person's cost).
     undecoded_moves : int
-        Moves whose P(error) was ``None``.
     t_history : list of float
     weights : ndarray
-        Unit-norm weights of the last executed policy.
+        Unit-norm weights of the last planned policy.
     reproduces_demo : bool
-        Whether the last rollout was exactly a demonstrated trajectory.
+        Whether the last greedy path is exactly a demonstrated trajectory.
+    final_path : list of (int, int)
+        The last greedy path.
+    expert : list of (int, int)
+        The expert path the learner aimed for at the end.
+    belief : DecoderBelief
+        The belief in use at the end.
     iteration_results : list of IterationResult
     """
 
     converged: bool
+    stop_reason: str
     iterations: int
     watched_moves: int
     undecoded_moves: int
     t_history: list[float]
     weights: np.ndarray
     reproduces_demo: bool
-    iteration_results: list[IterationResult]
+    final_path: list[tuple[int, int]]
+    expert: list[tuple[int, int]]
+    belief: DecoderBelief
+    iteration_results: list[IterationResult] = field(default_factory=list)
 
 
 def run_online(
     irl: OnlineIRL, source: ErrPSource, world: GridWorld | None = None
 ) -> OnlineRunResult:
-    """Drive ``irl`` to the end, decoding every executed move with ``source``.
-
-    ``world`` defaults to ``irl.world`` (accepted for symmetry with the session code).
-    """
+    """Drive ``irl`` to a stop rule, decoding every watched move with ``source``."""
     if world is not None and world != irl.world:
         raise ValueError("world differs from the world the OnlineIRL was built on")
     record = drive(irl, source)
+    last = irl.results[-1]
     return OnlineRunResult(
-        converged=record.converged,
+        converged=irl.converged,
+        stop_reason=str(irl.stop_reason),
         iterations=record.iterations,
         watched_moves=record.watched_moves,
         undecoded_moves=record.undecoded_moves,
         t_history=record.t_history,
-        weights=record.weights,
-        reproduces_demo=record.reproduces_demo,
+        weights=last.weights,
+        reproduces_demo=last.reproduces_demo,
+        final_path=list(irl.path),  # not re-planned after a stop: the last evaluated one
+        expert=list(irl.expert),
+        belief=irl.belief,
         iteration_results=list(irl.results),
     )
+

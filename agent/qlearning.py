@@ -20,6 +20,21 @@ from agent.gridworld import FINAL
 from agent.planning import PlanningProblem, SolverResult, greedy
 
 
+def epsilon_greedy(row: list[float], u_explore: float, u_pick: float, epsilon: float) -> int:
+    """One ε-greedy choice from a row of Q-values, given two uniform draws in [0, 1).
+
+    Explores (a uniformly random action) when ``u_explore < epsilon``; otherwise takes the
+    greedy action, ties broken uniformly with ``u_pick``. The draws are passed in so the
+    callers can take them from the Generator in blocks (per-step draws dominate the loop).
+    """
+    n = len(row)
+    if u_explore < epsilon:
+        return int(u_pick * n)
+    m = max(row)
+    best = [b for b in range(n) if row[b] == m]
+    return best[0] if len(best) == 1 else best[int(u_pick * len(best))]
+
+
 @dataclass
 class QLearningSolver:
     """ε-greedy tabular Q-learning.
@@ -64,7 +79,6 @@ class QLearningSolver:
         steps = 0
         prev: list[int] | None = None
         stable = 0
-        acts = range(n_actions)
         for _ in range(self.max_episodes):
             s = start
             for _ in range(self.max_episode_steps):
@@ -72,12 +86,7 @@ class QLearningSolver:
                     u = rng.random(block).tolist()
                     k = 0
                 row = q[s]
-                if u[k] < eps:
-                    a = int(u[k + 1] * n_actions)
-                else:
-                    m = max(row)
-                    best = [b for b in acts if row[b] == m]
-                    a = best[0] if len(best) == 1 else best[int(u[k + 1] * len(best))]
+                a = epsilon_greedy(row, u[k], u[k + 1], eps)
                 k += 2
                 r = base[s][a]
                 if use_errp:

@@ -15,6 +15,7 @@ import numpy as np
 
 from agent.errp_source import ErrPSource, Move
 from agent.gridworld import FINAL, GridWorld
+from agent.qlearning import epsilon_greedy
 
 
 @dataclass
@@ -91,12 +92,7 @@ def run_rl(
                 u = rng.random(block).tolist()
                 k = 0
             row = q[s]
-            if u[k] < epsilon:
-                a = int(u[k + 1] * n_actions)
-            else:
-                m = max(row)
-                best = [b for b in range(n_actions) if row[b] == m]
-                a = best[int(u[k + 1] * len(best))]
+            a = epsilon_greedy(row, u[k], u[k + 1], epsilon)
             k += 2
             s2 = nxt[s][a]
             r = step_reward
