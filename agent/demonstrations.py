@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from agent.errors import AgentInputError
 from agent.gridworld import DELTAS, FINAL, GridWorld
 
@@ -26,8 +28,8 @@ class Demonstration:
 
     Attributes
     ----------
-    id : int
-        Trajectory number (``--trajectory N``).
+    id : int or str
+        Trajectory id (``--trajectory N``): a number, or a short name such as ``3x``.
     name : str
         Human-readable description.
     cells : tuple of (int, int)
@@ -36,7 +38,7 @@ class Demonstration:
         The demonstrated (state, action) pairs, ending with ``(goal, final)``.
     """
 
-    id: int
+    id: int | str
     name: str
     cells: tuple[tuple[int, int], ...]
     pairs: tuple[tuple[int, int], ...]
@@ -48,7 +50,7 @@ class Demonstration:
 
 
 def demonstration_from_cells(
-    cells: Sequence[Sequence[int]], world: GridWorld, *, id: int = 0, name: str = ""
+    cells: Sequence[Sequence[int]], world: GridWorld, *, id: int | str = 0, name: str = ""
 ) -> Demonstration:
     """Validate a list of cells and turn it into a :class:`Demonstration`.
 
@@ -136,8 +138,15 @@ def load_demonstrations(
     demos: dict[int, Demonstration] = {}
     for k, entry in enumerate(entries):
         tid = entry.get("id") if isinstance(entry, dict) else None
-        if not isinstance(tid, int) or isinstance(tid, bool):
-            raise AgentInputError(f"{file}: trajectory table {k} needs an integer id")
+        if isinstance(tid, str) and tid.strip().isdigit():
+            tid = int(tid)
+        valid = (isinstance(tid, int) and not isinstance(tid, bool)) or (
+            isinstance(tid, str) and tid.strip() != ""
+        )
+        if not valid:
+            raise AgentInputError(
+                f"{file}: trajectory table {k} needs an id (a number or a short name)"
+            )
         if tid in demos:
             raise AgentInputError(f"{file}: trajectory id {tid} appears twice")
         cells = entry.get("cells")
@@ -148,11 +157,77 @@ def load_demonstrations(
 
 
 def load_trajectory(
-    trajectory: int, world: GridWorld | None = None, path: str | Path | None = None
+    trajectory: int | str, world: GridWorld | None = None, path: str | Path | None = None
 ) -> Demonstration:
-    """Load one trajectory by id; unknown ids fail with the list of known ones."""
+    """Load one trajectory by id (``3`` and ``"3"`` are the same); unknown ids fail with
+    the list of known ones."""
+    if isinstance(trajectory, str) and trajectory.strip().isdigit():
+        trajectory = int(trajectory)
     demos = load_demonstrations(world, path)
     if trajectory not in demos:
-        known = ", ".join(str(k) for k in sorted(demos))
+        known = ", ".join(str(k) for k in sorted(demos, key=str))
         raise AgentInputError(f"trajectory {trajectory} is not defined: choose one of {known}")
     return demos[trajectory]
+
+
+def corrupt_demonstration(
+    intended: Demonstration, share: float, world: GridWorld, rng: np.random.Generator
+) -> Demonstration:
+    """A suboptimal demonstration: a share of the intended moves replaced by detours.
+
+    ``round(share × moves)`` moves (at least one when ``share`` > 0), taken in a random
+    order, each become the three-move detour c → c + e → c′ + e → c′ (e one of the two
+    perpendicular directions, in random order) on cells inside the grid that neither the
+    trajectory nor another detour uses, so the result still visits every cell once; a move
+    with no free side is skipped for the next one. The person still *intends*
+    ``intended``: its ErrPs follow it.
+
+    Raises
+    ------
+    AgentInputError
+        When ``share`` is not in [0, 1].
+    """
+    if not 0.0 <= share <= 1.0:
+        raise AgentInputError(f"--demo-corruption {share} is not a share in [0, 1]")
+    cells = list(intended.cells)
+    n_moves = len(cells) - 1
+    k = min(n_moves, max(1, round(share * n_moves))) if share > 0 else 0
+    used = set(cells)
+    detours: dict[int, tuple[tuple[int, int], tuple[int, int]]] = {}
+    for i in rng.permutation(n_moves).tolist():
+        if len(detours) == k:
+            break
+        (x0, y0), (x1, y1) = cells[i], cells[i + 1]
+        dx, dy = x1 - x0, y1 - y0
+        sides = [(dy, dx), (-dy, -dx)]  # the two perpendicular unit steps
+        for j in rng.permutation(2).tolist():
+            ex, ey = sides[j]
+            a, b = (x0 + ex, y0 + ey), (x1 + ex, y1 + ey)
+            if world.contains(*a) and world.contains(*b) and not {a, b} & used:
+                detours[i] = (a, b)
+                used |= {a, b}
+                break
+    out = [cells[0]]
+    for i in range(n_moves):
+        out += list(detours.get(i, ()))
+        out.append(cells[i + 1])
+    name = f"{intended.name} with detours ({share:.0%} of moves)"
+    return demonstration_from_cells(out, world, id=intended.id, name=name)
+
+
+def loop_erased(demo: Demonstration, world: GridWorld) -> Demonstration:
+    """``demo`` with every loop cut out (chronological loop erasure).
+
+    A stationary policy takes one action per cell, so a trajectory that visits a cell twice
+    cannot be reproduced; the path a policy *can* follow along it is this one. A trajectory
+    that never revisits a cell is returned as it is.
+    """
+    path: list[tuple[int, int]] = []
+    for cell in demo.cells:
+        if cell in path:
+            del path[path.index(cell) + 1 :]
+        else:
+            path.append(cell)
+    if len(path) == len(demo.cells):
+        return demo
+    return demonstration_from_cells(path, world, id=demo.id, name=f"{demo.name} (loop cut)")

@@ -19,16 +19,18 @@ import numpy as np
 
 from agent.errors import AgentInputError
 from agent.errp_feature import ErrPMemory, MajorityErrPFeature, NaiveErrPFeature
+from agent.decoder_belief import DecoderBelief
 from agent.errp_models import DecoderSpec, DistanceErrPModel, TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from agent.irl import IRLLoop, drive, run_irl
+from agent.online import rollout_cap
 from agent.qlearning import QLearningSolver
 from agent.rl_task import run_rl
 from agent.value_iteration import ValueIterationSolver
 
 TASKS = ("irl", "rl", "online")
 SOLVERS = ("qlearning", "value-iteration")
-ERRP_FEATURES = ("naive", "mean", "vote")
+ERRP_FEATURES = ("naive", "mean", "vote", "evidence")
 
 
 @dataclass(frozen=True)
@@ -40,27 +42,42 @@ class ExperimentConfig:
     task : {"irl", "rl", "online"}
         ``irl``: the report's IRL tables; ``rl``: plain Q-learning with the distance model;
         ``online``: the watched-moves online IRL (value iteration on an ErrP memory).
-    trajectory : int
+    trajectory : int or str
+        Trajectory id (``3x`` is a name).
     conditions : tuple of (DecoderSpec or None)
         ``None`` is the no-ErrP baseline.
     runs, seed : int
     algorithm : {"projection", "max-margin"}
     solver : {"qlearning", "value-iteration"}
-    errp_feature : {"naive", "mean", "vote"}
-        How decoded ErrPs become the feature (``irl`` and ``online`` tasks).
+    errp_feature : {"naive", "mean", "vote", "evidence"}
+        How decoded ErrPs become the feature (``irl`` and ``online`` tasks); ``evidence``
+        is the active online learner (:mod:`agent.online`), the others the plain loop.
     gamma, epsilon : float
     max_iterations : int
         IRL iterations (``rl``: episodes) per run at most.
-    max_rollout_moves : int
+    max_rollout_moves : int, optional
+        Moves of a rollout at most; default 50 for ``irl``, and for ``online`` the rule
+        shared with the session (:func:`agent.online.rollout_cap`: demonstration + 5).
     trajectories_path : str, optional
         TOML file with the demonstrations (packaged file when ``None``).
     qlearning_patience : int
         The Q-learning inner solver stops once its greedy rollout has been unchanged for
         this many episodes (``--qlearning-patience``; it decides the no-ErrP row).
+    belief : DecoderBelief, optional
+        What the online learner is told about its decoder (``--errp-belief``); ``None``:
+        the true condition.
+    demo_corruption : float
+        Share of the demonstration's moves replaced by detours (``--demo-corruption``);
+        the simulated person still intends the uncorrupted trajectory.
+    intended_path : str, optional
+        TOML file whose trajectory ``trajectory`` is what the person intends
+        (``--intended``); the demonstration is then the (other) given one.
+    watched_budget : int
+        Watched moves at most per online run.
     """
 
     task: str = "irl"
-    trajectory: int = 1
+    trajectory: int | str = 1
     conditions: tuple[DecoderSpec | None, ...] = (None, DecoderSpec())
     runs: int = 40
     seed: int = 0
@@ -70,9 +87,13 @@ class ExperimentConfig:
     gamma: float = 0.9
     epsilon: float = 0.05
     max_iterations: int = 1000
-    max_rollout_moves: int = 50
+    max_rollout_moves: int | None = None
     trajectories_path: str | None = None
     qlearning_patience: int = 20
+    belief: DecoderBelief | None = None
+    demo_corruption: float = 0.0
+    intended_path: str | None = None
+    watched_budget: int = 1500
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -90,6 +111,12 @@ class ExperimentConfig:
             raise AgentInputError(
                 f"--qlearning-patience {self.qlearning_patience} must be at least 1"
             )
+        if not 0.0 <= self.demo_corruption <= 1.0:
+            raise AgentInputError(
+                f"--demo-corruption {self.demo_corruption} is not a share in [0, 1]"
+            )
+        if self.watched_budget < 1:
+            raise AgentInputError(f"--watched-budget {self.watched_budget} must be at least 1")
         if self.runs < 1:
             raise AgentInputError(f"--runs {self.runs} must be at least 1")
         if self.seed < 0:
@@ -126,7 +153,7 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
     ``reproduces_demo``, ``t_history`` (``rl``: episode lengths), ``weights``,
     ``feature_names``.
     """
-    from agent.demonstrations import load_trajectory
+    from agent.demonstrations import corrupt_demonstration, load_trajectory
 
     world = GridWorld()
     agent_ss, source_ss = run_seeds(config, cond, run).spawn(2)
@@ -149,13 +176,24 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
             "feature_names": [],
         }
     demo = load_trajectory(config.trajectory, world, config.trajectories_path)
-    source = TrajectoryErrPModel(world, [demo], **kwargs) if cond is not None else None
+    intended = demo
+    if config.intended_path is not None:
+        intended = load_trajectory(config.trajectory, world, config.intended_path)
+    elif config.demo_corruption > 0:
+        corrupt_ss = run_seeds(config, cond, run).spawn(3)[2]
+        demo = corrupt_demonstration(
+            intended, config.demo_corruption, world, np.random.default_rng(corrupt_ss)
+        )
+    source = TrajectoryErrPModel(world, [intended], **kwargs) if cond is not None else None
+    if config.task == "online" and cond is not None and config.errp_feature == "evidence":
+        return _run_online(config, cond, world, demo, intended, source, rng)
     loop_kwargs = {
         "algorithm": config.algorithm,
         "gamma": config.gamma,
         "epsilon": config.epsilon,
         "max_iterations": config.max_iterations,
-        "max_rollout_moves": config.max_rollout_moves,
+        "max_rollout_moves": config.max_rollout_moves
+        or (rollout_cap([demo]) if config.task == "online" else 50),
     }
     feature = _feature(config.errp_feature, world, prior=0.5) if cond is not None else None
     if config.task == "online":
@@ -187,6 +225,43 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
         "t_history": [float(t) for t in record.t_history],
         "weights": [float(w) for w in record.weights],
         "feature_names": list(record.feature_names),
+    }
+
+
+def _run_online(config, cond, world, demo, intended, source, rng) -> dict:
+    """One run of the active online learner (evidence memory); see :func:`run_one`."""
+    from agent.demonstrations import loop_erased
+    from agent.online import OnlineIRL, run_online
+
+    belief = config.belief or DecoderBelief(cond.sensitivity, cond.specificity)
+    irl = OnlineIRL(
+        world,
+        [demo],
+        belief=belief,
+        algorithm=config.algorithm,
+        gamma=config.gamma,
+        epsilon=config.epsilon,
+        max_iterations=config.max_iterations,
+        max_rollout_moves=config.max_rollout_moves,
+        watched_budget=config.watched_budget,
+        rng=rng,
+    )
+    res = run_online(irl, source)
+    return {
+        "converged": res.converged,
+        "iterations": res.iterations,
+        "timesteps": res.watched_moves,
+        "watched_moves": res.watched_moves,
+        "reproduces_demo": res.final_path == list(demo.pairs),
+        "follows_intended": res.final_path == list(intended.pairs),
+        # What a stationary policy can follow of the intended path (its loops cut out).
+        "follows_reachable": res.final_path == list(loop_erased(intended, world).pairs),
+        "stop_reason": res.stop_reason,
+        "belief_used": belief.label,
+        "belief_final": res.belief.label,
+        "t_history": [float(t) for t in res.t_history],
+        "weights": [float(w) for w in res.weights],
+        "feature_names": list(irl.feature_names),
     }
 
 
@@ -231,6 +306,13 @@ class ConditionSummary:
     watched_moves_std: float | None = None
     t_final_median: float | None = None
     label: str = ""
+    succeeded: int = 0
+    follows_intended: int = 0
+    watched_moves_p90: float | None = None
+    watched_moves_success_mean: float | None = None
+    stalled: int = 0
+    budget_exhausted: int = 0
+    belief: str | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -264,6 +346,13 @@ def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> Co
     else:
         errp = cond.label
     finals = [r["t_history"][-1] for r in records if r["t_history"]]
+    # Success: converged and the final policy follows what the person intends (the
+    # demonstration itself unless it was corrupted or an intended path was given), as far
+    # as a stationary policy can: a self-crossing path with its loop cut out.
+    target = "follows_reachable" if any("follows_reachable" in r for r in records) else None
+    ok = [r for r in conv if r.get(target or "reproduces_demo")]
+    watched = [r["watched_moves"] for r in records]
+    beliefs = sorted({r["belief_used"] for r in records if r.get("belief_used")})
     return ConditionSummary(
         errp=errp,
         runs=len(records),
@@ -281,6 +370,13 @@ def summarize_condition(cond: DecoderSpec | None, records: Sequence[dict]) -> Co
         watched_moves_std=wm_s,
         t_final_median=float(np.median(finals)) if finals else None,
         label=condition_label(cond),
+        succeeded=len(ok),
+        follows_intended=sum(bool(r.get("follows_intended")) for r in records),
+        watched_moves_p90=float(np.percentile(watched, 90)) if watched else None,
+        watched_moves_success_mean=_mean_std([r["watched_moves"] for r in ok])[0],
+        stalled=sum(r.get("stop_reason") == "stalled" for r in records),
+        budget_exhausted=sum(r.get("stop_reason") == "budget" for r in records),
+        belief=beliefs[0] if len(beliefs) == 1 else (", ".join(beliefs) or None),
     )
 
 
@@ -321,6 +417,11 @@ def summarize(
         "epsilon": config.epsilon,
         "max_iterations": config.max_iterations,
         "seed": config.seed,
+        "qlearning_patience": config.qlearning_patience,
+        "belief": config.belief.label if config.belief is not None else "true condition",
+        "demo_corruption": config.demo_corruption,
+        "intended": config.intended_path,
+        "watched_budget": config.watched_budget,
         "conditions": [asdict(c) for c in conds],
         "ttest": ttest,
     }
@@ -355,6 +456,8 @@ def markdown_table(summary: dict) -> str:
         else f"Trajectory {summary['trajectory']} ({task}, {summary['algorithm']}, "
         f"{summary['solver']}, ErrP feature {summary['errp_feature']})"
     )
+    if task == "online" and summary["errp_feature"] == "evidence":
+        return _online_table(summary, title)
     lines = [
         f"**{title}** — means and stds over converged runs",
         "",
@@ -384,6 +487,38 @@ def markdown_table(summary: dict) -> str:
             f"Welch t-test, {against} vs no ErrP: p = {p(tt['iterations_p'])} "
             f"({it_name}), {p(tt['timesteps_p'])} ({ts_name}).",
         ]
+    return "\n".join(lines) + "\n"
+
+
+def _online_table(summary: dict, title: str) -> str:
+    """The active online learner's table: success, watched moves, why runs stopped."""
+    extra = []
+    if summary.get("belief") not in (None, "true condition"):
+        extra.append(f"agent told {summary['belief']}")
+    if summary.get("demo_corruption"):
+        extra.append(f"demonstration {summary['demo_corruption']:.0%} detours")
+    if summary.get("intended"):
+        extra.append(f"intended path from {summary['intended']}")
+    note = f" ({'; '.join(extra)})" if extra else ""
+    lines = [
+        f"**{title}**{note} — success = converged and the final policy follows the intended "
+        "path (the demonstration unless corrupted; with its loop cut out if it crosses "
+        "itself, which no stationary policy can reproduce)",
+        "",
+        "| ErrP | succeeded | converged | reproduces demo | follows intended | "
+        "watched moves mean (successful) | p90 (all runs) | stalled | budget | "
+        "top-3 weights (L1) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in summary["conditions"]:
+        n = c["runs"]
+        weights = ", ".join(f"{k} {w:+.3f}" for k, w in (c.get("top_weights_l1") or [])[:3])
+        lines.append(
+            f"| {display_name(c)} | {c['succeeded']}/{n} | {c['converged']}/{n} | "
+            f"{c['reproduces_demo']}/{n} | {c['follows_intended']}/{n} | "
+            f"{_fmt(c['watched_moves_success_mean'], 0)} | {_fmt(c['watched_moves_p90'], 0)} | "
+            f"{c['stalled']} | {c['budget_exhausted']} | {weights} |"
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -28,9 +28,10 @@ Stop rules (``stop_reason``):
 
 * ``converged`` — t ≤ ε **and** the greedy path is the expert path **and** every pair of it
   has posterior P(error) < ``accept``;
-* ``stalled`` — greedy path and t unchanged for ``stall_iterations`` iterations: first a
-  re-test of that path's pairs off the expert path (and of the expert's undecided pairs),
-  up to ``max_retests`` times; unchanged after that, the run stops;
+* ``stalled`` — greedy path and t unchanged for ``stall_iterations`` iterations (an
+  iteration that still watched moves on the path counts a fifth: that evidence may yet tip
+  the policy): first a re-test of that path's pairs off the expert path (else of the
+  expert's undecided pairs), up to ``max_retests`` times; unchanged after that, it stops;
 * ``budget`` — ``watched_budget`` watched moves (a session can derive it from minutes);
 * ``iterations`` — ``max_iterations`` evaluated policies (free ones included).
 
@@ -63,7 +64,7 @@ from agent.errp_source import ErrPSource
 from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
 from agent.gridworld import ACTIONS, FINAL, GridWorld
-from agent.irl import IRLLoop, IterationResult, drive, normalized
+from agent.irl import IRLLoop, IterationResult, drive, make_updater, normalized
 from agent.value_iteration import ValueIterationSolver
 
 __all__ = [
@@ -204,7 +205,7 @@ class OnlineIRL(IRLLoop):
         self._segment_kind = "free"
         self._show_expert_first = True
         self._retest_pending = False
-        self._stall = 0
+        self._stall = 0.0
         self._retest_rounds = 0
         self._last_key: tuple | None = None
         super().__init__(
@@ -250,11 +251,10 @@ class OnlineIRL(IRLLoop):
             self.expert = expert
             self._expert_set = frozenset(expert)
             self.expert_changes += 1
-            # The person intends an error-free path: μ_E's ErrP entry is 0.
-            self.updater.mu_expert = self.fmap.expectations(
-                expert, np.zeros(len(expert)), self.gamma
-            )
-            self.mu_expert = self.updater.mu_expert
+            # The person intends an error-free path: μ_E's ErrP entry is 0. A new target
+            # restarts the projection: μ̄ was built to approach the old one.
+            self.mu_expert = self.fmap.expectations(expert, np.zeros(len(expert)), self.gamma)
+            self.updater = make_updater(self.algorithm, self.mu_expert)
 
     # --- what to show ---------------------------------------------------------------------
     def _accepted(self, state: int, action: int) -> bool:
@@ -394,9 +394,12 @@ class OnlineIRL(IRLLoop):
         elif self.iteration >= self.max_iterations:
             self._stop("iterations")
         else:
-            self._check_stall(moves, t)
+            self._check_stall(moves, t, watched)
         if not self.done:
-            self.weights = normalized(w_next)
+            # t = 0 with the stop rule unmet (an expert pair not yet confident): w would be
+            # 0 and every action tie; keep planning with the weights that got there.
+            if float(np.linalg.norm(w_next)) > 1e-12:
+                self.weights = normalized(w_next)
             self._plan()
             self.path = self._path_and_loop()[0]
         return result
@@ -433,7 +436,12 @@ class OnlineIRL(IRLLoop):
             s = int(self.world.next_state[s, a])
         return path, first[s]
 
-    def _check_stall(self, moves: list[tuple[int, int]], t: float) -> None:
+    def _check_stall(self, moves: list[tuple[int, int]], t: float, watched: int) -> None:
+        """Stall detector: same greedy path and same t for K iterations.
+
+        Iterations that watched nothing count fully (nothing can change any more); those
+        still gathering evidence on the path count a fifth (it may yet tip the policy).
+        """
         key = tuple(moves)
         same = (
             self._last_key is not None
@@ -442,13 +450,13 @@ class OnlineIRL(IRLLoop):
         )
         self._last_key = (key, t)
         if not same:
-            self._stall = 0
+            self._stall = 0.0
             self._retest_rounds = 0
             return
-        self._stall += 1
+        self._stall += 1.0 if watched == 0 else 0.2
         if self._stall < self.stall_iterations:
             return
-        self._stall = 0
+        self._stall = 0.0
         if self._retest_rounds < self.max_retests:
             self._retest_rounds += 1
             self.retests += 1

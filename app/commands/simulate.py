@@ -11,6 +11,12 @@ import argparse
 HELP = "Reproduce the report's IRL/RL experiments with simulated ErrP oracles."
 
 
+def _trajectory_id(text: str) -> int | str:
+    """``--trajectory`` value: a number, or a short name such as ``3x``."""
+    t = text.strip()
+    return int(t) if t.isdigit() else t
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the command's options."""
     parser.add_argument(
@@ -21,7 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "online: watched-moves online IRL (value iteration on an ErrP memory). Default irl.",
     )
     parser.add_argument(
-        "--trajectory", type=int, default=1, help="demonstrated trajectory id (1, 2, 3)"
+        "--trajectory",
+        type=_trajectory_id,
+        default=1,
+        help="demonstrated trajectory id (1, 2, 3, 3x packaged)",
     )
     parser.add_argument(
         "--trajectories",
@@ -47,10 +56,48 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--errp-feature",
-        choices=("naive", "mean", "vote"),
+        choices=("naive", "mean", "vote", "evidence"),
         default=None,
         help="how decoded ErrPs become the feature: naive (the report's bit, default for irl), "
-        "mean (running mean per pair), vote (majority per pair, default for online)",
+        "mean (running mean per pair), vote (majority per pair), evidence (posterior per "
+        "pair with active re-tests and stop rules, default for online)",
+    )
+    parser.add_argument(
+        "--errp-belief",
+        metavar="ACC|SENS/SPEC",
+        default=None,
+        help="online: what the agent is told about its decoder, e.g. 0.8 or 0.9/0.7 "
+        "(default: the true condition of each --errp)",
+    )
+    parser.add_argument(
+        "--demo-corruption",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="replace a share P of the demonstration's moves by detours (seeded); the "
+        "simulated person still intends the original trajectory (default 0)",
+    )
+    parser.add_argument(
+        "--intended",
+        metavar="FILE",
+        default=None,
+        help="TOML trajectories file whose --trajectory is what the person intends; the "
+        "demonstration comes from --trajectories (or the packaged file)",
+    )
+    parser.add_argument(
+        "--watched-budget",
+        type=int,
+        default=1500,
+        metavar="N",
+        help="online: stop a run after N watched moves (default 1500)",
+    )
+    parser.add_argument(
+        "--qlearning-patience",
+        type=int,
+        default=20,
+        metavar="N",
+        help="the Q-learning inner solver stops after N episodes with an unchanged greedy "
+        "rollout (default 20; 200 matches the report's no-ErrP row best)",
     )
     parser.add_argument("--gamma", type=float, default=0.9, help="discount (default 0.9)")
     parser.add_argument(
@@ -66,7 +113,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-rollout-moves",
         type=int,
         default=None,
-        help="moves per evaluation rollout at most (default 50; online 30)",
+        help="moves per evaluation rollout at most (default 50; online: the demonstration's "
+        "length + 5, the rule the session uses)",
     )
     parser.add_argument(
         "--jobs", type=int, default=-1, help="parallel workers (default -1: all cores)"
@@ -114,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from joblib import Parallel, delayed, parallel_config
     from tqdm import tqdm
 
+    from agent.decoder_belief import parse_belief
     from agent.demonstrations import load_trajectory
     from agent.errp_models import parse_decoder
     from agent.experiment import (
@@ -138,10 +187,15 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--gamma {args.gamma} must be in (0, 1)")
     if args.epsilon <= 0:
         raise UserError(f"--epsilon {args.epsilon} must be positive")
-    rollout = args.max_rollout_moves or (30 if args.task == "online" else 50)
-    if rollout < 1:
-        raise UserError(f"--max-rollout-moves {rollout} must be at least 1")
-    feature = args.errp_feature or ("vote" if args.task == "online" else "naive")
+    if args.max_rollout_moves is not None and args.max_rollout_moves < 1:
+        raise UserError(f"--max-rollout-moves {args.max_rollout_moves} must be at least 1")
+    feature = args.errp_feature or ("evidence" if args.task == "online" else "naive")
+    belief = parse_belief(args.errp_belief) if args.errp_belief is not None else None
+    if (belief is not None or args.watched_budget != 1500) and feature != "evidence":
+        raise UserError(
+            "--errp-belief and --watched-budget apply to the online learner: use "
+            "--task online (with the default --errp-feature evidence)"
+        )
     config = ExperimentConfig(
         task=args.task,
         trajectory=args.trajectory,
@@ -154,11 +208,18 @@ def run(args: argparse.Namespace) -> int:
         gamma=args.gamma,
         epsilon=args.epsilon,
         max_iterations=args.max_iterations,
-        max_rollout_moves=rollout,
+        max_rollout_moves=args.max_rollout_moves,
         trajectories_path=args.trajectories,
+        qlearning_patience=args.qlearning_patience,
+        belief=belief,
+        demo_corruption=args.demo_corruption,
+        intended_path=args.intended,
+        watched_budget=args.watched_budget,
     )
     if args.task != "rl":
         load_trajectory(args.trajectory, path=args.trajectories)  # fail fast, one line
+        if args.intended is not None:
+            load_trajectory(args.trajectory, path=args.intended)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
