@@ -207,6 +207,8 @@ def corrupt_demonstration(
                 detours[i] = (a, b)
                 used |= {a, b}
                 break
+    if not detours:
+        return intended
     out = [cells[0]]
     for i in range(n_moves):
         out += list(detours.get(i, ()))

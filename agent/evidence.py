@@ -37,6 +37,8 @@ from agent.errp_feature import check_probability
 #: Grids of the decoder re-estimate: shrink toward chance, share of error pairs.
 SHRINK_GRID = np.linspace(0.05, 1.0, 39)
 MIX_GRID = np.linspace(0.05, 0.95, 19)
+#: Half the 95 % quantile of χ² with one degree of freedom.
+LR_THRESHOLD = 1.92
 
 
 def logit(p: float) -> float:
@@ -128,9 +130,10 @@ class EvidenceMemory:
             return False
         factor = self.estimated_shrink()
         new = self.belief.shrunk(factor) if factor < 1.0 else self.belief
-        if abs(new.sensitivity - self.effective_belief.sensitivity) < 0.005 and abs(
-            new.specificity - self.effective_belief.specificity
-        ) < 0.005:
+        if (
+            abs(new.sensitivity - self.effective_belief.sensitivity) < 0.005
+            and abs(new.specificity - self.effective_belief.specificity) < 0.005
+        ):
             return False
         self.effective_belief = new
         base = logit(self.prior)
@@ -148,7 +151,8 @@ class EvidenceMemory:
         a grid. Likelihood inference stays valid although the learner decides from the
         decodings which pairs to show again (the design is ignorable); the raw agreement of
         repeated decodings is not — pairs are re-shown *because* their first decoding
-        disagreed with the rest, which biases it toward a worse decoder.
+        disagreed with the rest, which biases it toward a worse decoder. The belief is kept
+        (factor 1) unless a likelihood-ratio test rejects it at 5 %.
         """
         n = self.counts
         repeated = int((n >= 2).sum())
@@ -168,6 +172,10 @@ class EvidenceMemory:
         log_cor = kk * np.log1p(-spec) + (nn - kk) * np.log(spec)
         ll = np.logaddexp(np.log(pi) + log_err, np.log1p(-pi) + log_cor) @ weight
         i, _ = np.unravel_index(int(np.argmax(ll)), ll.shape)
+        # Keep the belief unless the data reject it (likelihood-ratio test, 5 %): a small
+        # sample's maximum wanders below the truth and would only cost watched moves.
+        if float(ll.max() - ll[-1].max()) < LR_THRESHOLD:
+            return 1.0
         return float(SHRINK_GRID[i])
 
     # --- reading --------------------------------------------------------------------------

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agent.decoder_belief import DecoderBelief
 from agent.errors import AgentInputError
 from agent.errp_feature import ErrPMemory, MajorityErrPFeature, NaiveErrPFeature
-from agent.decoder_belief import DecoderBelief
 from agent.errp_models import DecoderSpec, DistanceErrPModel, TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from agent.irl import IRLLoop, drive, run_irl

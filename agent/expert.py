@@ -3,18 +3,20 @@
 A demonstration may contain detours the person did not intend (suboptimal demonstrations),
 or cross itself, which no stationary policy can reproduce (a cell would need two actions).
 The learner therefore aims at the **most plausible error-free path**: among all paths from
-the start to the goal (then ``final``), the one that maximises Π P(correct) over its pairs,
-where P(correct) combines a prior — what the demonstration says: a demonstrated pair is
-probably intended (``demo_prior`` P(error), default 0.1), any other pair probably not
-(``other_prior``, default 0.9: of a cell's five actions at most one is on the intended
-path) — with the decoded evidence of the pair. These priors only steer which path the
-learner aims for; the ErrP feature the IRL plans on keeps the memory's uniform prior, so
-that it carries what was decoded, not what was demonstrated. With no evidence that is the demonstration itself (or, for a
-self-crossing one, the demonstration with its loop cut out: the cheapest path made of
-demonstrated pairs). A detour whose moves are decoded as errors becomes more expensive than
-the short bridge around it and drops out; a demonstrated move with a few false alarms stays,
-because any way around it needs at least three never-decoded moves (measured in
-``docs/notes/issue-9.md``).
+the start to the goal (then ``final``), the one that maximises Π P(correct) over its pairs.
+P(correct) combines a prior — what the demonstration says: a demonstrated pair is probably
+intended (``demo_prior`` P(error), default 0.1), any other pair almost surely not
+(``other_prior``, default 0.99: of a cell's five actions at most one is on the intended
+path, and the agent should leave what the person showed only on strong evidence) — with
+the decoded evidence of the pair. These priors only steer which path the learner aims for;
+the ErrP feature the IRL plans on keeps the memory's uniform prior, so that it carries what
+was decoded, not what was demonstrated.
+
+With no evidence the result is the demonstration itself (or, for a self-crossing one, the
+demonstration with its loop cut out: the cheapest path made of demonstrated pairs). A
+detour whose moves are decoded as errors becomes more expensive than the one-move bridge
+around it and drops out; a correct demonstrated move with a few false alarms stays, because
+any way around it needs at least three never-decoded moves.
 
 Cost of a pair = −log P(correct) = log(1 + exp(L)) with L its log-odds of error; the search is
 Dijkstra's on the grid (all costs are positive, so the path never visits a cell twice).

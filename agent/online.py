@@ -257,8 +257,8 @@ class OnlineIRL(IRLLoop):
             self.updater = make_updater(self.algorithm, self.mu_expert)
 
     # --- what to show ---------------------------------------------------------------------
-    def _accepted(self, state: int, action: int) -> bool:
-        """Confidently correct for the stop rule.
+    def is_confident(self, state: int, action: int) -> bool:
+        """Whether a pair is confidently correct (stop rule; never re-shown).
 
         A demonstrated pair needs posterior < ``accept`` (memory prior); a pair the expert
         path takes *against* the demonstration needs it under ``other_prior`` too: the
@@ -272,7 +272,7 @@ class OnlineIRL(IRLLoop):
 
     def _needs_showing(self, state: int, action: int) -> bool:
         if (state, action) in self._expert_set:
-            return not self._accepted(state, action)
+            return not self.is_confident(state, action)
         return self.memory.is_doubtful(state, action)
 
     def _piece(self, path: list[tuple[int, int]], marks: list[int]) -> list[tuple[int, int]]:
@@ -294,8 +294,7 @@ class OnlineIRL(IRLLoop):
         return piece
 
     def _choose(self) -> tuple[list[tuple[int, int]], str]:
-        mem = self.memory
-        expert_marks = [i for i, (s, a) in enumerate(self.expert) if not self._accepted(s, a)]
+        expert_marks = [i for i, (s, a) in enumerate(self.expert) if not self.is_confident(s, a)]
         if self._show_expert_first:
             self._show_expert_first = False
             if expert_marks:
@@ -372,7 +371,7 @@ class OnlineIRL(IRLLoop):
         self.t_history.append(t)
         on_expert = moves == self.expert
         self.converged = (
-            t <= self.epsilon and on_expert and all(self._accepted(s, a) for s, a in moves)
+            t <= self.epsilon and on_expert and all(self.is_confident(s, a) for s, a in moves)
         )
         watched = self.watched_moves - self._watched_before
         result = IterationResult(
@@ -548,4 +547,3 @@ def run_online(
         belief=irl.belief,
         iteration_results=list(irl.results),
     )
-

@@ -42,10 +42,12 @@ DECODERS = (
 BUDGET_S = 300.0
 
 
-def experiments(runs: int, seed: int) -> list[tuple[str, ExperimentConfig]]:
+def experiments(
+    runs: int, seed: int, trajectories=TRAJECTORIES
+) -> list[tuple[str, ExperimentConfig]]:
     """Every (name, config) of the table."""
     out = []
-    for traj in TRAJECTORIES:
+    for traj in trajectories:
         base = ExperimentConfig(
             task="online",
             trajectory=traj,
@@ -93,11 +95,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=40)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--trajectory",
+        action="append",
+        type=lambda t: int(t) if t.isdigit() else t,
+        help="only these trajectories (repeatable; default 1, 2, 3, 3x)",
+    )
     p.add_argument("--out", type=Path, default=None, help="write the summaries as JSON here")
     args = p.parse_args(argv)
 
-    exps = experiments(args.runs, args.seed)
-    tasks = [(name, cfg, c, r) for name, cfg in exps for c in cfg.conditions for r in range(cfg.runs)]
+    exps = experiments(args.runs, args.seed, tuple(args.trajectory or TRAJECTORIES))
+    tasks = [(cfg, c, r) for _, cfg in exps for c in cfg.conditions for r in range(cfg.runs)]
     print(
         f"# online table: {len(exps)} experiments, {len(tasks)} runs, "
         f"{args.jobs} workers (cpu_count={os.cpu_count()})",
@@ -105,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     t0 = time.perf_counter()
     out = Parallel(n_jobs=args.jobs, backend="loky")(
-        delayed(timed_run)(cfg, c, r) for _, cfg, c, r in tasks
+        delayed(timed_run)(cfg, c, r) for cfg, c, r in tasks
     )
     wall = time.perf_counter() - t0
     summaries = {}

@@ -77,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--peer-runs", type=int, default=10, help="Q-learning peer runs per condition")
+    p.add_argument(
+        "--max-iterations", type=int, default=1000, help="IRL iterations per run at most"
+    )
     p.add_argument("--out", type=Path, default=None, help="write the summaries as JSON here")
     args = p.parse_args(argv)
 
@@ -87,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             runs=args.runs,
             seed=args.seed,
             solver="value-iteration",
+            max_iterations=args.max_iterations,
         )
         for traj in (1, 2, 3)
     ]
@@ -116,7 +120,13 @@ def main(argv: list[str] | None = None) -> int:
         (1, (None, DecoderSpec.from_accuracy(1.0)), args.peer_runs),
         (3, (DecoderSpec.from_accuracy(0.7),), max(2, args.peer_runs // 5)),
     ):
-        kw = {"trajectory": traj, "conditions": conds, "runs": runs, "seed": args.seed}
+        kw = {
+            "trajectory": traj,
+            "conditions": conds,
+            "runs": runs,
+            "seed": args.seed,
+            "max_iterations": args.max_iterations,
+        }
         vi = ExperimentConfig(solver="value-iteration", **kw)
         ql = ExperimentConfig(solver="qlearning", **kw)
         _, t_vi, _ = run_table([vi], args.jobs)

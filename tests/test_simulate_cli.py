@@ -21,6 +21,19 @@ KEYS = {
 }
 
 
+ONLINE_KEYS = {
+    "succeeded",
+    "follows_intended",
+    "watched_moves_mean",
+    "watched_moves_p90",
+    "watched_moves_success_mean",
+    "stalled",
+    "budget_exhausted",
+    "belief",
+    "top_weights_l1",
+}
+
+
 def test_simulate_irl_smoke(tmp_path, capsys):
     out = tmp_path / "t1"
     argv = ["simulate", "--trajectory", "1", "--errp", "none", "--errp", "1.0", "--runs", "3"]
@@ -50,8 +63,61 @@ def test_simulate_rl_and_online(tmp_path):
     assert main([*argv, "--jobs", "2", "--out", str(on), "--no-progress"]) == 0
     s = json.loads((on / "summary.json").read_text())
     c = s["conditions"][0]
-    assert s["errp_feature"] == "vote" and c["converged"] == 2
+    assert s["errp_feature"] == "evidence" and c["converged"] == 2 and c["succeeded"] == 2
     assert s["conditions"][1]["errp"] == "0.7/0.9" and s["conditions"][1]["specificity"] == 0.9
+    assert set(c) >= ONLINE_KEYS and c["belief"] == "0.9" and s["belief"] == "true condition"
+    assert c["stalled"] == c["budget_exhausted"] == 0 and c["watched_moves_p90"] > 0
+    assert s["conditions"][1]["belief"] == "0.7/0.9"
+
+
+def test_simulate_online_belief_corruption_and_vote_baseline(tmp_path):
+    out = tmp_path / "misjudged"
+    argv = ["simulate", "--task", "online", "--errp", "0.7", "--errp-belief", "0.8"]
+    argv += ["--demo-corruption", "0.2", "--runs", "2", "--jobs", "1", "--no-progress"]
+    assert main([*argv, "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    c = s["conditions"][0]
+    assert s["belief"] == "0.8" and s["demo_corruption"] == 0.2 and c["belief"] == "0.8"
+    assert c["succeeded"] == c["follows_intended"] == 2 and c["reproduces_demo"] == 0
+    assert "detours" in (out / "summary.md").read_text()
+    runs = json.loads((out / "runs.json").read_text())["0.7"]
+    assert {r["stop_reason"] for r in runs} == {"converged"}
+    # The plain loop of main (vote memory, 30-move rollouts) stays available as a baseline.
+    base = tmp_path / "vote"
+    argv = ["simulate", "--task", "online", "--errp", "1.0", "--errp-feature", "vote"]
+    argv += ["--max-rollout-moves", "30", "--runs", "2", "--jobs", "1", "--no-progress"]
+    assert main([*argv, "--out", str(base)]) == 0
+    v = json.loads((base / "summary.json").read_text())
+    assert v["errp_feature"] == "vote" and v["conditions"][0]["converged"] == 2
+
+
+def test_simulate_intended_file_and_named_trajectory(tmp_path):
+    # The demonstration (packaged trajectory 1) detours; the person intends the straight line.
+    demo = tmp_path / "demo.toml"
+    cells = "[[0, 0], [1, 0], [1, 1], [0, 1], [0, 2], [0, 3], [0, 4], [0, 5], [0, 6], [0, 7], "
+    demo.write_text(f"[[trajectory]]\nid = 1\ncells = {cells}[0, 8], [0, 9]]\n")
+    argv = ["simulate", "--task", "online", "--errp", "0.9", "--runs", "2", "--jobs", "1"]
+    argv += ["--trajectories", str(demo), "--intended", "agent/data/trajectories.toml"]
+    out = tmp_path / "intended"
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    c = json.loads((out / "summary.json").read_text())["conditions"][0]
+    assert c["follows_intended"] == 2 and c["reproduces_demo"] == 0
+    out3x = tmp_path / "3x"
+    argv = ["simulate", "--task", "online", "--trajectory", "3x", "--errp", "1.0", "--runs", "1"]
+    assert main([*argv, "--jobs", "1", "--out", str(out3x), "--no-progress"]) == 0
+    s = json.loads((out3x / "summary.json").read_text())
+    assert s["trajectory"] == "3x" and s["conditions"][0]["succeeded"] == 1
+    assert s["conditions"][0]["reproduces_demo"] == 0  # no stationary policy can
+
+
+def test_qlearning_patience_and_l1_weights(tmp_path):
+    out = tmp_path / "ql"
+    argv = ["simulate", "--errp", "1.0", "--runs", "2", "--qlearning-patience", "50"]
+    assert main([*argv, "--jobs", "1", "--out", str(out), "--no-progress"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    c = s["conditions"][0]
+    assert s["qlearning_patience"] == 50 and c["top_weights_l1"][0][0] == "ErrP"
+    assert abs(c["top_weights_l1"][0][1]) < abs(c["top_weights"][0][1])
 
 
 @pytest.mark.parametrize(
@@ -62,6 +128,13 @@ def test_simulate_rl_and_online(tmp_path):
         (["--errp", "0.9", "--errp", "0.90"], "repeat"),
         (["--runs", "0"], "--runs 0"),
         (["--backend", "foo"], "not a joblib backend"),
+        (["--task", "online", "--errp-belief", "loud"], "--errp-belief 'loud'"),
+        (["--task", "online", "--errp-belief", "0.5"], "no evidence"),
+        (["--errp-belief", "0.8"], "apply to the online learner"),
+        (["--task", "online", "--demo-corruption", "1.5"], "--demo-corruption 1.5"),
+        (["--task", "online", "--watched-budget", "0"], "--watched-budget 0"),
+        (["--qlearning-patience", "0"], "--qlearning-patience 0"),
+        (["--task", "online", "--intended", "nope.toml"], "not found"),
     ],
 )
 def test_bad_input_one_line(tmp_path, capsys, extra, message):

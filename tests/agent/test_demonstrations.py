@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from agent.demonstrations import demonstration_from_cells, load_demonstrations, load_trajectory
+from agent.demonstrations import (
+    corrupt_demonstration,
+    demonstration_from_cells,
+    load_demonstrations,
+    load_trajectory,
+    loop_erased,
+)
 from agent.errors import AgentInputError
+from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import ACTIONS, FINAL, GridWorld
 
 
@@ -55,3 +63,34 @@ def test_file_errors(tmp_path):
         load_demonstrations(path=tmp_path / "missing.toml")
     with pytest.raises(AgentInputError, match="choose one of 1, 2, 3"):
         load_trajectory(9)
+
+
+def test_self_crossing_variant_and_named_ids():
+    w = GridWorld()
+    t3x = load_trajectory("3x", w)
+    assert load_demonstrations(w)["3x"] is not None and load_trajectory("3", w).id == 3
+    assert t3x.cells.count((0, 3)) == 2 and len(set(t3x.cells)) == len(t3x.cells) - 1
+    cut = loop_erased(t3x, w)
+    assert cut.cells.count((0, 3)) == 1 and set(cut.pairs) <= set(t3x.pairs)
+    assert loop_erased(load_trajectory(3, w), w) == load_trajectory(3, w)
+
+
+@pytest.mark.parametrize("traj", [1, 2, 3])
+def test_corrupted_demonstrations_are_valid_detours_the_errp_model_rejects(traj):
+    w = GridWorld()
+    intended = load_trajectory(traj, w)
+    oracle = TrajectoryErrPModel(w, [intended])
+    for seed in range(5):
+        demo = corrupt_demonstration(intended, 0.2, w, np.random.default_rng(seed))
+        again = corrupt_demonstration(intended, 0.2, w, np.random.default_rng(seed))
+        assert demo == again  # seeded
+        detours = (demo.n_moves - intended.n_moves) // 2
+        assert detours == max(1, round(0.2 * intended.n_moves)) or traj == 3
+        assert detours >= 1 and len(set(demo.cells)) == len(demo.cells)
+        # Each detour adds three moves off the intended path, the first always an error.
+        wrong = [p for p in demo.pairs if oracle.is_error(*p)]
+        assert len(wrong) >= detours
+        assert set(demo.pairs) - set(wrong) <= set(intended.pairs)
+    assert corrupt_demonstration(intended, 0.0, w, np.random.default_rng(0)) == intended
+    with pytest.raises(AgentInputError, match="demo-corruption"):
+        corrupt_demonstration(intended, 1.5, w, np.random.default_rng(0))

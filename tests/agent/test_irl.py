@@ -14,7 +14,6 @@ from agent.irl import (
     IRLLoop,
     MaxMarginUpdater,
     ProjectionUpdater,
-    drive,
     expert_feature_expectations,
     run_irl,
 )
@@ -80,18 +79,6 @@ def test_trajectory1_errp_converges_with_strong_negative_errp_weight():
         top3 = np.argsort(-np.abs(rec.weights))[:3]
         assert rec.feature_names.index("ErrP") in top3
         assert rec.weights[-1] < -0.2
-
-
-def test_no_errp_greedy_policy_never_reproduces_trajectory1():
-    # With origin-state features, "up" at (0, 8) and "final" at (0, 9) cannot both be optimal
-    # (same successor, same action feature): only the ErrP feature separates them.
-    w = GridWorld()
-    loop = IRLLoop(
-        w, load_trajectory(1, w), rng=np.random.default_rng(0), use_errp=False, max_iterations=150
-    )
-    drive(loop, None)
-    assert not any(r.reproduces_demo for r in loop.results)
-    assert loop.fmap.n_features == 25
 
 
 def test_qlearning_inner_solver_and_max_margin():

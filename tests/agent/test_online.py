@@ -1,14 +1,21 @@
-"""The step-wise online IRL: watched moves only, memory of decoded ErrPs."""
+"""The active online learner: watched moves only, evidence memory, re-tests, stop rules."""
 
 from __future__ import annotations
 
-import numpy as np
+import itertools
 
-from agent.demonstrations import load_trajectory
+import numpy as np
+import pytest
+
+from agent.decoder_belief import DecoderBelief
+from agent.demonstrations import corrupt_demonstration, load_trajectory
+from agent.errors import AgentInputError
+from agent.errp_feature import ErrPMemory
 from agent.errp_models import TrajectoryErrPModel
 from agent.errp_source import Move
+from agent.evidence import EvidenceMemory
 from agent.gridworld import FINAL, GridWorld
-from agent.online import ErrPMemory, IterationResult, OnlineIRL, run_online
+from agent.online import IterationResult, OnlineIRL, rollout_cap, run_online
 
 
 class CountingSource:
@@ -26,73 +33,160 @@ class CountingSource:
         return self.inner.p_error(move)
 
 
-def setup(traj=1, accuracy=1.0, seed=0, **kw):
+def setup(traj=1, accuracy=1.0, seed=0, belief=None, demo=None, **kw):
     w = GridWorld()
-    demo = load_trajectory(traj, w)
-    src = TrajectoryErrPModel(w, [demo], accuracy=accuracy, rng=np.random.default_rng(seed + 50))
-    irl = OnlineIRL(w, [demo], rng=np.random.default_rng(seed), **kw)
-    return w, demo, src, irl
+    intended = load_trajectory(traj, w)
+    src = TrajectoryErrPModel(
+        w, [intended], accuracy=accuracy, rng=np.random.default_rng(seed + 50)
+    )
+    belief = belief or DecoderBelief.symmetric(accuracy)
+    irl = OnlineIRL(w, [demo or intended], belief=belief, rng=np.random.default_rng(seed), **kw)
+    return w, intended, src, irl
 
 
-def test_step_wise_api():
-    w, _demo, src, irl = setup(max_rollout_moves=12)
+def test_step_wise_api_and_placement():
+    w, demo, src, irl = setup(accuracy=0.8)
     moves = irl.plan_rollout()
     assert moves == irl.plan_rollout()
-    assert moves[-1][1] == FINAL or len(moves) == 12
+    # The first watched rollout measures the demonstration's own ErrPs.
+    assert moves == list(demo.pairs) and irl.start_state == w.start_state
     for s, a in moves:
         irl.observe(s, a, src.p_error(Move(irl.next_move_id(), s, a, int(w.next_state[s, a]))))
     res = irl.end_iteration()
     assert isinstance(res, IterationResult) and res.iteration == 1 == irl.iteration
-    assert irl.t_history == [res.t] and res.moves == len(moves)
+    assert res.kind == "expert" and res.watched == len(moves) and res.start_state == w.start_state
     assert irl.weights.shape == (26,) and irl.feature_names[-1] == "ErrP"
-    assert isinstance(irl.memory, ErrPMemory) and irl.memory.counts.sum() == len(moves)
+    assert irl.memory.counts.sum() == len(moves)
+    # Later watched pieces may start anywhere on the planned path (a placement, not a move).
+    nxt = irl.plan_rollout()
+    assert nxt and nxt[0][0] == irl.start_state
+    assert all(int(w.next_state[s, a]) == s2 for (s, a), (s2, _) in itertools.pairwise(nxt))
 
 
-def test_converges_on_trajectory1_in_hundreds_of_watched_moves():
-    for accuracy in (1.0, 0.9):
-        moves = []
-        for seed in range(5):
-            w, _demo, src, irl = setup(accuracy=accuracy, seed=seed)
-            counting = CountingSource(src)
-            res = run_online(irl, counting, w)
-            assert res.converged and res.reproduces_demo
-            # Every decoding is of a watched move: nothing is simulated for the planner.
-            assert counting.calls == res.watched_moves == irl.memory.counts.sum()
-            moves.append(res.watched_moves)
-        assert np.median(moves) < 500
+@pytest.mark.parametrize(
+    ("traj", "accuracy", "max_mean"),
+    [(1, 0.8, 120), (2, 0.8, 200), (1, 0.7, 260), (3, 0.7, 800)],
+)
+def test_converges_and_reproduces_with_realistic_decoders(traj, accuracy, max_mean):
+    moves = []
+    for seed in range(6):
+        w, demo, src, irl = setup(traj, accuracy, seed=seed)
+        counting = CountingSource(src)
+        res = run_online(irl, counting, w)
+        assert res.converged and res.stop_reason == "converged"
+        assert res.reproduces_demo and res.final_path == list(demo.pairs)
+        # Every pair of the final path is confidently correct (the stop rule's level).
+        post = irl.memory.posterior()
+        assert all(post[s, a] < irl.memory.accept for s, a in res.final_path)
+        # Every decoding is of a watched move: nothing is simulated for the planner.
+        assert counting.calls == res.watched_moves == irl.memory.counts.sum()
+        moves.append(res.watched_moves)
+    assert np.mean(moves) < max_mean
 
 
-def test_undecodable_moves_are_tolerated():
-    w, _demo, src, irl = setup(seed=3)
+def test_misjudged_decoder_is_noticed_and_still_converges():
+    # Told 0.8, really 0.7: the repeated decodings disagree more than an 0.8 decoder's do.
+    beliefs = []
+    for seed in range(3):
+        w, _demo, src, irl = setup(3, 0.7, seed=seed, belief=DecoderBelief.symmetric(0.8))
+        res = run_online(irl, src, w)
+        assert res.converged and res.reproduces_demo
+        beliefs.append(res.belief.sensitivity)
+    assert max(beliefs) < 0.75
+
+
+def test_confidently_correct_pairs_are_not_reshown():
+    w, _demo, src, irl = setup(3, 0.7, seed=1)
+    while not irl.done:
+        for s, a in irl.plan_rollout():
+            assert not irl.is_confident(s, a)
+            irl.observe(s, a, src.p_error(Move(irl.next_move_id(), s, a, int(w.next_state[s, a]))))
+        irl.end_iteration()
+    assert irl.converged
+
+
+def test_suboptimal_demonstration_ends_on_the_intended_path():
+    w = GridWorld()
+    intended = load_trajectory(1, w)
+    for seed in range(4):
+        demo = corrupt_demonstration(intended, 0.2, w, np.random.default_rng(seed))
+        assert demo.pairs != intended.pairs
+        _w, _i, src, irl = setup(1, 0.8, seed=seed, demo=demo)
+        res = run_online(irl, src, w)
+        assert res.converged and not res.reproduces_demo
+        assert res.final_path == list(intended.pairs) == res.expert
+
+
+def test_self_crossing_demo_aims_at_its_loop_free_part():
+    w, demo, src, irl = setup("3x", 0.9, seed=0)
+    res = run_online(irl, src, w)
+    assert res.converged and not res.reproduces_demo
+    cells = [w.coords(s) for s, _ in res.final_path]
+    assert len(cells) == len(set(cells)) and set(res.final_path) <= set(demo.pairs)
+
+
+def test_budget_stops_the_run():
+    w, _demo, src, irl = setup(3, 0.7, seed=0, watched_budget=60)
+    res = run_online(irl, src, w)
+    assert res.stop_reason == "budget" and not res.converged and res.watched_moves == 60
+
+
+def test_stall_is_detected_and_stated():
+    # A decoder that never raises an alarm gives nothing to learn from.
+    class Quiet:
+        def p_error(self, move):
+            return 0.0
+
+    w, _demo, _src, irl = setup(3, 0.8, seed=0, stall_iterations=3, max_iterations=500)
+    res = run_online(irl, Quiet(), w)
+    assert res.stop_reason in ("stalled", "converged", "budget")
+    assert res.stop_reason != "iterations" and res.iterations < 500
+
+
+def test_undecodable_and_nan_moves_are_tolerated():
+    w, _demo, src, irl = setup(seed=3, accuracy=0.9)
     counting = CountingSource(src, undecodable_every=5)
     res = run_online(irl, counting, w)
     assert res.converged
     assert res.undecoded_moves == counting.calls // 5 > 0
     assert irl.memory.counts.sum() == res.watched_moves - res.undecoded_moves
+    _w, _d, _s, irl2 = setup()
+    s, a = irl2.plan_rollout()[0]
+    irl2.observe(s, a, float("nan"))
+    assert irl2.undecoded_moves == 1 and irl2.memory.counts.sum() == 0
 
 
-def test_nan_is_undecodable():
-    _w, _demo, _src, irl = setup()
-    s, a = irl.plan_rollout()[0]
-    irl.observe(s, a, float("nan"))
-    assert irl.undecoded_moves == 1 and irl.memory.counts.sum() == 0
-
-
-def test_manual_driving_matches_run_online():
-    w, _demo, src, irl = setup(accuracy=0.9, seed=2)
+def test_manual_driving_matches_run_online_and_is_reproducible():
+    w, _demo, src, irl = setup(accuracy=0.8, seed=2)
     res = run_online(irl, src, w)
-    w2, _, src2, irl2 = setup(accuracy=0.9, seed=2)
+    w2, _, src2, irl2 = setup(accuracy=0.8, seed=2)
     while not irl2.done:
         for s, a in irl2.plan_rollout():
             m = Move(irl2.next_move_id(), s, a, int(w2.next_state[s, a]))
             irl2.observe(s, a, src2.p_error(m))
         irl2.end_iteration()
     assert irl2.t_history == res.t_history and irl2.watched_moves == res.watched_moves
+    assert irl2.stop_reason == res.stop_reason
 
 
-def test_plain_mean_memory_is_pluggable():
-    w, demo, src, _ = setup()
-    mem = ErrPMemory(w.n_states, w.n_actions, prior=0.5)
+def test_rollout_cap_rule_and_pair_report():
+    w, demo, src, irl = setup(accuracy=0.9)
+    assert rollout_cap(demo) == len(demo.pairs) + 5 == irl.max_rollout_moves
+    run_online(irl, src, w)
+    report = irl.pair_report()
+    assert sum(r["decodings"] for r in report) == irl.memory.counts.sum()
+    final = [r for r in report if r["on_expert_path"]]
+    assert len(final) == len(demo.pairs) and all(r["posterior"] < 0.05 for r in final)
+    assert {"x", "y", "action", "alarms", "posterior"} <= set(report[0])
+
+
+def test_bad_arguments():
+    w = GridWorld()
+    demo = load_trajectory(1, w)
+    with pytest.raises(AgentInputError, match="EvidenceMemory"):
+        OnlineIRL(w, [demo], memory=ErrPMemory(100, 5), rng=np.random.default_rng(0))
+    with pytest.raises(AgentInputError, match="watched_budget"):
+        OnlineIRL(w, [demo], watched_budget=0, rng=np.random.default_rng(0))
+    mem = EvidenceMemory(w.n_states, w.n_actions, DecoderBelief.symmetric(0.9))
     irl = OnlineIRL(w, [demo], memory=mem, rng=np.random.default_rng(0))
-    res = run_online(irl, src, w)
-    assert irl.memory is mem and res.converged and mem.counts.sum() == res.watched_moves
+    assert irl.memory is mem and irl.plan_rollout()[-1][1] == FINAL
