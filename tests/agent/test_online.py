@@ -10,7 +10,7 @@ import pytest
 from agent.decoder_belief import DecoderBelief
 from agent.demonstrations import corrupt_demonstration, load_trajectory
 from agent.errors import AgentInputError
-from agent.errp_feature import ErrPMemory
+from agent.errp_feature import MajorityErrPFeature
 from agent.errp_models import TrajectoryErrPModel
 from agent.errp_source import Move
 from agent.evidence import EvidenceMemory
@@ -184,7 +184,11 @@ def test_bad_arguments():
     w = GridWorld()
     demo = load_trajectory(1, w)
     with pytest.raises(AgentInputError, match="EvidenceMemory"):
-        OnlineIRL(w, [demo], memory=ErrPMemory(100, 5), rng=np.random.default_rng(0))
+        OnlineIRL(w, [demo], memory=object(), rng=np.random.default_rng(0))
+    vote = MajorityErrPFeature(w.n_states, w.n_actions, prior=0.4, threshold=0.3)
+    bridged = OnlineIRL(w, [demo], memory=vote, rng=np.random.default_rng(0))
+    assert isinstance(bridged.memory, EvidenceMemory) and bridged.memory.prior == 0.4
+    assert bridged.belief.threshold == 0.3
     with pytest.raises(AgentInputError, match="watched_budget"):
         OnlineIRL(w, [demo], watched_budget=0, rng=np.random.default_rng(0))
     mem = EvidenceMemory(w.n_states, w.n_actions, DecoderBelief.symmetric(0.9))
