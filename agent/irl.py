@@ -335,11 +335,28 @@ class IRLLoop:
             )
         mu = self.fmap.expectations(moves, values, self.gamma)
         t, w_next = self.updater.add(mu)
-        self.iteration += 1
-        self.t_history.append(t)
         self.converged = t <= self.epsilon
         steps = self._iter_steps + self._observed
         self.env_steps += self._iter_steps
+        result = self._record(moves, t, steps, self._observed, "policy", moves[0][0])
+        if not self.done:
+            self.weights = normalized(w_next)
+            self._plan()
+        return result
+
+
+    def _record(
+        self,
+        moves: list[tuple[int, int]],
+        t: float,
+        env_steps: int,
+        watched: int,
+        kind: str,
+        start_state: int | None,
+    ) -> IterationResult:
+        """Count one evaluated policy and keep its :class:`IterationResult`."""
+        self.iteration += 1
+        self.t_history.append(t)
         result = IterationResult(
             iteration=self.iteration,
             t=t,
@@ -347,14 +364,12 @@ class IRLLoop:
             converged=self.converged,
             reproduces_demo=tuple(moves) in self._demo_paths,
             moves=len(moves),
-            env_steps=steps,
-            watched=self._observed,
-            start_state=moves[0][0] if moves else None,
+            env_steps=env_steps,
+            watched=watched,
+            kind=kind,
+            start_state=start_state,
         )
         self.results.append(result)
-        if not self.done:
-            self.weights = normalized(w_next)
-            self._plan()
         return result
 
 

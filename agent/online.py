@@ -377,26 +377,12 @@ class OnlineIRL(IRLLoop):
         self._update_expert()
         moves = self.path
         t, w_next = self.updater.add(self._policy_expectations())
-        self.iteration += 1
-        self.t_history.append(t)
         on_expert = moves == self.expert
         self.converged = (
             t <= self.epsilon and on_expert and all(self.is_confident(s, a) for s, a in moves)
         )
         watched = self.watched_moves - self._watched_before
-        result = IterationResult(
-            iteration=self.iteration,
-            t=t,
-            weights=self.weights.copy(),
-            converged=self.converged,
-            reproduces_demo=tuple(moves) in self._demo_paths,
-            moves=len(moves),
-            env_steps=watched,
-            watched=watched,
-            kind=self._segment_kind,
-            start_state=self.start_state,
-        )
-        self.results.append(result)
+        result = self._record(moves, t, watched, watched, self._segment_kind, self.start_state)
         self._segment = None
         if self.converged:
             self._stop("converged")
