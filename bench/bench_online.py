@@ -8,6 +8,8 @@ Run by hand (not a test)::
 Cells: trajectories 1, 2, 3 and the self-crossing ``3x``; decoders 100/90/80/70 %,
 sensitivity/specificity 0.9/0.7 and 0.7/0.9, and a 70 % decoder the agent is told is 80 %;
 plus suboptimal demonstrations (20 % of the moves replaced by detours) with an 80 % decoder.
+As a peer measured in the same run, ``main``'s loop (vote memory, 30-move rollouts) and this
+learner on T3 at 70 %, per-run median time and ratio.
 Prints one Markdown table per trajectory, the per-run wall time (median, p99), the total
 wall time against the 300 s budget, and whether every cell met the issue's bars
 (≥ 39/40 succeeded; T3 at 70 %: mean watched moves < 800, p90 < 1,200; detours: ≥ 36/40).
@@ -130,6 +132,34 @@ def main(argv: list[str] | None = None) -> int:
         print(markdown_table(summaries[name]))
         misses += check(name, summaries[name])
     times = np.asarray([dt for _, dt in out])
+
+    # Peer in the same run: main's loop (vote memory, 30-move rollouts) on T3 at 70 %.
+    peer_cfg = ExperimentConfig(
+        task="online",
+        trajectory=3,
+        conditions=(DecoderSpec.from_accuracy(0.7),),
+        runs=max(2, args.runs // 4),
+        seed=args.seed,
+        errp_feature="vote",
+        max_rollout_moves=30,
+    )
+    peer_new = replace(peer_cfg, errp_feature="evidence", max_rollout_moves=None)
+    lines = []
+    medians = {}
+    for label, cfg in (("vote loop (main)", peer_cfg), ("evidence learner", peer_new)):
+        res = Parallel(n_jobs=args.jobs, backend="loky")(
+            delayed(timed_run)(cfg, cfg.conditions[0], r) for r in range(cfg.runs)
+        )
+        recs = [rec for rec, _ in res]
+        ok = sum(bool(r["converged"] and r["reproduces_demo"]) for r in recs)
+        medians[label] = float(np.median([dt for _, dt in res]))
+        watched = np.percentile([r["watched_moves"] for r in recs], 90)
+        lines.append(
+            f"peer T3 70 % {label}: {ok}/{cfg.runs} succeeded, per-run median "
+            f"{medians[label] * 1e3:.1f} ms, watched p90 {watched:.0f}"
+        )
+    ratio = medians["vote loop (main)"] / medians["evidence learner"]
+    print("\n".join(lines) + f"\nper-run time ratio vote/evidence: {ratio:.2f}x")
     print(
         f"per-run wall time: median {np.median(times) * 1e3:.1f} ms, p99 "
         f"{np.percentile(times, 99) * 1e3:.1f} ms, max {times.max() * 1e3:.1f} ms, "
