@@ -1,9 +1,9 @@
 """The seed report's gridworld: a deterministic grid MDP with a precomputed transition table.
 
 The default world is 10 × 10 with x ∈ [−4, 5] and y ∈ [0, 9], start (0, 0) and goal (0, 9).
-Five actions in the order left, right, up, down, final (the same order as
-``app.markers.ACTIONS``); moves are clipped at the walls and ``final`` ends the episode
-without moving.
+Five actions in the order left, right, up, down, final (:data:`ACTIONS`, the one definition
+of the project: markers, features and the GUI use this order); moves are clipped at the
+walls and ``final`` ends the episode without moving.
 
 States are indexed row by row: ``s = (y - y_min) * width + (x - x_min)``.
 """
@@ -16,7 +16,8 @@ import numpy as np
 
 from agent.errors import AgentInputError
 
-#: Action names, in the order the feature vector and every marker use.
+#: Action names, in the order the feature vector and every marker use. The one definition:
+#: other packages import it from here.
 ACTIONS = ("left", "right", "up", "down", "final")
 LEFT, RIGHT, UP, DOWN, FINAL = range(5)
 #: Displacement (dx, dy) of each action; ``final`` does not move.

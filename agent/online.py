@@ -123,7 +123,7 @@ class OnlineIRL(IRLLoop):
     max_iterations : int
         Evaluated policies at most (free iterations included).
     max_rollout_moves : int, optional
-        Moves of a planned path at most; default :func:`rollout_cap`.
+        Moves shown in one iteration at most; default :func:`rollout_cap`.
     watched_budget : int
         Watched moves at most.
     stall_iterations : int
@@ -144,7 +144,7 @@ class OnlineIRL(IRLLoop):
     start_state : int or None
         Where the display places the agent before the current watched moves.
     path : list of (int, int)
-        The current greedy path (planned rollout from the start).
+        The current greedy path from the start, up to ``final`` or its first repeated cell.
     """
 
     def __init__(
@@ -213,6 +213,7 @@ class OnlineIRL(IRLLoop):
         self._demo_pairs = frozenset(p for d in demos for p in d.pairs)
         self._segment: list[tuple[int, int]] | None = None
         self._segment_kind = "free"
+        self._watched_before = 0
         self._show_expert_first = True
         self._retest_pending = False
         self._stall = 0.0
