@@ -107,6 +107,10 @@ class ExperimentConfig:
                 f"ErrP feature {self.errp_feature!r} is unknown: use one of "
                 f"{', '.join(ERRP_FEATURES)}"
             )
+        if self.errp_feature == "evidence" and self.task != "online":
+            raise AgentInputError(
+                "--errp-feature evidence is the online learner: use it with --task online"
+            )
         if self.qlearning_patience < 1:
             raise AgentInputError(
                 f"--qlearning-patience {self.qlearning_patience} must be at least 1"

@@ -134,6 +134,7 @@ def test_qlearning_patience_and_l1_weights(tmp_path):
         (["--task", "online", "--demo-corruption", "1.5"], "--demo-corruption 1.5"),
         (["--task", "online", "--watched-budget", "0"], "--watched-budget 0"),
         (["--qlearning-patience", "0"], "--qlearning-patience 0"),
+        (["--errp-feature", "evidence"], "use it with --task online"),
         (["--task", "online", "--intended", "nope.toml"], "not found"),
     ],
 )
