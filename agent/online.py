@@ -15,19 +15,22 @@ person has to *watch* to learn something:
    memory already knows (a *free* iteration; it costs the person nothing).
 
 Pairs already confidently correct are never re-shown. **Rollout start rule**: the watched
-moves are one contiguous piece of the path, from the first pair to show to the last one
-(a run of at most ``gap`` known pairs in between is shown too rather than cut); the display
+moves are one contiguous piece of the path, from the first pair to show through the run of
+pairs to show that follows it (``gap`` known pairs inside a run are tolerated, default 0),
+cut at the first pair a looping policy repeats and at ``max_rollout_moves``; the display
 places the agent on the piece's first cell (``start_state``) — a placement, not a move, not
 decoded — and the piece ends where it ends. The rest of the path is evaluated from memory.
 
-μ(π) of the iteration is the whole greedy path's discounted features, its ErrP entries the
-memory's feature values after the watched moves were decoded; the projection (or
-max-margin) step follows. The expert's μ_E has ErrP 0: the person intends an error-free path.
+μ(π) of the iteration is the greedy policy's exact discounted feature sum (a policy that
+loops: its loop as a geometric series), its ErrP entries the memory's feature values after
+the watched moves were decoded; the projection (or max-margin) step follows. The expert's
+μ_E has ErrP 0: the person intends an error-free path.
 
 Stop rules (``stop_reason``):
 
 * ``converged`` — t ≤ ε **and** the greedy path is the expert path **and** every pair of it
-  has posterior P(error) < ``accept``;
+  is confidently correct (posterior P(error) < ``accept``; a pair taken against the
+  demonstration must reach that under the expert search's ``other_prior`` too);
 * ``stalled`` — greedy path and t unchanged for ``stall_iterations`` iterations (an
   iteration that still watched moves on the path counts a fifth: that evidence may yet tip
   the policy): first a re-test of that path's pairs off the expert path (else of the
