@@ -33,8 +33,9 @@ Stop rules (``stop_reason``):
   demonstration must reach that under the expert search's ``other_prior`` too);
 * ``stalled`` — greedy path and t unchanged for ``stall_iterations`` iterations (an
   iteration that still watched moves on the path counts a fifth: that evidence may yet tip
-  the policy): first a re-test of that path's pairs off the expert path (else of the
-  expert's undecided pairs), up to ``max_retests`` times; unchanged after that, it stops;
+  the policy), or 5 × ``stall_iterations`` free iterations in a row (the IRL only re-plans
+  on what it knows): first a re-test of that path's pairs off the expert path (else of the
+  expert's undecided pairs), up to ``max_retests`` times; no change after that, it stops;
 * ``budget`` — ``watched_budget`` watched moves (a session can derive it from minutes);
 * ``iterations`` — ``max_iterations`` evaluated policies (free ones included).
 
@@ -86,6 +87,9 @@ STOP_REASONS = ("converged", "stalled", "budget", "iterations")
 #: Belief used when none is given: a typical single-trial ErrP decoder (70–90 % in the
 #: literature); a session takes it from the model file's operating point instead.
 DEFAULT_BELIEF = DecoderBelief(sensitivity=0.8, specificity=0.8)
+
+#: Free iterations in a row (× ``stall_iterations``) that count as a stall.
+FREE_STALL_FACTOR = 5
 
 #: Moves a planned rollout may take beyond the longest demonstration.
 ROLLOUT_SLACK = 5
@@ -220,6 +224,7 @@ class OnlineIRL(IRLLoop):
         self._show_expert_first = True
         self._retest_pending = False
         self._stall = 0.0
+        self._free_streak = 0
         self._retest_rounds = 0
         self._last_key: tuple | None = None
         super().__init__(
@@ -448,14 +453,20 @@ class OnlineIRL(IRLLoop):
             and abs(t - self._last_key[1]) <= 1e-9 * max(1.0, t)
         )
         self._last_key = (key, t)
-        if not same:
+        self._free_streak = self._free_streak + 1 if watched == 0 else 0
+        if same:
+            self._stall += 1.0 if watched == 0 else 0.2
+        elif self._segment_kind in ("policy", "expert"):
+            # Progress: a new policy, and it still had something to learn from the person.
             self._stall = 0.0
             self._retest_rounds = 0
-            return
-        self._stall += 1.0 if watched == 0 else 0.2
-        if self._stall < self.stall_iterations:
+        # Policies that keep changing on what the memory already knows, with nothing left
+        # to show, are a stall too: the IRL only re-plans (5 K such iterations in a row).
+        wandering = self._free_streak >= FREE_STALL_FACTOR * self.stall_iterations
+        if self._stall < self.stall_iterations and not wandering:
             return
         self._stall = 0.0
+        self._free_streak = 0
         if self._retest_rounds < self.max_retests:
             self._retest_rounds += 1
             self.retests += 1

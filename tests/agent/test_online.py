@@ -132,15 +132,19 @@ def test_budget_stops_the_run():
 
 
 def test_stall_is_detected_and_stated():
-    # A decoder that never raises an alarm gives nothing to learn from.
+    # A decoder that never raises an alarm: every pair becomes "correct", the ErrP feature
+    # separates nothing, and no policy reproduces trajectory 3 (see the LP test). The
+    # learner must say so — re-tests first, then ``stalled`` — not burn its iteration cap.
     class Quiet:
         def p_error(self, move):
             return 0.0
 
-    w, _demo, _src, irl = setup(3, 0.8, seed=0, stall_iterations=3, max_iterations=500)
-    res = run_online(irl, Quiet(), w)
-    assert res.stop_reason in ("stalled", "converged", "budget")
-    assert res.stop_reason != "iterations" and res.iterations < 500
+    for seed in (1, 2):
+        w, _demo, _src, irl = setup(3, 0.8, seed=seed)
+        res = run_online(irl, Quiet(), w)
+        assert res.stop_reason == "stalled" and not res.converged
+        assert irl.retests >= irl.max_retests and res.iterations < irl.max_iterations
+        assert res.watched_moves < irl.watched_budget
 
 
 def test_undecodable_and_nan_moves_are_tolerated():
