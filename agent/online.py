@@ -57,14 +57,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from agent.decoder_belief import DecoderBelief
 from agent.demonstrations import Demonstration
 from agent.errors import AgentInputError
-from agent.errp_feature import ErrPMemory
 from agent.errp_source import ErrPSource
 from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
@@ -117,10 +116,7 @@ class OnlineIRL(IRLLoop):
         What the agent believes about its decoder (default :data:`DEFAULT_BELIEF`); ignored
         when ``memory`` is given.
     memory : EvidenceMemory, optional
-        Where decodings go (default: a new one with ``belief`` and ``prior``). An
-        :class:`~agent.errp_feature.ErrPMemory` (what the session passed before the
-        evidence memory existed) is replaced by an evidence memory with its prior and
-        decision threshold.
+        Where decodings go (default: a new one with ``belief`` and ``prior``).
     prior : float
         P(error) of a never-decoded pair.
     demo_prior, other_prior : float
@@ -182,12 +178,6 @@ class OnlineIRL(IRLLoop):
         )
         if not demos:
             raise AgentInputError("the online learner needs at least one demonstration")
-        if isinstance(memory, ErrPMemory):
-            # The session's call from before the evidence memory passes a vote memory: take
-            # over its prior and decision threshold (bridge until it passes a belief).
-            threshold = float(getattr(memory, "threshold", 0.5))
-            belief = replace(belief or DEFAULT_BELIEF, threshold=threshold)
-            prior, memory = memory.prior, None
         if memory is None:
             memory = EvidenceMemory(
                 world.n_states, world.n_actions, belief or DEFAULT_BELIEF, prior=prior

@@ -77,12 +77,14 @@ class PacingConfig:
 class IRLConfig:
     """Online IRL settings (passed to agent.online.OnlineIRL)."""
 
-    max_iterations: int = 40
+    max_iterations: int = 1000  # evaluated policies at most (most show 1-3 moves)
     max_rollout_moves: int = 0  # moves per rollout at most; 0 = the demonstration's + 5
     epsilon: float = 0.1
     gamma: float = 0.9
     algorithm: str = "projection"
     prior: float = 0.5  # P(error) assumed for a state-action never observed
+    watched_budget: int = 1500  # watched moves at most, then the session ends with "budget"
+    budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
 
 
 @dataclass(frozen=True)
@@ -212,6 +214,10 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("task.calibration_moves must be at least 1")
     if config.irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")
+    if config.irl.watched_budget < 1 or config.irl.budget_minutes < 0:
+        raise UserError("irl.watched_budget must be at least 1 and irl.budget_minutes >= 0")
+    if not 0 < config.irl.prior < 1:
+        raise UserError(f"irl.prior must be in (0, 1), got {config.irl.prior}")
     if config.irl.max_rollout_moves < 0:
         raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
     if not config.decoder.decision_timeout > 0:

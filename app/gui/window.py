@@ -274,7 +274,8 @@ class SessionWindow(QtWidgets.QMainWindow):
         else:
             self._demo_line.setData([], [])
         xs, ys, symbols, brushes = [], [], [], []
-        for (x, y, action), p in snap.latest_by_state_action().items():
+        # Colour = the agent's posterior per pair (all decodings of it), not the last one.
+        for (x, y, action), p in snap.evidence_by_state_action().items():
             (dx, dy), symbol = _ACTION_GLYPH[ACTIONS[action]]
             xs.append(x + dx)
             ys.append(y + dy)

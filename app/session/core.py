@@ -40,6 +40,7 @@ ENDINGS = (
     "converged",  # the IRL agent converged
     "not-converged",  # the iteration budget ran out first
     "stalled",  # the agent reported it stopped learning (if it says so)
+    "budget",  # the agent's watched-moves budget ran out (if it says so)
     "calibration-done",  # the scripted block is complete
     "stopped",  # the user (Stop, window closed) or --max-moves
     "time-limit",  # the session's timeline limit
@@ -313,6 +314,7 @@ class SessionCore:
                     return
                 self._iteration += 1
                 self._rollout = _Rollout(pairs)
+                self._place(now, pairs)
                 self._next_move_time = max(self._next_move_time, now)
             if now >= self._next_move_time and self._rollout.index < len(self._rollout.pairs):
                 self._show_next(now)
@@ -332,6 +334,19 @@ class SessionCore:
             return [r.window_end for r in self.moves.values() if not r.resolved]
 
     # -- internals ---------------------------------------------------------------------------
+    def _place(self, now: float, pairs: list[tuple[int, int]]) -> None:
+        """Put the agent on the rollout's first cell when the planner says it starts there.
+
+        A placement is not a move: no id, no marker, nothing to decode (the online learner
+        may start a rollout anywhere on its planned path, see :mod:`agent.online`).
+        """
+        start = getattr(self.planner, "start_state", None)
+        if start is None or not pairs or self.world.coords(pairs[0][0]) == self._agent_xy:
+            return
+        self._agent_xy = self.world.coords(pairs[0][0])
+        x, y = self._agent_xy
+        self._log({"event": "placement", "iteration": self._iteration, "time": now, "x": x, "y": y})
+
     def _show_next(self, now: float) -> None:
         ro = self._rollout
         assert ro is not None
@@ -436,7 +451,9 @@ class SessionCore:
             return f"calibration block done: {len(self.moves)} moves"
         if self.planner.converged:
             return f"IRL converged after {len(self.iterations)} iterations"
-        return f"IRL stopped after {len(self.iterations)} iterations without converging"
+        why = getattr(self.planner, "stop_reason", None)
+        why = f" ({why})" if why else ""
+        return f"IRL stopped{why} after {len(self.iterations)} iterations without converging"
 
     def _natural_ending(self) -> str:
         if self.mode == "calibration":
@@ -503,4 +520,5 @@ class SessionCore:
                 health=health or StreamHealth(),
                 decision_latency_ms=lat,
                 threshold=self.threshold,
+                pair_posteriors=dict(getattr(self.planner, "posteriors", dict)()),
             )

@@ -18,7 +18,7 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -57,38 +57,60 @@ def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration
     return load_trajectory(config.task.trajectory, world, path)
 
 
+def decoder_belief(model: Any | None):
+    """What the online agent is told about its decoder.
+
+    The model file's operating point (``metrics["operating_point"]``, lower ends of its 95 %
+    intervals, :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); a model
+    without one gets the agent's default belief at the model's threshold.
+    """
+    from agent.decoder_belief import DecoderBelief
+    from agent.online import DEFAULT_BELIEF
+
+    metrics = getattr(model, "metrics", None) or {}
+    op = metrics.get("operating_point") if isinstance(metrics, dict) else None
+    if op:
+        return DecoderBelief.from_operating_point(op)
+    threshold = float(model.threshold) if model is not None else DEFAULT_BELIEF.threshold
+    return replace(DEFAULT_BELIEF, threshold=threshold)
+
+
+def watched_budget(config: SessionConfig) -> int:
+    """Watched moves at most: ``irl.watched_budget``, and ``irl.budget_minutes`` of moves."""
+    budget = config.irl.watched_budget
+    if config.irl.budget_minutes > 0:
+        per_move = config.pacing.move_interval
+        budget = min(budget, max(1, int(config.irl.budget_minutes * 60.0 / per_move)))
+    return budget
+
+
 def make_planner(
     config: SessionConfig,
     mode: str,
     world: GridWorld,
     demo: Demonstration,
     rng: np.random.Generator,
-    threshold: float = 0.5,
+    model: Any | None = None,
 ) -> Planner:
     """Calibration script or online IRL agent, as configured."""
     if mode == "calibration":
         return CalibrationPlanner(
             world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
         )
-    from agent.errp_feature import MajorityErrPFeature
     from agent.online import OnlineIRL
 
     irl_cfg = config.irl
-    memory = MajorityErrPFeature(
-        world.n_states, world.n_actions, prior=irl_cfg.prior, threshold=float(threshold)
-    )
-    # Every executed move costs the person 1.5 s: a rollout that wanders far beyond the
-    # demonstration's length teaches little more than its first steps (simulated with a
-    # 0.1/0.65 decoder: median 81 watched moves to converge at +5, 170 at 30).
-    max_moves = irl_cfg.max_rollout_moves or len(demo.pairs) + 5
     irl = OnlineIRL(
         world,
         [demo],
+        belief=decoder_belief(model),
+        prior=irl_cfg.prior,
         gamma=irl_cfg.gamma,
         epsilon=irl_cfg.epsilon,
         max_iterations=irl_cfg.max_iterations,
-        max_rollout_moves=max_moves,
-        memory=memory,
+        # 0: the rule shared with the simulator (agent.online.rollout_cap: demo + 5).
+        max_rollout_moves=irl_cfg.max_rollout_moves or None,
+        watched_budget=watched_budget(config),
         algorithm=irl_cfg.algorithm,
         rng=rng,
     )
@@ -123,7 +145,7 @@ def make_core(
     threshold = float(model.threshold) if model is not None else 0.5
     return SessionCore(
         world,
-        make_planner(config, mode, world, demo, rng, threshold),
+        make_planner(config, mode, world, demo, rng, model),
         pacing_for(config, model),
         mode=mode,
         demonstration=list(demo.pairs),

@@ -12,7 +12,15 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from agent.gridworld import DELTAS, FINAL, GridWorld
+from agent.gridworld import ACTIONS, DELTAS, FINAL, GridWorld
+
+#: The online learner's stop reasons as session endings (:data:`app.session.core.ENDINGS`).
+IRL_ENDINGS = {
+    "converged": "converged",
+    "stalled": "stalled",
+    "budget": "budget",
+    "iterations": "not-converged",
+}
 
 
 class Planner(Protocol):
@@ -141,10 +149,45 @@ class OnlineIRLPlanner:
     def converged(self) -> bool:
         return bool(self.irl.converged)
 
+    @property
+    def stop_reason(self) -> str | None:
+        """Why the learner stopped, as a session ending (``None`` while it runs)."""
+        reason = getattr(self.irl, "stop_reason", None)
+        if reason is None and self.iterations >= self.max_iterations:
+            return "not-converged"
+        return IRL_ENDINGS.get(reason) if reason is not None else None
+
+    @property
+    def start_state(self) -> int | None:
+        """Cell the display places the agent on before the next rollout (not a move)."""
+        return getattr(self.irl, "start_state", None)
+
     def next_rollout(self) -> list[tuple[int, int]] | None:
         if self.converged or self.iterations >= self.max_iterations:
             return None
-        return [(int(s), int(a)) for s, a in self.irl.plan_rollout()]
+        if getattr(self.irl, "done", False):
+            return None
+        moves = [(int(s), int(a)) for s, a in self.irl.plan_rollout()]
+        # An empty rollout: the learner stopped while evaluating what it already knew.
+        return moves or None
+
+    def posteriors(self) -> dict[tuple[int, int, int], float]:
+        """Posterior P(error) per visited (x, y, action), for the display."""
+        report = getattr(self.irl, "pair_report", None)
+        if report is None:
+            return {}
+        return {(r["x"], r["y"], ACTIONS.index(r["action"])): r["posterior"] for r in report()}
+
+    def report(self) -> dict[str, Any]:
+        """The learner's figures for ``summary.json``."""
+        irl = self.irl
+        belief = getattr(irl, "belief", None)
+        return {
+            "irl_stop_reason": getattr(irl, "stop_reason", None),
+            "irl_watched_moves": getattr(irl, "watched_moves", None),
+            "irl_belief": None if belief is None else belief.label,
+            "irl_pairs": irl.pair_report() if hasattr(irl, "pair_report") else [],
+        }
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:
         self.irl.observe(state, action, p_error)

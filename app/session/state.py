@@ -127,6 +127,9 @@ class SessionSnapshot:
         Window end → decision reaching the agent, per decided move (timeline ms).
     threshold : float
         The decoder's threshold on P(error).
+    pair_posteriors : dict
+        The online agent's posterior P(error | all decodings) per visited ``(x, y, action)``
+        (empty for scripted moves).
     """
 
     mode: str = "online"
@@ -145,6 +148,7 @@ class SessionSnapshot:
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
     threshold: float = 0.5
+    pair_posteriors: dict = field(default_factory=dict)
 
     @property
     def decoded(self) -> int:
@@ -163,4 +167,11 @@ class SessionSnapshot:
             key = (m.x, m.y, m.action)
             if m.p_error is not None or key not in out:
                 out[key] = m.p_error
+        return out
+
+    def evidence_by_state_action(self) -> dict[tuple[int, int, int], float | None]:
+        """What the grid shows per visited ``(x, y, action)``: the agent's posterior
+        P(error | all decodings) where it has one, else the latest decision."""
+        out = self.latest_by_state_action()
+        out.update(self.pair_posteriors)
         return out

@@ -105,6 +105,11 @@ def build_summary(
     if core.mode == "calibration":
         scripted = [r.scripted_error for r in records if r.scripted_error is not None]
         summary["scripted_errors"] = int(sum(scripted))
+    report = getattr(core.planner, "report", None)
+    if core.mode == "online" and report is not None:
+        # Why the agent stopped, what it believed about the decoder, and its posterior
+        # P(error) per visited state-action (irl_pairs).
+        summary.update(report())
     if extra:
         summary.update(extra)
     return summary
@@ -120,6 +125,8 @@ HEADLINE_KEYS = (
     "online_balanced_accuracy",
     "irl_converged",
     "irl_iterations",
+    "irl_stop_reason",
+    "irl_belief",
     "latency_ms_p50",
     "latency_ms_p99",
     "latency_wall_ms_p50",

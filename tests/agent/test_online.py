@@ -189,10 +189,8 @@ def test_bad_arguments():
     demo = load_trajectory(1, w)
     with pytest.raises(AgentInputError, match="EvidenceMemory"):
         OnlineIRL(w, [demo], memory=object(), rng=np.random.default_rng(0))
-    vote = MajorityErrPFeature(w.n_states, w.n_actions, prior=0.4, threshold=0.3)
-    bridged = OnlineIRL(w, [demo], memory=vote, rng=np.random.default_rng(0))
-    assert isinstance(bridged.memory, EvidenceMemory) and bridged.memory.prior == 0.4
-    assert bridged.belief.threshold == 0.3
+    with pytest.raises(AgentInputError, match="EvidenceMemory"):
+        OnlineIRL(w, [demo], memory=MajorityErrPFeature(100, 5), rng=np.random.default_rng(0))
     with pytest.raises(AgentInputError, match="watched_budget"):
         OnlineIRL(w, [demo], watched_budget=0, rng=np.random.default_rng(0))
     mem = EvidenceMemory(w.n_states, w.n_actions, DecoderBelief.symmetric(0.9))
