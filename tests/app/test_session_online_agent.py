@@ -9,6 +9,7 @@ import pytest
 
 from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
+from agent.gridworld import GridWorld
 from app.config import SessionConfig, override
 from app.session.core import Pacing, SessionCore
 from app.session.live import decoder_belief, load_demonstration, make_planner, watched_budget
@@ -28,8 +29,6 @@ OP = {
 def run_core(config: SessionConfig, model, accuracy: float, seed: int = 0):
     """A whole online block on a made-up timeline, decisions from a noisy oracle."""
     rng = np.random.default_rng(seed)
-    from agent.gridworld import GridWorld
-
     world = GridWorld()
     demo = load_demonstration(config, world)
     planner = make_planner(config, "online", world, demo, rng, model)
