@@ -129,6 +129,9 @@ class SessionSnapshot:
         The decoder's threshold on P(error).
     montage_check : str
         The montage check's verdict at the session's start (``""``: none ran).
+    pair_posteriors : dict
+        The online agent's posterior P(error | all decodings) per visited ``(x, y, action)``
+        (empty for scripted moves).
     """
 
     mode: str = "online"
@@ -148,6 +151,7 @@ class SessionSnapshot:
     decision_latency_ms: list[float] = field(default_factory=list)
     threshold: float = 0.5
     montage_check: str = ""
+    pair_posteriors: dict = field(default_factory=dict)
 
     @property
     def decoded(self) -> int:
@@ -166,4 +170,11 @@ class SessionSnapshot:
             key = (m.x, m.y, m.action)
             if m.p_error is not None or key not in out:
                 out[key] = m.p_error
+        return out
+
+    def evidence_by_state_action(self) -> dict[tuple[int, int, int], float | None]:
+        """What the grid shows per visited ``(x, y, action)``: the agent's posterior
+        P(error | all decodings) where it has one, else the latest decision."""
+        out = self.latest_by_state_action()
+        out.update(self.pair_posteriors)
         return out
