@@ -181,19 +181,26 @@ class _EmulatedPhotodiode:
 
 
 @pytest.mark.lsl
-def test_check_display_recovers_a_known_offset(qapp, capsys: pytest.CaptureFixture[str]) -> None:
+def test_check_display_recovers_a_known_offset(
+    qapp, capsys: pytest.CaptureFixture[str], source_id: str
+) -> None:
     from app.cli import main
 
-    diode = _EmulatedPhotodiode("cdtest-display", "cdtest-amp", lag=0.0175)
+    prefix = source_id.replace("_", "-")
+    diode = _EmulatedPhotodiode(f"{prefix}-display", f"{prefix}-amp", lag=0.0175)
     try:
+        # The sensor's stream is on the network before the check looks for it.
+        assert pylsl.resolve_byprop("name", f"{prefix}-amp", 1, 20.0)
         code = main(
-            ["check-display", "--sensor-stream", "cdtest-amp", "--sensor-channel", "Photo",
-             "--moves", "20", "--interval", "0.2", "--prefix", "cdtest", "--json"]
+            ["check-display", "--sensor-stream", f"{prefix}-amp", "--sensor-channel", "Photo",
+             "--moves", "20", "--interval", "0.2", "--prefix", prefix, "--timeout", "20",
+             "--json"]
         )  # fmt: skip
     finally:
         diode.stop()
-    assert code == 0
-    doc = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    doc = json.loads(captured.out)
     assert doc["n_matched"] == 20
     assert doc["offset_ms_median"] == pytest.approx(17.5, abs=1.5)
     assert doc["jitter_ms_p99"] < 2.0
