@@ -79,7 +79,7 @@ def chain_settings(args: argparse.Namespace):
     return fs, es
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Calibrate, write the model, its JSON summary and the report figure."""
     from pathlib import Path
 
@@ -95,6 +95,13 @@ def run(args: argparse.Namespace) -> int:
     bands = None
     if args.choose_band:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
+    import logging
+
+    logging.getLogger(__name__).info(
+        "reading %d recording(s), then cross-validating the candidate pipelines "
+        "(a line per candidate)",
+        len(args.files),
+    )
     model, report = calibrate_files(
         args.files,
         args.error_marker,
@@ -129,4 +136,4 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}, {out.name}.json, {png.name}")
     if not report["usable"]:
         print(f"warning: {report['warning']}")
-    return 0
+    return summary

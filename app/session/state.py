@@ -127,6 +127,8 @@ class SessionSnapshot:
         Window end → decision reaching the agent, per decided move (timeline ms).
     threshold : float
         The decoder's threshold on P(error).
+    montage_check : str
+        The montage check's verdict at the session's start (``""``: none ran).
     pair_posteriors : dict
         The online agent's posterior P(error | all decodings) per visited ``(x, y, action)``
         (empty for scripted moves).
@@ -148,6 +150,7 @@ class SessionSnapshot:
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
     threshold: float = 0.5
+    montage_check: str = ""
     pair_posteriors: dict = field(default_factory=dict)
 
     @property
