@@ -37,7 +37,7 @@ import numpy as np
 import pylsl
 
 from app.clock import StreamClock
-from app.errors import UserError
+from app.errors import UserError, worker_failure
 from app.lsl_info import channel_labels, channel_units, describe, resolve
 from app.ring_buffer import RingBuffer
 
@@ -164,9 +164,7 @@ class _InletWorker:
     def check(self) -> None:
         """Re-raise in the caller the exception that ended the worker, if any."""
         if self._error is not None:
-            raise RuntimeError(f"acquisition of {self.name!r} failed: {self._error!r}") from (
-                self._error
-            )
+            raise worker_failure(f"acquisition of {self.name!r}", self._error)
 
     def events(self) -> list[StreamEvent]:
         """Drain the events that happened since the last call."""

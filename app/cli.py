@@ -1,7 +1,9 @@
 """The ``errp-irl`` command line.
 
 Sub-commands live in :mod:`app.commands`, one module each. User errors (bad file, argument,
-stream, model) end with one line on stderr and a non-zero exit, never a traceback.
+stream, model, a full disk, also when raised in a worker thread) end with one line on stderr
+and exit status 2, never a traceback. SIGINT and SIGTERM follow :mod:`app.signals`: the
+command stops within 2 s, its files complete, exit status 130 / 143.
 """
 
 from __future__ import annotations
@@ -9,14 +11,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import math
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from agent.errors import AgentInputError
-from app.errors import UserError
-from decoder.errors import DecoderInputError
+from app import signals
+from app.errors import USER_ERRORS, UserError
 
 #: Sub-commands in the order ``--help`` lists them.
 COMMANDS = (
@@ -30,8 +32,6 @@ COMMANDS = (
     "calibrate",
     "evaluate",
 )
-
-USER_ERRORS = (UserError, AgentInputError, DecoderInputError, FileNotFoundError)
 
 
 def quiet_liblsl() -> None:
@@ -66,6 +66,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_finite_flags(args: argparse.Namespace) -> None:
+    """Refuse an infinite or NaN number in any flag (``--speed inf`` would hang or push NaN).
+
+    Flags that mean "no limit" take ``none`` (parsed to ``None``), never ``inf``.
+    """
+    for dest, value in vars(args).items():
+        values = value if isinstance(value, list | tuple) else [value]
+        for v in values:
+            if isinstance(v, float) and not math.isfinite(v):
+                flag = dest.replace("_", "-")
+                raise UserError(f"--{flag} must be a finite number, got {v}")
+
+
+def _os_error_line(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError) and exc.filename:
+        return f"file not found: {exc.filename}"
+    where = f": {exc.filename}" if exc.filename else ""
+    return f"{exc.strerror or exc}{where}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
@@ -74,17 +94,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
-    try:
-        return int(args._run(args) or 0)
-    except USER_ERRORS as exc:
-        message = exc.strerror if isinstance(exc, FileNotFoundError) and exc.strerror else str(exc)
-        if isinstance(exc, FileNotFoundError) and exc.filename:
-            message = f"file not found: {exc.filename}"
-        print(f"errp-irl {args.command}: error: {message}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"errp-irl {args.command}: interrupted", file=sys.stderr)
-        return 130
+    prog = f"errp-irl {args.command}"
+    with signals.policy(prog):
+        try:
+            check_finite_flags(args)
+            return int(args._run(args) or 0)
+        except USER_ERRORS as exc:
+            message = str(exc)
+        except OSError as exc:  # a full disk, a read-only folder: the user can fix it
+            message = _os_error_line(exc)
+        except signals.Interrupted as exc:
+            signals.reap_children()
+            print(f"{prog}: stopped by {exc.name}", file=sys.stderr)
+            return exc.exit_status
+        except KeyboardInterrupt:  # raised by code outside the policy (a library's handler)
+            signals.reap_children()
+            print(f"{prog}: interrupted", file=sys.stderr)
+            return 130
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,6 +6,7 @@ and values of the wrong type, are refused with one line naming the file, the key
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -198,21 +199,84 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
     return validate(_apply(config, {**top, **nested}, "the command-line flags"))
 
 
+#: IRL algorithms ``agent.online.OnlineIRL`` knows.
+ALGORITHMS = ("projection", "max-margin")
+
+
+def _non_finite(obj: Any, where: str = "") -> str | None:
+    """Dotted name of the first float of ``obj`` (a config dataclass) that is inf or NaN."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{where}{f.name}"
+        if hasattr(value, "__dataclass_fields__"):
+            bad = _non_finite(value, f"{name}.")
+            if bad:
+                return bad
+        elif isinstance(value, float) and not math.isfinite(value):
+            return name
+    return None
+
+
 def validate(config: SessionConfig) -> SessionConfig:
-    """Refuse values that are well-typed but meaningless."""
+    """Refuse values that are well-typed but meaningless (before anything is started).
+
+    Every float must be finite (an infinite move interval hangs the session, a NaN pause
+    never ends); every number must be in the range where it means something.
+    """
+    bad = _non_finite(config)
+    if bad:
+        raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
     if config.mode not in MODES:
         raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
+    if config.seed < 0:
+        raise UserError(f"seed must be >= 0 (a numpy seed), got {config.seed}")
+    if not config.out.strip():
+        raise UserError("out must name a session folder, got an empty string")
+    out = Path(config.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"out {config.out!r} is a file, not a folder: choose a folder name")
+    s = config.streams
+    if not s.resolve_timeout > 0:
+        raise UserError(f"streams.resolve_timeout must be > 0 s, got {s.resolve_timeout}")
+    for key in ("prefix", "eeg"):
+        if not getattr(s, key).strip():
+            raise UserError(f"streams.{key} must not be empty")
     p = config.pacing
-    if not p.move_interval > 0 or p.iteration_pause < 0 or not p.speed > 0:
-        raise UserError("pacing: move_interval and speed must be > 0, iteration_pause >= 0")
-    if not 0 <= config.task.error_rate < 1:
-        raise UserError(f"task.error_rate must be in [0, 1), got {config.task.error_rate}")
-    if config.task.calibration_moves < 1:
+    if not p.move_interval > 0:
+        raise UserError(f"pacing.move_interval must be > 0 s, got {p.move_interval}")
+    if p.iteration_pause < 0 or p.lead_in < 0:
+        raise UserError("pacing.iteration_pause and pacing.lead_in must be >= 0 s")
+    if not p.speed > 0:
+        raise UserError(f"pacing.speed must be > 0, got {p.speed}")
+    if p.clock_origin < 0:
+        raise UserError(f"pacing.clock_origin must be an LSL time >= 0, got {p.clock_origin}")
+    t = config.task
+    if t.trajectory < 1:
+        raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
+    if not 0 <= t.error_rate < 1:
+        raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
+    if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    if config.irl.max_iterations < 1:
+    irl = config.irl
+    if irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")
-    if config.irl.max_rollout_moves < 0:
+    if irl.max_rollout_moves < 0:
         raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
+    if not 0 < irl.gamma < 1:
+        raise UserError(f"irl.gamma must be in (0, 1), got {irl.gamma}")
+    if not irl.epsilon > 0:
+        raise UserError(f"irl.epsilon must be > 0, got {irl.epsilon}")
+    if irl.algorithm not in ALGORITHMS:
+        raise UserError(f"irl.algorithm {irl.algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if not 0 <= irl.prior <= 1:
+        raise UserError(f"irl.prior must be a probability in [0, 1], got {irl.prior}")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
     return config
+
+
+def _get(config: SessionConfig, dotted: str) -> Any:
+    value: Any = config
+    for part in dotted.split("."):
+        value = getattr(value, part)
+    return value

@@ -6,12 +6,25 @@ format" convention); :func:`channel_labels` reads it back from a resolved stream
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Iterable, Sequence
 
 import pylsl
 
 from app.errors import UserError
 from app.markers import MARKER_TYPE
+
+#: Seconds an outlet stays up after its last sample when someone listens. liblsl discards
+#: what an inlet buffered once the stream is lost, so an outlet that vanished right after its
+#: last push would cost a recorder pulling every 20 ms its last chunk.
+OUTLET_LINGER = 0.1
+
+
+def close_outlets(outlets: Iterable[pylsl.StreamOutlet | None]) -> None:
+    """Let listeners pull the last samples, then let the outlets go (the caller drops them)."""
+    live = [o for o in outlets if o is not None]
+    if any(o.have_consumers() for o in live):
+        time.sleep(OUTLET_LINGER)
 
 
 def stream_info(

@@ -29,6 +29,8 @@ import json
 from dataclasses import dataclass
 
 ACTIONS = ("left", "right", "up", "down", "final")
+#: States of the session's gridworld (``agent.gridworld.GridWorld()``, 10 x 10).
+N_STATES = 100
 
 EEG_TYPE = "EEG"
 MARKER_TYPE = "Markers"
@@ -70,17 +72,56 @@ def format_move(marker: MoveMarker) -> str:
     )
 
 
-def parse_move(text: str) -> MoveMarker | None:
-    """Parse a move marker; return ``None`` if ``text`` is not one."""
+class MarkerError(ValueError):
+    """A move marker (a JSON object with a ``"move"`` key) whose fields are unusable."""
+
+
+def read_move(text: str, n_states: int = N_STATES) -> MoveMarker | None:
+    """Parse and range-check a move marker.
+
+    Returns ``None`` when ``text`` is not a move marker at all (other JSON, a label), and
+    raises :class:`MarkerError` (only that) when it is one with an unusable field: a move id,
+    state or coordinate that is not a non-negative integer in range (``"move": 1e400``,
+    ``"state": 100000``, ``"state": -5``), an unknown action.
+    """
     try:
         d = json.loads(text)
-        return MoveMarker(
-            move_id=int(d["move"]),
-            state=int(d["state"]),
-            action=ACTIONS.index(d["action"]),
-            x=int(d["x"]),
-            y=int(d["y"]),
-            phase=str(d.get("phase", "online")),
+    except (ValueError, TypeError, RecursionError):
+        return None
+    if not isinstance(d, dict) or "move" not in d:
+        return None
+    move_id = _integer(d, "move", 0, 2**53)
+    state = _integer(d, "state", 0, n_states - 1)
+    x = _integer(d, "x", -(2**31), 2**31)
+    y = _integer(d, "y", -(2**31), 2**31)
+    action = d.get("action")
+    if action not in ACTIONS:
+        raise MarkerError(f"move marker {move_id}: action {action!r} is not one of {ACTIONS}")
+    phase = d.get("phase", "online")
+    if not isinstance(phase, str):
+        raise MarkerError(f"move marker {move_id}: phase must be a string, got {phase!r}")
+    return MoveMarker(move_id, state, ACTIONS.index(action), x, y, phase)
+
+
+def _integer(d: dict, key: str, low: int, high: int) -> int:
+    value = d.get(key)
+    # JSON numbers arrive as int, or float for 1e3 / 1e400 / 3.5; bool is an int in Python
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise MarkerError(
+            f"move marker field {key!r} must be an integer in [{low}, {high}], got {value!r}"
         )
-    except (ValueError, KeyError, TypeError):
+    return value
+
+
+def parse_move(text: str, n_states: int = N_STATES) -> MoveMarker | None:
+    """Parse a move marker; ``None`` if ``text`` is not a usable one (never raises).
+
+    For readers of other processes' streams and of recordings, where a junk marker is skipped:
+    see :func:`read_move` to know why a marker was refused.
+    """
+    try:
+        return read_move(text, n_states)
+    except MarkerError:
         return None

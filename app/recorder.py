@@ -16,6 +16,7 @@ writer never waits on the network.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import re
 import threading
@@ -27,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pylsl
 
-from app.errors import UserError
+from app.errors import UserError, worker_failure
 from app.xdf_writer import NUMERIC_FORMATS, XdfWriter
 
 _FORMAT_NAMES = {
@@ -57,6 +58,7 @@ class RecordedStream:
     last_timestamp: float | None = None
     offsets: list[tuple[float, float]] = field(default_factory=list)
     n_losses: int = 0
+    n_dropped: int = 0  # samples liblsl still held when the stream was lost (not recorded)
     inlet: pylsl.StreamInlet | None = field(default=None, repr=False)
     next_offset: float = 0.0
 
@@ -177,9 +179,12 @@ class Recorder:
     def check(self) -> None:
         """Re-raise in the caller an exception that ended a worker."""
         if self._error is not None:
-            raise RuntimeError(f"recorder of {self.path} failed: {self._error!r}") from (
-                self._error
-            )
+            raise worker_failure(f"recording to {self.path}", self._error)
+
+    @property
+    def failed(self) -> BaseException | None:
+        """The error that ended the recording (a full disk...), or ``None``: poll it."""
+        return self._error
 
     @property
     def running(self) -> bool:
@@ -240,11 +245,17 @@ class Recorder:
         writer = self._writer
         assert writer is not None
         rec = self._by_key.get(key)
-        if rec is not None:
+        fmt = _FORMAT_NAMES.get(full.channel_format())
+        if rec is not None and (rec.channel_format, rec.n_channels, rec.sfreq) == (
+            fmt,
+            full.channel_count(),
+            full.nominal_srate(),
+        ):
             rec.inlet = inlet
             rec.next_offset = 0.0
             return
-        fmt = _FORMAT_NAMES.get(full.channel_format())
+        # A comeback with another shape (16 channels instead of 32, another rate or format)
+        # is a new XDF stream: appending it to the old one would make the file unreadable.
         if fmt is None:
             inlet.close_stream()
             raise UserError(f"stream {full.name()!r} has an unsupported channel format")
@@ -288,11 +299,14 @@ class Recorder:
                         rec.n_samples,
                         rec.offsets,
                     )
-                if rec.inlet is not None:
-                    rec.inlet.close_stream()
         except BaseException as exc:  # kept for the caller: no silent thread death
             self._error = exc
         finally:
+            for rec in self.streams.values():
+                if rec.inlet is not None:
+                    with contextlib.suppress(Exception):
+                        rec.inlet.close_stream()
+                    rec.inlet = None
             writer.close()
 
     def _drain_opened(self) -> None:
@@ -305,6 +319,11 @@ class Recorder:
 
     def _lose(self, key: str, rec: RecordedStream) -> None:
         assert rec.inlet is not None
+        # liblsl (recover=False) refuses to hand out what it buffered once the stream is lost:
+        # count it, so a loss is never silent (our own outlets linger before closing, see
+        # app.lsl_info.close_outlet, so a clean exit of a source loses nothing).
+        with contextlib.suppress(Exception):
+            rec.n_dropped += int(rec.inlet.samples_available())
         rec.inlet.close_stream()
         rec.inlet = None
         rec.n_losses += 1

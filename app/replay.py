@@ -26,8 +26,8 @@ import numpy as np
 import pylsl
 
 from app.clock import StreamClock
-from app.errors import UserError
-from app.lsl_info import stream_info
+from app.errors import UserError, worker_failure
+from app.lsl_info import close_outlets, stream_info
 
 _FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
 _MARKERS = "Markers"
@@ -324,6 +324,7 @@ class Replayer:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        close_outlets(self._outlets)
         self._outlets = []
         self.check()
 
@@ -337,7 +338,7 @@ class Replayer:
     def check(self) -> None:
         """Re-raise an exception that ended the worker."""
         if self._error is not None:
-            raise RuntimeError(f"replay failed: {self._error!r}") from self._error
+            raise worker_failure("replay", self._error)
 
     def __enter__(self) -> Replayer:
         return self.start()

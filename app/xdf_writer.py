@@ -8,12 +8,14 @@ of chunks ``[NumLengthBytes][Length][Tag u16][Content]``. Tags: 1 file header (X
 Crash safety: chunks are built in memory and :meth:`XdfWriter.flush` hands everything to the
 kernel in one ``os.write`` call, so the file on disk always ends on a chunk boundary: a
 process killed between flushes loses only the unflushed samples and the file stays readable
-(pyxdf tolerates a missing footer). Boundary chunks every few seconds let readers resync
-after damage from elsewhere (e.g. a full disk).
+(pyxdf tolerates a missing footer). A write that fails (full disk, file-size limit) is cut
+back to the last whole chunk, so the file stays readable then too. Boundary chunks every few
+seconds let readers resync after damage from elsewhere.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import time
@@ -26,6 +28,8 @@ import numpy as np
 MAGIC = b"XDF:"
 TAG_FILE_HEADER, TAG_STREAM_HEADER, TAG_SAMPLES = 1, 2, 3
 TAG_CLOCK_OFFSET, TAG_BOUNDARY, TAG_STREAM_FOOTER = 4, 5, 6
+#: Recordings hold a participant's EEG: owner read/write, the lab's group read, others nothing.
+FILE_MODE = 0o640
 #: Fixed UUID of boundary chunks (XDF specification).
 BOUNDARY_UUID = bytes.fromhex("43A546DCCBF5410FB30ED5467383CBE4")
 
@@ -88,18 +92,20 @@ class XdfWriter:
     Parameters
     ----------
     path : str or Path
-        File to create (overwritten).
+        File to create (overwritten), mode :data:`FILE_MODE` (``0o640``).
     boundary_interval : float
         Seconds between boundary chunks.
     """
 
     def __init__(self, path: str | Path, boundary_interval: float = 5.0) -> None:
         self.path = Path(path)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
+        os.fchmod(self._fd, FILE_MODE)  # also when the file existed, whatever the umask
         self._pending = bytearray()
         self._boundary_interval = boundary_interval
         self._last_boundary = time.monotonic()
-        self.bytes_written = 0
+        self.bytes_written = 0  # on disk, always a whole number of chunks
+        self.failed: OSError | None = None  # the write error that ended this file
         header = (
             '<?xml version="1.0"?><info><version>1.0</version>'
             f"<datetime>{time.strftime('%Y-%m-%dT%H:%M:%S%z')}</datetime>"
@@ -169,23 +175,36 @@ class XdfWriter:
         if self._pending and now - self._last_boundary >= self._boundary_interval:
             self._pending += chunk(TAG_BOUNDARY, BOUNDARY_UUID)
             self._last_boundary = now
+        if self.failed is not None:
+            raise self.failed
         data = bytes(self._pending)
         self._pending.clear()
         view = memoryview(data)
-        while view:  # os.write may write less than asked (rare for regular files)
-            n = os.write(self._fd, view)
-            view = view[n:]
+        try:
+            while view:  # os.write may write less than asked (a disk filling up)
+                n = os.write(self._fd, view)
+                view = view[n:]
+        except OSError as exc:
+            # A full disk or a file-size limit: cut back to the last whole chunk, so the
+            # file stays readable, and refuse further writes.
+            self.failed = exc
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self.bytes_written)
+            raise
         self.bytes_written += len(data)
         return len(data)
 
     def close(self) -> None:
-        """Flush, sync to disk and close."""
+        """Flush, sync to disk and close (after a failed write: just close)."""
         if self._fd < 0:
             return
-        self.flush()
-        os.fsync(self._fd)
-        os.close(self._fd)
-        self._fd = -1
+        try:
+            if self.failed is None:
+                self.flush()
+                os.fsync(self._fd)
+        finally:
+            os.close(self._fd)
+            self._fd = -1
 
 
 def description_xml(

@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.errors import UserError
+    from app.outputs import staged
     from decoder.calibration import AUTO_BANDS, calibrate_files
     from decoder.jsonio import write_json
     from decoder.persistence import save_model
@@ -107,12 +108,15 @@ def run(args: argparse.Namespace) -> int:
         eeg_stream=args.eeg_stream,
     )
     out = Path(args.out)
-    save_model(model, out)
-    png = write_report(report, out.with_name(out.name + ".png"), title=out.name)
-    summary = {k: v for k, v in report.items() if not k.startswith("_")}
-    summary["model"] = str(out)
-    summary["report"] = str(png)
-    write_json(summary, out.with_name(out.name + ".json"))
+    png = out.with_name(out.name + ".png")
+    # The model, its JSON and its figure appear together or not at all (Ctrl-C, full disk).
+    with staged(out, png, out.with_name(out.name + ".json")) as (tmp_model, tmp_png, tmp_json):
+        save_model(model, tmp_model)
+        write_report(report, tmp_png, title=out.name)
+        summary = {k: v for k, v in report.items() if not k.startswith("_")}
+        summary["model"] = str(out)
+        summary["report"] = str(png)
+        write_json(summary, tmp_json)
     n = report["epochs"]
     lo, hi = report["auc_ci95"]
     print(

@@ -19,6 +19,7 @@ def run(args: argparse.Namespace) -> int:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
+    from app.outputs import staged
     from decoder.calibration import evaluate, read_all
     from decoder.jsonio import write_json
     from decoder.persistence import load_model
@@ -27,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     raws = read_all(args.files, args.eeg_stream)
     result = evaluate(model, raws, names=[Path(f).name for f in args.files])
     result["model"] = str(args.model)
-    write_json(result, Path(args.out))
+    with staged(args.out) as (tmp,):
+        write_json(result, tmp)
     lo, hi = result["auc_ci95"]
     print(
         f"{result['epochs']['error']} error and {result['epochs']['correct']} correct epochs "

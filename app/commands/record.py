@@ -27,8 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Record until ``--duration``, Ctrl-C or SIGTERM."""
-    import signal
+    """Record until ``--duration``, Ctrl-C or SIGTERM (then exit 130 / 143, file complete)."""
     import sys
     import time
     from pathlib import Path
@@ -39,17 +38,16 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not args.overwrite:
         raise UserError(f"{out} exists: choose another name or pass --overwrite")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    if not args.wait > 0:
+        raise UserError(f"--wait must be > 0 seconds, got {args.wait}")
     pattern = args.match
     if pattern is None and not (args.stream or args.source_id or args.type):
         pattern = "^errp-irl"
     recorder = Recorder(
         out, names=args.stream, pattern=pattern, source_ids=args.source_id, types=args.type
     )
-
-    def on_term(signum, frame):  # SIGTERM ends like Ctrl-C: footers written, file closed
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, on_term)
     recorder.start()
     start = time.monotonic()
     try:
@@ -67,10 +65,14 @@ def run(args: argparse.Namespace) -> int:
                 rec = recorder.streams[shown]
                 print(f"  + {rec.name} ({rec.type}, {rec.n_channels} ch)", file=sys.stderr)
             time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
     finally:
-        recorder.stop()
-    total = ", ".join(f"{r.name}: {r.n_samples}" for r in recorder.streams.values())
-    print(f"wrote {out} ({total or 'no samples'})", file=sys.stderr)
+        # Footers written, file closed, also on Ctrl-C / SIGTERM (app.signals raises those).
+        try:
+            recorder.stop()
+        finally:
+            parts = []
+            for r in recorder.streams.values():
+                lost = f" ({r.n_dropped} dropped at a loss)" if r.n_dropped else ""
+                parts.append(f"{r.name}: {r.n_samples}{lost}")
+            print(f"wrote {out} ({', '.join(parts) or 'no samples'})", file=sys.stderr)
     return 0

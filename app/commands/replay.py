@@ -59,7 +59,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         while not player.join(timeout=0.5):
             pass
-    finally:
-        player.stop()
-    print(f"done: {sum(player.n_pushed)} samples pushed", file=sys.stderr)
+    finally:  # also on Ctrl-C / SIGTERM (app.signals): outlets closed, counts said
+        try:
+            player.stop()
+        finally:
+            print(f"done: {sum(player.n_pushed)} samples pushed", file=sys.stderr)
     return 0

@@ -125,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         summarize,
     )
     from app.errors import UserError
+    from app.outputs import staged
 
     conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))
     labels = [condition_label(c) for c in conditions]
@@ -179,11 +180,15 @@ def run(args: argparse.Namespace) -> int:
         records[condition_label(c)].append(rec)
 
     summary = summarize(config, records, elapsed_s=elapsed)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     table = markdown_table(summary)
-    (out / "summary.md").write_text(table, encoding="utf-8")
-    (out / "runs.json").write_text(json.dumps(records) + "\n", encoding="utf-8")
-    png = plot_convergence(summary, records, out / "convergence.png")
+    names = ("summary.json", "summary.md", "runs.json", "convergence.png")
+    # All four files of a run, or none of them (Ctrl-C, SIGTERM, a full disk).
+    with staged(*(out / n for n in names)) as (tmp_summary, tmp_table, tmp_runs, tmp_png):
+        tmp_summary.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        tmp_table.write_text(table, encoding="utf-8")
+        tmp_runs.write_text(json.dumps(records) + "\n", encoding="utf-8")
+        plot_convergence(summary, records, tmp_png)
+    png = out / "convergence.png"
     print(table)
     print(f"{len(tasks)} runs in {elapsed:.1f} s; wrote {out / 'summary.json'}, {png}")
     return 0

@@ -100,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         while not subject.join(timeout=0.5):
             pass
-    finally:
-        subject.stop()
-    print(f"pushed {subject.n_pushed} samples, {len(subject.truth)} moves", file=sys.stderr)
+    finally:  # also on Ctrl-C / SIGTERM (app.signals): outlets closed, counts said
+        try:
+            subject.stop()
+        finally:
+            print(f"pushed {subject.n_pushed} samples, {len(subject.truth)} moves", file=sys.stderr)
     return 0

@@ -24,8 +24,8 @@ import numpy as np
 import pylsl
 
 from app.clock import StreamClock
-from app.errors import UserError
-from app.lsl_info import marker_info, stream_info
+from app.errors import UserError, worker_failure
+from app.lsl_info import close_outlets, marker_info, stream_info
 from app.markers import CORRECT_LABEL, EEG_TYPE, ERROR_LABEL, MARKER_TYPE, parse_move
 from app.synth.signal import EEGGenerator
 
@@ -181,6 +181,7 @@ class SyntheticSubject:
         for th in self._threads:
             th.join(timeout=5.0)
         self._threads = []
+        close_outlets((self._eeg_outlet, self._truth_outlet))
         self._eeg_outlet = None  # destroying the outlet makes it vanish from the network
         self._truth_outlet = None
         self.check()
@@ -203,7 +204,7 @@ class SyntheticSubject:
         """Re-raise in the caller an exception that ended a worker thread."""
         if self._error is not None:
             err, self._error = self._error, None
-            raise RuntimeError(f"synthetic subject worker failed: {err!r}") from err
+            raise worker_failure("synthetic subject", err)
 
     def __enter__(self) -> SyntheticSubject:
         return self.start()

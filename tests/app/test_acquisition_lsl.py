@@ -127,9 +127,9 @@ def test_worker_error_reaches_caller(source_id):
     # the stream comes back with another channel count: the worker cannot go on
     with _subject(source_id, n_channels=16):
         assert wait_until(lambda: rx.status == "failed", 10.0)
-        with pytest.raises(RuntimeError, match="another shape"):
+        with pytest.raises(UserError, match="another shape"):
             rx.get_data()
-        with pytest.raises(RuntimeError, match="another shape"):
+        with pytest.raises(UserError, match="another shape"):
             rx.disconnect()
 
 

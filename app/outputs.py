@@ -1,0 +1,42 @@
+"""Output files that belong together are written all at once, or not at all.
+
+A calibration writes ``MODEL``, ``MODEL.json`` and ``MODEL.png``; a model without its JSON
+(cut by Ctrl-C, SIGTERM or a full disk) would be a file nobody can trust. :func:`staged`
+writes them in a hidden folder beside their destination and moves them into place together
+at the end; on any failure the destination keeps what it had before.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from app import signals
+
+
+@contextlib.contextmanager
+def staged(*finals: str | Path) -> Iterator[list[Path]]:
+    """Yield staging paths for ``finals``; on success move each into place.
+
+    The staging paths have the final names (a writer that checks the suffix is content) in a
+    hidden folder of the first destination's folder (same file system: ``os.replace`` is
+    atomic per file). A file the block did not write is left alone at its destination.
+    A signal while the files move is held until all of them are in place.
+    """
+    dests = [Path(f) for f in finals]
+    folder = dests[0].parent
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dests[0].name}.", dir=folder))
+    try:
+        paths = [tmp / d.name for d in dests]
+        yield paths
+        with signals.deferred():
+            for path, dest in zip(paths, dests, strict=True):
+                if path.exists():
+                    os.replace(path, dest)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

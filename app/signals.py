@@ -1,0 +1,219 @@
+"""One signal policy for every command: SIGINT and SIGTERM stop it cleanly, within 2 s.
+
+:func:`policy` (entered once by the command line) makes both signals raise
+:class:`Interrupted` in the main thread, so every command's ``finally`` blocks run: recorders
+write their stream footers, players and subjects close their outlets, sessions write their
+summary. The exit status is ``128 + signum`` (130 for Ctrl-C, 143 for SIGTERM), as a shell
+reports a signalled process.
+
+Three rules keep that promise:
+
+* **Deferred sections** (:func:`deferred`): where raising at an arbitrary bytecode would do
+  harm (a Qt event loop, where an exception in a slot is printed and then ignored; or writing a
+  model file and its JSON, which belong together), a signal calls a callback instead (quit the
+  loop, ask the session to stop) and :func:`raise_if_requested` raises it afterwards.
+* **A watchdog**: a stop that takes longer than :data:`STOP_GRACE` seconds (a worker stuck in
+  a system call) reaps the child processes and ends the process with the same status. Files
+  written by :class:`~app.xdf_writer.XdfWriter` are readable at any instant, so a forced exit
+  loses at most the last flush interval.
+* **Child processes are reaped** (:func:`reap_children`): ``simulate``'s joblib workers are
+  terminated, never orphaned.
+
+A second signal while stopping ends the process at once (the user insists).
+
+Qt runs its own C++ event loop, in which Python signal handlers only run when some Python code
+happens to execute. :func:`qt_wakeup` installs a wakeup file descriptor watched by a
+``QSocketNotifier``, so a handler runs within milliseconds of the signal, even in an idle
+window.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+#: Seconds from the first signal until the process ends, cleaned up or not.
+STOP_GRACE = 1.8
+#: Signals handled by the policy.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """Raised in the main thread when SIGINT or SIGTERM arrives.
+
+    A subclass of :class:`KeyboardInterrupt`, so code that already treats Ctrl-C as "stop"
+    treats SIGTERM the same way.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def name(self) -> str:
+        """``"SIGINT"`` or ``"SIGTERM"``."""
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_status(self) -> int:
+        """``128 + signum``, what a shell reports for a process ended by this signal."""
+        return 128 + self.signum
+
+
+class _State:
+    def __init__(self) -> None:
+        self.requested: int | None = None
+        self.requested_at: float | None = None
+        self.callbacks: list[Callable[[int], None]] = []
+        self.grace = STOP_GRACE
+        self.prog = "errp-irl"
+        self.watchdog: threading.Thread | None = None
+
+
+_state = _State()
+
+
+@contextlib.contextmanager
+def policy(prog: str = "errp-irl", grace: float = STOP_GRACE) -> Iterator[None]:
+    """Handle SIGINT and SIGTERM by the policy inside this block (main thread only).
+
+    The previous handlers are restored on leaving, so the command line can be run in-process
+    (tests). A watchdog started by a signal keeps running after the block: if the
+    interpreter's own shutdown hangs, it still ends the process.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _state.prog = prog
+    _state.grace = grace
+    _state.requested = None
+    _state.requested_at = None
+    previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def requested() -> int | None:
+    """The signal received so far (``None``: none)."""
+    return _state.requested
+
+
+def raise_if_requested() -> None:
+    """Raise :class:`Interrupted` if a signal arrived during a deferred section."""
+    if _state.requested is not None and not _state.callbacks:
+        raise Interrupted(_state.requested)
+
+
+@contextlib.contextmanager
+def deferred(callback: Callable[[int], None] | None = None) -> Iterator[None]:
+    """Within this block a signal calls ``callback(signum)`` instead of raising.
+
+    On leaving the block, a signal received inside it is raised as :class:`Interrupted`
+    (unless the block is itself leaving with an exception).
+    """
+    cb = callback if callback is not None else _ignore
+    _state.callbacks.append(cb)
+    try:
+        yield
+    finally:
+        _state.callbacks.remove(cb)
+    raise_if_requested()
+
+
+def _ignore(signum: int) -> None:
+    return None
+
+
+def _handler(signum: int, frame: Any) -> None:
+    if _state.requested is not None:
+        # A second signal while stopping: the user insists.
+        _force_exit(signum, "second signal")
+    _state.requested = signum
+    _state.requested_at = time.monotonic()
+    _start_watchdog(signum)
+    if _state.callbacks:
+        for cb in list(reversed(_state.callbacks)):
+            cb(signum)
+        return
+    raise Interrupted(signum)
+
+
+def _start_watchdog(signum: int) -> None:
+    def watch() -> None:
+        time.sleep(_state.grace)
+        _force_exit(signum, f"did not stop within {_state.grace:g} s")
+
+    _state.watchdog = threading.Thread(target=watch, name="stop-watchdog", daemon=True)
+    _state.watchdog.start()
+
+
+def _force_exit(signum: int, why: str) -> None:
+    name = signal.Signals(signum).name
+    with contextlib.suppress(Exception):
+        sys.stderr.write(f"{_state.prog}: {name}: {why}, forced exit\n")
+        sys.stderr.flush()
+    reap_children()
+    os._exit(128 + signum)
+
+
+def reap_children(timeout: float = 0.5) -> int:
+    """Terminate (then kill) every child process of this one; return how many there were."""
+    import psutil
+
+    try:
+        children = psutil.Process().children(recursive=True)
+    except psutil.Error:
+        return 0
+    for child in children:
+        with contextlib.suppress(psutil.Error):
+            child.terminate()
+    _, alive = psutil.wait_procs(children, timeout=timeout)
+    for child in alive:
+        with contextlib.suppress(psutil.Error):
+            child.kill()
+    psutil.wait_procs(alive, timeout=timeout)
+    return len(children)
+
+
+@contextlib.contextmanager
+def qt_wakeup() -> Iterator[None]:
+    """Let Python signal handlers run promptly while a Qt event loop runs.
+
+    Use inside :func:`deferred` (a handler must not raise inside a Qt slot). Requires a
+    ``QCoreApplication`` to exist.
+    """
+    from PySide6 import QtCore
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    rsock, wsock = socket.socketpair()
+    rsock.setblocking(False)
+    wsock.setblocking(False)
+    previous = signal.set_wakeup_fd(wsock.fileno(), warn_on_full_buffer=False)
+    notifier = QtCore.QSocketNotifier(rsock.fileno(), QtCore.QSocketNotifier.Type.Read)
+
+    def drain() -> None:
+        # Running any Python code here lets the interpreter call the pending handler.
+        with contextlib.suppress(OSError):
+            while rsock.recv(64):
+                pass
+
+    notifier.activated.connect(drain)
+    try:
+        yield
+    finally:
+        notifier.setEnabled(False)
+        signal.set_wakeup_fd(previous)
+        rsock.close()
+        wsock.close()

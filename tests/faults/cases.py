@@ -1,0 +1,626 @@
+"""The fault table: every case the fault-injection suite runs, one :class:`Fault` a row.
+
+Groups: bad config values and flags, bad files, a full disk (a file-size limit on the
+command), signals (SIGINT/SIGTERM once the command runs), bad streams (a stream coming back
+with another shape, junk move markers, a source that exits). Expected exit statuses: 2 for a
+user error (one line), 128 + signal for a stop by signal.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+
+import numpy as np
+import pylsl
+from harness import SHARED_DATA, SIGINT, SIGTERM, Context, Fault, Outcome
+
+CSV = "{data}/eeg-notebooks-p300/subject1-session1/data_2017-02-04-15_45_13.csv"
+ONE_LINE = r"^errp-irl \S+: error: .*"
+
+
+# -- fixtures --------------------------------------------------------------------------------
+def session_config(section: str, key: str, value: str) -> str:
+    """A session TOML with one bad value (and a short resolve timeout, so no case waits)."""
+    tables: dict[str, dict[str, str]] = {
+        "": {},
+        "streams": {"resolve_timeout": "1.0", "eeg": '"{uid}-none"', "prefix": '"{uid}"'},
+    }
+    tables.setdefault(section, {})[key] = value
+    lines = [f"{k} = {v}" for k, v in tables.pop("").items()]
+    for name, items in tables.items():
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {v}" for k, v in items.items()]
+    return "\n".join(lines) + "\n"
+
+
+def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
+    """A 3 s, 4-channel 100 Hz XDF with a marker stream, written by the project's writer."""
+    from app.xdf_writer import XdfWriter, description_xml
+
+    w = XdfWriter(ctx.tmp / name)
+    w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", list("ABCD"), 100.0, "float32"))
+    w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+    w.write_strings(2, [[marker]], [1001.0])
+    for k in range(3):  # three chunks of 1 s
+        t = np.arange(k * 100, (k + 1) * 100) / 100.0 + 1000.0
+        w.write_numeric(1, np.zeros((100, 4), np.float32), t, "float32")
+        w.flush()
+    w.close()
+
+
+def no_folder(name: str):
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        return f"left {name}/ behind" if path.exists() else None
+
+    return check
+
+
+def together(*names: str):
+    """Files that must exist all together or not at all (a model and its JSON)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        there = [n for n in names if (ctx.tmp / n).exists()]
+        if there and len(there) != len(names):
+            return f"only {', '.join(there)} of {', '.join(names)} written"
+        return None
+
+    return check
+
+
+def read_xdf(path):
+    import pyxdf
+
+    streams, _ = pyxdf.load_xdf(str(path), dejitter_timestamps=False)
+    return streams
+
+
+def recorded_counts(out: Outcome) -> dict[str, int]:
+    """Sample counts the record command says it wrote (its ``wrote FILE (a: N, ...)`` line)."""
+    m = re.search(r"wrote \S+ \((.*)\)", out.stderr)
+    if not m or m.group(1) == "no samples":
+        return {}
+    counts = {}
+    for part in m.group(1).split(", "):
+        name, _, n = part.partition(": ")
+        counts[name] = int(n.split()[0])
+    return counts
+
+
+def xdf_holds_what_was_recorded(name: str, *, want_footers: bool = True):
+    """The XDF reads back with every sample the recorder reported, footers included."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        if not path.exists():
+            return f"no {name}"
+        try:
+            streams = read_xdf(path)
+        except Exception as exc:
+            return f"{name} unreadable ({type(exc).__name__})"
+        said = recorded_counts(out)
+        got = {s["info"]["name"][0]: len(s["time_stamps"]) for s in streams}
+        short = [f"{k}: {got.get(k, 0)} of {n}" for k, n in said.items() if got.get(k, 0) != n]
+        if short:
+            return "read back " + ", ".join(short)
+        if want_footers and not all("footer" in s for s in streams if len(s["time_stamps"])):
+            return "no stream footers"
+        if not said and not got:
+            return "nothing recorded"
+        return None
+
+    return check
+
+
+def disk_full_check(name: str):
+    """After a write failure: the file is readable and holds samples with sane timestamps."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        if not path.exists():
+            return f"no {name}"
+        try:
+            streams = read_xdf(path)
+        except Exception as exc:
+            return f"{name} unreadable ({type(exc).__name__})"
+        n = sum(len(s["time_stamps"]) for s in streams)
+        if n == 0:
+            return f"{name} holds no sample"
+        ts = np.concatenate([np.asarray(s["time_stamps"], float) for s in streams])
+        if not np.all(np.isfinite(ts)) or np.ptp(ts) > 3600:
+            return "timestamps garbled"
+        return None
+
+    return check
+
+
+def synth_source(*extra: str, name: str = "{uid}-eeg"):
+    """Setup: an open-loop synthetic EEG source beside the command, visible before it starts."""
+
+    def setup(ctx: Context) -> None:
+        stream = name.format(uid=ctx.uid)
+        ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
+        if not pylsl.resolve_byprop("name", stream, minimum=1, timeout=15):
+            raise RuntimeError(f"synthetic source {stream} did not appear")
+
+    return setup
+
+
+def synth_pushed_all_recorded(name: str):
+    """A source that ends by itself: every sample it pushed is in the recording."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        proc = ctx.background[0]
+        try:
+            err = proc.communicate(timeout=10)[1]
+        except Exception:
+            return "source did not end"
+        m = re.search(r"pushed (\d+) samples", err or "")
+        if not m:
+            return "source said nothing"
+        pushed = int(m.group(1))
+        streams = read_xdf(ctx.tmp / name)
+        got = sum(len(s["time_stamps"]) for s in streams if s["info"]["type"][0] == "EEG")
+        return None if got == pushed else f"recorded {got} of {pushed} samples"
+
+    return check
+
+
+def shape_change(ctx: Context) -> None:
+    """Setup: one source_id streams 32 channels, vanishes, comes back with 16."""
+    sid = f"{ctx.uid}-shape"
+    counts = ctx.notes.setdefault("pushed", {})
+
+    def run() -> None:
+        rate = 250.0
+        for n_ch, seconds in ((32, 1.5), (16, 1.5)):
+            info = pylsl.StreamInfo(sid, "EEG", n_ch, rate, "float32", sid)
+            outlet = pylsl.StreamOutlet(info)
+            if not outlet.wait_for_consumers(15):
+                return
+            n = int(rate * seconds)
+            t0 = pylsl.local_clock()
+            for k in range(0, n, 25):
+                chunk = np.full((25, n_ch), float(n_ch), np.float32)
+                outlet.push_chunk(chunk, [t0 + (k + i) / rate for i in range(25)])
+                time.sleep(0.1)
+            counts[n_ch] = n
+            time.sleep(0.5)  # the recorder pulls the last chunk
+            del outlet
+            time.sleep(1.0)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def shape_change_check(ctx: Context, out: Outcome) -> str | None:
+    ctx.notes["thread"].join(15)
+    pushed = ctx.notes["pushed"]
+    streams = read_xdf(ctx.tmp / "shape.xdf")
+    got = {}
+    for s in streams:
+        ts = np.asarray(s["time_stamps"], float)
+        if ts.size and (not np.all(np.isfinite(ts)) or np.ptp(ts) > 3600):
+            return "timestamps garbled"
+        n_ch = int(s["info"]["channel_count"][0])
+        got[n_ch] = got.get(n_ch, 0) + len(ts)
+    total = sum(pushed.values())
+    if got != pushed:
+        return f"read {sum(got.values())} of {total} samples ({got} vs pushed {pushed})"
+    return None
+
+
+def junk_moves(ctx: Context) -> None:
+    """Setup: a moves stream that sends junk move markers, then two good ones."""
+    name = f"{ctx.uid}-moves"
+    junk = [
+        '{"move": 1e400, "state": 1, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 1, "state": 100000, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 2, "state": -5, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 3, "state": 4, "x": 0, "y": 0, "action": "fly"}',
+        "[[[[",
+    ]
+    good = [
+        '{"move": 4, "state": 4, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 5, "state": 14, "x": 0, "y": 1, "action": "up"}',
+    ]
+
+    def run() -> None:
+        outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
+        if not outlet.wait_for_consumers(20):
+            return
+        time.sleep(0.5)
+        for text in [*junk, *good]:
+            outlet.push_sample([text])
+            time.sleep(0.3)
+        time.sleep(3.0)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
+    m = re.search(r"(\d+) moves", out.stderr)
+    if not m:
+        return "no move count"
+    return None if int(m.group(1)) == 2 else f"{m.group(1)} of 2 good moves"
+
+
+# -- the table -----------------------------------------------------------------------------
+SESSION = ("session", "--config", "{tmp}/c.toml", "--headless", "--mode", "calibration")
+SESSION_OUT = (*SESSION, "--out", "{tmp}/out")
+
+
+def config_case(id_: str, section: str, key: str, value: str, line: str) -> Fault:
+    return Fault(
+        id=id_,
+        what=f"[{section}] {key} = {value}" if section else f"{key} = {value}",
+        argv=SESSION_OUT,
+        files={"c.toml": session_config(section, key, value)},
+        exit=2,
+        line=ONE_LINE + line,
+        check=no_folder("out"),
+        timeout=30,
+    )
+
+
+CONFIG = [
+    config_case("cfg-move-interval-inf", "pacing", "move_interval", "inf", "move_interval"),
+    config_case("cfg-lead-in-nan", "pacing", "lead_in", "nan", "lead_in"),
+    config_case("cfg-iteration-pause-nan", "pacing", "iteration_pause", "nan", "iteration_pause"),
+    config_case("cfg-speed-inf", "pacing", "speed", "inf", "speed"),
+    config_case("cfg-resolve-timeout-0", "streams", "resolve_timeout", "0", "resolve_timeout"),
+    config_case("cfg-decision-timeout-nan", "decoder", "decision_timeout", "nan", "decision"),
+    config_case("cfg-seed-negative", "", "seed", "-1", "seed"),
+    config_case("cfg-gamma-5", "irl", "gamma", "5", "gamma"),
+    config_case("cfg-epsilon-negative", "irl", "epsilon", "-1", "epsilon"),
+    config_case("cfg-algorithm-foo", "irl", "algorithm", '"foo"', "algorithm"),
+    config_case("cfg-prior-2", "irl", "prior", "2", "prior"),
+    config_case("cfg-error-rate-1", "task", "error_rate", "1.0", "error_rate"),
+    config_case("cfg-unknown-key", "irl", "gama", "0.9", "unknown key 'gama'"),
+    Fault(
+        id="cfg-not-toml",
+        what="config file is not TOML",
+        argv=SESSION_OUT,
+        files={"c.toml": "[pacing\nmove_interval = "},
+        exit=2,
+        line=ONE_LINE + "not valid TOML",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-out-is-a-file",
+        what="--out names an existing file",
+        argv=(*SESSION, "--out", "{tmp}/afile"),
+        files={"c.toml": session_config("", "seed", "0"), "afile": "keep me\n"},
+        exit=2,
+        line=ONE_LINE + r"out .*is a file",
+    ),
+    Fault(
+        id="flag-session-speed-inf",
+        what="session --speed inf",
+        argv=(*SESSION_OUT, "--speed", "inf", "--clock-origin", "1"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-session-interval-nan",
+        what="session --interval nan",
+        argv=(*SESSION_OUT, "--interval", "nan"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"interval",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-demo-speed-inf",
+        what="demo --speed inf",
+        argv=("demo", "--headless", "--speed", "inf", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-replay-speed-inf",
+        what="replay --speed inf",
+        argv=("replay", "small.xdf", "--speed", "inf", "--name", "{uid}"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"speed",
+    ),
+    Fault(
+        id="flag-synth-clock-speed-inf",
+        what="synth --clock-speed inf",
+        argv=("synth", "--name", "{uid}-eeg", "--clock-speed", "inf", "--duration", "2"),
+        exit=2,
+        line=ONE_LINE + r"clock-speed",
+    ),
+    Fault(
+        id="flag-synth-srate-nan",
+        what="synth --srate nan",
+        argv=("synth", "--name", "{uid}-eeg", "--srate", "nan", "--duration", "2"),
+        exit=2,
+        line=ONE_LINE + r"srate",
+    ),
+    Fault(
+        id="flag-record-duration-nan",
+        what="record --duration nan",
+        argv=("record", "r.xdf", "--match", "^{uid}", "--duration", "nan", "--wait", "1"),
+        exit=2,
+        line=ONE_LINE + r"duration",
+        check=no_folder("r.xdf"),
+    ),
+    Fault(
+        id="flag-simulate-epsilon-inf",
+        what="simulate --epsilon inf",
+        argv=("simulate", "--runs", "1", "--epsilon", "inf", "--out", "{tmp}/out", "--jobs", "1"),
+        exit=2,
+        line=ONE_LINE + r"epsilon",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-calibrate-l-freq-nan",
+        what="calibrate --l-freq nan",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--l-freq",
+            "nan",
+        ),
+        exit=2,
+        line=ONE_LINE + r"l-freq",
+        check=no_folder("m.skops"),
+    ),
+]
+
+FILES = [
+    Fault(
+        id="file-replay-not-xdf",
+        what="replay a file of random bytes named .xdf",
+        argv=("replay", "junk.xdf", "--name", "{uid}"),
+        files={"junk.xdf": bytes(range(256)) * 40},
+        exit=2,
+        line=ONE_LINE,
+    ),
+    Fault(
+        id="file-replay-truncated",
+        what="replay an XDF cut in the middle of a chunk",
+        argv=("replay", "cut.xdf", "--name", "{uid}", "--speed", "20"),
+        setup=lambda ctx: (small_xdf(ctx, "whole.xdf"), _truncate(ctx, "whole.xdf", "cut.xdf")),
+        exit=0,
+        line=r"done: \d+ samples pushed",
+    ),
+    Fault(
+        id="file-calibrate-missing",
+        what="calibrate a file that does not exist",
+        argv=(
+            "calibrate",
+            "nope.csv",
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+        ),
+        exit=2,
+        line=ONE_LINE + "not found",
+    ),
+    Fault(
+        id="file-evaluate-junk-model",
+        what="evaluate with a model file of junk",
+        argv=("evaluate", "m.skops", CSV, "--out", "e.json"),
+        files={"m.skops": b"PK\x03\x04" + bytes(200)},
+        exit=2,
+        line=ONE_LINE,
+        check=no_folder("e.json"),
+    ),
+]
+
+
+def _truncate(ctx: Context, src: str, dst: str) -> None:
+    data = (ctx.tmp / src).read_bytes()
+    (ctx.tmp / dst).write_bytes(data[: len(data) - 700])
+
+
+DISK = [
+    Fault(
+        id="disk-record-fsize",
+        what="record with a 300 kB file-size limit (ulimit -f)",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "15"),
+        setup=synth_source(),
+        fsize=300_000,
+        exit=2,
+        line=ONE_LINE + r"(File too large|No space)",
+        check=disk_full_check("r.xdf"),
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="disk-simulate-fsize",
+        what="simulate with a 2 kB file-size limit",
+        argv=(
+            "simulate",
+            "--runs",
+            "2",
+            "--jobs",
+            "1",
+            "--max-iterations",
+            "3",
+            "--out",
+            "{tmp}/out",
+            "--no-progress",
+        ),
+        fsize=2_000,
+        exit=2,
+        line=ONE_LINE + r"File too large",
+        check=lambda ctx, out: (
+            "partial outputs"
+            if (ctx.tmp / "out").exists() and any((ctx.tmp / "out").iterdir())
+            else None
+        ),
+    ),
+    Fault(
+        id="disk-calibrate-fsize",
+        what="calibrate with a 20 kB file-size limit",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "lda",
+            "--picks",
+            "TP9,AF7,AF8,TP10",
+        ),
+        fsize=20_000,
+        exit=2,
+        line=ONE_LINE + r"File too large",
+        check=together("m.skops", "m.skops.json", "m.skops.png"),
+        slow=True,
+    ),
+]
+
+SIGNALS = [
+    Fault(
+        id=f"sig-record-{sig.name}",
+        what=f"{sig.name} to record while it records",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg", "--wait", "15"),
+        setup=synth_source(),
+        signal=sig,
+        ready="recording to",
+        after=2.0,
+        exit=128 + sig,
+        check=xdf_holds_what_was_recorded("r.xdf"),
+        lsl=True,
+        slow=True,
+    )
+    for sig in (SIGINT, SIGTERM)
+] + [
+    Fault(
+        id="sig-synth-SIGTERM",
+        what="SIGTERM to synth while it streams",
+        argv=("synth", "--name", "{uid}-eeg", "--open-loop"),
+        signal=SIGTERM,
+        ready="streaming",
+        after=1.5,
+        exit=143,
+        lsl=True,
+    ),
+    Fault(
+        id="sig-replay-SIGTERM",
+        what="SIGTERM to replay while it plays",
+        argv=("replay", "small.xdf", "--name", "{uid}", "--loop"),
+        setup=small_xdf,
+        signal=SIGTERM,
+        ready="replaying",
+        after=1.0,
+        exit=143,
+        lsl=True,
+    ),
+    Fault(
+        id="sig-simulate-SIGTERM",
+        what="SIGTERM to simulate with 2 joblib workers",
+        argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
+        signal=SIGTERM,
+        after=6.0,
+        exit=143,
+        check=lambda ctx, out: (
+            "partial outputs"
+            if (ctx.tmp / "out").exists() and any((ctx.tmp / "out").iterdir())
+            else None
+        ),
+        slow=True,
+    ),
+    Fault(
+        id="sig-simulate-SIGINT",
+        what="Ctrl-C to simulate with 2 joblib workers",
+        argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
+        signal=SIGINT,
+        after=6.0,
+        exit=130,
+        slow=True,
+    ),
+    Fault(
+        id="sig-calibrate-SIGTERM",
+        what="SIGTERM to calibrate while it cross-validates",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "all",
+        ),
+        signal=SIGTERM,
+        after=4.0,
+        exit=143,
+        check=together("m.skops", "m.skops.json", "m.skops.png"),
+        slow=True,
+    ),
+]
+
+STREAMS = [
+    Fault(
+        id="stream-shape-change",
+        what="a source comes back with 16 instead of 32 channels while recorded",
+        argv=("record", "shape.xdf", "--match", "^{uid}-shape$", "--wait", "15"),
+        setup=shape_change,
+        signal=SIGINT,
+        ready="recording to",
+        after=7.0,
+        exit=130,
+        check=shape_change_check,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-source-exits",
+        what="the source ends by itself (synth --duration 3) while recorded",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "15", "--duration", "6"),
+        setup=synth_source("--duration", "3"),
+        exit=0,
+        check=synth_pushed_all_recorded("r.xdf"),
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-junk-moves",
+        what="closed-loop synth hears move markers 1e400, state 100000, state -5, ...",
+        argv=("synth", "--name", "{uid}-eeg", "--moves-stream", "{uid}-moves"),
+        setup=junk_moves,
+        signal=SIGTERM,
+        ready="streaming",
+        after=6.0,
+        exit=143,
+        check=two_moves_heard,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+#: Every case, in the order of the table in docs/notes/issue-11.md.
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS
+
+assert len({c.id for c in CASES}) == len(CASES)
+assert SHARED_DATA.name == "data"

@@ -1,0 +1,46 @@
+"""Print the fault table (markdown) for a source tree: ``python tests/faults/table.py``.
+
+``--tree /work/main`` runs every case against another checkout (the "before" column of
+docs/notes/issue-11.md); ``-k TEXT`` keeps the cases whose id contains TEXT; ``--fast`` skips
+the slow ones. One case at a time (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from cases import CASES
+from harness import TREE, run_fault
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--tree", type=Path, default=TREE, help="checkout to test")
+    parser.add_argument("-k", default="", help="only cases whose id contains this")
+    parser.add_argument("--fast", action="store_true", help="skip slow cases")
+    args = parser.parse_args(argv)
+    cases = [c for c in CASES if args.k in c.id and not (args.fast and c.slow)]
+    print("| case | fault | expected | outcome | exit | s |")
+    print("|---|---|---|---|---|---|")
+    bad = 0
+    for case in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = run_fault(case, Path(tmp), args.tree)
+        bad += not out.ok
+        cell = out.verdict().replace("|", "\\|")
+        rc = "hang" if out.hung else out.returncode
+        print(
+            f"| {case.id} | {case.what} | {case.exit} | {cell} | {rc} | {out.seconds:.1f} |",
+            flush=True,
+        )
+    print(f"\n{len(cases) - bad} of {len(cases)} cases as they should be", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
