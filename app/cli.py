@@ -17,7 +17,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from app import signals
+from app import lsl_config, signals
 from app.errors import USER_ERRORS, UserError
 
 #: Sub-commands in the order ``--help`` lists them.
@@ -54,6 +54,21 @@ def build_parser() -> argparse.ArgumentParser:
         prog="errp-irl",
         description="Closed-loop ErrP-driven inverse reinforcement learning.",
     )
+    lsl = parser.add_argument_group(
+        "LSL network (docs/security.md; also [lsl] in a session config)"
+    )
+    lsl.add_argument(
+        "--lsl-scope",
+        choices=lsl_config.SCOPES,
+        default=None,
+        help="who discovers our streams: machine keeps a rig to this computer (liblsl: site)",
+    )
+    lsl.add_argument(
+        "--lsl-session-id",
+        default=None,
+        metavar="ID",
+        help="liblsl SessionID: only processes with the same id see each other (one per rig)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         module_name = f"app.commands.{name.replace('-', '_')}"
@@ -79,6 +94,22 @@ def check_finite_flags(args: argparse.Namespace) -> None:
                 raise UserError(f"--{flag} must be a finite number, got {v}")
 
 
+def configure_lsl(args: argparse.Namespace) -> None:
+    """Apply ``--lsl-scope``/``--lsl-session-id``, else a session config's ``[lsl]`` table.
+
+    Runs before the command touches liblsl (which reads its config once). A ``--config`` is
+    loaded (and so validated) here already: a bad value ends the command before it starts.
+    """
+    scope, session_id = args.lsl_scope or "", args.lsl_session_id or ""
+    config_file = getattr(args, "config", None)
+    if config_file and not (scope and session_id):
+        from app.config import load_config
+
+        lsl = load_config(config_file).lsl
+        scope, session_id = scope or lsl.scope, session_id or lsl.session_id
+    lsl_config.apply(scope, session_id)
+
+
 def _os_error_line(exc: OSError) -> str:
     if isinstance(exc, FileNotFoundError) and exc.filename:
         return f"file not found: {exc.filename}"
@@ -98,6 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with signals.policy(prog):
         try:
             check_finite_flags(args)
+            configure_lsl(args)
             return int(args._run(args) or 0)
         except USER_ERRORS as exc:
             message = str(exc)

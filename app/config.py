@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from app import lsl_config
 from app.errors import UserError
 
 
@@ -35,6 +36,14 @@ class StreamsConfig:
 
     def labels(self) -> str:
         return f"{self.prefix}-labels"
+
+
+@dataclass(frozen=True)
+class LSLConfig:
+    """Who hears the session's streams (liblsl settings; see docs/security.md)."""
+
+    scope: str = ""  # "machine": this computer only; "" = liblsl's config (default: site)
+    session_id: str = ""  # liblsl SessionID: only processes with the same one see each other
 
 
 @dataclass(frozen=True)
@@ -95,6 +104,7 @@ class SessionConfig:
     seed: int = 0
     record: bool = True
     streams: StreamsConfig = field(default_factory=StreamsConfig)
+    lsl: LSLConfig = field(default_factory=LSLConfig)
     montage: MontageConfig = field(default_factory=MontageConfig)
     decoder: DecoderConfig = field(default_factory=DecoderConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
@@ -241,6 +251,7 @@ def validate(config: SessionConfig) -> SessionConfig:
     for key in ("prefix", "eeg"):
         if not getattr(s, key).strip():
             raise UserError(f"streams.{key} must not be empty")
+    lsl_config.check(config.lsl.scope, config.lsl.session_id)
     p = config.pacing
     if not p.move_interval > 0:
         raise UserError(f"pacing.move_interval must be > 0 s, got {p.move_interval}")

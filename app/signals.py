@@ -72,7 +72,7 @@ class _State:
         self.requested: int | None = None
         self.requested_at: float | None = None
         self.callbacks: list[Callable[[int], None]] = []
-        self.grace = STOP_GRACE
+        self.grace: float | None = STOP_GRACE
         self.prog = "errp-irl"
         self.watchdog: threading.Thread | None = None
 
@@ -81,12 +81,13 @@ _state = _State()
 
 
 @contextlib.contextmanager
-def policy(prog: str = "errp-irl", grace: float = STOP_GRACE) -> Iterator[None]:
+def policy(prog: str = "errp-irl", grace: float | None = STOP_GRACE) -> Iterator[None]:
     """Handle SIGINT and SIGTERM by the policy inside this block (main thread only).
 
     The previous handlers are restored on leaving, so the command line can be run in-process
     (tests). A watchdog started by a signal keeps running after the block: if the
-    interpreter's own shutdown hangs, it still ends the process.
+    interpreter's own shutdown hangs, it still ends the process. ``grace=None``: no watchdog
+    (a test that must not end its own process).
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -101,6 +102,7 @@ def policy(prog: str = "errp-irl", grace: float = STOP_GRACE) -> Iterator[None]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        _state.requested = None  # heard and handled: nothing left to raise
 
 
 def requested() -> int | None:
@@ -149,9 +151,13 @@ def _handler(signum: int, frame: Any) -> None:
 
 
 def _start_watchdog(signum: int) -> None:
+    grace = _state.grace
+    if grace is None:
+        return
+
     def watch() -> None:
-        time.sleep(_state.grace)
-        _force_exit(signum, f"did not stop within {_state.grace:g} s")
+        time.sleep(grace)
+        _force_exit(signum, f"did not stop within {grace:g} s")
 
     _state.watchdog = threading.Thread(target=watch, name="stop-watchdog", daemon=True)
     _state.watchdog.start()

@@ -149,7 +149,8 @@ def synth_source(*extra: str, name: str = "{uid}-eeg"):
 
 
 def synth_pushed_all_recorded(name: str):
-    """A source that ends by itself: every sample it pushed is in the recording."""
+    """A source that ends by itself (with a sample counter): the recording holds every sample
+    from the first it heard to the last the source pushed, none missing."""
 
     def check(ctx: Context, out: Outcome) -> str | None:
         proc = ctx.background[0]
@@ -161,9 +162,10 @@ def synth_pushed_all_recorded(name: str):
         if not m:
             return "source said nothing"
         pushed = int(m.group(1))
-        streams = read_xdf(ctx.tmp / name)
-        got = sum(len(s["time_stamps"]) for s in streams if s["info"]["type"][0] == "EEG")
-        return None if got == pushed else f"recorded {got} of {pushed} samples"
+        (eeg,) = [s for s in read_xdf(ctx.tmp / name) if s["info"]["type"][0] == "EEG"]
+        index = np.asarray(eeg["time_series"])[:, -1].astype(np.int64)
+        missing = int(np.sum(np.diff(index) - 1)) + (pushed - 1 - int(index[-1]))
+        return f"{missing} samples missing (of the last {pushed - index[0]})" if missing else None
 
     return check
 
@@ -345,7 +347,7 @@ CONFIG = [
         what="synth --srate nan",
         argv=("synth", "--name", "{uid}-eeg", "--srate", "nan", "--duration", "2"),
         exit=2,
-        line=ONE_LINE + r"srate",
+        line=ONE_LINE + r"(srate|sampling rate)",
     ),
     Fault(
         id="flag-record-duration-nan",
@@ -596,9 +598,9 @@ STREAMS = [
     ),
     Fault(
         id="stream-source-exits",
-        what="the source ends by itself (synth --duration 3) while recorded",
+        what="the source ends by itself (synth --duration 4) while recorded",
         argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "15", "--duration", "6"),
-        setup=synth_source("--duration", "3"),
+        setup=synth_source("--duration", "4", "--index-channel"),
         exit=0,
         check=synth_pushed_all_recorded("r.xdf"),
         lsl=True,

@@ -211,6 +211,7 @@ def _run(case: Fault, ctx: Context) -> Outcome:
         if proc.poll() is None:
             _kill_tree(proc)
         reader.join(5)
+        proc.stderr.close()
     return Outcome(
         returncode=None if hung else proc.returncode,
         seconds=time.monotonic() - t0,

@@ -1,0 +1,89 @@
+"""The signal policy in-process: SIGINT/SIGTERM raise Interrupted, deferred sections hold
+them, a Qt event loop hears them. (Whole commands under signals: tests/faults.)"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from app import signals
+from app.outputs import staged
+
+
+def _kill_soon(sig: int, delay: float = 0.1) -> threading.Timer:
+    timer = threading.Timer(delay, os.kill, (os.getpid(), sig))
+    timer.start()
+    return timer
+
+
+@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_raises_interrupted_with_its_exit_status(sig: int, status: int) -> None:
+    with signals.policy("test", grace=None), pytest.raises(signals.Interrupted) as exc:
+        _kill_soon(sig)
+        time.sleep(5)
+    assert exc.value.exit_status == status and exc.value.name == signal.Signals(sig).name
+    assert isinstance(exc.value, KeyboardInterrupt)
+
+
+def test_policy_restores_the_previous_handlers() -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with signals.policy("test", grace=None):
+        assert signal.getsignal(signal.SIGTERM) is not before
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_a_deferred_section_runs_its_callback_and_raises_after() -> None:
+    heard: list[int] = []
+    done = []
+    with (
+        signals.policy("test", grace=None),
+        pytest.raises(signals.Interrupted),
+        signals.deferred(heard.append),
+    ):
+        _kill_soon(signal.SIGTERM).join()
+        time.sleep(0.05)  # the handler runs here, between bytecodes: no exception
+        done.append(True)
+    assert heard == [signal.SIGTERM] and done == [True]
+
+
+def test_staged_files_appear_together_or_not_at_all(tmp_path) -> None:
+    model, js = tmp_path / "m.skops", tmp_path / "m.skops.json"
+    model.write_text("old model")
+    with pytest.raises(KeyboardInterrupt), staged(model, js) as (tmp_model, tmp_json):
+        tmp_model.write_text("new model")
+        raise KeyboardInterrupt  # before the JSON is written
+    assert model.read_text() == "old model" and not js.exists()
+    with staged(model, js) as (tmp_model, tmp_json):
+        tmp_model.write_text("new model")
+        tmp_json.write_text("{}")
+    assert model.read_text() == "new model" and js.read_text() == "{}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.skops", "m.skops.json"]
+
+
+@pytest.mark.gui
+def test_ctrl_c_reaches_an_idle_qt_event_loop() -> None:
+    from PySide6 import QtCore
+
+    app = QtCore.QCoreApplication.instance() or QtCore.QCoreApplication([])
+    loop = QtCore.QEventLoop()
+    guard = QtCore.QTimer()
+    guard.setSingleShot(True)
+    guard.timeout.connect(loop.quit)  # the test never hangs
+    with (
+        signals.policy("test", grace=None),
+        pytest.raises(signals.Interrupted),
+        signals.deferred(lambda signum: loop.quit()),
+        signals.qt_wakeup(),
+    ):
+        guard.start(5000)
+        _kill_soon(signal.SIGINT, 0.2)
+        t0 = time.monotonic()
+        loop.exec()
+        elapsed = time.monotonic() - t0
+    assert elapsed < 1.0 and guard.isActive()
+    guard.stop()
+    assert app is not None
