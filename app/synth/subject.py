@@ -272,12 +272,9 @@ class SyntheticSubject:
                 found = pylsl.resolve_bypred(
                     f"name='{self.moves_stream}' and type='{MARKER_TYPE}'", minimum=1, timeout=0.5
                 )
-                if not found:
+                inlet = _open_moves(found)
+                if inlet is None:
                     continue
-                # recover=False: when the agent's outlet goes away we hear it (LostError)
-                # and resolve by name again, which also finds a new session's outlet
-                inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
-                inlet.open_stream(timeout=5.0)
                 self.connected_to_agent.set()
             try:
                 # min_samples=1: wake as soon as a move arrives (not at the timeout)
@@ -293,6 +290,25 @@ class SyntheticSubject:
                 if move is None:
                     continue
                 self.add_move(float(ts), model.is_error(move.state, move.action), move.move_id)
+
+
+def _open_moves(found: list[pylsl.StreamInfo]) -> pylsl.StreamInlet | None:
+    """An inlet on the newest of the moves streams found (``None``: none could be opened).
+
+    Between two sessions of the two-terminal workflow the old session's outlet may still be
+    listed, or vanish while we connect: that is a retry, never the end of the subject.
+    recover=False: when the agent's outlet goes away we hear it (LostError) and resolve by
+    name again, which also finds a new session's outlet.
+    """
+    for info in sorted(found, key=lambda i: i.created_at(), reverse=True):
+        inlet = pylsl.StreamInlet(info, max_buflen=60, recover=False)
+        try:
+            inlet.open_stream(timeout=2.0)
+        except (pylsl.util.LostError, pylsl.util.TimeoutError):
+            inlet.close_stream()
+            continue
+        return inlet
+    return None
 
 
 def default_source_id(name: str) -> str:

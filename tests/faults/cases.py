@@ -245,6 +245,26 @@ def junk_moves(ctx: Context) -> None:
     ctx.notes["thread"] = th
 
 
+def flapping_moves(ctx: Context) -> None:
+    """Setup: a session's moves outlet that appears and vanishes 40 times (sessions back to
+    back, the documented two-terminal workflow), so the subject often connects to one that
+    is just going away."""
+    name = f"{ctx.uid}-moves"
+    rng = np.random.default_rng(7)
+
+    def run() -> None:
+        time.sleep(1.0)
+        for _ in range(40):
+            outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
+            time.sleep(float(rng.uniform(0.0, 0.3)))
+            del outlet
+            time.sleep(float(rng.uniform(0.0, 0.1)))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
 def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
     m = re.search(r"(\d+) moves", out.stderr)
     if not m:
@@ -616,6 +636,18 @@ STREAMS = [
         after=6.0,
         exit=143,
         check=two_moves_heard,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-moves-flapping",
+        what="closed-loop synth while the moves stream appears and vanishes 40 times",
+        argv=("synth", "--name", "{uid}-eeg", "--moves-stream", "{uid}-moves"),
+        setup=flapping_moves,
+        signal=SIGTERM,
+        ready="streaming",
+        after=10.0,
+        exit=143,
         lsl=True,
         slow=True,
     ),
