@@ -20,6 +20,10 @@ from app.markers import MARKER_TYPE
 OUTLET_LINGER = 0.1
 
 
+#: Seconds :func:`resolve` keeps listening after the first answer, for a duplicate.
+DUPLICATE_WAIT = 1.0  # liblsl answers in waves ~0.5 s apart
+
+
 def close_outlets(outlets: Iterable[pylsl.StreamOutlet | None]) -> None:
     """Let listeners pull the last samples, then let the outlets go (the caller drops them)."""
     live = [o for o in outlets if o is not None]
@@ -148,6 +152,9 @@ def resolve(
             f"no LSL stream with {predicate.replace(' and ', ', ')} found within {timeout:g} s "
             f"(visible streams: {seen}): start the source first or fix the name/type"
         )
+    # resolve_bypred returns with the first answer: listen a little longer for a second
+    # stream of the same name (a rogue or a forgotten outlet), which must not be ignored
+    found += pylsl.resolve_bypred(predicate, minimum=len(found) + 1, timeout=DUPLICATE_WAIT)
     # several answers from one source (e.g. several network interfaces) are one stream
     by_uid = {(s.source_id() or s.uid(), s.hostname(), s.name()): s for s in found}
     if len(by_uid) > 1:

@@ -35,6 +35,17 @@ def session_config(section: str, key: str, value: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: A short live session of the uid's streams (calibration moves every 0.5 s).
+LIVE_SESSION = """\
+[streams]
+prefix = "{uid}"
+eeg = "{uid}-eeg"
+resolve_timeout = 8.0
+[pacing]
+lead_in = 0.5
+"""
+
+
 def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
     """A 3 s, 4-channel 100 Hz XDF with a marker stream, written by the project's writer."""
     from app.xdf_writer import XdfWriter, description_xml
@@ -263,6 +274,15 @@ def flapping_moves(ctx: Context) -> None:
     th = threading.Thread(target=run, daemon=True)
     th.start()
     ctx.notes["thread"] = th
+
+
+def two_sources_one_name(ctx: Context) -> None:
+    """Setup: two EEG sources with the same name (another rig, a forgotten synth)."""
+    name = f"{ctx.uid}-eeg"
+    for k in (1, 2):
+        ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
+    if len(pylsl.resolve_byprop("name", name, minimum=2, timeout=20)) < 2:
+        raise RuntimeError("the two synthetic sources did not both appear")
 
 
 def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
@@ -636,6 +656,19 @@ STREAMS = [
         after=6.0,
         exit=143,
         check=two_moves_heard,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-duplicate-eeg-name",
+        what="session while two EEG streams carry the name it was given",
+        argv=(*SESSION_OUT, "--eeg-stream", "{uid}-eeg", "--moves", "3", "--interval", "0.5"),
+        files={"c.toml": LIVE_SESSION},
+        setup=two_sources_one_name,
+        exit=2,
+        line=ONE_LINE + r"2 LSL streams match",
+        check=no_folder("out"),
+        timeout=60,
         lsl=True,
         slow=True,
     ),
