@@ -122,7 +122,7 @@ def test_ctrl_c_closes_the_file_cleanly(tmp_path, source_id):
         try:
             assert wait_until(lambda: out.exists() and out.stat().st_size > 40_000, 30.0)
             proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=15) == 0
+            assert proc.wait(timeout=15) == 130  # app.signals: 128 + SIGINT, file complete
         finally:
             if proc.poll() is None:
                 proc.kill()
