@@ -285,6 +285,49 @@ def two_sources_one_name(ctx: Context) -> None:
         raise RuntimeError("the two synthetic sources did not both appear")
 
 
+def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, footers=True):
+    """A session that ended abnormally: summary.json says how, the agent log has only whole
+    lines, the recording reads back (with footers after a clean stop)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        import json
+
+        path = ctx.tmp / folder
+        summaries = sorted(path.rglob("summary.json"))
+        if not summaries:
+            return "no summary.json"
+        said = [json.loads(p.read_text()) for p in summaries]
+        last = said[-1]
+        if last.get("ending", last.get("status")) not in ending:
+            return f"summary says {last.get('ending', last.get('status'))!r}"
+        for log in path.rglob("agent_log.jsonl"):
+            text = log.read_text()
+            if text and not text.endswith("\n"):
+                return f"{log.name} cut mid-line"
+            for line in text.splitlines():
+                json.loads(line)
+        recordings = sorted(path.rglob("recording.xdf"))
+        if not recordings:
+            return "no recording"
+        for rec in recordings:
+            try:
+                streams = read_xdf(rec)
+            except Exception as exc:
+                return f"{rec.name} unreadable ({type(exc).__name__})"
+            if footers and not all("footer" in x for x in streams if len(x["time_stamps"])):
+                return f"{rec.relative_to(ctx.tmp)} without footers"
+        return None
+
+    return check
+
+
+def closed_loop_synth(ctx: Context) -> None:
+    """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
+    ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
+    if not pylsl.resolve_byprop("name", f"{ctx.uid}-eeg", minimum=1, timeout=15):
+        raise RuntimeError("synthetic source did not appear")
+
+
 def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
     m = re.search(r"(\d+) moves", out.stderr)
     if not m:
@@ -686,8 +729,55 @@ STREAMS = [
     ),
 ]
 
+SESSIONS = [
+    Fault(
+        id=f"sig-session{'-gui' if gui else ''}-{sig.name}",
+        what=f"{sig.name} to a {'GUI' if gui else 'headless'} calibration session mid-block",
+        argv=(
+            *SESSION_OUT,
+            *(() if gui else ("--headless",)),
+            "--moves",
+            "200",
+            "--truth-stream",
+            "{uid}-eeg-truth",
+        ),
+        files={"c.toml": LIVE_SESSION},
+        setup=closed_loop_synth,
+        signal=sig,
+        ready="session running",
+        after=4.0,
+        exit=128 + sig,
+        check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
+        lsl=True,
+        slow=True,
+    )
+    for sig, gui in ((SIGINT, False), (SIGTERM, False), (SIGINT, True), (SIGTERM, True))
+] + [
+    Fault(
+        id=f"sig-demo{'-gui' if gui else ''}-SIGINT",
+        what=f"Ctrl-C to the {'GUI' if gui else 'headless'} demo during its calibration block",
+        argv=(
+            "demo",
+            *(() if gui else ("--headless",)),
+            "--fast",
+            "--out",
+            "{tmp}/out",
+            "--prefix",
+            "{uid}",
+        ),
+        signal=SIGINT,
+        ready="session running",
+        after=4.0,
+        exit=130,
+        check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
+        lsl=True,
+        slow=True,
+    )
+    for gui in (False, True)
+]
+
 #: Every case, in the order of the table in docs/notes/issue-11.md.
-CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS
 
 assert len({c.id for c in CASES}) == len(CASES)
 assert SHARED_DATA.name == "data"
