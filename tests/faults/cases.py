@@ -152,9 +152,10 @@ def synth_source(*extra: str, name: str = "{uid}-eeg"):
 
     def setup(ctx: Context) -> None:
         stream = name.format(uid=ctx.uid)
-        ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
-        if not pylsl.resolve_byprop("name", stream, minimum=1, timeout=15):
-            raise RuntimeError(f"synthetic source {stream} did not appear")
+        proc = ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
+        if not pylsl.resolve_byprop("name", stream, minimum=1, timeout=40):
+            err = proc.communicate(timeout=5)[1] if proc.poll() is not None else "still running"
+            raise RuntimeError(f"synthetic source {stream} did not appear: {err[-500:]}")
 
     return setup
 
@@ -191,7 +192,7 @@ def shape_change(ctx: Context) -> None:
         for n_ch, seconds in ((32, 1.5), (16, 1.5)):
             info = pylsl.StreamInfo(sid, "EEG", n_ch, rate, "float32", sid)
             outlet = pylsl.StreamOutlet(info)
-            if not outlet.wait_for_consumers(15):
+            if not outlet.wait_for_consumers(40):
                 return
             n = int(rate * seconds)
             t0 = pylsl.local_clock()
@@ -243,7 +244,7 @@ def junk_moves(ctx: Context) -> None:
 
     def run() -> None:
         outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
-        if not outlet.wait_for_consumers(20):
+        if not outlet.wait_for_consumers(40):
             return
         time.sleep(0.5)
         for text in [*junk, *good]:
@@ -281,7 +282,7 @@ def two_sources_one_name(ctx: Context) -> None:
     name = f"{ctx.uid}-eeg"
     for k in (1, 2):
         ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
-    if len(pylsl.resolve_byprop("name", name, minimum=2, timeout=20)) < 2:
+    if len(pylsl.resolve_byprop("name", name, minimum=2, timeout=40)) < 2:
         raise RuntimeError("the two synthetic sources did not both appear")
 
 
@@ -324,8 +325,13 @@ def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, foot
 def closed_loop_synth(ctx: Context) -> None:
     """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
     ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
-    if not pylsl.resolve_byprop("name", f"{ctx.uid}-eeg", minimum=1, timeout=15):
+    if not pylsl.resolve_byprop("name", f"{ctx.uid}-eeg", minimum=1, timeout=40):
         raise RuntimeError("synthetic source did not appear")
+
+
+def setup_done(ctx: Context) -> bool:
+    """The setup's stream thread has done its part."""
+    return not ctx.notes["thread"].is_alive()
 
 
 def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
@@ -523,7 +529,7 @@ DISK = [
     Fault(
         id="disk-record-fsize",
         what="record with a 300 kB file-size limit (ulimit -f)",
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "15"),
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40"),
         setup=synth_source(),
         fsize=300_000,
         exit=2,
@@ -586,7 +592,7 @@ SIGNALS = [
     Fault(
         id=f"sig-record-{sig.name}",
         what=f"{sig.name} to record while it records",
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg", "--wait", "15"),
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg", "--wait", "40"),
         setup=synth_source(),
         signal=sig,
         ready="recording to",
@@ -669,11 +675,12 @@ STREAMS = [
     Fault(
         id="stream-shape-change",
         what="a source comes back with 16 instead of 32 channels while recorded",
-        argv=("record", "shape.xdf", "--match", "^{uid}-shape$", "--wait", "15"),
+        argv=("record", "shape.xdf", "--match", "^{uid}-shape$", "--wait", "40"),
         setup=shape_change,
         signal=SIGINT,
         ready="recording to",
-        after=7.0,
+        until=setup_done,
+        after=0.5,
         exit=130,
         check=shape_change_check,
         lsl=True,
@@ -681,9 +688,9 @@ STREAMS = [
     ),
     Fault(
         id="stream-source-exits",
-        what="the source ends by itself (synth --duration 4) while recorded",
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "15", "--duration", "6"),
-        setup=synth_source("--duration", "4", "--index-channel"),
+        what="the source ends by itself (synth --duration 8) while recorded",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "12"),
+        setup=synth_source("--duration", "8", "--index-channel"),
         exit=0,
         check=synth_pushed_all_recorded("r.xdf"),
         lsl=True,
@@ -696,7 +703,8 @@ STREAMS = [
         setup=junk_moves,
         signal=SIGTERM,
         ready="streaming",
-        after=6.0,
+        until=setup_done,
+        after=0.5,
         exit=143,
         check=two_moves_heard,
         lsl=True,
@@ -722,7 +730,8 @@ STREAMS = [
         setup=flapping_moves,
         signal=SIGTERM,
         ready="streaming",
-        after=10.0,
+        until=setup_done,
+        after=1.0,
         exit=143,
         lsl=True,
         slow=True,

@@ -80,6 +80,7 @@ class Fault:
     check: Callable[[Context, Outcome], str | None] | None = None  # "what was lost" or None
     signal: int | None = None  # sent once ``ready`` matched stderr, after ``after`` seconds
     ready: str = ""
+    until: Callable[[Context], bool] | None = None  # ...and once this is true (a setup's end)
     after: float = 0.0
     stop_within: float = 2.0
     fsize: int | None = None  # RLIMIT_FSIZE of the command, bytes
@@ -189,6 +190,13 @@ def _run(case: Fault, ctx: Context) -> Outcome:
             while time.monotonic() < deadline and proc.poll() is None:
                 if pattern is None or any(pattern.search(ln) for ln in list(lines)):
                     break
+                time.sleep(0.05)
+            while (
+                case.until is not None
+                and not case.until(ctx)
+                and time.monotonic() < deadline
+                and proc.poll() is None
+            ):
                 time.sleep(0.05)
             time.sleep(case.after)
             if proc.poll() is None:

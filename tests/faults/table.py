@@ -30,7 +30,12 @@ def main(argv: list[str] | None = None) -> int:
     bad = 0
     for case in cases:
         with tempfile.TemporaryDirectory() as tmp:
-            out = run_fault(case, Path(tmp), args.tree)
+            try:
+                out = run_fault(case, Path(tmp), args.tree)
+            except Exception as exc:  # the harness's own setup failed: say so, go on
+                bad += 1
+                print(f"| {case.id} | {case.what} | {case.exit} | setup failed: {exc} | | |")
+                continue
         bad += not out.ok
         cell = out.verdict().replace("|", "\\|")
         rc = "hang" if out.hung else out.returncode
