@@ -8,7 +8,9 @@ user error (one line), 128 + signal for a stop by signal.
 
 from __future__ import annotations
 
+import os
 import re
+import signal
 import threading
 import time
 
@@ -153,11 +155,16 @@ def synth_source(*extra: str, name: str = "{uid}-eeg"):
     def setup(ctx: Context) -> None:
         stream = name.format(uid=ctx.uid)
         proc = ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
-        if not pylsl.resolve_byprop("name", stream, minimum=1, timeout=40):
-            err = proc.communicate(timeout=5)[1] if proc.poll() is not None else "still running"
-            raise RuntimeError(f"synthetic source {stream} did not appear: {err[-500:]}")
+        wait_for(ctx, proc, stream)
 
     return setup
+
+
+def wait_for(ctx: Context, proc, stream: str, n: int = 1) -> None:
+    """Wait until ``n`` streams called ``stream`` are visible (a background source's)."""
+    if len(pylsl.resolve_byprop("name", stream, minimum=n, timeout=40)) < n:
+        state = f"exited {proc.poll()}" if proc.poll() is not None else "still running"
+        raise RuntimeError(f"{stream} did not appear ({state}): {ctx.stderr_of(proc)[-300:]}")
 
 
 def synth_pushed_all_recorded(name: str):
@@ -167,10 +174,10 @@ def synth_pushed_all_recorded(name: str):
     def check(ctx: Context, out: Outcome) -> str | None:
         proc = ctx.background[0]
         try:
-            err = proc.communicate(timeout=10)[1]
+            proc.wait(timeout=15)
         except Exception:
             return "source did not end"
-        m = re.search(r"pushed (\d+) samples", err or "")
+        m = re.search(r"pushed (\d+) samples", ctx.stderr_of(proc))
         if not m:
             return "source said nothing"
         pushed = int(m.group(1))
@@ -281,9 +288,8 @@ def two_sources_one_name(ctx: Context) -> None:
     """Setup: two EEG sources with the same name (another rig, a forgotten synth)."""
     name = f"{ctx.uid}-eeg"
     for k in (1, 2):
-        ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
-    if len(pylsl.resolve_byprop("name", name, minimum=2, timeout=40)) < 2:
-        raise RuntimeError("the two synthetic sources did not both appear")
+        proc = ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
+    wait_for(ctx, proc, name, n=2)
 
 
 def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, footers=True):
@@ -324,14 +330,105 @@ def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, foot
 
 def closed_loop_synth(ctx: Context) -> None:
     """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
-    ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
-    if not pylsl.resolve_byprop("name", f"{ctx.uid}-eeg", minimum=1, timeout=40):
-        raise RuntimeError("synthetic source did not appear")
+    proc = ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
+    wait_for(ctx, proc, f"{ctx.uid}-eeg")
 
 
 def setup_done(ctx: Context) -> bool:
     """The setup's stream thread has done its part."""
     return not ctx.notes["thread"].is_alive()
+
+
+def source_at_rate(declared: float, delivered: float, seconds: float = 40.0):
+    """Setup: an EEG outlet that declares ``declared`` Hz and delivers ``delivered`` Hz
+    (stamped on arrival, as a careless amplifier app does)."""
+
+    def setup(ctx: Context) -> None:
+        name = f"{ctx.uid}-eeg"
+        stop = threading.Event()
+        ctx.notes["stop"] = stop
+        labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+        info = pylsl.StreamInfo(name, "EEG", len(labels), declared, "float32", name)
+        chans = info.desc().append_child("channels")
+        for label in labels:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", "microvolts")
+            ch.append_child_value("type", "EEG")
+        outlet = pylsl.StreamOutlet(info)
+        rng = np.random.default_rng(0)
+
+        def run() -> None:
+            t_end = time.monotonic() + seconds
+            sent = 0
+            t0 = time.monotonic()
+            while not stop.is_set() and time.monotonic() < t_end:
+                due = int((time.monotonic() - t0) * delivered) - sent
+                if due > 0:
+                    outlet.push_chunk(rng.normal(0, 10, (due, len(labels))).astype(np.float32))
+                    sent += due
+                time.sleep(0.02)
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+        if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+            raise RuntimeError("rate source did not appear")
+
+    return setup
+
+
+def stall_source(ctx: Context) -> None:
+    """Setup: the closed-loop synthetic subject, SIGSTOPped for 5 s once the session runs."""
+    closed_loop_synth(ctx)
+    proc = ctx.background[0]
+
+    def run() -> None:
+        time.sleep(6.0)
+        ctx.notes["stopped_at"] = pylsl.local_clock()
+        os.kill(proc.pid, signal.SIGSTOP)
+        time.sleep(5.0)
+        os.kill(proc.pid, signal.SIGCONT)
+        ctx.notes["continued_at"] = pylsl.local_clock()
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def paused_for_the_stall(ctx: Context, out: Outcome) -> str | None:
+    import json
+
+    ctx.notes["thread"].join(20)
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    stalled = (ctx.notes["stopped_at"], ctx.notes["continued_at"])
+    pauses = summary.get("stream_pauses") or []
+    if not pauses:
+        return "no pause for a 5 s stall"
+    log = (ctx.tmp / "out" / "agent_log.jsonl").read_text().splitlines()
+    moves = [json.loads(x) for x in log if '"event":"move"' in x]
+    # a move shown more than the 1 s stall threshold after the source froze: watched for nothing
+    during = [m for m in moves if stalled[0] + 1.5 < m["time"] < stalled[1]]
+    return f"{len(during)} moves shown during the stall" if during else None
+
+
+def folder_untouched(ctx: Context, out: Outcome) -> str | None:
+    rec = ctx.tmp / "out" / "recording.xdf"
+    return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
+
+
+def recording_failed_summary(ctx: Context, out: Outcome) -> str | None:
+    import json
+
+    path = ctx.tmp / "out" / "summary.json"
+    if not path.exists():
+        return "no summary.json"
+    summary = json.loads(path.read_text())
+    if summary.get("ending") != "recording-failed":
+        return f"summary ending {summary.get('ending')!r}"
+    if not isinstance(summary.get("recording_failed_at_move"), int):
+        return "summary does not say at which move"
+    return session_left_a_readable_folder("out", ("recording-failed",), footers=False)(ctx, out)
 
 
 def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
@@ -783,6 +880,81 @@ SESSIONS = [
         slow=True,
     )
     for gui in (False, True)
+]
+
+SESSIONS += [
+    Fault(
+        id="session-out-holds-a-session",
+        what="session --out an earlier session's folder (no --overwrite)",
+        argv=SESSION_OUT,
+        files={"c.toml": LIVE_SESSION, "out/recording.xdf": "participant 1"},
+        exit=2,
+        line=ONE_LINE + r"already holds files",
+        check=folder_untouched,
+    ),
+    Fault(
+        id="session-failed-start",
+        what="session whose EEG stream never appears",
+        argv=SESSION_OUT,
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"no LSL stream",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="session-disk-full",
+        what="calibration session with a 600 kB file-size limit (the recording fills it)",
+        argv=(*SESSION_OUT, "--headless", "--moves", "200", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=closed_loop_synth,
+        fsize=600_000,
+        exit=2,
+        line=ONE_LINE + r"recording .*failed.*move \d+",
+        check=recording_failed_summary,
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-source-stalls",
+        what="the EEG source is SIGSTOPped for 5 s mid-session",
+        argv=(*SESSION_OUT, "--headless", "--moves", "14", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=stall_source,
+        exit=0,
+        check=paused_for_the_stall,
+        timeout=120,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-rate-half",
+        what="EEG stream declares 512 Hz, delivers 256 Hz",
+        argv=(*SESSION_OUT, "--headless", "--moves", "3"),
+        files={"c.toml": LIVE_SESSION},
+        setup=source_at_rate(512.0, 256.0),
+        exit=2,
+        line=ONE_LINE + r"delivers 25\d\.\d Hz but declares 512 Hz",
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-rate-5-percent",
+        what="EEG stream declares 512 Hz, delivers 486 Hz (a warning, the session goes on)",
+        argv=(*SESSION_OUT, "--headless", "--moves", "3"),
+        files={"c.toml": LIVE_SESSION},
+        setup=source_at_rate(512.0, 486.0),
+        exit=0,
+        check=lambda ctx, out: (
+            None
+            if re.search(r"delivers 4[89]\d\.\d Hz but declares 512", out.stderr)
+            else "no rate warning"
+        ),
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
 ]
 
 #: Every case, in the order of the table in docs/notes/issue-11.md.

@@ -49,17 +49,27 @@ class Context:
         return {"tmp": str(self.tmp), "uid": self.uid, "data": str(SHARED_DATA)}
 
     def errp_irl(self, *argv: str) -> subprocess.Popen:
-        """Start another ``errp-irl`` process beside the case (a synthetic source...)."""
+        """Start another ``errp-irl`` process beside the case (a synthetic source...).
+
+        Its stderr goes to a file (a pipe nobody reads could block it): :meth:`stderr_of`.
+        """
+        log = (self.tmp / f".background-{len(self.background)}.err").open("w")
         proc = subprocess.Popen(
             [sys.executable, "-m", "app.cli", *argv],
             env=self.env,
             cwd=self.tmp,
             stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
+            stderr=log,
             text=True,
         )
+        log.close()
         self.background.append(proc)
         return proc
+
+    def stderr_of(self, proc: subprocess.Popen) -> str:
+        """What a background process wrote to stderr so far."""
+        k = self.background.index(proc)
+        return (self.tmp / f".background-{k}.err").read_text()
 
 
 @dataclass(frozen=True)
@@ -144,8 +154,14 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
             case.setup(ctx)
         outcome = _run(case, ctx)
         if case.check is not None and not outcome.hung:
-            outcome.lost = case.check(ctx, outcome)
+            try:
+                outcome.lost = case.check(ctx, outcome)
+            except Exception as exc:  # a file the check expected is missing or damaged
+                outcome.lost = f"{type(exc).__name__}: {exc}"[:160]
     finally:
+        stop = ctx.notes.get("stop")
+        if isinstance(stop, threading.Event):
+            stop.set()  # a setup's stream thread
         for proc in ctx.background:
             if proc.poll() is None:
                 proc.terminate()
@@ -154,8 +170,6 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
-            if proc.stderr is not None:
-                proc.stderr.close()
     _judge(case, ctx, outcome)
     return outcome
 
