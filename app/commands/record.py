@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.errors import UserError
-    from app.recorder import Recorder
+    from app.recording.recorder import Recorder
 
     out = Path(args.output)
     if out.exists() and not args.overwrite:
@@ -70,9 +70,6 @@ def run(args: argparse.Namespace) -> int:
         try:
             recorder.stop()
         finally:
-            parts = []
-            for r in recorder.streams.values():
-                lost = f" ({r.n_dropped} dropped at a loss)" if r.n_dropped else ""
-                parts.append(f"{r.name}: {r.n_samples}{lost}")
+            parts = [f"{r.name}: {r.n_samples}" for r in recorder.streams.values()]
             print(f"wrote {out} ({', '.join(parts) or 'no samples'})", file=sys.stderr)
     return 0

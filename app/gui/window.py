@@ -14,8 +14,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from app.markers import ACTIONS
 from app.session.state import SessionSnapshot
+from app.streams.markers import ACTIONS
 
 #: Where a move's marker is drawn relative to its cell centre, and with which symbol.
 _ACTION_GLYPH = {
@@ -323,7 +323,7 @@ class SessionWindow(QtWidgets.QMainWindow):
                     brushes.append(_brush((60, 110, 230, 200)))
                 else:
                     brushes.append(_brush((220, 40, 40, 220) if m.truth else (40, 170, 60, 220)))
-            elif m.undecoded_reason is not None:
+            elif m.reason is not None:
                 xs.append(m.move_id)
                 ys.append(0.0)
                 symbols.append("x")

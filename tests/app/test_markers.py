@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from agent.gridworld import GridWorld
-from app.markers import (
+from app.streams.markers import (
     N_STATES,
     MarkerError,
     MoveMarker,

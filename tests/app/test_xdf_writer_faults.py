@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pyxdf
 
-from app.xdf_writer import FILE_MODE, XdfWriter, description_xml
+from app.recording.xdf_writer import FILE_MODE, XdfWriter, description_xml
 
 WRITE_UNTIL_FULL = """
 import resource, sys
 import numpy as np
-from app.xdf_writer import XdfWriter, description_xml
+from app.recording.xdf_writer import XdfWriter, description_xml
 resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, 50_000))
 w = XdfWriter(sys.argv[1])
 w.add_stream(1, description_xml("x", "EEG", ["A", "B"], 100.0, "float32"))

@@ -50,7 +50,7 @@ lead_in = 0.5
 
 def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
     """A 3 s, 4-channel 100 Hz XDF with a marker stream, written by the project's writer."""
-    from app.xdf_writer import XdfWriter, description_xml
+    from app.recording.xdf_writer import XdfWriter, description_xml
 
     w = XdfWriter(ctx.tmp / name)
     w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", list("ABCD"), 100.0, "float32"))

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import pylsl
 
 from app.errors import UserError
-from app.markers import MARKER_TYPE
+from app.streams.markers import MARKER_TYPE, TRUTH_CHANNELS
 
 #: Seconds an outlet stays up after its last sample when someone listens. liblsl discards
 #: what an inlet buffered once the stream is lost, so an outlet that vanished right after its
@@ -24,7 +26,7 @@ OUTLET_LINGER = 0.1
 DUPLICATE_WAIT = 1.0  # liblsl answers in waves ~0.5 s apart
 
 
-def close_outlets(outlets: Iterable[pylsl.StreamOutlet | None]) -> None:
+def close_outlets(outlets: Iterable[Any]) -> None:
     """Let listeners pull the last samples, then let the outlets go (the caller drops them)."""
     live = [o for o in outlets if o is not None]
     if any(o.have_consumers() for o in live):
@@ -82,34 +84,108 @@ def stream_info(
     return info
 
 
-def marker_info(name: str, source_id: str, stype: str = MARKER_TYPE) -> pylsl.StreamInfo:
-    """A one-channel irregular string stream (markers), as LabRecorder expects."""
-    info = pylsl.StreamInfo(name, stype, 1, pylsl.IRREGULAR_RATE, "string", source_id)
+def marker_info(
+    name: str, source_id: str, stype: str = MARKER_TYPE, channels: int = 1
+) -> pylsl.StreamInfo:
+    """An irregular string stream (markers), as LabRecorder expects.
+
+    With ``channels=2`` it is a truth stream: ``[label, move_id]`` per sample (the label
+    first, so readers that take a marker's first channel see ``"error"``/``"correct"``).
+    """
+    info = pylsl.StreamInfo(name, stype, channels, pylsl.IRREGULAR_RATE, "string", source_id)
+    if channels == 2:
+        chans = info.desc().append_child("channels")
+        for label in TRUTH_CHANNELS:
+            chans.append_child("channel").append_child_value("label", label)
     info.desc().append_child_value("manufacturer", "errp-irl")
     return info
 
 
+#: pylsl channel-format codes and their names (as in the XDF header).
+FORMAT_NAMES = {
+    pylsl.cf_float32: "float32",
+    pylsl.cf_double64: "double64",
+    pylsl.cf_string: "string",
+    pylsl.cf_int8: "int8",
+    pylsl.cf_int16: "int16",
+    pylsl.cf_int32: "int32",
+    pylsl.cf_int64: "int64",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class StreamDescription:
+    """What a resolved stream is, as plain data (read once from its full description).
+
+    Units and channel types travel with the data: a consumer (the decoder's unit scaling,
+    the recorder, the GUI) reads them here instead of asking LSL again.
+    """
+
+    name: str
+    type: str
+    source_id: str
+    sfreq: float
+    channel_format: str
+    ch_names: tuple[str, ...]
+    units: tuple[str, ...]
+    ch_types: tuple[str, ...]
+    hostname: str = ""
+
+    @classmethod
+    def from_info(cls, info: pylsl.StreamInfo) -> StreamDescription:
+        """Read a (full) :class:`pylsl.StreamInfo`."""
+        return cls(
+            name=info.name(),
+            type=info.type(),
+            source_id=info.source_id(),
+            sfreq=float(info.nominal_srate()),
+            channel_format=FORMAT_NAMES.get(info.channel_format(), "unknown"),
+            ch_names=tuple(channel_labels(info)),
+            units=tuple(channel_units(info)),
+            ch_types=tuple(channel_types(info)),
+            hostname=info.hostname(),
+        )
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.ch_names)
+
+    @property
+    def shape(self) -> tuple[int, float, str]:
+        """``(channels, nominal rate, format)``: what may not change across a reconnection."""
+        return (self.n_channels, self.sfreq, self.channel_format)
+
+    def same_shape(self, other: StreamDescription) -> bool:
+        return self.shape == other.shape
+
+
+def _channel_field(info: pylsl.StreamInfo, key: str) -> list[str]:
+    values: list[str] = []
+    ch = info.desc().child("channels").child("channel")
+    while not ch.empty() and len(values) < info.channel_count():
+        values.append(ch.child_value(key))
+        ch = ch.next_sibling("channel")
+    return values
+
+
+def channel_types(info: pylsl.StreamInfo) -> list[str]:
+    """Channel types from a (full) stream description; the stream type where absent."""
+    types = [t or info.type() for t in _channel_field(info, "type")]
+    return types + [info.type()] * (info.channel_count() - len(types))
+
+
 def channel_labels(info: pylsl.StreamInfo) -> list[str]:
     """Channel labels from a (full) stream description; ``ch1..chN`` when absent."""
-    labels: list[str] = []
-    ch = info.desc().child("channels").child("channel")
-    while not ch.empty() and len(labels) < info.channel_count():
-        labels.append(ch.child_value("label") or f"ch{len(labels) + 1}")
-        ch = ch.next_sibling("channel")
+    labels = _channel_field(info, "label")
     if len(labels) != info.channel_count():
-        labels = [f"ch{i + 1}" for i in range(info.channel_count())]
-    return labels
+        return [f"ch{i + 1}" for i in range(info.channel_count())]
+    return [label or f"ch{i + 1}" for i, label in enumerate(labels)]
 
 
 def channel_units(info: pylsl.StreamInfo) -> list[str]:
     """Channel units from a (full) stream description; ``""`` where absent."""
-    units: list[str] = []
-    ch = info.desc().child("channels").child("channel")
-    while not ch.empty() and len(units) < info.channel_count():
-        units.append(ch.child_value("unit"))
-        ch = ch.next_sibling("channel")
-    units += [""] * (info.channel_count() - len(units))
-    return units
+    units = _channel_field(info, "unit")
+    return units + [""] * (info.channel_count() - len(units))
 
 
 def describe(info: pylsl.StreamInfo) -> str:
@@ -119,6 +195,21 @@ def describe(info: pylsl.StreamInfo) -> str:
         f"{info.name()!r} ({info.type()}, {info.channel_count()} ch @ {rate}, "
         f"source_id {info.source_id()!r})"
     )
+
+
+def predicate(
+    name: str | None = None, stype: str | None = None, source_id: str | None = None
+) -> str:
+    """The liblsl predicate for any combination of name, type and source_id."""
+    clauses = []
+    for key, value in (("name", name), ("type", stype), ("source_id", source_id)):
+        if value is not None:
+            if "'" in value:
+                raise UserError(f"stream {key} {value!r} must not contain a quote")
+            clauses.append(f"{key}='{value}'")
+    if not clauses:
+        raise UserError("say which stream to use: give a name, a type or a source_id")
+    return " and ".join(clauses)
 
 
 def resolve(
@@ -135,32 +226,24 @@ def resolve(
         When nothing matches within ``timeout`` seconds (listing what is visible) or when
         several streams match (say which, and how to pick one).
     """
-    clauses = []
-    for key, value in (("name", name), ("type", stype), ("source_id", source_id)):
-        if value is not None:
-            if "'" in value:
-                raise UserError(f"stream {key} {value!r} must not contain a quote")
-            clauses.append(f"{key}='{value}'")
-    if not clauses:
-        raise UserError("say which stream to use: give a name, a type or a source_id")
-    predicate = " and ".join(clauses)
-    found = pylsl.resolve_bypred(predicate, minimum=1, timeout=timeout)
+    pred = predicate(name, stype, source_id)
+    found = pylsl.resolve_bypred(pred, minimum=1, timeout=timeout)
     if not found:
         visible = pylsl.resolve_streams(wait_time=min(1.0, timeout))
         seen = ", ".join(describe(s) for s in visible[:8]) or "none"
         raise UserError(
-            f"no LSL stream with {predicate.replace(' and ', ', ')} found within {timeout:g} s "
+            f"no LSL stream with {pred.replace(' and ', ', ')} found within {timeout:g} s "
             f"(visible streams: {seen}): start the source first or fix the name/type"
         )
     # resolve_bypred returns with the first answer: listen a little longer for a second
     # stream of the same name (a rogue or a forgotten outlet), which must not be ignored
-    found += pylsl.resolve_bypred(predicate, minimum=len(found) + 1, timeout=DUPLICATE_WAIT)
+    found += pylsl.resolve_bypred(pred, minimum=len(found) + 1, timeout=DUPLICATE_WAIT)
     # several answers from one source (e.g. several network interfaces) are one stream
     by_uid = {(s.source_id() or s.uid(), s.hostname(), s.name()): s for s in found}
     if len(by_uid) > 1:
         names = ", ".join(describe(s) for s in list(by_uid.values())[:5])
         raise UserError(
-            f"{len(by_uid)} LSL streams match {predicate.replace(' and ', ', ')}: {names}; "
+            f"{len(by_uid)} LSL streams match {pred.replace(' and ', ', ')}: {names}; "
             "give a source_id to pick one"
         )
     return found[0]
