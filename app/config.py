@@ -100,10 +100,11 @@ class SessionConfig:
     """A whole session."""
 
     mode: str = "online"
-    out: str = "runs/session"
+    out: str = "runs/session-{time}"  # {time}: the start time, a fresh folder per session
     gui: bool = True
     seed: int = 0
     record: bool = True
+    on_recording_failure: str = "stop"  # the recording fails (full disk): "stop" or "pause"
     streams: StreamsConfig = field(default_factory=StreamsConfig)
     lsl: LSLConfig = field(default_factory=LSLConfig)
     montage: MontageConfig = field(default_factory=MontageConfig)
@@ -239,6 +240,10 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
     if config.mode not in MODES:
         raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
+    if config.on_recording_failure not in ("stop", "pause"):
+        raise UserError(
+            f"on_recording_failure {config.on_recording_failure!r} is not one of stop, pause"
+        )
     if config.seed < 0:
         raise UserError(f"seed must be >= 0 (a numpy seed), got {config.seed}")
     if not config.out.strip():

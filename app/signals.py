@@ -13,9 +13,9 @@ Three rules keep that promise:
   model file and its JSON, which belong together), a signal calls a callback instead (quit the
   loop, ask the session to stop) and :func:`raise_if_requested` raises it afterwards.
 * **A watchdog**: a stop that takes longer than :data:`STOP_GRACE` seconds (a worker stuck in
-  a system call) reaps the child processes and ends the process with the same status. Files
-  written by :class:`~app.recording.xdf_writer.XdfWriter` are readable at any instant, so a forced exit
-  loses at most the last flush interval.
+  a system call) reaps the child processes and ends the process with the same status. XDF
+  files (:class:`~app.recording.xdf_writer.XdfWriter`) are readable at any instant, so a
+  forced exit loses at most the last flush interval.
 * **Child processes are reaped** (:func:`reap_children`): ``simulate``'s joblib workers are
   terminated, never orphaned.
 

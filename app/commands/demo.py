@@ -18,7 +18,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="run the whole loop on a timeline 4x faster than real time (same waveforms)",
     )
     parser.add_argument("--speed", type=float, default=None, help="explicit timeline speed")
-    parser.add_argument("--out", default="runs/demo", help="demo folder (default runs/demo)")
+    parser.add_argument(
+        "--out",
+        default="runs/demo-{time}",
+        help="demo folder ({time}: the start time; default runs/demo-{time}); never overwritten",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace a --out folder that holds files"
+    )
     parser.add_argument("--config", default=None, help="TOML config (docs/session.example.toml)")
     parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
     parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
@@ -68,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from app.config import load_config, override
     from app.errors import UserError
     from app.session.demo import FAST_SPEED, run_demo
+    from app.session.folder import SessionFolder, expand
     from app.session.summary import headline
 
     config = load_config(args.config)
@@ -94,14 +102,21 @@ def run(args: argparse.Namespace) -> int:
     if not args.headless:
         check_display()
     t0 = time.perf_counter()
-    out = Path(args.out)
+    out = expand(args.out)
+    SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
     view = None
     if not args.headless:
         from app.gui.qt_loop import DemoWindow
 
         view = DemoWindow(Path(args.screenshot) if args.screenshot else None)
     summary = run_demo(
-        config, out=out, speed=speed, view=view, n_channels=args.channels, snr=args.snr
+        config,
+        out=out,
+        speed=speed,
+        view=view,
+        n_channels=args.channels,
+        snr=args.snr,
+        overwrite=args.overwrite,
     )
     cal = summary["calibration"]
     print(

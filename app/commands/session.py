@@ -15,7 +15,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mode", choices=("calibration", "online", "replay"), default=None, help="what to run"
     )
-    parser.add_argument("--out", default=None, help="session folder (config: out)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="session folder (config: out, default runs/session-{time}); never overwritten",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace a --out folder that holds files"
+    )
     parser.add_argument("--model", default=None, help="decoder model file (.skops)")
     parser.add_argument("--eeg-stream", default=None, help="name of the EEG LSL stream")
     parser.add_argument(
@@ -51,12 +58,12 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     for name in ("app", "decoder.calibration"):
         logging.getLogger(name).setLevel(logging.INFO)
-    from pathlib import Path
 
     import numpy as np
 
     from app.config import load_config, override
     from app.errors import UserError
+    from app.session.folder import SessionFolder, expand
     from app.streams.clock import StreamClock
 
     config = load_config(args.config)
@@ -81,7 +88,9 @@ def run(args: argparse.Namespace) -> int:
         if args.mode != "replay"
         else override(config, out=args.out, decoder_model=args.model)
     )
-    out = Path(config.out)
+    out = expand(config.out)
+    if args.mode != "replay":
+        SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
 
     if args.mode == "replay":
         from app.session.replay import replay_session
@@ -145,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         truth_stream=config.streams.truth or None,
         drive=drive,
         rng=np.random.default_rng(config.seed),
+        overwrite=args.overwrite,
     )
     s = result.summary
     print(headline(s))

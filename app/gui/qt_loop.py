@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
+from app import signals
 from app.errors import UserError
 from app.gui.window import SessionWindow, ensure_app
 
@@ -55,16 +56,22 @@ def drive_in_window(
         if started["yes"] and not runner.running:
             win.refresh()
             loop.quit()
-        elif not started["yes"] and not win.isVisible():
+        elif not started["yes"] and (not win.isVisible() or signals.requested() is not None):
             loop.quit()
 
     timer.timeout.connect(check)
     timer.start()
-    loop.exec()
-    timer.stop()
-    app.processEvents()
-    if not started["yes"]:
-        raise UserError("the session window was closed before Start was pressed")
+    # Ctrl-C / SIGTERM: the handler runs at once (wakeup fd) and never raises inside a Qt
+    # slot; the runner sees the request at its next step and ends "interrupted".
+    with signals.deferred(lambda signum: loop.quit() if not started["yes"] else None):
+        with signals.qt_wakeup():
+            loop.exec()
+        timer.stop()
+        app.processEvents()
+        if not started["yes"]:
+            if signals.requested() is not None:
+                return  # stopped before Start: the signal is raised by the caller
+            raise UserError("the session window was closed before Start was pressed")
     runner.join()
 
 
@@ -79,7 +86,9 @@ def wait_for_close(window: SessionWindow) -> None:
     timer.setInterval(200)
     timer.timeout.connect(lambda: None if window.isVisible() else loop.quit())
     timer.start()
-    loop.exec()
+    # Ctrl-C here quits the loop (and is raised after it), never a traceback in a slot.
+    with signals.deferred(lambda signum: loop.quit()), signals.qt_wakeup():
+        loop.exec()
     timer.stop()
 
 

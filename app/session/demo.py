@@ -10,6 +10,7 @@ whole loop without changing any waveform or latency in stream time (an ErrP stil
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from dataclasses import replace
@@ -21,6 +22,7 @@ import numpy as np
 from app.config import SessionConfig
 from app.session.calibration import calibrate_block
 from app.session.eeg import SimulatedEEG
+from app.session.folder import SessionFolder
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
 from app.session.runner import SessionRunner
@@ -69,6 +71,7 @@ def run_demo(
     view: DemoView | None = None,
     n_channels: int = 32,
     snr: float = 1.0,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run the demo and return its summary (also written to ``out/summary.json``).
 
@@ -86,6 +89,8 @@ def run_demo(
         The window (default: headless).
     n_channels, snr : int, float
         Synthetic cap size and ErrP amplitude scale.
+    overwrite : bool
+        Replace a demo folder that already holds files (else refused).
     """
     from app.synth.person import SimulatedSubject
     from app.synth.subject import SubjectPublisher
@@ -93,7 +98,8 @@ def run_demo(
 
     view = view or Headless()
     wall0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
+    folder = SessionFolder(out, overwrite=overwrite)  # an earlier demo is never overwritten
+    out = folder.create()
     rng = np.random.default_rng(config.seed)
     clock = StreamClock(speed)
     eeg_name = f"{config.streams.prefix}-synth"
@@ -110,6 +116,7 @@ def run_demo(
         eeg_name, person.ch_names, person.sfreq, f"{config.streams.prefix}-synth-eeg"
     )
     subject = SimulatedEEG(person, publisher)
+    phase = "calibration"
     try:
         calib = run_session(
             config,
@@ -127,6 +134,7 @@ def run_demo(
         model = load_model(model_path)  # what a later session would load
         calibration_seconds = time.perf_counter() - t_cal
         logger.info("calibrated on %s: CV AUC %.3f", report["calibrated_on"], report["auc"])
+        phase = "online"
         online = run_session(
             config,
             mode="online",
@@ -138,7 +146,19 @@ def run_demo(
             drive=view.drive,
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
-        view.finish()
+        phase = "done"
+        # The demo is complete: Ctrl-C on its last picture just closes the window.
+        with contextlib.suppress(KeyboardInterrupt):
+            view.finish()
+    except BaseException as exc:
+        # Every ending leaves a summary.json saying how (each phase's own is in its folder).
+        ending = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+        write_summary(
+            out / "summary.json",
+            {"ending": ending, "phase": phase, "message": str(exc) or type(exc).__name__,
+             "demo_wall_seconds": time.perf_counter() - wall0},
+        )  # fmt: skip
+        raise
     finally:
         view.close()
     summary = dict(online.summary)

@@ -11,12 +11,18 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
+from app.errors import UserError
 from app.session.state import StreamHealth
 from app.streams.clock import StreamClock
 from app.streams.markers import MoveMarker
+from app.streams.rate import RateMonitor
 from app.streams.ring_buffer import RingBuffer
+
+logger = logging.getLogger(__name__)
 
 
 class ReceiverSource:
@@ -37,11 +43,38 @@ class ReceiverSource:
         self.ch_names = list(receiver.ch_names)
         self.sfreq = float(receiver.sfreq)
         self._read = int(receiver.n_samples)
+        self.rate = RateMonitor(self.name, self.sfreq) if self.sfreq > 0 else None
+        self._refused: UserError | None = None
 
     def read(self, now: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Samples since the previous call (µV, channels as rows) and their timestamps."""
         data, ts, self._read = self.receiver.get_since(self._read)
+        self._judge_rate(self.clock.now() if now is None else now)
         return data, ts
+
+    def _judge_rate(self, now: float) -> None:
+        if self.rate is None:
+            return
+        if not self.flowing:
+            self.rate.restart()  # a lost or stalled stretch says nothing about the rate
+            return
+        verdict = self.rate.update(now, int(self.receiver.n_samples))
+        if verdict is None or verdict.level == "ok":
+            return
+        if verdict.level == "warning":
+            logger.warning(verdict.message)
+        else:
+            self._refused = UserError(verdict.message)
+
+    @property
+    def flowing(self) -> bool:
+        """Samples arrive: neither lost nor stalled (a stalled source pauses the agent too)."""
+        return self.receiver.status == "connected"
+
+    @property
+    def state(self) -> str:
+        """``"connected"``, ``"stalled"``, ``"lost"``... (the receiver's status)."""
+        return str(self.receiver.status)
 
     def wait(self, timeout: float) -> bool:
         """Block until samples newer than the last read arrive (``timeout`` wall seconds)."""
@@ -53,8 +86,11 @@ class ReceiverSource:
         return bool(self.receiver.connected)
 
     def check(self) -> None:
-        """Re-raise an error of the acquisition worker."""
+        """Re-raise an error of the acquisition worker, or refuse a stream whose delivered
+        rate is more than 10 % off its declared one."""
         self.receiver.check()
+        if self._refused is not None:
+            raise self._refused
 
     def recent(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
         data, ts = self.receiver.get_data(seconds)

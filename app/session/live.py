@@ -26,10 +26,12 @@ import numpy as np
 
 from agent.demonstrations import Demonstration, load_trajectory
 from agent.gridworld import GridWorld
+from app import signals
 from app.config import SessionConfig
 from app.errors import UserError
 from app.session.core import Pacing, SessionCore
 from app.session.eeg import BlockCapture
+from app.session.folder import SessionFolder
 from app.session.loop import SessionLoop
 from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
 from app.session.ports import ErrPStreamDecisions, NoDecisions, SessionOutlets, TruthInlet
@@ -212,6 +214,7 @@ def run_session(
     drive: Callable[[SessionRunner], None] | None = None,
     on_start: Callable[[], None] | None = None,
     max_moves: int | None = None,
+    overwrite: bool = False,
 ) -> SessionResult:
     """Run one live session to its end and write its folder (``summary.json`` always).
 
@@ -220,7 +223,8 @@ def run_session(
     config : SessionConfig
     mode : {"calibration", "online"}
     out : Path
-        Session folder (created).
+        Session folder: created once the streams are found, removed again if the start
+        fails; ``{time}`` in it becomes the start time (:mod:`app.session.folder`).
     clock : StreamClock
         Session timeline (shared with the synthetic subject in the demo).
     outlets : SessionOutlets
@@ -244,12 +248,15 @@ def run_session(
         Called just before the first move.
     max_moves : int, optional
         End after this many moves (their decisions still come in).
+    overwrite : bool
+        Replace a folder that already holds files (else refused before anything starts).
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
-    log = EventLog(out / "agent_log.jsonl", outlets)
+    # Refused now if it holds an earlier session; created only once the streams are found.
+    folder = SessionFolder(out, overwrite=overwrite)
+    out = folder.path
+    log = EventLog(None, outlets)  # holds its lines until the folder exists
     core = make_core(
         config, mode, model, rng, log=log, first_move_id=outlets.next_move_id, max_moves=max_moves
     )
@@ -274,6 +281,10 @@ def run_session(
             truth = TruthInlet(truth_stream, config.streams.resolve_timeout)
         if mode == "calibration":
             capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)
+        # The streams are there: from here on the folder is this session's.
+        folder.create()
+        (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
+        log.open(out / "agent_log.jsonl")
         if recording is not None:
             # Started before the first move, so the file holds every sample the decoder saw.
             # This process's own streams are written into it directly; only streams of other
@@ -299,6 +310,7 @@ def run_session(
                 raise
             taps = local
             workers.append(("recording", recorder))
+        workers.append(("recording", log))  # the agent log is the session's record too
         loop = SessionLoop(
             core,
             eeg=eeg,
@@ -314,6 +326,7 @@ def run_session(
             workers=workers,
             max_timeline_seconds=max_timeline_seconds,
             scope_channels=tuple(config.montage.scope),
+            on_recording_failure=config.on_recording_failure,
         )
         # Everything built so far lives for the whole session: keep the garbage collector
         # from rescanning it (a full collection would stall decisions by tens of ms).
@@ -322,32 +335,45 @@ def run_session(
         wall0 = time.perf_counter()
         if on_start is not None:
             on_start()
-        (drive or SessionRunner.run)(runner)
+        # Ctrl-C / SIGTERM end the run at a step boundary (app.signals), never mid-step; the
+        # summary below says "interrupted" and the signal is raised again afterwards.
+        with signals.deferred():
+            (drive or SessionRunner.run)(runner)
         wall = time.perf_counter() - wall0
     finally:
         gc.unfreeze()
         outlets.next_move_id = core.next_move_id
-        if not core.finished:  # set-up failed, or an error before the first step
-            core.abort(clock.now(), setup_ending)
-        ending = runner.ending if runner is not None and runner.ending else core.ending
         _untap(taps)
         recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)
-        if recording_error and ending not in ("failed", "interrupted"):
-            ending = "recording-failed"
-        extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
-        if recording_error:
-            extra["recording_error"] = recording_error
-        cost = getattr(getattr(runner, "loop", None), "decisions", None)
-        if cost is not None and getattr(cost, "decision_cost_ms", None):
-            extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
-        summary = build_summary(
-            core,
-            threshold=core.threshold,
-            clock_speed=clock.speed,
-            wall_seconds=wall,
-            extra=extra,
-        )
-        write_summary(out / "summary.json", summary)
+        if runner is None:
+            # The start failed (a stream missing, the recorder could not find them): no
+            # session happened, so no folder may look like one.
+            folder.abandon()
+        else:
+            if not core.finished:  # an error before the first step
+                core.abort(clock.now(), setup_ending)
+            ending = runner.ending or core.ending
+            if runner.recording_error is not None:
+                recording_error = runner.recording_error
+            if recording_error and ending not in ("failed", "interrupted"):
+                ending = "recording-failed"
+            extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
+            if recording_error:
+                extra["recording_error"] = recording_error
+                extra["recording_failed_at_move"] = runner.failed_at_move
+            cost = getattr(runner.loop, "decisions", None)
+            if cost is not None and getattr(cost, "decision_cost_ms", None):
+                extra["decision_compute_ms_p50"] = float(
+                    np.percentile(cost.decision_cost_ms, 50)
+                )
+            summary = build_summary(
+                core,
+                threshold=core.threshold,
+                clock_speed=clock.speed,
+                wall_seconds=wall,
+                extra=extra,
+            )
+            write_summary(out / "summary.json", summary)
     plot_session(core, out / "session.png", core.threshold)
     if recorder is None:
         recording = None

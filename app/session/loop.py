@@ -86,7 +86,11 @@ class SessionLoop:
                 self.decisions.push(data, ts)
                 if self.capture is not None:
                     self.capture(data, ts)
-            core.set_stream_state(now, self.eeg.connected, f"EEG stream {self.eeg.name!r} lost")
+            # A stalled source (no sample for a second: a frozen amplifier app) pauses the
+            # agent like a lost one: a move shown then would be watched for nothing.
+            flowing = getattr(self.eeg, "flowing", self.eeg.connected)
+            state = getattr(self.eeg, "state", "lost")
+            core.set_stream_state(now, flowing, f"EEG stream {self.eeg.name!r} {state}")
         for d in self.decisions.poll(now):
             if core.deliver(d.move_id, d.p_error, now, d.reason) and self.outlets is not None:
                 self.outlets.publish_decision(d.move_id, d.p_error, now)

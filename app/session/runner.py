@@ -14,15 +14,17 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import threading
 import time
 import weakref
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
+from app import signals
 from app.errors import UserError
 from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
@@ -42,28 +44,51 @@ def running_sessions() -> list[SessionRunner]:
     return [r for r in list(_RUNNING) if r.running]
 
 
+#: What a session does when its recording fails: end at once, or pause until stopped.
+RECORDING_FAILURE = ("stop", "pause")
+
+
 class RecordingFailed(UserError):
     """The session's recorder died (disk full, unwritable file...): one line for the user."""
 
 
 class EventLog:
-    """JSON-lines agent log, flushed per line so a crash loses nothing already logged.
+    """JSON-lines agent log, one ``os.write`` per line so a crash loses nothing already
+    logged and a full disk never leaves half a line (the file is cut back to the last whole
+    line, the error kept for :meth:`check`).
 
-    Events named in :data:`PUBLISHED_EVENTS` also go out on the agent stream.
+    Events named in :data:`PUBLISHED_EVENTS` also go out on the agent stream. Without a
+    path the log holds its lines until :meth:`open` (a session writes nothing until its
+    streams are resolved).
     """
 
-    def __init__(self, path: Path | None, outlets: Any | None = None) -> None:
-        self._file: IO[str] | None = path.open("w", encoding="utf-8") if path else None
+    def __init__(self, path: Path | None = None, outlets: Any | None = None) -> None:
+        self._fd: int | None = None
+        self._held: list[bytes] = []
         self._outlets = outlets
         self._lock = threading.Lock()
+        self._size = 0
+        self.error: OSError | None = None
         self.lines = 0
+        if path is not None:
+            self.open(path)
+
+    def open(self, path: Path) -> None:
+        """Start writing to ``path`` (lines logged so far first)."""
+        with self._lock:
+            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o640)
+            held, self._held = self._held, []
+            for data in held:
+                self._write(data)
 
     def __call__(self, event: dict[str, Any]) -> None:
         line = json.dumps(to_jsonable(event), separators=(",", ":"), default=str)
+        data = (line + "\n").encode("utf-8")
         with self._lock:
-            if self._file is not None:
-                self._file.write(line + "\n")
-                self._file.flush()
+            if self._fd is not None:
+                self._write(data)
+            elif self.error is None:
+                self._held.append(data)
             self.lines += 1
             if self._outlets is not None and event.get("event") in PUBLISHED_EVENTS:
                 self._outlets.publish_event(event, float(event.get("time", 0.0)))
@@ -72,12 +97,31 @@ class EventLog:
             level = logging.WARNING if event.get("status") == "stream-lost" else logging.INFO
             logger.log(level, "session %s: %s", event.get("status"), event.get("message"))
 
+    def _write(self, data: bytes) -> None:
+        if self.error is not None or self._fd is None:
+            return
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(self._fd, view) :]
+        except OSError as exc:
+            self.error = exc
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._size)
+            return
+        self._size += len(data)
+
+    def check(self) -> None:
+        """Raise the write error that stopped the log (the session polls it with the
+        recorder: both are the session's record)."""
+        if self.error is not None:
+            raise UserError(f"agent log: {self.error.strerror}")
+
     def close(self) -> None:
         with self._lock:
-            if self._file is not None:
-                self._file.close()
-                self._file = None
-
+            if self._fd is not None:
+                os.close(self._fd)
+                self._fd = None
 
 
 class SessionRunner:
@@ -107,7 +151,13 @@ class SessionRunner:
         max_timeline_seconds: float | None = None,
         scope_channels: Sequence[str] = ("Fz", "FCz", "Cz", "CPz", "Pz", "Oz"),
         scope_seconds: float = 5.0,
+        on_recording_failure: str = "stop",
     ) -> None:
+        if on_recording_failure not in RECORDING_FAILURE:
+            raise UserError(f"on_recording_failure must be one of {', '.join(RECORDING_FAILURE)}")
+        self.on_recording_failure = on_recording_failure
+        self.recording_error: str | None = None
+        self.failed_at_move: int | None = None  # the last move shown when the recording failed
         self.loop = loop
         self.core = loop.core
         self.clock = clock
@@ -166,6 +216,9 @@ class SessionRunner:
                 if deadline is not None and now > deadline:
                     core.abort(now, "time-limit")
                     break
+                if signals.requested() is not None and self._stop_request is None:
+                    self.stop("interrupted")  # Ctrl-C / SIGTERM: app.signals (deferred)
+                    continue
                 self._check_workers()
                 loop.step(now)
                 wait = loop.next_event_time() - clock.now()
@@ -175,6 +228,8 @@ class SessionRunner:
                 else:
                     time.sleep(wall)
             self.ending = core.ending
+            if self.recording_error is not None:  # paused on it, then stopped
+                self.ending = core.ending = "recording-failed"
         except KeyboardInterrupt as exc:
             self._end_abnormally("interrupted", exc)
             raise
@@ -190,15 +245,30 @@ class SessionRunner:
 
     def _check_workers(self) -> None:
         for kind, worker in self.workers:
+            if kind == "recording" and self.recording_error is not None:
+                continue  # failed already: the session is paused on it
             try:
                 worker.check()
             except Exception as exc:
-                if kind == "recording":
-                    raise RecordingFailed(
-                        f"{exc} — the recording so far stays readable; free disk space or "
-                        "record elsewhere (--out)"
-                    ) from exc
-                raise
+                if kind != "recording":
+                    raise
+                self._recording_failed(exc)
+
+    def _recording_failed(self, exc: Exception) -> None:
+        """Stop (or pause, by config) at once, saying at which move it happened."""
+        records = self.core.records()
+        self.failed_at_move = records[-1].move_id if records else None
+        at = f"at move {self.failed_at_move}" if records else "before the first move"
+        self.recording_error = (
+            f"recording failed {at}: {exc} — the recording so far stays readable; free disk "
+            "space or record elsewhere (--out)"
+        )
+        if self.on_recording_failure == "stop":
+            raise RecordingFailed(self.recording_error) from exc
+        now = self.clock.now()
+        self.core.pause(now, True)
+        self.core.message = f"{self.recording_error}; session paused: stop it when ready"
+        logger.warning("session paused: %s", self.recording_error)
 
     def _end_abnormally(self, ending: str, exc: BaseException) -> None:
         self.error = exc

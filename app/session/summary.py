@@ -8,6 +8,10 @@ from typing import Any
 
 import numpy as np
 
+# Imported with the session, not when it ends: a stop (Ctrl-C) must write summary.json
+# within its 2 s, and importing sklearn.metrics alone takes ~1 s on a loaded machine.
+from sklearn.metrics import balanced_accuracy_score, roc_auc_score
+
 from app.session.core import SessionCore
 from app.session.state import MoveRecord
 from decoder.jsonio import to_jsonable
@@ -21,8 +25,6 @@ def decoder_scores(
     Returns ``(auc, balanced_accuracy, n_scored)``; both are ``None`` when there is no truth
     (a person) or only one class was seen.
     """
-    from sklearn.metrics import balanced_accuracy_score, roc_auc_score
-
     scored = [r for r in records if r.p_error is not None and r.truth is not None]
     y = np.array([r.truth for r in scored], dtype=bool)
     if y.size == 0 or y.all() or not y.any():

@@ -2,15 +2,18 @@
 
 A stream that declares 512 Hz but delivers 256 Hz would be epoched and filtered on the wrong
 time base without any error. :class:`RateMonitor` counts the samples that arrive over the
-first ``window`` seconds of the session timeline (arrival, not the stream's own timestamps:
-a source that stamps by its nominal rate would hide the problem) and judges the ratio once:
-more than :data:`WARN_SHARE` off is a warning, more than :data:`REFUSE_SHARE` off a
-refusal.
+first seconds of the session timeline (arrival, not the stream's own timestamps: a source
+that stamps by its nominal rate would hide the problem) and judges the ratio once: more than
+:data:`WARN_SHARE` off is a warning, more than :data:`REFUSE_SHARE` off a refusal (about
+6 s after the stream connects: with the default 3 s lead-in, a few moves may be shown
+before a refusal).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 #: Relative deviation from the nominal rate that is said (a warning).
 WARN_SHARE = 0.02
@@ -54,40 +57,48 @@ class RateVerdict:
 
 
 class RateMonitor:
-    """Measure a stream's delivered rate over its first ``window`` timeline seconds.
+    """Measure a stream's delivered rate over its first seconds on the session timeline.
 
     Feed :meth:`update` with the session time and the stream's total sample count (from any
-    thread that reads it); it returns a :class:`RateVerdict` once, when the window is full,
-    and ``None`` otherwise. Time the stream was paused (lost or stalled) restarts the window.
+    thread that reads it); it returns a :class:`RateVerdict` once, and ``None`` otherwise.
+    The rate is the slope of a least-squares line through (arrival time, samples so far),
+    fitted over ``window`` seconds after a ``settle`` period (the first chunks of a new
+    connection can arrive as a burst): robust to chunked, jittery delivery. A lost or
+    stalled stretch restarts the measurement.
     """
 
-    def __init__(self, name: str, nominal: float, window: float = 2.5) -> None:
+    def __init__(self, name: str, nominal: float, window: float = 5.0, settle: float = 1.0):
         if not nominal > 0:
             raise ValueError("an irregular stream has no rate to check")
         self.name = name
         self.nominal = float(nominal)
         self.window = float(window)
+        self.settle = float(settle)
         self.verdict: RateVerdict | None = None
-        self._start: tuple[float, int] | None = None
+        self._first: float | None = None
+        self._points: list[tuple[float, int]] = []
         self._last_n = -1
 
     def restart(self) -> None:
-        """Forget the current window (the stream was lost or stalled)."""
+        """Forget the measurement so far (the stream was lost or stalled)."""
         if self.verdict is None:
-            self._start = None
+            self._first = None
+            self._points = []
 
     def update(self, now: float, n_total: int) -> RateVerdict | None:
-        """Judge once ``window`` seconds have passed since the first arrival."""
-        if self.verdict is not None:
-            return None
-        if n_total == self._last_n:
-            return None  # measure from arrival to arrival: no chunk, no information
+        """Judge once ``settle + window`` seconds have passed since the first arrival."""
+        if self.verdict is not None or n_total == self._last_n:
+            return None  # judged already, or no chunk since: no information
         self._last_n = n_total
-        if self._start is None:
-            self._start = (now, n_total)
+        if self._first is None:
+            self._first = now
+        if now - self._first < self.settle:
             return None
-        t0, n0 = self._start
-        if now - t0 < self.window:
+        self._points.append((now, n_total))
+        if now - self._points[0][0] < self.window or len(self._points) < 3:
             return None
-        self.verdict = RateVerdict(self.name, self.nominal, (n_total - n0) / (now - t0))
+        t = np.array([p[0] for p in self._points])
+        n = np.array([p[1] for p in self._points], dtype=float)
+        slope = float(np.polyfit(t - t[0], n, 1)[0])
+        self.verdict = RateVerdict(self.name, self.nominal, slope)
         return self.verdict

@@ -930,7 +930,7 @@ SESSIONS += [
     Fault(
         id="session-rate-half",
         what="EEG stream declares 512 Hz, delivers 256 Hz",
-        argv=(*SESSION_OUT, "--headless", "--moves", "3"),
+        argv=(*SESSION_OUT, "--headless", "--moves", "8"),
         files={"c.toml": LIVE_SESSION},
         setup=source_at_rate(512.0, 256.0),
         exit=2,
@@ -942,7 +942,7 @@ SESSIONS += [
     Fault(
         id="session-rate-5-percent",
         what="EEG stream declares 512 Hz, delivers 486 Hz (a warning, the session goes on)",
-        argv=(*SESSION_OUT, "--headless", "--moves", "3"),
+        argv=(*SESSION_OUT, "--headless", "--moves", "8"),
         files={"c.toml": LIVE_SESSION},
         setup=source_at_rate(512.0, 486.0),
         exit=0,
