@@ -5,7 +5,8 @@ by default (``ResolveScope = site``) announces itself by multicast to the whole 
 so two rigs on one network with the same stream names would cross-talk. Two liblsl settings
 keep a rig to itself (see docs/security.md):
 
-* ``[multicast] ResolveScope = machine``: streams are discovered on this machine only;
+* "machine": streams are discovered on this machine only (discovery multicast with TTL 0:
+  liblsl's own ``ResolveScope = machine`` reaches one process only, see :data:`MACHINE_ONLY`);
 * ``[lab] SessionID = <rig>``: only processes with the same SessionID see each other.
 
 :func:`apply` merges them into the liblsl config the user already has (``$LSLAPICFG``,
@@ -56,14 +57,36 @@ def user_config() -> Path | None:
     return None
 
 
+#: Our "machine" scope: liblsl's site-scope multicast groups sent with TTL 0, which the IP
+#: stack never lets leave the host. (liblsl's own ``ResolveScope = machine`` sends discovery
+#: queries to 127.0.0.1:16571 by unicast, which reaches ONE of the processes listening on
+#: that port: with three synthetic subjects running, a resolver found 1 of the 3; with TTL-0
+#: multicast it found all of them — docs/notes/issue-11.md.)
+MACHINE_ONLY = {
+    "ResolveScope": "site",
+    "AddressesOverride": "{239.255.172.215, FF05:113D:6FDD:2C17:A643:FFE2:1BD1:3CD2}",
+    "TTLOverride": "0",
+}
+
+
 def merged_text(base: str, scope: str, session_id: str) -> str:
-    """``base`` (an lsl_api.cfg) with ``ResolveScope`` and ``SessionID`` set."""
+    """``base`` (an lsl_api.cfg) with the scope (``"machine"``: :data:`MACHINE_ONLY`) and
+    ``SessionID`` set."""
     parser = configparser.ConfigParser(interpolation=None, strict=False)
     parser.optionxform = str  # liblsl keys are case-sensitive
     parser.read_string(base)
     if scope:
         parser.setdefault("multicast", {})
-        parser["multicast"]["ResolveScope"] = scope
+        section = parser["multicast"]
+        for key in ("AddressesOverride", "TTLOverride"):
+            section.pop(key, None)
+        if scope == "machine":
+            section.update(MACHINE_ONLY)
+        else:
+            section["ResolveScope"] = scope
+    elif parser.has_section("multicast") and parser["multicast"].get("ResolveScope") == "machine":
+        # a user's ResolveScope = machine: keep its promise with the TTL-0 form that works
+        parser["multicast"].update(MACHINE_ONLY)
     if session_id:
         parser.setdefault("lab", {})
         parser["lab"]["SessionID"] = session_id
@@ -78,9 +101,9 @@ def apply(scope: str = "", session_id: str = "") -> Path | None:
     Returns the config file now in ``$LSLAPICFG`` (``None`` when nothing was asked).
     """
     check(scope, session_id)
-    if not (scope or session_id):
-        return None
     base_file = user_config() or OWN_CFG
+    if not (scope or session_id) and not _machine_scope(base_file):
+        return None
     try:
         base = base_file.read_text(encoding="utf-8")
         text = merged_text(base, scope, session_id)
@@ -95,3 +118,12 @@ def apply(scope: str = "", session_id: str = "") -> Path | None:
         os.replace(tmp, path)
     os.environ["LSLAPICFG"] = str(path)
     return path
+
+
+def _machine_scope(path: Path) -> bool:
+    """Whether a liblsl config asks for liblsl's own (unreliable) ``ResolveScope = machine``."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    return re.search(r"(?m)^\s*ResolveScope\s*=\s*machine\s*$", text) is not None

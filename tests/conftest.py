@@ -10,6 +10,13 @@ import pytest
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
+# A liblsl config with ResolveScope = machine (a developer's private LSL session) finds only one
+# process's streams; the command line replaces it by TTL-0 multicast (app.lsl_config). Do the
+# same for the test process and the processes it starts, before liblsl reads its config.
+from app import lsl_config
+
+lsl_config.apply()
+
 #: Real recordings live beside the checkout (never copied into the repo).
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

@@ -20,10 +20,17 @@ def test_scope_and_session_id_merge_into_the_users_config() -> None:
     cfg = configparser.ConfigParser()
     cfg.optionxform = str
     cfg.read_string(text)
-    assert cfg["multicast"]["ResolveScope"] == "machine"
+    # "machine" is TTL-0 multicast (liblsl's own machine scope reaches one process only)
+    assert cfg["multicast"]["TTLOverride"] == "0"
+    assert cfg["multicast"]["AddressesOverride"].startswith("{239.255.172.215")
     assert cfg["lab"]["SessionID"] == "rig-3"
     assert cfg["lab"]["KnownPeers"] == "{10.0.0.2}"  # the user's own settings are kept
     assert cfg["tuning"]["TimeProbeCount"] == "10"
+
+
+def test_a_users_machine_scope_becomes_the_form_that_works() -> None:
+    text = lsl_config.merged_text("[multicast]\nResolveScope = machine\n", "", "")
+    assert "TTLOverride = 0" in text and "ResolveScope = site" in text
 
 
 @pytest.mark.parametrize(("scope", "sid"), [("planet", ""), ("", "a b"), ("", "x" * 65)])
@@ -49,17 +56,22 @@ if sys.argv[2] == "serve":
     o = pylsl.StreamOutlet(pylsl.StreamInfo(sys.argv[3], "EEG", 1, 10, "float32", sys.argv[3]))
     print("up", flush=True); time.sleep(8)
 else:
-    print(len(pylsl.resolve_byprop("source_id", sys.argv[3], timeout=2.0)))
+    print(len(pylsl.resolve_byprop("source_id", sys.argv[3], minimum=3, timeout=5.0)))
 """
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    server = subprocess.Popen(
-        [sys.executable, "-c", code, "rigA", "serve", source_id],
-        env=env,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    # three serving processes: liblsl's own machine scope would find one of them
+    servers = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, "rigA", "serve", source_id],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(3)
+    ]
     try:
-        assert server.stdout.readline().strip() == "up"
+        for server in servers:
+            assert server.stdout.readline().strip() == "up"
 
         def found(session: str) -> int:
             run = subprocess.run(
@@ -71,9 +83,10 @@ else:
             )
             return int(run.stdout.strip())
 
-        assert found("rigA") == 1
+        assert found("rigA") == 3
         assert found("rigB") == 0
     finally:
-        server.kill()
-        server.wait()
-        server.stdout.close()
+        for server in servers:
+            server.kill()
+            server.wait()
+            server.stdout.close()
