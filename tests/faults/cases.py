@@ -384,7 +384,13 @@ def stall_source(ctx: Context) -> None:
     proc = ctx.background[0]
 
     def run() -> None:
-        time.sleep(6.0)
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        # freeze the source once the session has shown two moves
+        while time.monotonic() < deadline:
+            if log.exists() and log.read_text().count('"event":"move"') >= 2:
+                break
+            time.sleep(0.05)
         ctx.notes["stopped_at"] = pylsl.local_clock()
         os.kill(proc.pid, signal.SIGSTOP)
         time.sleep(5.0)

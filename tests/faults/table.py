@@ -24,6 +24,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-k", default="", help="only cases whose id contains this")
     parser.add_argument("--fast", action="store_true", help="skip slow cases")
     args = parser.parse_args(argv)
+    sys.path.insert(1, str(TREE))
+    from app import lsl_config
+
+    lsl_config.apply()  # as tests/conftest.py: TTL-0 multicast, not liblsl's machine scope
     cases = [c for c in CASES if args.k in c.id and not (args.fast and c.slow)]
     print("| case | fault | expected | outcome | exit | s |")
     print("|---|---|---|---|---|---|")
