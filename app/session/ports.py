@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import uuid
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -208,13 +209,18 @@ class SessionOutlets:
 
     @classmethod
     def from_config(cls, streams: Any) -> SessionOutlets:
-        """The outlets a :class:`app.config.StreamsConfig` names."""
+        """The outlets a :class:`app.config.StreamsConfig` names.
+
+        Their source ids carry a token unique to this session (``{prefix}-3f9c1a2b-moves``):
+        whoever binds to them by source id (a recorder, a remote decoder, a comeback after a
+        loss) can never be handed another session's or a spoofer's outlet of the same name.
+        """
         return cls(
             moves=streams.moves(),
             agent=streams.agent(),
             labels=streams.labels(),
             errp=streams.errp(),
-            source_id=streams.prefix,
+            source_id=f"{streams.prefix}-{uuid.uuid4().hex[:8]}",
         )
 
     def outlets(self, *, labels: bool = True, errp: bool = True) -> list[Outlet]:
