@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import struct
 import time
 from collections.abc import Sequence
@@ -100,7 +101,8 @@ class XdfWriter:
     def __init__(self, path: str | Path, boundary_interval: float = 5.0) -> None:
         self.path = Path(path)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
-        os.fchmod(self._fd, FILE_MODE)  # also when the file existed, whatever the umask
+        if stat.S_ISREG(os.fstat(self._fd).st_mode):  # never a device (/dev/full...)
+            os.fchmod(self._fd, FILE_MODE)  # also when the file existed, whatever the umask
         self._pending = bytearray()
         self._boundary_interval = boundary_interval
         self._last_boundary = time.monotonic()

@@ -23,7 +23,7 @@ OUTLET_LINGER = 0.1
 
 
 #: Seconds :func:`resolve` keeps listening after the first answer, for a duplicate.
-DUPLICATE_WAIT = 1.0  # liblsl answers in waves ~0.5 s apart
+DUPLICATE_WAIT = 0.25  # TTL-0 multicast: every outlet answers the first query at once
 
 
 def close_outlets(outlets: Iterable[Any]) -> None:

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from app.config import SessionConfig
-from app.errors import UserError
 from app.session.eeg import SimulatedEEG
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
@@ -101,14 +100,7 @@ def test_ctrl_c_inside_the_loop_writes_the_summary_and_propagates(
     assert s["ending"] == "interrupted" and s["moves"] == 3 and s["unaccounted_moves"] == []
 
 
-def test_full_disk_is_one_line_and_the_summary_says_recording_failed(
-    tmp_path: Path, source_id: str
-) -> None:
-    if not Path("/dev/full").exists():
-        pytest.skip("no /dev/full on this system")
-    out = tmp_path / "full"
-    out.mkdir()
-    (out / "recording.xdf").symlink_to("/dev/full")  # every write: ENOSPC, a real full disk
-    with pytest.raises(UserError, match=r"No space left on device.*free disk space"):
-        _session(source_id.replace("_", "-"), out)
-    assert _summary(out)["ending"] == "recording-failed"
+# A full disk mid-session (one line, summary "recording-failed" with the move, readable
+# recording, agent log never cut mid-line) is the fault suite's "session-disk-full" row
+# (tests/faults/cases.py): a real file-size limit on a session process. A session folder that
+# already holds files (the /dev/full symlink this test used) is refused by design now.
