@@ -135,6 +135,14 @@ class IterationResult:
         Moves executed in this iteration's rollout.
     env_steps : int
         Environment steps of this iteration (solver + rollout).
+    watched : int
+        Moves of this iteration shown to the person (all of ``moves`` here; the online
+        learner shows only what it still needs to learn, see :mod:`agent.online`).
+    kind : str
+        Why the watched moves were chosen: ``policy`` (the greedy rollout), ``expert``,
+        ``retest`` or ``free`` (nothing shown), see :mod:`agent.online`.
+    start_state : int or None
+        Cell the display places the agent on before the first watched move (not a move).
     """
 
     iteration: int
@@ -144,6 +152,9 @@ class IterationResult:
     reproduces_demo: bool
     moves: int
     env_steps: int
+    watched: int = 0
+    kind: str = "policy"
+    start_state: int | None = None
 
 
 class IRLLoop:
@@ -324,11 +335,28 @@ class IRLLoop:
             )
         mu = self.fmap.expectations(moves, values, self.gamma)
         t, w_next = self.updater.add(mu)
-        self.iteration += 1
-        self.t_history.append(t)
         self.converged = t <= self.epsilon
         steps = self._iter_steps + self._observed
         self.env_steps += self._iter_steps
+        result = self._record(moves, t, steps, self._observed, "policy", moves[0][0])
+        if not self.done:
+            self.weights = normalized(w_next)
+            self._plan()
+        return result
+
+
+    def _record(
+        self,
+        moves: list[tuple[int, int]],
+        t: float,
+        env_steps: int,
+        watched: int,
+        kind: str,
+        start_state: int | None,
+    ) -> IterationResult:
+        """Count one evaluated policy and keep its :class:`IterationResult`."""
+        self.iteration += 1
+        self.t_history.append(t)
         result = IterationResult(
             iteration=self.iteration,
             t=t,
@@ -336,12 +364,12 @@ class IRLLoop:
             converged=self.converged,
             reproduces_demo=tuple(moves) in self._demo_paths,
             moves=len(moves),
-            env_steps=steps,
+            env_steps=env_steps,
+            watched=watched,
+            kind=kind,
+            start_state=start_state,
         )
         self.results.append(result)
-        if not self.done:
-            self.weights = normalized(w_next)
-            self._plan()
         return result
 
 

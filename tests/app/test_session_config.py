@@ -94,7 +94,7 @@ def test_every_float_must_be_finite(tmp_path: Path, key: str, value: str) -> Non
         ({"irl_gamma": 1.0}, r"gamma must be in \(0, 1\)"),
         ({"irl_epsilon": -1.0}, "epsilon must be > 0"),
         ({"irl_algorithm": "foo"}, "algorithm 'foo' is not one of projection, max-margin"),
-        ({"irl_prior": 1.5}, r"prior must be a probability"),
+        ({"irl_prior": 1.5}, r"prior must be in \(0, 1\)"),
         ({"pacing_lead_in": -1.0}, "lead_in must be >= 0"),
         ({"pacing_clock_origin": -3.0}, "clock_origin must be an LSL time"),
         ({"task_trajectory": 0}, "trajectory must be >= 1"),
