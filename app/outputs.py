@@ -40,3 +40,20 @@ def staged(*finals: str | Path) -> Iterator[list[Path]]:
                     os.replace(path, dest)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_whole(fd: int, data: bytes, size: int) -> None:
+    """Append ``data`` to the file ``fd`` whose good content is ``size`` bytes long.
+
+    ``os.write`` may write less than asked when a disk fills up; on a write error the file is
+    cut back to ``size`` (its last whole record: an XDF chunk, a JSON line), so it stays
+    readable, and the error is raised.
+    """
+    view = memoryview(data)
+    try:
+        while view:
+            view = view[os.write(fd, view) :]
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, size)
+        raise

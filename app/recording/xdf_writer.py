@@ -15,7 +15,6 @@ seconds let readers resync after damage from elsewhere.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import stat
 import struct
@@ -25,6 +24,8 @@ from pathlib import Path
 from xml.sax.saxutils import escape
 
 import numpy as np
+
+from app.outputs import write_whole
 
 MAGIC = b"XDF:"
 TAG_FILE_HEADER, TAG_STREAM_HEADER, TAG_SAMPLES = 1, 2, 3
@@ -181,17 +182,12 @@ class XdfWriter:
             raise self.failed
         data = bytes(self._pending)
         self._pending.clear()
-        view = memoryview(data)
         try:
-            while view:  # os.write may write less than asked (a disk filling up)
-                n = os.write(self._fd, view)
-                view = view[n:]
+            write_whole(self._fd, data, self.bytes_written)
         except OSError as exc:
-            # A full disk or a file-size limit: cut back to the last whole chunk, so the
-            # file stays readable, and refuse further writes.
+            # A full disk or a file-size limit: the file was cut back to its last whole
+            # chunk, so it stays readable; further writes are refused.
             self.failed = exc
-            with contextlib.suppress(OSError):
-                os.ftruncate(self._fd, self.bytes_written)
             raise
         self.bytes_written += len(data)
         return len(data)

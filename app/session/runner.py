@@ -26,6 +26,7 @@ import numpy as np
 
 from app import signals
 from app.errors import UserError
+from app.outputs import write_whole
 from app.session.loop import SessionLoop
 from app.session.state import SessionSnapshot
 from app.streams.clock import StreamClock
@@ -100,14 +101,10 @@ class EventLog:
     def _write(self, data: bytes) -> None:
         if self.error is not None or self._fd is None:
             return
-        view = memoryview(data)
         try:
-            while view:
-                view = view[os.write(self._fd, view) :]
+            write_whole(self._fd, data, self._size)  # a full disk: cut back to whole lines
         except OSError as exc:
             self.error = exc
-            with contextlib.suppress(OSError):
-                os.ftruncate(self._fd, self._size)
             return
         self._size += len(data)
 
