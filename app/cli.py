@@ -1,7 +1,9 @@
 """The ``errp-irl`` command line.
 
 Sub-commands live in :mod:`app.commands`, one module each. User errors (bad file, argument,
-stream, model) end with one line on stderr and a non-zero exit, never a traceback.
+stream, model, a full disk, also when raised in a worker thread) end with one line on stderr
+and exit status 2, never a traceback. SIGINT and SIGTERM follow :mod:`app.signals`: the
+command stops within 2 s, its files complete, exit status 130 / 143.
 """
 
 from __future__ import annotations
@@ -12,14 +14,14 @@ import importlib
 import importlib.util
 import json
 import logging
+import math
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from agent.errors import AgentInputError
-from app.errors import UserError
-from decoder.errors import DecoderInputError
+from app import lsl_config, signals
+from app.errors import USER_ERRORS, UserError
 
 #: Sub-commands in the order ``--help`` lists them.
 COMMANDS = (
@@ -35,8 +37,6 @@ COMMANDS = (
     "check",
     "check-display",
 )
-
-USER_ERRORS = (UserError, AgentInputError, DecoderInputError, FileNotFoundError)
 
 
 def quiet_liblsl() -> None:
@@ -87,6 +87,21 @@ def build_parser() -> argparse.ArgumentParser:
         description="Closed-loop ErrP-driven inverse reinforcement learning.",
     )
     parser.add_argument("--version", action="version", version=f"errp-irl {_version()}")
+    lsl = parser.add_argument_group(
+        "LSL network (docs/security.md; also [lsl] in a session config)"
+    )
+    lsl.add_argument(
+        "--lsl-scope",
+        choices=lsl_config.SCOPES,
+        default=None,
+        help="who discovers our streams: machine keeps a rig to this computer (liblsl: site)",
+    )
+    lsl.add_argument(
+        "--lsl-session-id",
+        default=None,
+        metavar="ID",
+        help="liblsl SessionID: only processes with the same id see each other (one per rig)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     common = _common_options()
     for name in COMMANDS:
@@ -129,6 +144,42 @@ def _print_json(result: object, code: int) -> None:
     print(json.dumps(doc, indent=1, default=str), file=sys.stdout, flush=True)
 
 
+def check_finite_flags(args: argparse.Namespace) -> None:
+    """Refuse an infinite or NaN number in any flag (``--speed inf`` would hang or push NaN).
+
+    Flags that mean "no limit" take ``none`` (parsed to ``None``), never ``inf``.
+    """
+    for dest, value in vars(args).items():
+        values = value if isinstance(value, list | tuple) else [value]
+        for v in values:
+            if isinstance(v, float) and not math.isfinite(v):
+                flag = dest.replace("_", "-")
+                raise UserError(f"--{flag} must be a finite number, got {v}")
+
+
+def configure_lsl(args: argparse.Namespace) -> None:
+    """Apply ``--lsl-scope``/``--lsl-session-id``, else a session config's ``[lsl]`` table.
+
+    Runs before the command touches liblsl (which reads its config once). A ``--config`` is
+    loaded (and so validated) here already: a bad value ends the command before it starts.
+    """
+    scope, session_id = args.lsl_scope or "", args.lsl_session_id or ""
+    config_file = getattr(args, "config", None)
+    if config_file and not (scope and session_id):
+        from app.config import load_config
+
+        lsl = load_config(config_file).lsl
+        scope, session_id = scope or lsl.scope, session_id or lsl.session_id
+    lsl_config.apply(scope, session_id)
+
+
+def _os_error_line(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError) and exc.filename:
+        return f"file not found: {exc.filename}"
+    where = f": {exc.filename}" if exc.filename else ""
+    return f"{exc.strerror or exc}{where}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
@@ -138,24 +189,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     configure_logging(args.verbose, args.quiet)
-    try:
-        if not args.json:
-            return _exit_status(args._run(args))
-        # Everything a command prints is prose: stderr. Its result dict is the JSON.
-        with contextlib.redirect_stdout(sys.stderr):
-            result = args._run(args)
-        code = _exit_status(result)
-        _print_json(result[1] if isinstance(result, tuple) else result, code)
-        return code
-    except USER_ERRORS as exc:
-        message = exc.strerror if isinstance(exc, FileNotFoundError) and exc.strerror else str(exc)
-        if isinstance(exc, FileNotFoundError) and exc.filename:
-            message = f"file not found: {exc.filename}"
-        print(f"errp-irl {args.command}: error: {message}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"errp-irl {args.command}: interrupted", file=sys.stderr)
-        return 130
+    prog = f"errp-irl {args.command}"
+    with signals.policy(prog):
+        try:
+            check_finite_flags(args)
+            configure_lsl(args)
+            if not args.json:
+                return _exit_status(args._run(args))
+            # Everything a command prints is prose: stderr. Its result dict is the JSON.
+            with contextlib.redirect_stdout(sys.stderr):
+                result = args._run(args)
+            code = _exit_status(result)
+            _print_json(result[1] if isinstance(result, tuple) else result, code)
+            return code
+        except USER_ERRORS as exc:
+            message = str(exc)
+        except OSError as exc:  # a full disk, a read-only folder: the user can fix it
+            message = _os_error_line(exc)
+        except signals.Interrupted as exc:
+            signals.reap_children()
+            print(f"{prog}: stopped by {exc.name}", file=sys.stderr)
+            return exc.exit_status
+        except KeyboardInterrupt:  # raised by code outside the policy (a library's handler)
+            signals.reap_children()
+            print(f"{prog}: interrupted", file=sys.stderr)
+            return 130
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

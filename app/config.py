@@ -6,11 +6,13 @@ and values of the wrong type, are refused with one line naming the file, the key
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from app import lsl_config
 from app.errors import UserError
 
 
@@ -34,6 +36,14 @@ class StreamsConfig:
 
     def labels(self) -> str:
         return f"{self.prefix}-labels"
+
+
+@dataclass(frozen=True)
+class LSLConfig:
+    """Who hears the session's streams (liblsl settings; see docs/security.md)."""
+
+    scope: str = ""  # "machine": this computer only; "" = liblsl's config (default: site)
+    session_id: str = ""  # liblsl SessionID: only processes with the same one see each other
 
 
 @dataclass(frozen=True)
@@ -120,11 +130,13 @@ class SessionConfig:
     """A whole session."""
 
     mode: str = "online"
-    out: str = "runs/session"
+    out: str = "runs/session-{time}"  # {time}: the start time, a fresh folder per session
     gui: bool = True
     seed: int = 0
     record: bool = True
+    on_recording_failure: str = "stop"  # the recording fails (full disk): "stop" or "pause"
     streams: StreamsConfig = field(default_factory=StreamsConfig)
+    lsl: LSLConfig = field(default_factory=LSLConfig)
     montage: MontageConfig = field(default_factory=MontageConfig)
     decoder: DecoderConfig = field(default_factory=DecoderConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
@@ -232,25 +244,84 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
     return validate(_apply(config, {**top, **nested}, "the command-line flags"))
 
 
+#: IRL algorithms ``agent.online.OnlineIRL`` knows.
+ALGORITHMS = ("projection", "max-margin")
+
+
+def _non_finite(obj: Any, where: str = "") -> str | None:
+    """Dotted name of the first float of ``obj`` (a config dataclass) that is inf or NaN."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{where}{f.name}"
+        if hasattr(value, "__dataclass_fields__"):
+            bad = _non_finite(value, f"{name}.")
+            if bad:
+                return bad
+        elif isinstance(value, float) and not math.isfinite(value):
+            return name
+    return None
+
+
 def validate(config: SessionConfig) -> SessionConfig:
-    """Refuse values that are well-typed but meaningless."""
+    """Refuse values that are well-typed but meaningless (before anything is started).
+
+    Every float must be finite (an infinite move interval hangs the session, a NaN pause
+    never ends); every number must be in the range where it means something.
+    """
+    bad = _non_finite(config)
+    if bad:
+        raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
     if config.mode not in MODES:
         raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
+    if config.on_recording_failure not in ("stop", "pause"):
+        raise UserError(
+            f"on_recording_failure {config.on_recording_failure!r} is not one of stop, pause"
+        )
+    if config.seed < 0:
+        raise UserError(f"seed must be >= 0 (a numpy seed), got {config.seed}")
+    if not config.out.strip():
+        raise UserError("out must name a session folder, got an empty string")
+    out = Path(config.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"out {config.out!r} is a file, not a folder: choose a folder name")
+    s = config.streams
+    if not s.resolve_timeout > 0:
+        raise UserError(f"streams.resolve_timeout must be > 0 s, got {s.resolve_timeout}")
+    for key in ("prefix", "eeg"):
+        if not getattr(s, key).strip():
+            raise UserError(f"streams.{key} must not be empty")
+    lsl_config.check(config.lsl.scope, config.lsl.session_id)
     p = config.pacing
-    if not p.move_interval > 0 or p.iteration_pause < 0 or not p.speed > 0:
-        raise UserError("pacing: move_interval and speed must be > 0, iteration_pause >= 0")
-    if not 0 <= config.task.error_rate < 1:
-        raise UserError(f"task.error_rate must be in [0, 1), got {config.task.error_rate}")
-    if config.task.calibration_moves < 1:
+    if not p.move_interval > 0:
+        raise UserError(f"pacing.move_interval must be > 0 s, got {p.move_interval}")
+    if p.iteration_pause < 0 or p.lead_in < 0:
+        raise UserError("pacing.iteration_pause and pacing.lead_in must be >= 0 s")
+    if not p.speed > 0:
+        raise UserError(f"pacing.speed must be > 0, got {p.speed}")
+    if p.clock_origin < 0:
+        raise UserError(f"pacing.clock_origin must be an LSL time >= 0, got {p.clock_origin}")
+    t = config.task
+    if t.trajectory < 1:
+        raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
+    if not 0 <= t.error_rate < 1:
+        raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
+    if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    if config.irl.max_iterations < 1:
+    irl = config.irl
+    if irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")
-    if config.irl.watched_budget < 1 or config.irl.budget_minutes < 0:
+    if irl.watched_budget < 1 or irl.budget_minutes < 0:
         raise UserError("irl.watched_budget must be at least 1 and irl.budget_minutes >= 0")
-    if not 0 < config.irl.prior < 1:
-        raise UserError(f"irl.prior must be in (0, 1), got {config.irl.prior}")
-    if config.irl.max_rollout_moves < 0:
+    if irl.max_rollout_moves < 0:
         raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
+    if not 0 < irl.gamma < 1:
+        raise UserError(f"irl.gamma must be in (0, 1), got {irl.gamma}")
+    if not irl.epsilon > 0:
+        raise UserError(f"irl.epsilon must be > 0, got {irl.epsilon}")
+    if irl.algorithm not in ALGORITHMS:
+        raise UserError(f"irl.algorithm {irl.algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if not 0 < irl.prior < 1:
+        raise UserError(f"irl.prior must be in (0, 1), got {irl.prior}")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
     if config.display.graphics not in ("auto", "opengl", "software"):
@@ -260,3 +331,10 @@ def validate(config: SessionConfig) -> SessionConfig:
     if abs(config.display.offset_ms) > 200:
         raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
     return config
+
+
+def _get(config: SessionConfig, dotted: str) -> Any:
+    value: Any = config
+    for part in dotted.split("."):
+        value = getattr(value, part)
+    return value

@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int | dict:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
+    from app.outputs import staged
     from decoder.calibration import evaluate, read_all
     from decoder.jsonio import write_json
     from decoder.persistence import load_model
@@ -37,7 +38,8 @@ def run(args: argparse.Namespace) -> int | dict:
     raws = read_all(args.files, args.eeg_stream)
     result = evaluate(model, raws, names=[Path(f).name for f in args.files])
     result["model"] = str(args.model)
-    write_json(result, Path(args.out))
+    with staged(args.out) as (tmp,):
+        write_json(result, tmp)
     lo, hi = result["auc_ci95"]
     print(
         f"{result['epochs']['error']} error and {result['epochs']['correct']} correct epochs "

@@ -15,7 +15,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mode", choices=("calibration", "online", "replay"), default=None, help="what to run"
     )
-    parser.add_argument("--out", default=None, help="session folder (config: out)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="session folder (config: out, default runs/session-{time}); never overwritten",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace a --out folder that holds files"
+    )
     parser.add_argument("--model", default=None, help="decoder model file (.skops)")
     parser.add_argument("--eeg-stream", default=None, help="name of the EEG LSL stream")
     parser.add_argument(
@@ -96,6 +103,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     from app.config import load_config, override
     from app.errors import UserError
+    from app.session.folder import SessionFolder, expand
     from app.streams.clock import StreamClock
 
     config = load_config(args.config)
@@ -123,7 +131,9 @@ def run(args: argparse.Namespace) -> int | dict:
         if args.mode != "replay"
         else override(config, out=args.out, decoder_model=args.model)
     )
-    out = Path(config.out)
+    out = expand(config.out)
+    if args.mode != "replay":
+        SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
 
     if args.mode == "replay":
         from app.session.replay import replay_session
@@ -191,6 +201,7 @@ def run(args: argparse.Namespace) -> int | dict:
         drive=drive,
         rng=np.random.default_rng(config.seed),
         participant=participant,
+        overwrite=args.overwrite,
     )
     if participant is not None:
         participant.close_for_good()

@@ -178,6 +178,7 @@ def run(args: argparse.Namespace) -> int | dict:
         summarize,
     )
     from app.errors import UserError
+    from app.outputs import staged
 
     if args.task == "closed-loop":
         from app.commands.simulate_closed_loop import run_command
@@ -248,11 +249,15 @@ def run(args: argparse.Namespace) -> int | dict:
         records[condition_label(c)].append(rec)
 
     summary = summarize(config, records, elapsed_s=elapsed)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     table = markdown_table(summary)
-    (out / "summary.md").write_text(table, encoding="utf-8")
-    (out / "runs.json").write_text(json.dumps(records) + "\n", encoding="utf-8")
-    png = plot_convergence(summary, records, out / "convergence.png")
+    names = ("summary.json", "summary.md", "runs.json", "convergence.png")
+    # All four files of a run, or none of them (Ctrl-C, SIGTERM, a full disk).
+    with staged(*(out / n for n in names)) as (tmp_summary, tmp_table, tmp_runs, tmp_png):
+        tmp_summary.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        tmp_table.write_text(table, encoding="utf-8")
+        tmp_runs.write_text(json.dumps(records) + "\n", encoding="utf-8")
+        plot_convergence(summary, records, tmp_png)
+    png = out / "convergence.png"
     print(table)
     print(f"{len(tasks)} runs in {elapsed:.1f} s; wrote {out / 'summary.json'}, {png}")
     return summary

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import pylsl
 
-from app.errors import UserError
+from app.errors import UserError, worker_failure
 from app.recording.session_file import ReplayStream, read_xdf_streams
 from app.streams.clock import StreamClock
-from app.streams.info import stream_info
+from app.streams.info import close_outlets, stream_info
 
 _MARKERS = "Markers"
 
@@ -216,6 +216,7 @@ class Replayer:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        close_outlets(self._outlets)
         self._outlets = []
         self.check()
 
@@ -229,7 +230,7 @@ class Replayer:
     def check(self) -> None:
         """Re-raise an exception that ended the worker."""
         if self._error is not None:
-            raise RuntimeError(f"replay failed: {self._error!r}") from self._error
+            raise worker_failure("replay", self._error)
 
     def __enter__(self) -> Replayer:
         return self.start()

@@ -16,6 +16,7 @@ writer never waits on the network.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import re
 import threading
@@ -205,6 +206,11 @@ class Recorder:
                 worker.check()
 
     @property
+    def failed(self) -> BaseException | None:
+        """The error that ended the recording (a full disk...), or ``None``."""
+        return self._thread.error if self._thread is not None else None
+
+    @property
     def running(self) -> bool:
         """Whether the worker is recording."""
         return self._thread is not None and self._thread.alive
@@ -268,10 +274,12 @@ class Recorder:
         writer = self._writer
         assert writer is not None
         rec = self._by_key.get(key)
-        if rec is not None and isinstance(inlet, Inlet):
+        if rec is not None and isinstance(inlet, Inlet) and _same_shape(rec, inlet):
             rec.inlet = inlet
             rec.next_offset = 0.0
             return
+        # A comeback with another shape (16 channels instead of 32, another rate or format)
+        # is a new XDF stream: appending it to the old one would make the file unreadable.
         if isinstance(inlet, LocalStream):
             d, xml = StreamDescription.from_info(inlet.info), inlet.info.as_xml()
         else:
@@ -327,10 +335,12 @@ class Recorder:
                             rec.n_samples,
                             rec.offsets,
                         )
+        finally:
             for rec in self.streams.values():
                 if rec.inlet is not None:
-                    rec.inlet.close()
-        finally:
+                    with contextlib.suppress(Exception):
+                        rec.inlet.close()
+                    rec.inlet = None
             writer.close()
 
     def _drain_opened(self) -> None:
@@ -395,3 +405,12 @@ class Recorder:
             rec.first_timestamp = float(ts[0])
         rec.last_timestamp = float(ts[-1])
         rec.n_samples += len(ts)
+
+
+def _same_shape(rec: RecordedStream, inlet: Inlet) -> bool:
+    d = inlet.description
+    return d is not None and (d.channel_format, d.n_channels, d.sfreq) == (
+        rec.channel_format,
+        rec.n_channels,
+        rec.sfreq,
+    )

@@ -6,13 +6,31 @@ format" convention); :func:`channel_labels` reads it back from a resolved stream
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import pylsl
 
 from app.errors import UserError
 from app.streams.markers import MARKER_TYPE, TRUTH_CHANNELS
+
+#: Seconds an outlet stays up after its last sample when someone listens. liblsl discards
+#: what an inlet buffered once the stream is lost, so an outlet that vanished right after its
+#: last push would cost a recorder pulling every 20 ms its last chunk.
+OUTLET_LINGER = 0.1
+
+
+#: Seconds :func:`resolve` keeps listening after the first answer, for a duplicate.
+DUPLICATE_WAIT = 0.25  # TTL-0 multicast: every outlet answers the first query at once
+
+
+def close_outlets(outlets: Iterable[Any]) -> None:
+    """Let listeners pull the last samples, then let the outlets go (the caller drops them)."""
+    live = [o for o in outlets if o is not None]
+    if any(o.have_consumers() for o in live):
+        time.sleep(OUTLET_LINGER)
 
 
 def stream_info(
@@ -217,6 +235,9 @@ def resolve(
             f"no LSL stream with {pred.replace(' and ', ', ')} found within {timeout:g} s "
             f"(visible streams: {seen}): start the source first or fix the name/type"
         )
+    # resolve_bypred returns with the first answer: listen a little longer for a second
+    # stream of the same name (a rogue or a forgotten outlet), which must not be ignored
+    found += pylsl.resolve_bypred(pred, minimum=len(found) + 1, timeout=DUPLICATE_WAIT)
     # several answers from one source (e.g. several network interfaces) are one stream
     by_uid = {(s.source_id() or s.uid(), s.hostname(), s.name()): s for s in found}
     if len(by_uid) > 1:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
-from app.errors import UserError
+from app.errors import UserError, worker_failure
 
 
 class Worker:
@@ -94,4 +94,4 @@ class Worker:
             return
         if isinstance(err, UserError):
             raise UserError(f"{self.name}: {err}") from err
-        raise RuntimeError(f"{self.name} failed: {err!r}") from err
+        raise worker_failure(self.name, err)  # a full disk stays one line, a bug a traceback

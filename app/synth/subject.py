@@ -25,7 +25,7 @@ import numpy as np
 
 from app.errors import UserError
 from app.streams.clock import StreamClock
-from app.streams.info import marker_info, stream_info
+from app.streams.info import close_outlets, marker_info, stream_info
 from app.streams.inlet import Inlet
 from app.streams.markers import EEG_TYPE, MARKER_TYPE, format_truth, parse_move
 from app.streams.outlet import Outlet
@@ -204,6 +204,8 @@ class SyntheticSubject:
         for w in self._workers:
             w.stop()
         workers, self._workers = self._workers, []
+        if self._publisher is not None:  # listeners pull the last chunk first
+            close_outlets((self._publisher.eeg, self._publisher.truth))
         self._publisher = None  # destroying the outlets makes them vanish from the network
         for w in workers:
             w.check()

@@ -1,0 +1,970 @@
+"""The fault table: every case the fault-injection suite runs, one :class:`Fault` a row.
+
+Groups: bad config values and flags, bad files, a full disk (a file-size limit on the
+command), signals (SIGINT/SIGTERM once the command runs), bad streams (a stream coming back
+with another shape, junk move markers, a source that exits). Expected exit statuses: 2 for a
+user error (one line), 128 + signal for a stop by signal.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import threading
+import time
+
+import numpy as np
+import pylsl
+from harness import SHARED_DATA, SIGINT, SIGTERM, Context, Fault, Outcome
+
+CSV = "{data}/eeg-notebooks-p300/subject1-session1/data_2017-02-04-15_45_13.csv"
+ONE_LINE = r"^errp-irl \S+: error: .*"
+
+
+# -- fixtures --------------------------------------------------------------------------------
+def session_config(section: str, key: str, value: str) -> str:
+    """A session TOML with one bad value (and a short resolve timeout, so no case waits)."""
+    tables: dict[str, dict[str, str]] = {
+        "": {},
+        "streams": {"resolve_timeout": "1.0", "eeg": '"{uid}-none"', "prefix": '"{uid}"'},
+    }
+    tables.setdefault(section, {})[key] = value
+    lines = [f"{k} = {v}" for k, v in tables.pop("").items()]
+    for name, items in tables.items():
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {v}" for k, v in items.items()]
+    return "\n".join(lines) + "\n"
+
+
+#: A short live session of the uid's streams (calibration moves every 0.5 s).
+LIVE_SESSION = """\
+[streams]
+prefix = "{uid}"
+eeg = "{uid}-eeg"
+resolve_timeout = 8.0
+[pacing]
+lead_in = 0.5
+"""
+
+
+def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
+    """A 3 s, 4-channel 100 Hz XDF with a marker stream, written by the project's writer."""
+    from app.recording.xdf_writer import XdfWriter, description_xml
+
+    w = XdfWriter(ctx.tmp / name)
+    w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", list("ABCD"), 100.0, "float32"))
+    w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+    w.write_strings(2, [[marker]], [1001.0])
+    for k in range(3):  # three chunks of 1 s
+        t = np.arange(k * 100, (k + 1) * 100) / 100.0 + 1000.0
+        w.write_numeric(1, np.zeros((100, 4), np.float32), t, "float32")
+        w.flush()
+    w.close()
+
+
+def no_folder(name: str):
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        return f"left {name}/ behind" if path.exists() else None
+
+    return check
+
+
+def together(*names: str):
+    """Files that must exist all together or not at all (a model and its JSON)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        there = [n for n in names if (ctx.tmp / n).exists()]
+        if there and len(there) != len(names):
+            return f"only {', '.join(there)} of {', '.join(names)} written"
+        return None
+
+    return check
+
+
+def read_xdf(path):
+    import pyxdf
+
+    streams, _ = pyxdf.load_xdf(str(path), dejitter_timestamps=False)
+    return streams
+
+
+def recorded_counts(out: Outcome) -> dict[str, int]:
+    """Sample counts the record command says it wrote (its ``wrote FILE (a: N, ...)`` line)."""
+    m = re.search(r"wrote \S+ \((.*)\)", out.stderr)
+    if not m or m.group(1) == "no samples":
+        return {}
+    counts = {}
+    for part in m.group(1).split(", "):
+        name, _, n = part.partition(": ")
+        counts[name] = int(n.split()[0])
+    return counts
+
+
+def xdf_holds_what_was_recorded(name: str, *, want_footers: bool = True):
+    """The XDF reads back with every sample the recorder reported, footers included."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        if not path.exists():
+            return f"no {name}"
+        try:
+            streams = read_xdf(path)
+        except Exception as exc:
+            return f"{name} unreadable ({type(exc).__name__})"
+        said = recorded_counts(out)
+        got = {s["info"]["name"][0]: len(s["time_stamps"]) for s in streams}
+        short = [f"{k}: {got.get(k, 0)} of {n}" for k, n in said.items() if got.get(k, 0) != n]
+        if short:
+            return "read back " + ", ".join(short)
+        if want_footers and not all("footer" in s for s in streams if len(s["time_stamps"])):
+            return "no stream footers"
+        if not said and not got:
+            return "nothing recorded"
+        return None
+
+    return check
+
+
+def disk_full_check(name: str):
+    """After a write failure: the file is readable and holds samples with sane timestamps."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        path = ctx.tmp / name
+        if not path.exists():
+            return f"no {name}"
+        try:
+            streams = read_xdf(path)
+        except Exception as exc:
+            return f"{name} unreadable ({type(exc).__name__})"
+        n = sum(len(s["time_stamps"]) for s in streams)
+        if n == 0:
+            return f"{name} holds no sample"
+        ts = np.concatenate([np.asarray(s["time_stamps"], float) for s in streams])
+        if not np.all(np.isfinite(ts)) or np.ptp(ts) > 3600:
+            return "timestamps garbled"
+        return None
+
+    return check
+
+
+def synth_source(*extra: str, name: str = "{uid}-eeg"):
+    """Setup: an open-loop synthetic EEG source beside the command, visible before it starts."""
+
+    def setup(ctx: Context) -> None:
+        stream = name.format(uid=ctx.uid)
+        proc = ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
+        wait_for(ctx, proc, stream)
+
+    return setup
+
+
+def wait_for(ctx: Context, proc, stream: str, n: int = 1) -> None:
+    """Wait until ``n`` streams called ``stream`` are visible (a background source's)."""
+    if len(pylsl.resolve_byprop("name", stream, minimum=n, timeout=40)) < n:
+        state = f"exited {proc.poll()}" if proc.poll() is not None else "still running"
+        raise RuntimeError(f"{stream} did not appear ({state}): {ctx.stderr_of(proc)[-300:]}")
+
+
+def synth_pushed_all_recorded(name: str):
+    """A source that ends by itself (with a sample counter): the recording holds every sample
+    from the first it heard to the last the source pushed, none missing."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        proc = ctx.background[0]
+        try:
+            proc.wait(timeout=15)
+        except Exception:
+            return "source did not end"
+        m = re.search(r"pushed (\d+) samples", ctx.stderr_of(proc))
+        if not m:
+            return "source said nothing"
+        pushed = int(m.group(1))
+        (eeg,) = [s for s in read_xdf(ctx.tmp / name) if s["info"]["type"][0] == "EEG"]
+        index = np.asarray(eeg["time_series"])[:, -1].astype(np.int64)
+        missing = int(np.sum(np.diff(index) - 1)) + (pushed - 1 - int(index[-1]))
+        return f"{missing} samples missing (of the last {pushed - index[0]})" if missing else None
+
+    return check
+
+
+def shape_change(ctx: Context) -> None:
+    """Setup: one source_id streams 32 channels, vanishes, comes back with 16."""
+    sid = f"{ctx.uid}-shape"
+    counts = ctx.notes.setdefault("pushed", {})
+
+    def run() -> None:
+        rate = 250.0
+        for n_ch, seconds in ((32, 1.5), (16, 1.5)):
+            info = pylsl.StreamInfo(sid, "EEG", n_ch, rate, "float32", sid)
+            outlet = pylsl.StreamOutlet(info)
+            if not outlet.wait_for_consumers(40):
+                return
+            n = int(rate * seconds)
+            t0 = pylsl.local_clock()
+            for k in range(0, n, 25):
+                chunk = np.full((25, n_ch), float(n_ch), np.float32)
+                outlet.push_chunk(chunk, [t0 + (k + i) / rate for i in range(25)])
+                time.sleep(0.1)
+            counts[n_ch] = n
+            time.sleep(0.5)  # the recorder pulls the last chunk
+            del outlet
+            time.sleep(1.0)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def shape_change_check(ctx: Context, out: Outcome) -> str | None:
+    ctx.notes["thread"].join(15)
+    pushed = ctx.notes["pushed"]
+    streams = read_xdf(ctx.tmp / "shape.xdf")
+    got = {}
+    for s in streams:
+        ts = np.asarray(s["time_stamps"], float)
+        if ts.size and (not np.all(np.isfinite(ts)) or np.ptp(ts) > 3600):
+            return "timestamps garbled"
+        n_ch = int(s["info"]["channel_count"][0])
+        got[n_ch] = got.get(n_ch, 0) + len(ts)
+    total = sum(pushed.values())
+    if got != pushed:
+        return f"read {sum(got.values())} of {total} samples ({got} vs pushed {pushed})"
+    return None
+
+
+def junk_moves(ctx: Context) -> None:
+    """Setup: a moves stream that sends junk move markers, then two good ones."""
+    name = f"{ctx.uid}-moves"
+    junk = [
+        '{"move": 1e400, "state": 1, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 1, "state": 100000, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 2, "state": -5, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 3, "state": 4, "x": 0, "y": 0, "action": "fly"}',
+        "[[[[",
+    ]
+    good = [
+        '{"move": 4, "state": 4, "x": 0, "y": 0, "action": "up"}',
+        '{"move": 5, "state": 14, "x": 0, "y": 1, "action": "up"}',
+    ]
+
+    def run() -> None:
+        outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
+        if not outlet.wait_for_consumers(40):
+            return
+        time.sleep(0.5)
+        for text in [*junk, *good]:
+            outlet.push_sample([text])
+            time.sleep(0.3)
+        time.sleep(3.0)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def flapping_moves(ctx: Context) -> None:
+    """Setup: a session's moves outlet that appears and vanishes 40 times (sessions back to
+    back, the documented two-terminal workflow), so the subject often connects to one that
+    is just going away."""
+    name = f"{ctx.uid}-moves"
+    rng = np.random.default_rng(7)
+
+    def run() -> None:
+        time.sleep(1.0)
+        for _ in range(40):
+            outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
+            time.sleep(float(rng.uniform(0.0, 0.3)))
+            del outlet
+            time.sleep(float(rng.uniform(0.0, 0.1)))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def two_sources_one_name(ctx: Context) -> None:
+    """Setup: two EEG sources with the same name (another rig, a forgotten synth)."""
+    name = f"{ctx.uid}-eeg"
+    for k in (1, 2):
+        proc = ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
+    wait_for(ctx, proc, name, n=2)
+
+
+def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, footers=True):
+    """A session that ended abnormally: summary.json says how, the agent log has only whole
+    lines, the recording reads back (with footers after a clean stop)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        import json
+
+        path = ctx.tmp / folder
+        summaries = sorted(path.rglob("summary.json"))
+        if not summaries:
+            return "no summary.json"
+        said = [json.loads(p.read_text()) for p in summaries]
+        last = said[-1]
+        if last.get("ending", last.get("status")) not in ending:
+            return f"summary says {last.get('ending', last.get('status'))!r}"
+        for log in path.rglob("agent_log.jsonl"):
+            text = log.read_text()
+            if text and not text.endswith("\n"):
+                return f"{log.name} cut mid-line"
+            for line in text.splitlines():
+                json.loads(line)
+        recordings = sorted(path.rglob("recording.xdf"))
+        if not recordings:
+            return "no recording"
+        for rec in recordings:
+            try:
+                streams = read_xdf(rec)
+            except Exception as exc:
+                return f"{rec.name} unreadable ({type(exc).__name__})"
+            if footers and not all("footer" in x for x in streams if len(x["time_stamps"])):
+                return f"{rec.relative_to(ctx.tmp)} without footers"
+        return None
+
+    return check
+
+
+def closed_loop_synth(ctx: Context) -> None:
+    """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
+    proc = ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
+    wait_for(ctx, proc, f"{ctx.uid}-eeg")
+
+
+def setup_done(ctx: Context) -> bool:
+    """The setup's stream thread has done its part."""
+    return not ctx.notes["thread"].is_alive()
+
+
+def source_at_rate(declared: float, delivered: float, seconds: float = 40.0):
+    """Setup: an EEG outlet that declares ``declared`` Hz and delivers ``delivered`` Hz
+    (stamped on arrival, as a careless amplifier app does)."""
+
+    def setup(ctx: Context) -> None:
+        name = f"{ctx.uid}-eeg"
+        stop = threading.Event()
+        ctx.notes["stop"] = stop
+        labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+        info = pylsl.StreamInfo(name, "EEG", len(labels), declared, "float32", name)
+        chans = info.desc().append_child("channels")
+        for label in labels:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", "microvolts")
+            ch.append_child_value("type", "EEG")
+        outlet = pylsl.StreamOutlet(info)
+        rng = np.random.default_rng(0)
+
+        def run() -> None:
+            t_end = time.monotonic() + seconds
+            sent = 0
+            t0 = time.monotonic()
+            while not stop.is_set() and time.monotonic() < t_end:
+                due = int((time.monotonic() - t0) * delivered) - sent
+                if due > 0:
+                    outlet.push_chunk(rng.normal(0, 10, (due, len(labels))).astype(np.float32))
+                    sent += due
+                time.sleep(0.02)
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+        if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+            raise RuntimeError("rate source did not appear")
+
+    return setup
+
+
+def stall_source(ctx: Context) -> None:
+    """Setup: the closed-loop synthetic subject, SIGSTOPped for 5 s once the session runs."""
+    closed_loop_synth(ctx)
+    proc = ctx.background[0]
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        # freeze the source once the session has shown two moves
+        while time.monotonic() < deadline:
+            if log.exists() and log.read_text().count('"event":"move"') >= 2:
+                break
+            time.sleep(0.05)
+        ctx.notes["stopped_at"] = pylsl.local_clock()
+        os.kill(proc.pid, signal.SIGSTOP)
+        time.sleep(5.0)
+        os.kill(proc.pid, signal.SIGCONT)
+        ctx.notes["continued_at"] = pylsl.local_clock()
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def paused_for_the_stall(ctx: Context, out: Outcome) -> str | None:
+    import json
+
+    ctx.notes["thread"].join(20)
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    stalled = (ctx.notes["stopped_at"], ctx.notes["continued_at"])
+    pauses = summary.get("stream_pauses") or []
+    if not pauses:
+        return "no pause for a 5 s stall"
+    log = (ctx.tmp / "out" / "agent_log.jsonl").read_text().splitlines()
+    moves = [json.loads(x) for x in log if '"event":"move"' in x]
+    # a move shown more than the 1 s stall threshold after the source froze: watched for nothing
+    during = [m for m in moves if stalled[0] + 1.5 < m["time"] < stalled[1]]
+    return f"{len(during)} moves shown during the stall" if during else None
+
+
+def folder_untouched(ctx: Context, out: Outcome) -> str | None:
+    rec = ctx.tmp / "out" / "recording.xdf"
+    return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
+
+
+def recording_failed_summary(ctx: Context, out: Outcome) -> str | None:
+    import json
+
+    path = ctx.tmp / "out" / "summary.json"
+    if not path.exists():
+        return "no summary.json"
+    summary = json.loads(path.read_text())
+    if summary.get("ending") != "recording-failed":
+        return f"summary ending {summary.get('ending')!r}"
+    if not isinstance(summary.get("recording_failed_at_move"), int):
+        return "summary does not say at which move"
+    return session_left_a_readable_folder("out", ("recording-failed",), footers=False)(ctx, out)
+
+
+def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
+    m = re.search(r"(\d+) moves", out.stderr)
+    if not m:
+        return "no move count"
+    return None if int(m.group(1)) == 2 else f"{m.group(1)} of 2 good moves"
+
+
+# -- the table -----------------------------------------------------------------------------
+SESSION = ("session", "--config", "{tmp}/c.toml", "--headless", "--mode", "calibration")
+SESSION_OUT = (*SESSION, "--out", "{tmp}/out")
+
+
+def config_case(id_: str, section: str, key: str, value: str, line: str) -> Fault:
+    return Fault(
+        id=id_,
+        what=f"[{section}] {key} = {value}" if section else f"{key} = {value}",
+        argv=SESSION_OUT,
+        files={"c.toml": session_config(section, key, value)},
+        exit=2,
+        line=ONE_LINE + line,
+        check=no_folder("out"),
+        timeout=30,
+    )
+
+
+CONFIG = [
+    config_case("cfg-move-interval-inf", "pacing", "move_interval", "inf", "move_interval"),
+    config_case("cfg-lead-in-nan", "pacing", "lead_in", "nan", "lead_in"),
+    config_case("cfg-iteration-pause-nan", "pacing", "iteration_pause", "nan", "iteration_pause"),
+    config_case("cfg-speed-inf", "pacing", "speed", "inf", "speed"),
+    config_case("cfg-resolve-timeout-0", "streams", "resolve_timeout", "0", "resolve_timeout"),
+    config_case("cfg-decision-timeout-nan", "decoder", "decision_timeout", "nan", "decision"),
+    config_case("cfg-seed-negative", "", "seed", "-1", "seed"),
+    config_case("cfg-gamma-5", "irl", "gamma", "5", "gamma"),
+    config_case("cfg-epsilon-negative", "irl", "epsilon", "-1", "epsilon"),
+    config_case("cfg-algorithm-foo", "irl", "algorithm", '"foo"', "algorithm"),
+    config_case("cfg-prior-2", "irl", "prior", "2", "prior"),
+    config_case("cfg-error-rate-1", "task", "error_rate", "1.0", "error_rate"),
+    config_case("cfg-unknown-key", "irl", "gama", "0.9", "unknown key 'gama'"),
+    Fault(
+        id="cfg-not-toml",
+        what="config file is not TOML",
+        argv=SESSION_OUT,
+        files={"c.toml": "[pacing\nmove_interval = "},
+        exit=2,
+        line=ONE_LINE + "not valid TOML",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-out-is-a-file",
+        what="--out names an existing file",
+        argv=(*SESSION, "--out", "{tmp}/afile"),
+        files={"c.toml": session_config("", "seed", "0"), "afile": "keep me\n"},
+        exit=2,
+        line=ONE_LINE + r"out .*is a file",
+    ),
+    Fault(
+        id="flag-session-speed-inf",
+        what="session --speed inf",
+        argv=(*SESSION_OUT, "--speed", "inf", "--clock-origin", "1"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-session-interval-nan",
+        what="session --interval nan",
+        argv=(*SESSION_OUT, "--interval", "nan"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"interval",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-demo-speed-inf",
+        what="demo --speed inf",
+        argv=("demo", "--headless", "--speed", "inf", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-replay-speed-inf",
+        what="replay --speed inf",
+        argv=("replay", "small.xdf", "--speed", "inf", "--name", "{uid}"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"speed",
+    ),
+    Fault(
+        id="flag-synth-clock-speed-inf",
+        what="synth --clock-speed inf",
+        argv=("synth", "--name", "{uid}-eeg", "--clock-speed", "inf", "--duration", "2"),
+        exit=2,
+        line=ONE_LINE + r"clock-speed",
+    ),
+    Fault(
+        id="flag-synth-srate-nan",
+        what="synth --srate nan",
+        argv=("synth", "--name", "{uid}-eeg", "--srate", "nan", "--duration", "2"),
+        exit=2,
+        line=ONE_LINE + r"(srate|sampling rate)",
+    ),
+    Fault(
+        id="flag-record-duration-nan",
+        what="record --duration nan",
+        argv=("record", "r.xdf", "--match", "^{uid}", "--duration", "nan", "--wait", "1"),
+        exit=2,
+        line=ONE_LINE + r"duration",
+        check=no_folder("r.xdf"),
+    ),
+    Fault(
+        id="flag-simulate-epsilon-inf",
+        what="simulate --epsilon inf",
+        argv=("simulate", "--runs", "1", "--epsilon", "inf", "--out", "{tmp}/out", "--jobs", "1"),
+        exit=2,
+        line=ONE_LINE + r"epsilon",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-calibrate-l-freq-nan",
+        what="calibrate --l-freq nan",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--l-freq",
+            "nan",
+        ),
+        exit=2,
+        line=ONE_LINE + r"l-freq",
+        check=no_folder("m.skops"),
+    ),
+]
+
+FILES = [
+    Fault(
+        id="file-replay-not-xdf",
+        what="replay a file of random bytes named .xdf",
+        argv=("replay", "junk.xdf", "--name", "{uid}"),
+        files={"junk.xdf": bytes(range(256)) * 40},
+        exit=2,
+        line=ONE_LINE,
+    ),
+    Fault(
+        id="file-replay-truncated",
+        what="replay an XDF cut in the middle of a chunk",
+        argv=("replay", "cut.xdf", "--name", "{uid}", "--speed", "20"),
+        setup=lambda ctx: (small_xdf(ctx, "whole.xdf"), _truncate(ctx, "whole.xdf", "cut.xdf")),
+        exit=0,
+        line=r"done: \d+ samples pushed",
+    ),
+    Fault(
+        id="file-calibrate-missing",
+        what="calibrate a file that does not exist",
+        argv=(
+            "calibrate",
+            "nope.csv",
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+        ),
+        exit=2,
+        line=ONE_LINE + "not found",
+    ),
+    Fault(
+        id="file-evaluate-junk-model",
+        what="evaluate with a model file of junk",
+        argv=("evaluate", "m.skops", CSV, "--out", "e.json"),
+        files={"m.skops": b"PK\x03\x04" + bytes(200)},
+        exit=2,
+        line=ONE_LINE,
+        check=no_folder("e.json"),
+    ),
+]
+
+
+def _truncate(ctx: Context, src: str, dst: str) -> None:
+    data = (ctx.tmp / src).read_bytes()
+    (ctx.tmp / dst).write_bytes(data[: len(data) - 700])
+
+
+DISK = [
+    Fault(
+        id="disk-record-fsize",
+        what="record with a 300 kB file-size limit (ulimit -f)",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40"),
+        setup=synth_source(),
+        fsize=300_000,
+        exit=2,
+        line=ONE_LINE + r"(File too large|No space)",
+        check=disk_full_check("r.xdf"),
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="disk-simulate-fsize",
+        what="simulate with a 2 kB file-size limit",
+        argv=(
+            "simulate",
+            "--runs",
+            "2",
+            "--jobs",
+            "1",
+            "--max-iterations",
+            "3",
+            "--out",
+            "{tmp}/out",
+            "--no-progress",
+        ),
+        fsize=2_000,
+        exit=2,
+        line=ONE_LINE + r"File too large",
+        check=lambda ctx, out: (
+            "partial outputs"
+            if (ctx.tmp / "out").exists() and any((ctx.tmp / "out").iterdir())
+            else None
+        ),
+    ),
+    Fault(
+        id="disk-calibrate-fsize",
+        what="calibrate with a 20 kB file-size limit",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "lda",
+            "--picks",
+            "TP9,AF7,AF8,TP10",
+        ),
+        fsize=20_000,
+        exit=2,
+        line=ONE_LINE + r"File too large",
+        check=together("m.skops", "m.skops.json", "m.skops.png"),
+        slow=True,
+    ),
+]
+
+SIGNALS = [
+    Fault(
+        id=f"sig-record-{sig.name}",
+        what=f"{sig.name} to record while it records",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg", "--wait", "40"),
+        setup=synth_source(),
+        signal=sig,
+        ready="recording to",
+        after=2.0,
+        exit=128 + sig,
+        check=xdf_holds_what_was_recorded("r.xdf"),
+        lsl=True,
+        slow=True,
+    )
+    for sig in (SIGINT, SIGTERM)
+] + [
+    Fault(
+        id="sig-synth-SIGTERM",
+        what="SIGTERM to synth while it streams",
+        argv=("synth", "--name", "{uid}-eeg", "--open-loop"),
+        signal=SIGTERM,
+        ready="streaming",
+        after=1.5,
+        exit=143,
+        lsl=True,
+    ),
+    Fault(
+        id="sig-replay-SIGTERM",
+        what="SIGTERM to replay while it plays",
+        argv=("replay", "small.xdf", "--name", "{uid}", "--loop"),
+        setup=small_xdf,
+        signal=SIGTERM,
+        ready="replaying",
+        after=1.0,
+        exit=143,
+        lsl=True,
+    ),
+    Fault(
+        id="sig-simulate-SIGTERM",
+        what="SIGTERM to simulate with 2 joblib workers",
+        argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
+        signal=SIGTERM,
+        after=6.0,
+        exit=143,
+        check=lambda ctx, out: (
+            "partial outputs"
+            if (ctx.tmp / "out").exists() and any((ctx.tmp / "out").iterdir())
+            else None
+        ),
+        slow=True,
+    ),
+    Fault(
+        id="sig-simulate-SIGINT",
+        what="Ctrl-C to simulate with 2 joblib workers",
+        argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
+        signal=SIGINT,
+        after=6.0,
+        exit=130,
+        slow=True,
+    ),
+    Fault(
+        id="sig-calibrate-SIGTERM",
+        what="SIGTERM to calibrate while it cross-validates",
+        argv=(
+            "calibrate",
+            CSV,
+            "--error-marker",
+            "2",
+            "--correct-marker",
+            "1",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "all",
+        ),
+        signal=SIGTERM,
+        after=4.0,
+        exit=143,
+        check=together("m.skops", "m.skops.json", "m.skops.png"),
+        slow=True,
+    ),
+]
+
+STREAMS = [
+    Fault(
+        id="stream-shape-change",
+        what="a source comes back with 16 instead of 32 channels while recorded",
+        argv=("record", "shape.xdf", "--match", "^{uid}-shape$", "--wait", "40"),
+        setup=shape_change,
+        signal=SIGINT,
+        ready="recording to",
+        until=setup_done,
+        after=0.5,
+        exit=130,
+        check=shape_change_check,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-source-exits",
+        what="the source ends by itself (synth --duration 8) while recorded",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "12"),
+        setup=synth_source("--duration", "8", "--index-channel"),
+        exit=0,
+        check=synth_pushed_all_recorded("r.xdf"),
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-junk-moves",
+        what="closed-loop synth hears move markers 1e400, state 100000, state -5, ...",
+        argv=("synth", "--name", "{uid}-eeg", "--moves-stream", "{uid}-moves"),
+        setup=junk_moves,
+        signal=SIGTERM,
+        ready="streaming",
+        until=setup_done,
+        after=0.5,
+        exit=143,
+        check=two_moves_heard,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-duplicate-eeg-name",
+        what="session while two EEG streams carry the name it was given",
+        argv=(*SESSION_OUT, "--eeg-stream", "{uid}-eeg", "--moves", "3", "--interval", "0.5"),
+        files={"c.toml": LIVE_SESSION},
+        setup=two_sources_one_name,
+        exit=2,
+        line=ONE_LINE + r"2 LSL streams match",
+        check=no_folder("out"),
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="stream-moves-flapping",
+        what="closed-loop synth while the moves stream appears and vanishes 40 times",
+        argv=("synth", "--name", "{uid}-eeg", "--moves-stream", "{uid}-moves"),
+        setup=flapping_moves,
+        signal=SIGTERM,
+        ready="streaming",
+        until=setup_done,
+        after=1.0,
+        exit=143,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+SESSIONS = [
+    Fault(
+        id=f"sig-session{'-gui' if gui else ''}-{sig.name}",
+        what=f"{sig.name} to a {'GUI' if gui else 'headless'} calibration session mid-block",
+        argv=(
+            *SESSION_OUT,
+            *(() if gui else ("--headless",)),
+            "--moves",
+            "200",
+            "--truth-stream",
+            "{uid}-eeg-truth",
+        ),
+        files={"c.toml": LIVE_SESSION},
+        setup=closed_loop_synth,
+        signal=sig,
+        ready="session running",
+        after=4.0,
+        exit=128 + sig,
+        check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
+        lsl=True,
+        slow=True,
+    )
+    for sig, gui in ((SIGINT, False), (SIGTERM, False), (SIGINT, True), (SIGTERM, True))
+] + [
+    Fault(
+        id=f"sig-demo{'-gui' if gui else ''}-SIGINT",
+        what=f"Ctrl-C to the {'GUI' if gui else 'headless'} demo during its calibration block",
+        argv=(
+            "demo",
+            *(() if gui else ("--headless",)),
+            "--fast",
+            "--out",
+            "{tmp}/out",
+            "--prefix",
+            "{uid}",
+        ),
+        signal=SIGINT,
+        ready="session running",
+        after=4.0,
+        exit=130,
+        check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
+        lsl=True,
+        slow=True,
+    )
+    for gui in (False, True)
+]
+
+SESSIONS += [
+    Fault(
+        id="session-out-holds-a-session",
+        what="session --out an earlier session's folder (no --overwrite)",
+        argv=SESSION_OUT,
+        files={"c.toml": LIVE_SESSION, "out/recording.xdf": "participant 1"},
+        exit=2,
+        line=ONE_LINE + r"already holds files",
+        check=folder_untouched,
+    ),
+    Fault(
+        id="session-failed-start",
+        what="session whose EEG stream never appears",
+        argv=SESSION_OUT,
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"no LSL stream",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="session-disk-full",
+        what="calibration session with a 600 kB file-size limit (the recording fills it)",
+        argv=(*SESSION_OUT, "--headless", "--moves", "200", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=closed_loop_synth,
+        fsize=600_000,
+        exit=2,
+        line=ONE_LINE + r"recording .*failed.*move \d+",
+        check=recording_failed_summary,
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-source-stalls",
+        what="the EEG source is SIGSTOPped for 5 s mid-session",
+        argv=(*SESSION_OUT, "--headless", "--moves", "14", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=stall_source,
+        exit=0,
+        check=paused_for_the_stall,
+        timeout=120,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-rate-half",
+        what="EEG stream declares 512 Hz, delivers 256 Hz",
+        argv=(*SESSION_OUT, "--headless", "--moves", "8"),
+        files={"c.toml": LIVE_SESSION},
+        setup=source_at_rate(512.0, 256.0),
+        exit=2,
+        line=ONE_LINE + r"delivers 25\d\.\d Hz but declares 512 Hz",
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="session-rate-5-percent",
+        what="EEG stream declares 512 Hz, delivers 486 Hz (a warning, the session goes on)",
+        argv=(*SESSION_OUT, "--headless", "--moves", "8"),
+        files={"c.toml": LIVE_SESSION},
+        setup=source_at_rate(512.0, 486.0),
+        exit=0,
+        check=lambda ctx, out: (
+            None
+            if re.search(r"delivers 4[89]\d\.\d Hz but declares 512", out.stderr)
+            else "no rate warning"
+        ),
+        timeout=60,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+#: Every case, in the order of the table in docs/notes/issue-11.md.
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS
+
+assert len({c.id for c in CASES}) == len(CASES)
+assert SHARED_DATA.name == "data"
