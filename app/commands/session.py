@@ -97,7 +97,6 @@ def open_participant_window(config):
 
 def run(args: argparse.Namespace) -> int | dict:
     # Progress lines (IRL iterations, stream loss, calibration) are set up by app.cli (-v/-q).
-    from pathlib import Path
 
     import numpy as np
 

@@ -428,8 +428,8 @@ def montage_check(config: SessionConfig, mode: str, receiver: Any):
 
     Judges the first ``check.seconds`` the session's own receiver gets (no second inlet).
     The caller writes it to ``OUT/check.json`` once the folder exists (a failed check in a
-    calibration leaves no folder behind); an online session only warns (its model already knows its bad
-    channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
+    calibration leaves no folder behind); an online session only warns (its model already
+    knows its bad channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
     """
     if not config.check.seconds:
         return None
