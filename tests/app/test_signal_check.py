@@ -155,7 +155,7 @@ def test_session_refuses_to_calibrate_on_a_failing_montage(
     )
     with (
         _Outlet(config.streams.eeg, _faulty(data), names, "microvolts"),
-        pytest.raises(UserError, match=f"montage check failed.*{names[2]} .flat"),
+        pytest.raises(UserError, match=f"montage check failed.*{names[2]} .flat") as excinfo,
     ):
         run_session(
             config,
@@ -165,7 +165,7 @@ def test_session_refuses_to_calibrate_on_a_failing_montage(
             outlets=SessionOutlets.from_config(config.streams),
             rng=np.random.default_rng(0),
         )
-    check = json.loads((tmp_path / "cal" / "check.json").read_text())
-    assert check["passed"] is False and names[9] in check["bad_channels"]
-    assert '"event":"move"' not in (tmp_path / "cal" / "agent_log.jsonl").read_text()
-    assert json.loads((tmp_path / "cal" / "summary.json").read_text())["moves"] == 0
+    # The one line names every bad channel; a start that failed leaves no session folder
+    # behind (issue 11), so the next attempt can use the same --out.
+    assert names[9] in str(excinfo.value)
+    assert not (tmp_path / "cal").exists()
