@@ -1,10 +1,14 @@
 """Calibrate an ErrP model from recordings and evaluate it on others.
 
-Calibration runs the causal chain, cuts labelled epochs, cross-validates every candidate
-(classifier family × band), keeps the best by ROC-AUC, chooses the threshold on its
-out-of-fold probabilities and refits it on all epochs. With several recordings the folds leave
-whole recordings out (epochs of one recording are correlated in time); with one recording
-they are contiguous blocks, never shuffled.
+Calibration checks the channels (only good EEG enters the chain: non-EEG types, flat, railed
+and noisy electrodes and ``info["bads"]`` are left out and recorded in the model) and their
+amplitudes (a wrong unit is refused), runs the causal chain, cuts labelled epochs,
+cross-validates every candidate (classifier family × band × reference), keeps the best by
+ROC-AUC, chooses the threshold on its out-of-fold probabilities and refits it on all epochs.
+With several recordings the folds leave whole recordings out (epochs of one recording are
+correlated in time); with one recording they are contiguous blocks, never shuffled. Whether the
+result is usable is decided by a permutation test of the whole selection plus an effect-size
+rule (:mod:`decoder.significance`).
 """
 
 from __future__ import annotations
@@ -21,12 +25,22 @@ from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, StratifiedKFol
 
 from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, p_error
 from decoder.dataset import EpochSet, extract_epochs
-from decoder.epochs import EpochSettings
+from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
 from decoder.metrics import auc_delong, choose_threshold, rates
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
+from decoder.quality import assess_channels
 from decoder.readers import read_recording
+from decoder.significance import (
+    null_p,
+    operating_point,
+    permutation_p,
+    rotate_labels,
+    status,
+    threshold_drift,
+)
+from decoder.units import implausible_amplitude
 
 logger = logging.getLogger(__name__)
 
@@ -47,22 +61,86 @@ def _splitter(y: np.ndarray, groups: np.ndarray):
     return StratifiedKFold(n_splits=n_splits, shuffle=False), None
 
 
-def cross_validated_p(name: str, es: EpochSet) -> np.ndarray:
-    """Out-of-fold P(error) of classifier ``name`` on ``es``."""
-    splitter, groups = _splitter(es.y, es.groups)
-    p = np.full(len(es.y), np.nan)
-    for train, test in splitter.split(es.X, es.y, groups):
-        if len(np.unique(es.y[train])) < 2:
+def cross_validated_p(name: str, es: EpochSet, y: np.ndarray | None = None) -> np.ndarray:
+    """Out-of-fold P(error) of classifier ``name`` on ``es`` (labels ``y``, default ``es.y``)."""
+    y = es.y if y is None else y
+    splitter, groups = _splitter(y, es.groups)
+    p = np.full(len(y), np.nan)
+    for train, test in splitter.split(es.X, y, groups):
+        if len(np.unique(y[train])) < 2:
             continue
-        clf = make_classifier(name, es.X.shape[1]).fit(es.X[train], es.y[train])
+        clf = make_classifier(name, es.X.shape[1]).fit(es.X[train], y[train])
         p[test] = p_error(clf, es.X[test])
     return p
 
 
-def _check_same_montage(raws: Sequence[mne.io.BaseRaw], names: Sequence[str]) -> None:
+#: Permutations of the significance test at calibration: p can reach 1/21 < 0.05; each one
+#: redoes the whole cross-validated selection, so this multiplies calibration time by 21.
+N_PERMUTATIONS = 20
+
+#: Reference candidates of ``reference="auto"``: common average, or the recording's own.
+REFERENCES = {"car": True, "none": False}
+
+
+def choose_channels(
+    raws: Sequence[mne.io.BaseRaw], names: Sequence[str], line_freq: float | None = None
+) -> tuple[list[str], list[str], list[str], dict]:
+    """The EEG channels the chain uses, and why the others are left out.
+
+    Every recording is checked with :func:`decoder.quality.assess_channels` on its EEG
+    channels; a channel flagged in any recording, or listed in any ``info["bads"]``, is bad.
+
+    Returns
+    -------
+    channels : list of str
+        Good EEG channels of the first recording present in every recording, in order.
+    bad : list of str
+        EEG channels excluded as bad.
+    ignored : list of str
+        Channels of the first recording that are not EEG.
+    quality : dict
+        Per recording name, :meth:`~decoder.quality.ChannelQuality.to_dict`.
+
+    Raises
+    ------
+    DecoderInputError
+        No EEG channel, a channel set that differs between recordings, another rate, or
+        amplitudes that are not EEG in microvolts (a wrong unit).
+    """
     first = raws[0]
-    for raw, name in zip(raws[1:], names[1:], strict=True):
-        check_recording(first.ch_names, first.info["sfreq"], raw, name)
+    eeg = [n for n, t in zip(first.ch_names, first.get_channel_types(), strict=True) if t == "eeg"]
+    if not eeg:
+        raise DecoderInputError(
+            f"{names[0]} has no EEG channel (types: "
+            f"{', '.join(sorted(set(first.get_channel_types())))}): check the channel types"
+        )
+    bad: dict[str, None] = {}
+    quality = {}
+    for raw, name in zip(raws, names, strict=True):
+        check_recording(eeg, first.info["sfreq"], raw, name)
+        for b in raw.info["bads"]:
+            if b in eeg:
+                bad.setdefault(b, None)
+        q = assess_channels(raw.get_data(picks=eeg) * 1e6, raw.info["sfreq"], eeg, line_freq)
+        warning = implausible_amplitude(q.rms_uv, eeg)
+        if warning is not None:
+            raise DecoderInputError(f"{name}: {warning}")
+        quality[name] = q.to_dict()
+        for b in q.bad_channels:
+            bad.setdefault(b, None)
+    good = [n for n in eeg if n not in bad]
+    if not good:
+        raise DecoderInputError(
+            f"every EEG channel is flat, railed or noisy ({', '.join(bad)}): check the cap"
+        )
+    ignored = [n for n in first.ch_names if n not in eeg]
+    return good, list(bad), ignored, quality
+
+
+def detected_line_freq(quality: dict) -> float | None:
+    """The mains frequency most recordings show (``None`` when none could tell)."""
+    found = [q["line_freq"] for q in quality.values() if q["line_freq"] is not None]
+    return max(set(found), key=found.count) if found else None
 
 
 def calibrate(
@@ -76,13 +154,18 @@ def calibrate(
     bands: str | Sequence[tuple[float | None, float | None]] | None = None,
     target_specificity: float | None = None,
     names: Sequence[str] | None = None,
+    reference: str = "car",
+    notch: str | float | None = "auto",
+    n_permutations: int = N_PERMUTATIONS,
+    rng: np.random.Generator | None = None,
 ) -> tuple[ErrPModel, dict]:
     """Calibrate a model from in-memory recordings.
 
     Parameters
     ----------
     raws : sequence of Raw
-        Recordings with the same channels and rate; annotations carry the markers.
+        Recordings with the same EEG channels and rate; annotations carry the markers. Other
+        channels (EOG, triggers, auxiliary inputs) may differ and are ignored.
     error_marker, correct_marker : str
         Marker texts (``"2"``, ``"error"``...). Numbers are compared as text.
     filter_settings, epoch_settings
@@ -97,6 +180,17 @@ def calibrate(
         Threshold for this specificity instead of the best balanced accuracy.
     names : sequence of str or None
         Names of the recordings for messages and the report.
+    reference : {"car", "none", "auto"}
+        Common average reference, the recording's own, or the better of both by CV.
+        ``filter_settings.car`` is overridden.
+    notch : "auto", float or None
+        Mains notch: ``"auto"`` the line frequency the data show (50 or 60 Hz) unless
+        ``filter_settings.notch`` is set, a frequency, or ``None`` for none.
+    n_permutations : int
+        Label rotations of the significance test (0 skips it: ``"status"`` is then decided on
+        the DeLong interval alone and says so).
+    rng : numpy.random.Generator or None
+        For the permutations (default: seeded from the data, so a calibration is repeatable).
 
     Returns
     -------
@@ -111,9 +205,20 @@ def calibrate(
     if not raws:
         raise DecoderInputError("no recordings to calibrate on")
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
-    _check_same_montage(raws, names)
     base_filter = filter_settings or FilterSettings()
     epoch_settings = epoch_settings or EpochSettings()
+    channels, bad, ignored, quality = choose_channels(
+        raws, names, base_filter.notch if isinstance(base_filter.notch, float) else None
+    )
+    if notch == "auto":
+        notch_hz = base_filter.notch if base_filter.notch is not None else None
+        if notch_hz is None:
+            notch_hz = detected_line_freq(quality)
+    else:
+        notch_hz = None if notch is None else float(notch)
+    sfreq = float(raws[0].info["sfreq"])
+    if notch_hz is not None and notch_hz + 1.0 >= sfreq / 2:
+        notch_hz = None
     if classifier == "auto":
         families = list(AUTO_CLASSIFIERS)
     elif classifier == "all":
@@ -124,6 +229,12 @@ def calibrate(
         raise DecoderInputError(
             f"unknown classifier {classifier!r}: choose auto, all, {', '.join(CLASSIFIERS)}"
         )
+    if reference == "auto":
+        references = list(REFERENCES)
+    elif reference in REFERENCES:
+        references = [reference]
+    else:
+        raise DecoderInputError(f"unknown reference {reference!r}: choose car, none or auto")
     if bands is None:
         band_list = [(base_filter.l_freq, base_filter.h_freq)]
     elif bands == "auto":
@@ -132,54 +243,83 @@ def calibrate(
         band_list = [tuple(b) for b in bands]
     error_marker, correct_marker = str(error_marker), str(correct_marker)
 
-    candidates = []
+    settings: dict[tuple, FilterSettings] = {}
     sets: dict[tuple, EpochSet] = {}
     for band in band_list:
-        fs = replace(base_filter, l_freq=band[0], h_freq=band[1])
-        es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker)
-        counts = np.bincount(es.y, minlength=2)
-        if counts.min() < MIN_PER_CLASS:
-            raise DecoderInputError(
-                f"only {counts[1]} error and {counts[0]} correct epochs survived (need "
-                f"{MIN_PER_CLASS} of each): record more or relax --reject"
+        for ref in references:
+            decim = decimation_factor(sfreq, epoch_settings.target_sfreq, band[1])
+            fs = replace(
+                base_filter,
+                l_freq=band[0],
+                h_freq=band[1],
+                notch=notch_hz,
+                car=REFERENCES[ref] and len(channels) > 1,
+                antialias=antialias_cutoff(sfreq, decim),
             )
-        sets[band] = es
-        for family in families:
-            p = cross_validated_p(family, es)
-            ok = np.isfinite(p)
-            auc, lo, hi = auc_delong(es.y[ok], p[ok])
-            candidates.append(
-                {"classifier": family, "l_freq": band[0], "h_freq": band[1], "cv_auc": auc,
-                 "_p": p, "_ok": ok}
-            )  # fmt: skip
-            logger.info("candidate %s %s: CV AUC %.3f", family, band, auc)
+            es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
+            counts = np.bincount(es.y, minlength=2)
+            if counts.min() < MIN_PER_CLASS:
+                raise DecoderInputError(
+                    f"only {counts[1]} error and {counts[0]} correct epochs survived (need "
+                    f"{MIN_PER_CLASS} of each): record more or relax --reject"
+                )
+            settings[(band, ref)] = fs
+            sets[(band, ref)] = es
+
+    def select(labels_of) -> list[dict]:
+        out = []
+        for key, es in sets.items():
+            y = labels_of(es)
+            for family in families:
+                p = cross_validated_p(family, es, y)
+                ok = np.isfinite(p)
+                auc = auc_delong(y[ok], p[ok])[0]
+                out.append({"key": key, "classifier": family, "cv_auc": auc, "_p": p, "_ok": ok})
+        return out
+
+    candidates = select(lambda es: es.y)
+    for c in candidates:
+        logger.info("candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"])
     best = max(candidates, key=lambda c: -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"])
-    band = (best["l_freq"], best["h_freq"])
-    es = sets[band]
+    key = best["key"]
+    es, fs = sets[key], settings[key]
     p, ok = best["_p"], best["_ok"]
     auc, lo, hi = auc_delong(es.y[ok], p[ok])
     threshold = choose_threshold(es.y[ok], p[ok], target_specificity)
     scores = rates(es.y[ok], p[ok], threshold)
+    point = operating_point(scores["confusion"], threshold)
     pipeline = make_classifier(best["classifier"], es.X.shape[1]).fit(es.X, es.y)
 
-    fs = replace(base_filter, l_freq=band[0], h_freq=band[1])
-    raw0 = raws[0]
-    usable = bool(np.isfinite(lo) and lo > 0.5)
+    if n_permutations > 0:
+        seed = int(np.sum(es.y * np.arange(es.y.size)) % (2**32))
+        rng = rng if rng is not None else np.random.default_rng(seed)
+        p_value = _selection_p_value(sets, families, n_permutations, rng, best["cv_auc"])
+        test = f"{n_permutations} within-recording label rotations of the whole selection"
+    else:
+        p_value = float("nan") if not np.isfinite(lo) else (0.0 if lo > 0.5 else 1.0)
+        test = "none (DeLong interval only; anti-conservative)"
+    verdict = status(p_value, scores["balanced_accuracy"])
+    n_cal = len(raws)
     metrics = {
         "cv": "leave-one-recording-out"
-        if len(raws) >= 2 and len(raws) <= 8
-        else ("grouped 5-fold" if len(raws) > 8 else "5 contiguous folds"),
+        if 2 <= n_cal <= 8
+        else ("grouped 5-fold" if n_cal > 8 else "5 contiguous folds"),
         "auc": auc,
         "auc_ci95": [lo, hi],
-        "usable": usable,
+        "p_value": p_value,
+        "significance_test": test,
+        "status": verdict,
+        "usable": verdict == "usable",
         "threshold": threshold,
         **scores,
+        "operating_point": point,
+        "reference": "car" if fs.car else "none",
     }
     model = ErrPModel(
         pipeline=pipeline,
-        ch_names=list(raw0.ch_names),
-        ch_types=list(raw0.get_channel_types()),
-        sfreq=float(raw0.info["sfreq"]),
+        ch_names=list(channels),
+        ch_types=["eeg"] * len(channels),
+        sfreq=sfreq,
         filter=fs,
         epochs=replace(epoch_settings, picks=tuple(es.picks)),
         error_marker=error_marker,
@@ -187,6 +327,8 @@ def calibrate(
         threshold=threshold,
         classifier=best["classifier"],
         metrics=metrics,
+        bad_channels=bad,
+        ignored_channels=ignored,
     )
     report = {
         "recordings": names,
@@ -194,60 +336,151 @@ def calibrate(
         "classifier": best["classifier"],
         "filter": fs.to_dict(),
         "epoch_settings": model.epochs.to_dict(),
-        "candidates": [{k: v for k, v in c.items() if not k.startswith("_")} for c in candidates],
+        "channels": list(channels),
+        "bad_channels": bad,
+        "ignored_channels": ignored,
+        "channel_quality": quality,
+        "candidates": [
+            {
+                "classifier": c["classifier"],
+                "l_freq": c["key"][0][0],
+                "h_freq": c["key"][0][1],
+                "reference": c["key"][1],
+                "cv_auc": c["cv_auc"],
+            }
+            for c in candidates
+        ],
         **metrics,
         "calibration_seconds": time.perf_counter() - t_start,
         "_erp": {"X": es.X, "y": es.y, "times": es.times, "picks": es.picks, "p": p, "ok": ok},
     }
-    if not usable:
+    bal = scores["balanced_accuracy"]
+    if verdict == "unusable":
         report["warning"] = (
-            f"the classifier is not usable: the AUC 95% interval [{lo:.2f}, {hi:.2f}] "
-            "includes 0.5 (chance); record more calibration data or check the markers"
+            f"the classifier is not usable: no better than chance (permutation p = "
+            f"{p_value:.3f}, AUC {auc:.2f}); record more calibration data or check the markers"
+        )
+    elif verdict == "weak":
+        report["warning"] = (
+            f"the classifier is weak: better than chance (p = {p_value:.3f}) but its balanced "
+            f"accuracy {bal:.2f} is below the 0.70 a closed loop needs; record more data"
         )
     return model, report
 
 
+def _selection_p_value(
+    sets: dict[tuple, EpochSet],
+    families: list[str],
+    n_permutations: int,
+    rng: np.random.Generator,
+    observed: float,
+) -> float:
+    """Permutation p of the best CV AUC, redoing the whole candidate selection each time."""
+    null = np.empty(n_permutations)
+    for i in range(n_permutations):
+        # One rotation per recording, the same for every candidate's epochs (their sets may
+        # differ by a few rejected epochs, so each set draws from the same seed).
+        seed = int(rng.integers(2**32))
+        aucs = []
+        for es in sets.values():
+            y = rotate_labels(es.y, es.groups, np.random.default_rng(seed))
+            for family in families:
+                p = cross_validated_p(family, es, y)
+                ok = np.isfinite(p)
+                aucs.append(auc_delong(y[ok], p[ok])[0])
+        null[i] = np.nanmax(aucs) if np.isfinite(aucs).any() else -np.inf
+    return null_p(observed, null)
+
+
+#: Label rotations of the significance test in :func:`evaluate` (no refitting: cheap).
+N_EVAL_PERMUTATIONS = 1000
+
+
 def evaluate(
-    model: ErrPModel, raws: Sequence[mne.io.BaseRaw], names: Sequence[str] | None = None
+    model: ErrPModel,
+    raws: Sequence[mne.io.BaseRaw],
+    names: Sequence[str] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> dict:
     """Apply a model to recordings through the same causal chain.
 
     Returns
     -------
     result : dict
-        ``auc``, ``auc_ci95``, ``balanced_accuracy``, ``sensitivity``, ``specificity`` (at the
-        model's threshold), ``confusion``, ``epochs`` (used per class) and ``rejected``.
+        ``auc``, ``auc_ci95``, ``p_value`` (label rotations within recordings), ``status``
+        (:func:`decoder.significance.status`), ``balanced_accuracy``, ``sensitivity``,
+        ``specificity`` (at the model's threshold), ``operating_point``, ``confusion``,
+        ``epochs`` (used per class), ``rejected`` and the other not-decoded counts, and
+        ``warning`` when the threshold no longer fits.
+
+    Raises
+    ------
+    DecoderInputError
+        A recording lacks the model's channels or rate, or no epoch could be decoded.
     """
     raws = list(raws)
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
     for raw, name in zip(raws, names, strict=True):
         model.check_raw(raw, name)
-    es = extract_epochs(raws, model.filter, model.epochs, model.error_marker, model.correct_marker)
-    p = model.p_error(es.X) if len(es.y) else np.zeros(0)
+    es = extract_epochs(
+        raws, model.filter, model.epochs, model.error_marker, model.correct_marker,
+        list(model.ch_names),
+    )  # fmt: skip
+    if len(es.y) == 0:
+        lost = {k: v for k, v in es.counts["error"].items() if k not in ("markers", "used")}
+        for k, v in es.counts["correct"].items():
+            if k in lost:
+                lost[k] += v
+        why = ", ".join(f"{v} {k.replace('_', '-')}" for k, v in lost.items() if v)
+        raise DecoderInputError(
+            f"every epoch was rejected ({why}): check the recording (units, artefacts, "
+            "non-finite samples) or relax --reject at calibration"
+        )
+    p = model.p_error(es.X)
     auc, lo, hi = auc_delong(es.y, p)
-    return {
+    scores = rates(es.y, p, model.threshold)
+    point = operating_point(scores["confusion"], model.threshold)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    if len(np.unique(es.y)) == 2:
+        p_value = permutation_p(
+            lambda y: auc_delong(y, p)[0], es.y, es.groups, N_EVAL_PERMUTATIONS, rng
+        )[0]
+    else:
+        p_value = float("nan")
+    result = {
         "recordings": names,
         "auc": auc,
         "auc_ci95": [lo, hi],
-        **rates(es.y, p, model.threshold),
+        "p_value": p_value,
+        "status": status(p_value, scores["balanced_accuracy"]),
+        **scores,
         "threshold": model.threshold,
+        "operating_point": point,
         "epochs": {k: v["used"] for k, v in es.counts.items()},
-        "rejected": {k: v["rejected"] for k, v in es.counts.items()},
-        "outside": {k: v["outside"] for k, v in es.counts.items()},
+        **{
+            key: {k: v[key] for k, v in es.counts.items()}
+            for key in ("rejected", "outside", "gap", "non_finite", "warm_up")
+        },
     }
+    calibrated = model.metrics.get("operating_point")
+    if calibrated:
+        warning = threshold_drift(calibrated, point)
+        if warning:
+            result["warning"] = warning
+    return result
 
 
-def read_all(paths: Sequence[str | Path], eeg_stream: str | None = None) -> list[mne.io.BaseRaw]:
-    """Read recordings with :func:`~decoder.readers.read_recording`."""
-    return [read_recording(p, eeg_stream=eeg_stream) for p in paths]
+def read_all(paths: Sequence[str | Path], **kwargs) -> list[mne.io.BaseRaw]:
+    """Read recordings with :func:`~decoder.readers.read_recording` (same keywords)."""
+    return [read_recording(p, **kwargs) for p in paths]
 
 
 def calibrate_files(
     paths: Sequence[str | Path], error_marker: str, correct_marker: str, **kwargs
 ) -> tuple[ErrPModel, dict]:
     """:func:`calibrate` from files (see it for the keyword arguments)."""
-    eeg_stream = kwargs.pop("eeg_stream", None)
-    raws = read_all(paths, eeg_stream)
+    read_keys = ("eeg_stream", "marker_stream", "allow_truncated")
+    raws = read_all(paths, **{k: kwargs.pop(k) for k in read_keys if k in kwargs})
     return calibrate(
         raws, error_marker, correct_marker, names=[Path(p).name for p in paths], **kwargs
     )

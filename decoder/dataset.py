@@ -10,7 +10,17 @@ import numpy as np
 
 from decoder.epochs import Epocher, EpochSettings
 from decoder.errors import DecoderInputError
-from decoder.preprocessing import FilterSettings, eeg_mask_of, filter_raw
+from decoder.preprocessing import FilterSettings, eeg_mask_of, filter_raw, warmup_seconds
+from decoder.readers import GAP_ANNOTATION
+
+#: Per-class counters of :class:`EpochSet` and the reason each one counts.
+COUNTERS = {
+    "outside": "outside",
+    "gap": "gap",
+    "non_finite": "non-finite",
+    "warm_up": "warm-up",
+    "rejected": "rejected: amplitude",
+}
 
 
 @dataclass
@@ -26,11 +36,17 @@ class EpochSet:
     groups : ndarray of int, shape (n_epochs,)
         Index of the recording each epoch comes from.
     counts : dict
-        Per class (``"error"``, ``"correct"``): ``markers``, ``used``, ``rejected`` (amplitude)
-        and ``outside`` (window leaves the recording).
+        Per class (``"error"``, ``"correct"``): ``markers``, ``used``, ``rejected`` (amplitude),
+        ``outside`` (window leaves the recording), ``gap`` (timestamp gap in the window),
+        ``non_finite`` (a NaN/inf sample in the window) and ``warm_up`` (too soon after the
+        filter started).
     times : ndarray, shape (n_times,)
         Sample times relative to the marker.
     picks : list of str
+    channels : list of str
+        Channels that went through the chain (the average reference is over them).
+    decim : int
+        Decimation factor of the epochs.
     """
 
     X: np.ndarray
@@ -39,6 +55,8 @@ class EpochSet:
     counts: dict
     times: np.ndarray
     picks: list[str]
+    channels: list[str]
+    decim: int
 
 
 def _as_number(text: str) -> float | None:
@@ -56,15 +74,27 @@ def marker_matches(description: str, marker: str) -> bool:
     return a is not None and b is not None and a == b
 
 
-def marker_samples(raw: mne.io.BaseRaw, marker: str) -> np.ndarray:
-    """Sample index (from the first sample) of every annotation matching ``marker``."""
+def marker_samples(raw: mne.io.BaseRaw, marker: str, exact: bool = False) -> np.ndarray:
+    """Sample index (from the first sample) of every annotation matching ``marker``.
+
+    ``exact`` compares the text only (for reserved descriptions such as ``BAD_gap``).
+    """
     ann = raw.annotations
     onset = np.asarray(ann.onset, dtype=np.float64)
     if ann.orig_time is not None:
         onset = onset - raw.first_time
     marker = str(marker)
-    sel = np.array([marker_matches(str(d), marker) for d in ann.description], dtype=bool)
-    return np.round(onset[sel] * raw.info["sfreq"]).astype(int)
+    if exact:
+        sel = np.array([str(d) == marker for d in ann.description], dtype=bool)
+    else:
+        sel = np.array([marker_matches(str(d), marker) for d in ann.description], dtype=bool)
+    return np.round(onset[sel.astype(bool)] * raw.info["sfreq"]).astype(int)
+
+
+def good_eeg_channels(raw: mne.io.BaseRaw) -> list[str]:
+    """EEG channels of ``raw`` not listed in ``info["bads"]``, in order."""
+    mask = eeg_mask_of(raw.info)
+    return [n for n, m in zip(raw.ch_names, mask, strict=True) if m]
 
 
 def available_markers(raws: Sequence[mne.io.BaseRaw]) -> list[str]:
@@ -82,17 +112,21 @@ def extract_epochs(
     epoch_settings: EpochSettings,
     error_marker: str,
     correct_marker: str,
+    channels: Sequence[str] | None = None,
 ) -> EpochSet:
     """Filter each recording causally and cut labelled epochs at its markers.
 
     Parameters
     ----------
     raws : sequence of Raw
-        Same channels and rate (checked by the caller).
+        Recordings holding ``channels`` at one rate (checked by the caller).
     filter_settings, epoch_settings
         The chain.
     error_marker, correct_marker : str
         Annotation descriptions of the two classes.
+    channels : sequence of str or None
+        Channels that enter the chain (and its average reference), in this order; other
+        channels are ignored. ``None``: the good EEG channels of the first recording.
 
     Returns
     -------
@@ -100,35 +134,52 @@ def extract_epochs(
     """
     if marker_matches(str(error_marker), str(correct_marker)):
         raise DecoderInputError("--error-marker and --correct-marker must differ")
+    if not raws:
+        raise DecoderInputError("no recordings given")
+    channels = list(channels) if channels is not None else good_eeg_channels(raws[0])
+    if not channels:
+        raise DecoderInputError(
+            "the recordings hold no good EEG channel: check the channel types and info['bads']"
+        )
     Xs, ys, gs = [], [], []
     counts = {
-        label: {"markers": 0, "used": 0, "rejected": 0, "outside": 0}
+        label: {"markers": 0, "used": 0, **dict.fromkeys(COUNTERS, 0)}
         for label in ("error", "correct")
     }
     epocher = None
     for g, raw in enumerate(raws):
-        epocher = Epocher(epoch_settings, raw.ch_names, raw.info["sfreq"], eeg_mask_of(raw.info))
-        data = filter_raw(raw, filter_settings)
-        for label, marker, cls in (
-            ("error", error_marker, 1),
-            ("correct", correct_marker, 0),
-        ):
-            samples = marker_samples(raw, str(marker))
-            X, rejected, outside = epocher.epochs_at(data, samples)
-            keep = ~rejected & ~outside
+        epocher = Epocher(
+            epoch_settings,
+            channels,
+            raw.info["sfreq"],
+            np.ones(len(channels), dtype=bool),
+            h_freq=filter_settings.h_freq,
+            warmup_seconds=warmup_seconds(filter_settings),
+        )
+        data, age = filter_raw(raw, filter_settings, picks=channels)
+        gaps = marker_samples(raw, GAP_ANNOTATION, exact=True)
+        # Both classes together in time order, so that epochs of one recording keep their
+        # sequence (contiguous folds and the label-rotation test rely on it).
+        per_class = [marker_samples(raw, str(m)) for m in (error_marker, correct_marker)]
+        samples = np.concatenate(per_class)
+        labels = np.concatenate([np.ones(len(per_class[0]), int), np.zeros(len(per_class[1]), int)])
+        order = np.argsort(samples, kind="stable")
+        samples, labels = samples[order], labels[order]
+        X, reasons = epocher.epochs_at(data, samples, age, gaps)
+        keep = np.array([r is None for r in reasons], dtype=bool)
+        for label, cls in (("error", 1), ("correct", 0)):
+            mine = labels == cls
             c = counts[label]
-            c["markers"] += len(samples)
-            c["rejected"] += int(rejected.sum())
-            c["outside"] += int(outside.sum())
-            c["used"] += int(keep.sum())
-            Xs.append(X[keep])
-            ys.append(np.full(int(keep.sum()), cls))
-            gs.append(np.full(int(keep.sum()), g))
-    if epocher is None:
-        raise DecoderInputError("no recordings given")
+            c["markers"] += int(mine.sum())
+            for key, reason in COUNTERS.items():
+                c[key] += int(sum(r == reason for r in reasons[mine]))
+            c["used"] += int((keep & mine).sum())
+        Xs.append(X[keep])
+        ys.append(labels[keep])
+        gs.append(np.full(int(keep.sum()), g))
     for label, marker in (("error", error_marker), ("correct", correct_marker)):
         if counts[label]["markers"] == 0:
-            found = available_markers(raws)
+            found = [m for m in available_markers(raws) if m != GAP_ANNOTATION]
             raise DecoderInputError(
                 f"no {label} marker {marker!r} in the recordings (markers found: "
                 f"{', '.join(repr(m) for m in found[:10]) or 'none'}): check --{label}-marker"
@@ -140,4 +191,6 @@ def extract_epochs(
         counts=counts,
         times=epocher.times,
         picks=list(epocher.picks),
+        channels=channels,
+        decim=epocher.decim,
     )

@@ -13,14 +13,34 @@ import numpy as np
 
 from decoder.errors import DecoderInputError
 
+#: Why an epoch is not decoded, in the order they are checked.
+REASONS = ("outside", "gap", "non-finite", "warm-up", "rejected: amplitude")
+
+#: Longest epoch window accepted, in seconds (a window longer than the online buffer could
+#: never be decided).
+MAX_WINDOW_SECONDS = 10.0
+
 #: Fronto-central electrodes where the ErrP is largest, used when present (10-10 names).
 FRONTO_CENTRAL = (
     "Fz", "FCz", "Cz", "FC1", "FC2", "C1", "C2", "F1", "F2", "FC3", "FC4", "C3", "C4",
     "CPz", "CP1", "CP2",
 )  # fmt: skip
 
-#: Sampling rate the epochs are decimated to (about; an integer factor is used).
+#: Lowest rate the epochs are decimated to (about; an integer factor is used). The rate is
+#: also kept at least three times the low-pass edge, so the anti-alias low-pass at a third of
+#: the new rate leaves the band alone (0.1-25 Hz at 256 or 512 Hz: 85.3 Hz).
 TARGET_SFREQ = 64.0
+
+
+def decimation_factor(sfreq: float, target_sfreq: float, h_freq: float | None) -> int:
+    """Integer decimation keeping at least ``target_sfreq`` and ``3 * h_freq``."""
+    floor_rate = max(target_sfreq, 3.0 * h_freq) if h_freq is not None else target_sfreq
+    return max(1, int(sfreq // floor_rate))
+
+
+def antialias_cutoff(sfreq: float, decim: int) -> float | None:
+    """Cut-off of the anti-alias low-pass for decimating by ``decim`` (``None`` for 1)."""
+    return None if decim <= 1 else sfreq / decim / 3.0
 
 
 @dataclass(frozen=True)
@@ -47,6 +67,25 @@ class EpochSettings:
     picks: tuple[str, ...] | None = None
     reject_uv: float | None = 150.0
     target_sfreq: float = TARGET_SFREQ
+
+    def __post_init__(self) -> None:
+        for name in ("tmin", "tmax"):
+            if not np.isfinite(getattr(self, name)):
+                raise DecoderInputError(f"--{name} must be a number of seconds")
+        if self.tmax <= self.tmin:
+            raise DecoderInputError(
+                f"epoch window tmin={self.tmin} tmax={self.tmax}: tmax must exceed tmin"
+            )
+        if abs(self.tmin) > MAX_WINDOW_SECONDS or self.tmax - self.tmin > MAX_WINDOW_SECONDS:
+            raise DecoderInputError(
+                f"epoch window {self.tmin}-{self.tmax} s is longer than "
+                f"{MAX_WINDOW_SECONDS:g} s (or starts that far from the marker): ErrPs last "
+                "under a second, use e.g. --tmin 0 --tmax 0.8"
+            )
+        if self.reject_uv is not None and not (np.isfinite(self.reject_uv) and self.reject_uv > 0):
+            raise DecoderInputError(f"--reject {self.reject_uv} must be a positive µV or 'none'")
+        if not (np.isfinite(self.target_sfreq) and self.target_sfreq > 0):
+            raise DecoderInputError(f"target rate {self.target_sfreq} must be positive")
 
     def to_dict(self) -> dict:
         """JSON-compatible form."""
@@ -85,6 +124,10 @@ class Epocher:
         Sampling rate of the filtered data.
     eeg_mask : array of bool
         Which channels are EEG (for the default picks).
+    h_freq : float or None
+        Low-pass edge of the chain (the decimated rate stays at least three times it).
+    warmup_seconds : float
+        Windows starting sooner than this after the filter (re)started are ``"warm-up"``.
 
     Attributes
     ----------
@@ -97,12 +140,14 @@ class Epocher:
     """
 
     def __init__(
-        self, settings: EpochSettings, ch_names: list[str], sfreq: float, eeg_mask: np.ndarray
+        self,
+        settings: EpochSettings,
+        ch_names: list[str],
+        sfreq: float,
+        eeg_mask: np.ndarray,
+        h_freq: float | None = None,
+        warmup_seconds: float = 0.0,
     ) -> None:
-        if settings.tmax <= settings.tmin:
-            raise DecoderInputError(
-                f"epoch window tmin={settings.tmin} tmax={settings.tmax}: tmax must exceed tmin"
-            )
         self.settings = settings
         self.sfreq = float(sfreq)
         names = list(ch_names)
@@ -119,11 +164,10 @@ class Epocher:
         if not self.picks:
             raise DecoderInputError("no EEG channels to epoch: pass --picks NAMES")
         self.pick_idx = np.array([names.index(p) for p in self.picks])
-        # Decimating only picks samples: the causal low-pass (h_freq, 25 Hz by default) already
-        # removed most power above the new Nyquist (32 Hz at 64 Hz), and a second anti-alias
-        # filter would add delay and a second code path. What aliases is the Butterworth's
-        # tail above 32 Hz (≥ 15 dB down at 39 Hz for order 4), small against ERP power.
-        self.decim = max(1, round(self.sfreq / settings.target_sfreq))
+        # Decimation only picks samples: the chain's anti-alias low-pass at a third of the new
+        # rate (FilterSettings.antialias, set by calibration) removed what would fold back.
+        self.decim = decimation_factor(self.sfreq, settings.target_sfreq, h_freq)
+        self.warmup = round(warmup_seconds * self.sfreq)
         self.offset = round(settings.tmin * self.sfreq)
         self.n_samples = round((settings.tmax - settings.tmin) * self.sfreq)
         if settings.baseline is not None:
@@ -153,31 +197,46 @@ class Epocher:
         """First sample of the window of a marker at sample ``marker_sample``."""
         return int(marker_sample) + self.offset
 
-    def cut(self, segment: np.ndarray) -> tuple[np.ndarray, bool]:
+    def cut(self, segment: np.ndarray, age: int | None = None) -> tuple[np.ndarray, str | None]:
         """Turn one undecimated window into an epoch.
 
         Parameters
         ----------
         segment : ndarray, shape (n_channels, n_samples)
             Filtered data of all channels for this window.
+        age : int or None
+            Samples since the filter (re)started, at the window's first sample (``None``: do
+            not check the warm-up).
 
         Returns
         -------
         epoch : ndarray, shape (n_picks, n_times)
             Decimated epoch (baseline-corrected if asked).
-        rejected : bool
-            Peak-to-peak amplitude on the picked channels exceeded ``reject_uv``.
+        reason : str or None
+            ``"non-finite"`` (the window touches a non-finite sample), ``"warm-up"`` (it starts
+            less than ``warmup_seconds`` after the filter started),
+            ``"rejected: amplitude"`` (peak-to-peak on a picked channel above ``reject_uv``),
+            or ``None`` for a good epoch.
         """
         x = segment[self.pick_idx]
+        if not np.isfinite(x).all():
+            return np.zeros((len(self.picks), self.n_times)), "non-finite"
+        if age is not None and age < self.warmup:
+            return x[:, :: self.decim], "warm-up"
         if self._baseline is not None:
             x = x - x[:, self._baseline].mean(axis=1, keepdims=True)
         limit = self.settings.reject_uv
-        rejected = bool(limit is not None and np.ptp(x, axis=1).max() > limit)
-        return x[:, :: self.decim], rejected
+        if limit is not None and np.ptp(x, axis=1).max() > limit:
+            return x[:, :: self.decim], "rejected: amplitude"
+        return x[:, :: self.decim], None
 
     def epochs_at(
-        self, data: np.ndarray, marker_samples: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self,
+        data: np.ndarray,
+        marker_samples: np.ndarray,
+        age: np.ndarray | None = None,
+        gap_samples: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Cut epochs from a whole filtered recording.
 
         Parameters
@@ -186,24 +245,32 @@ class Epocher:
             Filtered recording.
         marker_samples : ndarray of int, shape (n_markers,)
             Sample index of each marker.
+        age : ndarray of int, shape (n_total,) or None
+            Samples since the filter (re)started (from :func:`~decoder.preprocessing.filter_raw`).
+        gap_samples : ndarray of int or None
+            First sample after each timestamp gap: a window spanning one is a ``"gap"``.
 
         Returns
         -------
         X : ndarray, shape (n_markers, n_picks, n_times)
-            Epochs (rows of markers whose window leaves the recording are zeros).
-        rejected : ndarray of bool, shape (n_markers,)
-            Amplitude rejection.
-        outside : ndarray of bool, shape (n_markers,)
-            Window not fully inside the recording (epoch unusable).
+            Epochs (rows that are not good hold whatever was cut, or zeros).
+        reasons : ndarray of object, shape (n_markers,)
+            ``None`` for a good epoch, else one of :data:`REASONS`.
         """
         n = len(marker_samples)
         X = np.zeros((n, len(self.picks), self.n_times))
-        rejected = np.zeros(n, dtype=bool)
-        outside = np.zeros(n, dtype=bool)
+        reasons = np.full(n, None, dtype=object)
+        gaps = np.sort(np.asarray(gap_samples if gap_samples is not None else [], dtype=int))
         for i, m in enumerate(np.asarray(marker_samples, dtype=int)):
             s = self.start_index(m)
             if s < 0 or s + self.n_samples > data.shape[1]:
-                outside[i] = True
+                reasons[i] = "outside"
                 continue
-            X[i], rejected[i] = self.cut(data[:, s : s + self.n_samples])
-        return X, rejected, outside
+            k = np.searchsorted(gaps, s, side="right")
+            if k < gaps.size and gaps[k] < s + self.n_samples:
+                reasons[i] = "gap"
+                continue
+            X[i], reasons[i] = self.cut(
+                data[:, s : s + self.n_samples], None if age is None else int(age[s])
+            )
+        return X, reasons

@@ -10,7 +10,7 @@ import numpy as np
 from decoder.classifiers import p_error
 from decoder.epochs import Epocher, EpochSettings
 from decoder.errors import DecoderInputError
-from decoder.preprocessing import CausalFilter, FilterSettings
+from decoder.preprocessing import CausalFilter, FilterSettings, warmup_seconds
 
 
 def package_versions() -> dict[str, str]:
@@ -39,10 +39,11 @@ class ErrPModel:
     pipeline : sklearn Pipeline
         Fitted; input ``(n_epochs, n_picks, n_times)`` in microvolts.
     ch_names : list of str
-        Channels of the recordings it was calibrated on, in order (the online decoder expects
-        chunks in this order).
+        The channels that enter the chain — the good EEG channels of the calibration
+        recordings, in order (the online decoder expects chunks of these rows). Other channels
+        of a recording or stream (EOG, triggers, bad electrodes) are ignored.
     ch_types : list of str
-        MNE channel types, same order.
+        MNE channel types, same order (all ``"eeg"``).
     sfreq : float
         Sampling rate it was calibrated at.
     filter : FilterSettings
@@ -58,6 +59,12 @@ class ErrPModel:
         Calibration figures (cross-validated).
     versions : dict
         Package versions at calibration.
+    bad_channels : list of str
+        EEG channels excluded at calibration (flat, railed, noisy or in ``info["bads"]``).
+    ignored_channels : list of str
+        Non-EEG channels of the calibration recordings (never used).
+    units : str
+        Unit of the samples the pipeline was trained on (always microvolts).
     """
 
     pipeline: object
@@ -72,11 +79,21 @@ class ErrPModel:
     classifier: str
     metrics: dict = field(default_factory=dict)
     versions: dict = field(default_factory=package_versions)
+    bad_channels: list[str] = field(default_factory=list)
+    ignored_channels: list[str] = field(default_factory=list)
+    units: str = "microvolts"
+
+    def __post_init__(self) -> None:
+        t = self.threshold
+        if not (isinstance(t, int | float) and np.isfinite(t) and 0.0 <= t <= 1.0):
+            raise DecoderInputError(
+                f"the model's threshold {t!r} is not a probability between 0 and 1: recalibrate"
+            )
 
     @property
     def eeg_mask(self) -> np.ndarray:
-        """Boolean mask of EEG channels."""
-        return np.array([t == "eeg" for t in self.ch_types])
+        """Boolean mask of the channels in the average reference (all of ``ch_names``)."""
+        return np.ones(len(self.ch_names), dtype=bool)
 
     def make_filter(self) -> CausalFilter:
         """A fresh causal filter with this model's settings."""
@@ -84,14 +101,21 @@ class ErrPModel:
 
     def make_epocher(self) -> Epocher:
         """The epocher with this model's settings."""
-        return Epocher(self.epochs, self.ch_names, self.sfreq, self.eeg_mask)
+        return Epocher(
+            self.epochs,
+            self.ch_names,
+            self.sfreq,
+            self.eeg_mask,
+            h_freq=self.filter.h_freq,
+            warmup_seconds=warmup_seconds(self.filter),
+        )
 
     def check_raw(self, raw: mne.io.BaseRaw, name: str = "recording") -> None:
-        """Refuse a recording with other channels or another sampling rate."""
+        """Refuse a recording that lacks the model's channels or has another sampling rate."""
         check_recording(self.ch_names, self.sfreq, raw, name)
 
     def check_stream(self, ch_names: list[str], sfreq: float, name: str = "EEG stream") -> None:
-        """Refuse a live stream with other channels or another sampling rate."""
+        """Refuse a live stream that lacks the model's channels or has another rate."""
         check_channels(self.ch_names, self.sfreq, list(ch_names), float(sfreq), name)
 
     def p_error(self, X: np.ndarray) -> np.ndarray:
@@ -112,6 +136,9 @@ class ErrPModel:
             "classifier": self.classifier,
             "metrics": self.metrics,
             "versions": self.versions,
+            "bad_channels": list(self.bad_channels),
+            "ignored_channels": list(self.ignored_channels),
+            "units": self.units,
         }
 
     @classmethod
@@ -126,41 +153,46 @@ class ErrPModel:
             epochs=EpochSettings.from_dict(meta["epochs"]),
             error_marker=str(meta["error_marker"]),
             correct_marker=str(meta["correct_marker"]),
-            threshold=float(meta["threshold"]),
+            threshold=meta["threshold"] if meta["threshold"] is None else float(meta["threshold"]),
             classifier=str(meta["classifier"]),
             metrics=dict(meta.get("metrics", {})),
             versions=dict(meta.get("versions", {})),
+            bad_channels=list(meta.get("bad_channels", [])),
+            ignored_channels=list(meta.get("ignored_channels", [])),
+            units=str(meta.get("units", "microvolts")),
         )
 
 
 def check_recording(
     ch_names: list[str], sfreq: float, raw: mne.io.BaseRaw, name: str = "recording"
 ) -> None:
-    """Raise :class:`DecoderInputError` unless ``raw`` has these channels and this rate."""
+    """Raise :class:`DecoderInputError` unless ``raw`` holds these channels at this rate."""
     check_channels(ch_names, sfreq, list(raw.ch_names), float(raw.info["sfreq"]), name)
+    types = dict(zip(raw.ch_names, raw.get_channel_types(), strict=True))
+    not_eeg = [c for c in ch_names if types[c] != "eeg"]
+    if not_eeg:
+        raise DecoderInputError(
+            f"{name}: channels {', '.join(not_eeg[:8])} are EEG in the model but "
+            f"{types[not_eeg[0]]} here: use recordings from the same montage or recalibrate"
+        )
 
 
 def check_channels(
     expected: list[str], sfreq: float, got: list[str], got_sfreq: float, name: str
 ) -> None:
-    """Raise :class:`DecoderInputError` unless ``got`` equals ``expected`` at the same rate."""
-    ch_names = list(expected)
-    if abs(got_sfreq - sfreq) > 1e-6 * sfreq:
+    """Raise :class:`DecoderInputError` unless ``got`` holds every channel of ``expected``.
+
+    Order and extra channels (EOG, triggers, auxiliary inputs) do not matter: the decoder picks
+    its channels by name.
+    """
+    if not (np.isfinite(got_sfreq) and abs(got_sfreq - sfreq) <= 1e-6 * sfreq):
         raise DecoderInputError(
             f"{name} is sampled at {got_sfreq:g} Hz but the model expects {sfreq:g} Hz: "
             "resample the recording or calibrate a model at this rate"
         )
-    if list(got) != ch_names:
-        missing = [c for c in ch_names if c not in got]
-        extra = [c for c in got if c not in ch_names]
-        detail = []
-        if missing:
-            detail.append(f"missing {', '.join(missing[:8])}")
-        if extra:
-            detail.append(f"unexpected {', '.join(extra[:8])}")
-        if not detail:
-            detail.append("same channels in another order")
+    missing = [c for c in expected if c not in got]
+    if missing:
         raise DecoderInputError(
-            f"{name} channels do not match the model ({'; '.join(detail)}): "
-            "use recordings from the same montage or recalibrate"
+            f"{name} lacks the model's EEG channels {', '.join(missing[:8])}: use recordings "
+            "from the same montage or recalibrate"
         )

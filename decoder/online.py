@@ -16,6 +16,18 @@ import numpy as np
 
 from decoder.errors import DecoderInputError
 from decoder.model import ErrPModel
+from decoder.quality import ChannelQuality, assess_channels
+from decoder.units import implausible_amplitude, scale_to_uv, scales_to_uv
+
+#: Every reason a decision can carry (``None`` when decoded).
+DECISION_REASONS = (
+    "gap",
+    "non-finite",
+    "warm-up",
+    "rejected: amplitude",
+    "late",
+    "timeout",
+)
 
 
 @dataclass(frozen=True)
@@ -30,7 +42,10 @@ class Decision:
         P(error | epoch); ``None`` when the epoch could not be decoded.
     reason : str or None
         Why ``p_error`` is missing: ``"rejected: amplitude"``, ``"gap"`` (samples missing in
-        the window), ``"late"`` (the window is older than the buffer) or ``"timeout"``.
+        the window), ``"non-finite"`` (a NaN/inf sample in the window), ``"warm-up"`` (the
+        window starts less than :data:`~decoder.preprocessing.WARMUP_SECONDS` after the
+        filter started or restarted), ``"late"`` (the window is older than the buffer) or
+        ``"timeout"``.
     marker_time : float
         Marker timestamp (stream clock).
     window_end : float
@@ -50,7 +65,11 @@ class OnlineDecoder:
     Parameters
     ----------
     model : ErrPModel
-        Calibrated model; chunks must hold its ``ch_names`` in order, in microvolts.
+        Calibrated model; chunks hold its ``ch_names`` in order.
+    units : sequence of str or None
+        Unit of each row of the chunks as the stream states it (``"microvolts"``, ``"mV"``,
+        ``"V"``, MNE-LSL's ``"-6"``...; :mod:`decoder.units`); ``None`` means microvolts.
+        Samples are scaled to the model's unit before anything else.
     buffer_seconds : float
         Filtered history kept for markers that arrive after their samples.
     gap_factor : float
@@ -59,9 +78,24 @@ class OnlineDecoder:
     """
 
     def __init__(
-        self, model: ErrPModel, buffer_seconds: float = 30.0, gap_factor: float = 2.5
+        self,
+        model: ErrPModel,
+        buffer_seconds: float = 30.0,
+        gap_factor: float = 2.5,
+        units: list[str] | None = None,
     ) -> None:
         self.model = model
+        n_ch = len(model.ch_names)
+        if units is None:
+            self.scale = np.ones(n_ch)
+            self.missing_units: list[int] = []
+        else:
+            if len(units) != n_ch:
+                raise DecoderInputError(
+                    f"{len(units)} units for the model's {n_ch} channels: give one per row"
+                )
+            factors, self.missing_units = scales_to_uv(list(units))
+            self.scale = factors / scale_to_uv(model.units)
         self.filter = model.make_filter()
         self.epocher = model.make_epocher()
         self.sfreq = float(model.sfreq)
@@ -71,7 +105,11 @@ class OnlineDecoder:
         # A ring buffer: sample k (counted from the first pushed) lives at k % capacity, so a
         # push never moves the history (copying 30 s of 64 channels costs milliseconds).
         self._data = np.zeros((self.n_channels, self.capacity))
+        self._raw = np.zeros((self.n_channels, self.capacity))  # scaled, unfiltered (health)
+        self._age = np.full(self.capacity, -1, dtype=np.int64)
         self._ts = np.zeros(self.capacity)
+        self.counts = dict.fromkeys(DECISION_REASONS, 0)
+        self.counts["decoded"] = 0
         self._total = 0  # samples pushed since the start
         self._last_ts = -np.inf
         self._gap = gap_factor / self.sfreq
@@ -88,11 +126,13 @@ class OnlineDecoder:
         Parameters
         ----------
         data : ndarray, shape (n_channels, n_samples)
-            Raw samples in microvolts, channels in the model's order.
+            Raw samples in the stream's units (``units``), channels in the model's order.
+            A non-finite sample (NaN, inf, beyond float32) is a gap: the filter restarts
+            after it and windows touching it are ``"non-finite"``.
         timestamps : ndarray, shape (n_samples,)
             Their timestamps (seconds, increasing).
         """
-        data = np.asarray(data, dtype=np.float64)
+        data = np.array(data, dtype=np.float64)
         ts = np.asarray(timestamps, dtype=np.float64).ravel()
         if data.ndim != 2 or data.shape[0] != self.n_channels:
             raise DecoderInputError(
@@ -105,26 +145,32 @@ class OnlineDecoder:
             )
         if ts.size == 0:
             return
+        if not np.all(np.isfinite(ts)):
+            raise DecoderInputError("timestamps must be finite numbers")
         if ts[0] < self._last_ts or np.any(np.diff(ts) < 0):
             raise DecoderInputError("timestamps go backwards: push chunks in time order")
-        y = self.filter.process(data)
+        with np.errstate(over="ignore", invalid="ignore"):
+            data *= self.scale[:, None]
+        y, age = self.filter.process_with_age(data)
         n, cap = ts.size, self.capacity
         if n > cap:  # the chunk alone overfills the buffer: keep its tail
             self._total += n - cap
-            y, ts, n = y[:, -cap:], ts[-cap:], cap
+            y, age, data, ts, n = y[:, -cap:], age[-cap:], data[:, -cap:], ts[-cap:], cap
         i = self._total % cap
         first = min(n, cap - i)
-        self._data[:, i : i + first] = y[:, :first]
-        self._ts[i : i + first] = ts[:first]
-        if first < n:
-            self._data[:, : n - first] = y[:, first:]
-            self._ts[: n - first] = ts[first:]
+        for buf, new in ((self._data, y), (self._raw, data), (self._age, age), (self._ts, ts)):
+            buf[..., i : i + first] = new[..., :first]
+            if first < n:
+                buf[..., : n - first] = new[..., first:]
         self._total += n
         self._last_ts = float(ts[-1])
 
-    def _span(self, start: int, stop: int, data: bool = True) -> np.ndarray:
-        """Samples ``start:stop`` (absolute indices within the buffer), in time order."""
-        buf = self._data if data else self._ts
+    def _span(self, start: int, stop: int, data: bool | np.ndarray = True) -> np.ndarray:
+        """Samples ``start:stop`` (absolute indices within the buffer), in time order.
+
+        ``data``: ``True`` the filtered data, ``False`` the timestamps, or a buffer.
+        """
+        buf = data if isinstance(data, np.ndarray) else (self._data if data else self._ts)
         cap = self.capacity
         a, b = start % cap, (stop - 1) % cap + 1
         if stop - start <= cap - a:
@@ -145,8 +191,26 @@ class OnlineDecoder:
                 still.append((t, move_id))
             else:
                 out.append(d)
+                self.counts[d.reason or "decoded"] += 1
         self._pending = still
         return out
+
+    def health(self, seconds: float = 10.0, line_freq: float | None = None) -> ChannelQuality:
+        """Quality of each channel over the last ``seconds`` of unfiltered samples (µV).
+
+        The same rule as calibration (:func:`decoder.quality.assess_channels`): a channel
+        that went flat, railed or noisy is flagged.
+        """
+        n = min(self._total, self.capacity, max(2, int(seconds * self.sfreq)))
+        raw = self._span(self._total - n, self._total, self._raw) if n else np.zeros((0, 0))
+        return assess_channels(
+            raw.reshape(self.n_channels, -1), self.sfreq, list(self.model.ch_names), line_freq
+        )
+
+    def units_warning(self, seconds: float = 10.0) -> str | None:
+        """One line when the stream's amplitudes are not plausible EEG in microvolts."""
+        q = self.health(seconds)
+        return implausible_amplitude(q.rms_uv, q.ch_names)
 
     def expire(self, now: float, timeout: float) -> list[Decision]:
         """Give up on markers whose window ended more than ``timeout`` seconds before ``now``."""
@@ -181,8 +245,9 @@ class OnlineDecoder:
         ts = ts_all[start - oldest : stop - oldest]
         if ts.size > 1 and np.max(np.diff(ts)) > self._gap:
             return Decision(move_id, None, "gap", t, window_end)
-        epoch, rejected = self.epocher.cut(self._span(start, stop))
-        if rejected:
-            return Decision(move_id, None, "rejected: amplitude", t, window_end)
+        age = int(self._span(start, start + 1, self._age)[0])
+        epoch, reason = self.epocher.cut(self._span(start, stop), age)
+        if reason is not None:
+            return Decision(move_id, None, reason, t, window_end)
         p = float(self.model.p_error(epoch[None])[0])
         return Decision(move_id, p, None, t, window_end)

@@ -1,10 +1,17 @@
 """Causal preprocessing shared by calibration, replay and the online loop.
 
-A band-pass (and optional notch) designed by MNE as IIR second-order sections, applied with
-``scipy.signal.sosfilt`` carrying the filter state from one chunk to the next, then a common
-average reference over the EEG channels. Because every step is causal and the state is carried,
-filtering a recording in one call or sample by sample gives the same numbers, so a classifier
-is never trained on data filtered differently from what it sees live.
+A band-pass (and optional mains notch) designed by MNE as IIR second-order sections, an
+anti-alias low-pass for the decimation that follows, applied with ``scipy.signal.sosfilt``
+carrying the filter state from one chunk to the next, then a common average reference over the
+EEG channels. Because every step is causal and the state is carried, filtering a recording in
+one call or sample by sample gives the same numbers, so a classifier is never trained on data
+filtered differently from what it sees live.
+
+A sample that is not finite on any channel (NaN, infinity, or beyond float32's range, which a
+float32 stream would turn into infinity) is a gap: its output is NaN on every channel and the
+filter restarts cleanly at the next finite sample. :meth:`CausalFilter.process_with_age` also
+says how many samples each output lies after the last (re)start, so callers withhold epochs
+while the high-pass is still ringing (:data:`WARMUP_SECONDS`).
 """
 
 from __future__ import annotations
@@ -16,6 +23,17 @@ import numpy as np
 from scipy import signal
 
 from decoder.errors import DecoderInputError
+
+#: Largest magnitude a float32 holds; a larger sample is treated as non-finite.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+#: Seconds after the filter (re)starts during which epochs are withheld as ``"warm-up"``: the
+#: 0.1 Hz high-pass, started at the steady state of the first sample, still rings with the
+#: signal's slow waves (measured in docs/notes/issue-10.md).
+WARMUP_SECONDS = 5.0
+
+#: Order of the anti-alias Butterworth low-pass at a third of the decimated rate.
+ANTIALIAS_ORDER = 8
 
 
 @dataclass(frozen=True)
@@ -32,6 +50,9 @@ class FilterSettings:
         Butterworth order of each edge.
     car : bool
         Re-reference EEG channels to their common average.
+    antialias : float or None
+        Cut-off (Hz) of the causal anti-alias low-pass applied before decimating (a third of
+        the decimated rate, set by calibration from the epoch settings), or ``None``.
     """
 
     l_freq: float | None = 0.1
@@ -39,6 +60,20 @@ class FilterSettings:
     notch: float | None = None
     order: int = 4
     car: bool = True
+    antialias: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("l_freq", "h_freq", "notch", "antialias"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                flag = {"l_freq": "--l-freq", "h_freq": "--h-freq", "notch": "--notch"}.get(
+                    name, name
+                )
+                raise DecoderInputError(
+                    f"{flag} {value} is not a positive frequency in Hz: give one, or 'none'"
+                )
+        if not (isinstance(self.order, int) and 1 <= self.order <= 10):
+            raise DecoderInputError(f"filter order {self.order} must be an integer 1-10")
 
     def to_dict(self) -> dict:
         """JSON-compatible form."""
@@ -48,6 +83,11 @@ class FilterSettings:
     def from_dict(cls, d: dict) -> FilterSettings:
         """Inverse of :meth:`to_dict`."""
         return cls(**d)
+
+
+def warmup_seconds(settings: FilterSettings) -> float:
+    """Warm-up of a chain: :data:`WARMUP_SECONDS` with a high-pass, else none."""
+    return WARMUP_SECONDS if settings.l_freq is not None else 0.0
 
 
 def design_sos(settings: FilterSettings, sfreq: float) -> np.ndarray:
@@ -74,6 +114,12 @@ def design_sos(settings: FilterSettings, sfreq: float) -> np.ndarray:
             verbose=False,
         )  # fmt: skip
         sections.append(design["sos"])
+    if settings.antialias is not None:
+        if settings.antialias >= nyq:
+            raise DecoderInputError(
+                f"anti-alias cut-off {settings.antialias} Hz must be below Nyquist ({nyq} Hz)"
+            )
+        sections.append(signal.butter(ANTIALIAS_ORDER, settings.antialias, fs=sfreq, output="sos"))
     if settings.notch is not None:
         if settings.notch + 1.0 >= nyq:
             raise DecoderInputError(f"notch {settings.notch} Hz is above Nyquist ({nyq} Hz)")
@@ -90,7 +136,7 @@ def design_sos(settings: FilterSettings, sfreq: float) -> np.ndarray:
 
 
 class CausalFilter:
-    """Chunk-wise causal band-pass + notch + common average reference.
+    """Chunk-wise causal band-pass + notch + anti-alias + common average reference.
 
     Parameters
     ----------
@@ -99,13 +145,14 @@ class CausalFilter:
     sfreq : float
         Sampling rate in Hz.
     eeg_mask : array of bool, shape (n_channels,)
-        Channels that are EEG: only they are re-referenced (and enter the average).
+        Channels that enter the average reference (EEG, not bad): only they are re-referenced.
 
     Notes
     -----
     The state starts at the steady state for the first sample of the first chunk (``sosfilt_zi``
     scaled by that sample). That needs nothing from the future and avoids a multi-second
-    transient from amplifier DC offsets, which can be thousands of microvolts.
+    transient from amplifier DC offsets, which can be thousands of microvolts. After a
+    non-finite sample it starts again the same way.
     """
 
     def __init__(self, settings: FilterSettings, sfreq: float, eeg_mask: np.ndarray) -> None:
@@ -113,8 +160,15 @@ class CausalFilter:
         self.sfreq = float(sfreq)
         self.eeg_mask = np.asarray(eeg_mask, dtype=bool)
         self.sos = design_sos(settings, self.sfreq)
+        self._zi_unit = signal.sosfilt_zi(self.sos) if len(self.sos) else None
         self._zi: np.ndarray | None = None
-        self._car = settings.car and int(self.eeg_mask.sum()) > 1
+        self._car_idx = np.flatnonzero(self.eeg_mask)
+        self._car_all = bool(self.eeg_mask.all())
+        self._car = settings.car and self._car_idx.size > 1
+        self._age = 0  # samples since the last (re)start
+        self._after_bad = False  # the last sample seen was not finite
+        self.restarts = 0  # filter restarts after non-finite samples
+        self.non_finite = 0  # samples that were not finite
 
     @property
     def n_channels(self) -> int:
@@ -124,6 +178,13 @@ class CausalFilter:
     def reset(self) -> None:
         """Forget the filter state (the next chunk starts a new recording)."""
         self._zi = None
+        self._age = 0
+        self._after_bad = False
+
+    def _restart(self) -> None:
+        self._zi = None
+        self._age = 0
+        self.restarts += 1
 
     def process(self, chunk: np.ndarray) -> np.ndarray:
         """Filter one chunk and return it re-referenced.
@@ -131,46 +192,106 @@ class CausalFilter:
         Parameters
         ----------
         chunk : ndarray, shape (n_channels, n_samples)
-            Consecutive samples, any unit (the decoder uses microvolts).
+            Consecutive samples in microvolts.
 
         Returns
         -------
         out : ndarray, shape (n_channels, n_samples), float64
+            NaN on every channel at non-finite samples.
+        """
+        return self.process_with_age(chunk)[0]
+
+    def process_with_age(self, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Like :meth:`process`, also returning each sample's age.
+
+        Returns
+        -------
+        out : ndarray, shape (n_channels, n_samples)
+        age : ndarray of int, shape (n_samples,)
+            Samples since the filter last (re)started at that sample (0 at the restart), ``-1``
+            at non-finite samples.
         """
         x = np.asarray(chunk, dtype=np.float64)
         if x.ndim != 2 or x.shape[0] != self.n_channels:
             raise DecoderInputError(
                 f"expected a chunk of shape ({self.n_channels}, n_samples), got {x.shape}"
             )
-        if x.shape[1] == 0:
-            return x.copy()
-        if len(self.sos):
+        n = x.shape[1]
+        age = np.full(n, -1, dtype=np.int64)
+        if n == 0:
+            return x.copy(), age
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(x) <= FLOAT32_MAX).all(axis=0)  # NaN compares False
+        if not bad.any():
+            if self._after_bad:
+                self._restart()
+                self._after_bad = False
+            return self._run(x, age, 0, n), age
+        self.non_finite += int(bad.sum())
+        y = np.full_like(x, np.nan)
+        d = np.diff(np.r_[0, (~bad).astype(np.int8), 0])
+        for start, stop in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+            if start > 0 or self._after_bad:  # this finite run follows a non-finite sample
+                self._restart()
+            y[:, start:stop] = self._run(x[:, start:stop], age, start, stop)
+        self._after_bad = bool(bad[-1])
+        return y, age
+
+    def _run(self, x: np.ndarray, age: np.ndarray, start: int, stop: int) -> np.ndarray:
+        age[start:stop] = self._age + np.arange(stop - start)
+        self._age += stop - start
+        if self._zi_unit is not None:
             if self._zi is None:
-                zi0 = signal.sosfilt_zi(self.sos)  # (n_sections, 2)
-                self._zi = zi0[:, None, :] * x[None, :, 0, None]
+                self._zi = self._zi_unit[:, None, :] * x[None, :, 0, None]
             y, self._zi = signal.sosfilt(self.sos, x, axis=1, zi=self._zi)
         else:
             y = x.copy()
         if self._car:
-            # Linear and per-sample, so it commutes with the filter and with chunking.
-            y[self.eeg_mask] -= y[self.eeg_mask].mean(axis=0, keepdims=True)
+            # Linear and per-sample, so it commutes with the filter and with chunking. Index
+            # arrays, not boolean masks, and no copy when every channel takes part.
+            if self._car_all:
+                y -= y.mean(axis=0, keepdims=True)
+            else:
+                sub = y[self._car_idx]
+                y[self._car_idx] = sub - sub.mean(axis=0, keepdims=True)
         return y
 
 
 def eeg_mask_of(info: mne.Info) -> np.ndarray:
-    """Boolean mask of the EEG channels of ``info``."""
+    """Boolean mask of the good EEG channels of ``info`` (``info["bads"]`` excluded)."""
     mask = np.zeros(len(info["ch_names"]), dtype=bool)
-    mask[mne.pick_types(info, meg=False, eeg=True, exclude=[])] = True
+    mask[mne.pick_types(info, meg=False, eeg=True, exclude="bads")] = True
     return mask
 
 
-def filter_raw(raw: mne.io.BaseRaw, settings: FilterSettings) -> np.ndarray:
+def filter_raw(
+    raw: mne.io.BaseRaw, settings: FilterSettings, picks: list[str] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Run the causal chain over a whole recording (one chunk: chunking does not matter).
+
+    Parameters
+    ----------
+    raw : Raw
+        In volts (MNE's convention).
+    settings : FilterSettings
+    picks : list of str or None
+        Channels to filter (all of them re-referenced to their average), in this order;
+        ``None``: every channel, the good EEG ones re-referenced.
 
     Returns
     -------
     data : ndarray, shape (n_channels, n_times)
         Filtered, re-referenced data in microvolts.
+    age : ndarray of int, shape (n_times,)
+        Samples since the filter (re)started (-1 at non-finite samples).
     """
-    filt = CausalFilter(settings, raw.info["sfreq"], eeg_mask_of(raw.info))
-    return filt.process(raw.get_data() * 1e6)
+    if picks is None:
+        mask = eeg_mask_of(raw.info)
+        x = raw.get_data()
+    else:
+        mask = np.ones(len(picks), dtype=bool)
+        x = raw.get_data(picks=list(picks))
+    filt = CausalFilter(settings, raw.info["sfreq"], mask)
+    with np.errstate(over="ignore", invalid="ignore"):
+        x *= 1e6
+    return filt.process_with_age(x)

@@ -15,7 +15,9 @@ from pathlib import Path
 import mne
 import numpy as np
 
+from decoder.channels import infer_types
 from decoder.errors import DecoderInputError
+from decoder.units import scale_to_uv
 
 logger = logging.getLogger(__name__)
 
@@ -26,34 +28,21 @@ MNE_EXTENSIONS = (".fif", ".fif.gz", ".edf", ".bdf", ".gdf", ".vhdr", ".set")
 #: CSV and XDF timestamps carry jitter (eeg-notebooks rounds them to the millisecond).
 NOMINAL_RATES = (100.0, 128.0, 200.0, 250.0, 256.0, 500.0, 512.0, 1000.0, 1024.0, 2048.0)
 
-#: XDF/LSL channel unit strings and their factor to volts.
-_UNIT_TO_VOLTS = {
-    "microvolts": 1e-6,
-    "microvolt": 1e-6,
-    "uv": 1e-6,
-    "µv": 1e-6,
-    "μv": 1e-6,
-    "millivolts": 1e-3,
-    "mv": 1e-3,
-    "volts": 1.0,
-    "volt": 1.0,
-    "v": 1.0,
-}
+#: Annotation description of a timestamp gap (the first sample after it): an epoch whose
+#: window spans one is rejected as ``gap``, as the online decoder rejects it.
+GAP_ANNOTATION = "BAD_gap"
 
-#: XDF channel type strings mapped to MNE channel types (anything else becomes ``misc``).
-_XDF_TYPES = {
-    "eeg": "eeg",
-    "eog": "eog",
-    "ecg": "ecg",
-    "emg": "emg",
-    "stim": "stim",
-    "trigger": "stim",
-    "misc": "misc",
-    "aux": "misc",
-}
+#: A step between timestamps above this many sample periods is a gap (as online).
+GAP_FACTOR = 2.5
 
 
-def read_recording(path: str | Path, *, eeg_stream: str | None = None) -> mne.io.BaseRaw:
+def read_recording(
+    path: str | Path,
+    *,
+    eeg_stream: str | None = None,
+    marker_stream: str | None = None,
+    allow_truncated: bool = False,
+) -> mne.io.BaseRaw:
     """Read one recording into a preloaded ``Raw`` with markers as annotations.
 
     Parameters
@@ -63,11 +52,19 @@ def read_recording(path: str | Path, *, eeg_stream: str | None = None) -> mne.io
         ``.gdf``, ``.vhdr`` or ``.set`` file.
     eeg_stream : str or None
         XDF only: name of the EEG stream when the file holds several.
+    marker_stream : str or None
+        XDF only: name of the marker stream. By default the streams of LSL type ``Markers``
+        (any case), or every string stream when there is none of that type.
+    allow_truncated : bool
+        XDF only: read what a truncated file holds (with a warning) instead of refusing it.
 
     Returns
     -------
     raw : mne.io.BaseRaw
-        Data in volts. Annotations carry the markers with their text as description.
+        Data in volts (whatever unit the file states). Channel types from the file and the
+        channel names (:func:`decoder.channels.infer_types`). Annotations carry the markers
+        with their text as description, and ``BAD_gap`` at the first sample after each
+        timestamp gap (XDF). Non-finite samples are kept as they are; the chain marks them.
 
     Raises
     ------
@@ -79,9 +76,11 @@ def read_recording(path: str | Path, *, eeg_stream: str | None = None) -> mne.io
         raise DecoderInputError(f"recording not found: {path}")
     name = path.name.lower()
     if name.endswith(".xdf") or name.endswith(".xdfz"):
-        return _read_xdf(path, eeg_stream)
-    if eeg_stream is not None:
-        raise DecoderInputError(f"--eeg-stream only applies to XDF files, not {path.name}")
+        return _read_xdf(path, eeg_stream, marker_stream, allow_truncated)
+    if eeg_stream is not None or marker_stream is not None:
+        raise DecoderInputError(
+            f"--eeg-stream and --marker-stream only apply to XDF files, not {path.name}"
+        )
     if name.endswith(".csv"):
         return _read_muse_csv(path)
     if name.endswith(MNE_EXTENSIONS):
@@ -132,8 +131,8 @@ def _read_muse_csv(path: Path) -> mne.io.RawArray:
     if data.shape[0] < 2:
         raise DecoderInputError(f"{path.name} holds fewer than two samples")
     timestamps = data[:, 0]
-    if not np.all(np.isfinite(data)):
-        raise DecoderInputError(f"{path.name} contains empty or non-numeric values")
+    if not np.all(np.isfinite(timestamps)):
+        raise DecoderInputError(f"{path.name} has empty or non-numeric timestamps")
     span = timestamps[-1] - timestamps[0]
     if span <= 0 or np.any(np.diff(timestamps) < 0):
         raise DecoderInputError(f"{path.name}: timestamps are not increasing")
@@ -141,8 +140,9 @@ def _read_muse_csv(path: Path) -> mne.io.RawArray:
 
     chan_idx = [i for i in range(1, len(columns)) if i not in marker_cols]
     ch_names = [columns[i] for i in chan_idx]
-    # The Muse "Right AUX" input is an auxiliary electrode socket, not scalp EEG.
-    ch_types = ["misc" if "aux" in n.lower() else "eeg" for n in ch_names]
+    # The Muse "Right AUX" input is an auxiliary electrode socket, not scalp EEG: the name
+    # rules type it misc.
+    ch_types = infer_types(ch_names, [None] * len(ch_names))
     info = mne.create_info(ch_names, sfreq, ch_types)
     raw = mne.io.RawArray(data[:, chan_idx].T * 1e-6, info, verbose=False)
 
@@ -186,6 +186,12 @@ def _read_mne(path: Path) -> mne.io.BaseRaw:
         raw = mne.io.read_raw(path, preload=True, verbose="error")
     except Exception as exc:  # MNE raises many types for a bad file; the user needs one line
         raise DecoderInputError(f"cannot read {path.name}: {_first_line(exc)}") from exc
+    # EDF/BDF/GDF without type information bring EOG, ECG, trigger channels in as EEG.
+    stated = raw.get_channel_types()
+    types = infer_types(raw.ch_names, stated)
+    changed = {n: t for n, t, s in zip(raw.ch_names, types, stated, strict=True) if t != s}
+    if changed:
+        raw.set_channel_types(changed, on_unit_change="ignore", verbose="error")
     if len(raw.annotations) == 0:
         stim = mne.pick_types(raw.info, meg=False, stim=True)
         if len(stim):
@@ -226,21 +232,68 @@ def _is_marker_stream(stream: dict) -> bool:
     return fmt == "string" or "marker" in kind
 
 
-def _read_xdf(path: Path, eeg_stream: str | None) -> mne.io.RawArray:
+class _LogCollector(logging.Handler):
+    """Keeps pyxdf's log records instead of printing them (its tracebacks are not for users)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+def _load_xdf_quietly(path: Path) -> tuple[list, list[logging.LogRecord]]:
     import pyxdf
 
-    if path.name.lower().endswith(".xdf"):
-        with path.open("rb") as f:
-            magic = f.read(4)
-        # Checked here because pyxdf leaves the file open when it rejects one.
-        if magic != b"XDF:":
-            raise DecoderInputError(f"cannot read {path.name} as XDF: it lacks the XDF: header")
+    pyxdf_logger = logging.getLogger("pyxdf")
+    collector = _LogCollector()
+    old_propagate, old_level = pyxdf_logger.propagate, pyxdf_logger.level
+    pyxdf_logger.addHandler(collector)
+    pyxdf_logger.propagate = False
+    pyxdf_logger.setLevel(logging.DEBUG)
     try:
         streams, _header = pyxdf.load_xdf(
             str(path), synchronize_clocks=True, dejitter_timestamps=True
         )
     except Exception as exc:  # pyxdf raises many types for a corrupt file
         raise DecoderInputError(f"cannot read {path.name} as XDF: {_first_line(exc)}") from exc
+    finally:
+        pyxdf_logger.removeHandler(collector)
+        pyxdf_logger.propagate, pyxdf_logger.level = old_propagate, old_level
+    return streams, collector.records
+
+
+def _marker_streams(streams: list, eeg: dict, path: Path, marker_stream: str | None) -> list:
+    candidates = [
+        s for s in streams if s is not eeg and _is_marker_stream(s) and len(s["time_stamps"])
+    ]
+    if marker_stream is not None:
+        chosen = [s for s in candidates if _info_field(s["info"], "name") == marker_stream]
+        if not chosen:
+            names = [_info_field(s["info"], "name") for s in candidates]
+            raise DecoderInputError(
+                f"{path.name} has no marker stream named {marker_stream!r} (marker streams "
+                f"with samples: {', '.join(names) or 'none'})"
+            )
+        return chosen
+    # Streams typed Markers are the experiment's events; other string streams (a device's
+    # ping echoes, a response log) are only used when no stream says it holds markers.
+    typed = [s for s in candidates if _info_field(s["info"], "type").lower() == "markers"]
+    return typed or candidates
+
+
+def _read_xdf(
+    path: Path, eeg_stream: str | None, marker_stream: str | None, allow_truncated: bool
+) -> mne.io.RawArray:
+    if path.name.lower().endswith(".xdf"):
+        with path.open("rb") as f:
+            magic = f.read(4)
+        # Checked here because pyxdf leaves the file open when it rejects one.
+        if magic != b"XDF:":
+            raise DecoderInputError(f"cannot read {path.name} as XDF: it lacks the XDF: header")
+    streams, records = _load_xdf_quietly(path)
+    damaged = [r for r in records if r.levelno >= logging.ERROR]
 
     numeric = [
         s
@@ -256,6 +309,7 @@ def _read_xdf(path: Path, eeg_stream: str | None) -> mne.io.RawArray:
                 f"(streams: {', '.join(names) or 'none'})"
             )
     else:
+        # LSL types are not case-normalised: MNE-LSL's player announces "eeg".
         chosen = [s for s in numeric if _info_field(s["info"], "type").lower() == "eeg"]
         if len(chosen) > 1:
             raise DecoderInputError(
@@ -273,29 +327,46 @@ def _read_xdf(path: Path, eeg_stream: str | None) -> mne.io.RawArray:
     stream_name = _info_field(eeg["info"], "name")
     if ts.size < 2:
         raise DecoderInputError(f"{path.name}: EEG stream {stream_name!r} holds no samples")
+    if damaged:
+        first = damaged[0].getMessage().strip().splitlines()[0]
+        what = (
+            f"{path.name} is truncated or damaged ({first}); {ts.size} samples "
+            f"({ts[-1] - ts[0]:.1f} s) of {stream_name!r} were readable"
+        )
+        if not allow_truncated:
+            raise DecoderInputError(f"{what}: pass --allow-truncated to use them")
+        logger.warning("%s; using them (--allow-truncated)", what)
     sfreq = float(_info_field(eeg["info"], "nominal_srate"))
     n_ch = series.shape[1]
 
-    ch_names, ch_types, scale = [], [], np.ones(n_ch)
+    ch_names, stated, units = [], [], []
     channels = _xdf_channels(eeg)
     for i in range(n_ch):
         ch = channels[i] if i < len(channels) else {}
         label = _info_field(ch, "label") if ch else ""
         ch_names.append(label or f"ch{i + 1}")
-        ch_types.append(_XDF_TYPES.get(_info_field(ch, "type", "eeg").lower(), "misc"))
-        # LSL EEG is microvolts by convention; a stated unit overrides that.
-        unit = _info_field(ch, "unit", "microvolts").lower() if ch else "microvolts"
-        scale[i] = _UNIT_TO_VOLTS.get(unit, 1e-6)
+        stated.append(_info_field(ch, "type") if ch else "")
+        units.append(_info_field(ch, "unit") if ch else "")
+    # A stream without per-channel types states one for all of them (its LSL type).
+    stream_type = _info_field(eeg["info"], "type")
+    stated = [t or stream_type for t in stated]
+    ch_types = infer_types(ch_names, stated)
+    # Units apply to voltage channels; a trigger or counter channel keeps its numbers.
+    scale = np.array(
+        [
+            scale_to_uv(u) * 1e-6 if t in ("eeg", "eog", "ecg", "emg") else 1.0
+            for u, t in zip(units, ch_types, strict=True)
+        ]
+    )
     if len(set(ch_names)) != len(ch_names):
         ch_names = [f"{n}-{i}" if ch_names.count(n) > 1 else n for i, n in enumerate(ch_names)]
     info = mne.create_info(ch_names, sfreq, ch_types)
-    raw = mne.io.RawArray((series * scale).T, info, verbose=False)
+    with np.errstate(over="ignore", invalid="ignore"):
+        raw = mne.io.RawArray((series * scale).T, info, verbose=False)
 
     onsets, descs, dropped = [], [], 0
     sample_index = np.arange(ts.size, dtype=np.float64)
-    for s in streams:
-        if s is eeg or not _is_marker_stream(s) or len(s["time_stamps"]) == 0:
-            continue
+    for s in _marker_streams(streams, eeg, path, marker_stream):
         mts = np.asarray(s["time_stamps"], dtype=np.float64)
         for t, value in zip(mts, s["time_series"], strict=True):
             if t < ts[0] or t > ts[-1]:
@@ -308,6 +379,9 @@ def _read_xdf(path: Path, eeg_stream: str | None) -> mne.io.RawArray:
             descs.append(v if isinstance(v, str) else _marker_text(float(v)))
     if dropped:
         logger.warning("%s: %d markers outside the EEG stream were dropped", path.name, dropped)
+    gaps = np.flatnonzero(np.diff(ts) > GAP_FACTOR / sfreq) + 1
+    onsets += list(gaps / sfreq)
+    descs += [GAP_ANNOTATION] * gaps.size
     if onsets:
         order = np.argsort(onsets, kind="stable")
         raw.set_annotations(

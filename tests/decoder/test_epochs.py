@@ -42,9 +42,9 @@ def test_spike_at_known_lag_lands_on_its_sample(tmin):
 
 def test_filtered_spike_keeps_causal_alignment():
     """Through the causal band-pass, nothing of the spike appears before its sample."""
-    raw = _raw(["Fz", "FCz", "Cz", "C1"], [3.0], ["error"])
-    raw._data[2, int(3.5 * SFREQ)] = 100e-6
-    raw.set_annotations(raw.annotations + mne.Annotations([8.0], [0], ["correct"]))
+    raw = _raw(["Fz", "FCz", "Cz", "C1"], [6.0], ["error"])  # after the 5 s warm-up
+    raw._data[2, int(6.5 * SFREQ)] = 100e-6
+    raw.set_annotations(raw.annotations + mne.Annotations([12.0], [0], ["correct"]))
     es = extract_epochs([raw], FilterSettings(), EpochSettings(reject_uv=None), "error", "correct")
     x = es.X[0, es.picks.index("Cz")]
     before = es.times < 0.5
@@ -66,10 +66,11 @@ def test_rejection_is_counted_per_class(rng):
     raw._data[0, int(3.4 * SFREQ)] += 500e-6  # artefact in the 2nd error epoch
     raw._data[1, int(4.1 * SFREQ)] += 500e-6  # and in the 2nd correct epoch
     es = extract_epochs([raw], NO_FILTER, EpochSettings(reject_uv=100.0), "error", "correct")
-    assert es.counts["error"] == {"markers": 3, "used": 2, "rejected": 1, "outside": 0}
+    zero = {"gap": 0, "non_finite": 0, "warm_up": 0}
+    assert es.counts["error"] == {"markers": 3, "used": 2, "rejected": 1, "outside": 0, **zero}
     # the last marker's window runs past the end of the recording
-    assert es.counts["correct"] == {"markers": 4, "used": 2, "rejected": 1, "outside": 1}
-    assert list(es.y) == [1, 1, 0, 0]
+    assert es.counts["correct"] == {"markers": 4, "used": 2, "rejected": 1, "outside": 1, **zero}
+    assert list(es.y) == [1, 0, 0, 1]  # time order
 
 
 def test_baseline_and_bad_settings():

@@ -10,6 +10,7 @@ from decoder.calibration import calibrate
 from decoder.dataset import extract_epochs, marker_samples
 from decoder.errors import DecoderInputError
 from decoder.online import Decision, OnlineDecoder
+from decoder.preprocessing import WARMUP_SECONDS
 
 
 @pytest.fixture(scope="module")
@@ -30,12 +31,10 @@ def _markers(raw):
 
 def test_online_matches_offline_chain(calibrated):
     model, raw = calibrated
-    es = extract_epochs([raw], model.filter, model.epochs, "error", "correct")
-    offline = {}
-    for label, cls in (("error", 1), ("correct", 0)):
-        samples = marker_samples(raw, label)
-        p = model.p_error(es.X[es.y == cls])
-        offline.update(dict(zip(samples.tolist(), p.tolist(), strict=True)))
+    es = extract_epochs([raw], model.filter, model.epochs, "error", "correct", model.ch_names)
+    # epochs come in time order; those in the first seconds are withheld (warm-up)
+    kept = [s for s, _ in _markers(raw) if s / raw.info["sfreq"] >= WARMUP_SECONDS]
+    offline = dict(zip(kept, model.p_error(es.X).tolist(), strict=True))
 
     t0 = 1000.25
     sfreq = raw.info["sfreq"]
@@ -56,8 +55,12 @@ def test_online_matches_offline_chain(calibrated):
             dec.add_marker(int(s), t0 + s / sfreq)
             next_marker += 1
         decisions += dec.poll()
-    assert len(decisions) == len(markers) == len(offline)
-    assert all(d.reason is None for d in decisions)
+    assert len(decisions) == len(markers)
+    assert {d.reason for d in decisions if d.p_error is None} == {"warm-up"}
+    decisions = [d for d in decisions if d.reason is None]
+    assert len(decisions) == len(offline) == es.counts["error"]["used"] + es.counts[
+        "correct"
+    ]["used"]
     got = {d.move_id: d.p_error for d in decisions}
     np.testing.assert_allclose([got[s] for s in offline], list(offline.values()), rtol=1e-9)
     d = decisions[0]
@@ -85,6 +88,7 @@ def test_gap_rejection_late_and_bad_chunks(calibrated):
     n_ch = len(model.ch_names)
     rng = np.random.default_rng(0)
     dec = OnlineDecoder(model, buffer_seconds=5.0)
+    dec.push(rng.normal(0, 5, (n_ch, 256 * 6)), -6 + np.arange(256 * 6) / 256.0)  # warm-up
     ts = np.arange(256) / 256.0
     dec.push(rng.normal(0, 5, (n_ch, 256)), ts)
     # 0.5 s of samples missing from the stream

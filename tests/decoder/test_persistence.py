@@ -6,6 +6,7 @@ import os
 import pickle
 import zipfile
 
+import mne
 import numpy as np
 import pytest
 import skops.io as sio
@@ -28,7 +29,7 @@ def test_round_trip_keeps_predictions_and_metadata(model_and_raw, tmp_path):
     path = save_model(model, tmp_path / "m.errp")
     back = load_model(path)
     assert back.metadata() == model.metadata()
-    X = np.random.default_rng(0).normal(0, 5, (7, len(model.epochs.picks), 52))
+    X = np.random.default_rng(0).normal(0, 5, (7, len(model.epochs.picks), 69))  # 85.3 Hz
     np.testing.assert_array_equal(back.p_error(X), model.p_error(X))
     assert set(back.versions) >= {"mne", "scikit-learn", "pyriemann", "numpy"}
     assert back.ch_names == raw.ch_names and back.sfreq == 256.0
@@ -94,15 +95,20 @@ def test_other_channels_or_rate_refused(model_and_raw):
     with pytest.raises(DecoderInputError, match="sampled at 128 Hz but the model expects 256"):
         evaluate(model, [raw.copy().resample(128.0, verbose=False)])
     renamed = raw.copy().rename_channels({"Fz": "AFz"})
-    with pytest.raises(DecoderInputError, match="missing Fz; unexpected AFz"):
+    with pytest.raises(DecoderInputError, match="lacks the model's EEG channels Fz"):
         evaluate(model, [renamed])
     last = raw.ch_names[-1]
     fewer = raw.copy().drop_channels([last])
-    with pytest.raises(DecoderInputError, match=f"missing {last}"):
+    with pytest.raises(DecoderInputError, match=f"lacks the model's EEG channels {last}"):
         model.check_raw(fewer)
+    # order and extra non-EEG channels do not matter: channels are picked by name
     reordered = raw.copy().reorder_channels([*raw.ch_names[1:], raw.ch_names[0]])
-    with pytest.raises(DecoderInputError, match="another order"):
-        model.check_raw(reordered)
+    model.check_raw(reordered)
+    eog = mne.io.RawArray(np.zeros((1, raw.n_times)), mne.create_info(["EOG1"], 256.0, "eog"), verbose=False)
+    model.check_raw(raw.copy().add_channels([eog], force_update_info=True))
+    typed = raw.copy().set_channel_types({"Fz": "misc"}, on_unit_change="ignore")
+    with pytest.raises(DecoderInputError, match="EEG in the model but misc"):
+        model.check_raw(typed)
     model.check_stream(raw.ch_names, 256.0)
     with pytest.raises(DecoderInputError, match="EEG stream is sampled at 512 Hz"):
         model.check_stream(raw.ch_names, 512.0)
