@@ -12,7 +12,8 @@ A channel is
 - ``"noisy"``: RMS above :data:`NOISY_UV`, a robust z-score of log-RMS above :data:`Z_LIMIT`,
   or a robust z-score of the line-noise ratio above :data:`Z_LIMIT` while mains makes up more
   than :data:`LINE_DOMINANT` of the channel's power (poor contact; mains alone on every
-  channel, as on a Muse, is the room, not the electrode);
+  channel, as on a Muse, is the room, not the electrode) — the z-scores only with at least
+  :data:`MIN_CHANNELS_FOR_Z` channels;
 - ``"ok"`` otherwise.
 
 The same rule serves calibration (bad channels are excluded and stored in the model), the
@@ -37,6 +38,11 @@ Z_LIMIT = 5.0
 
 #: Line-noise ratio above which a channel with an outlying line-noise z-score is noisy.
 LINE_DOMINANT = 0.8
+
+#: Fewest channels for the robust z-scores to flag anything: a median and MAD over a handful
+#: of electrodes (a 4-channel Muse) are not a reference, so there only the absolute rules
+#: (flat, railed, RMS above NOISY_UV) apply.
+MIN_CHANNELS_FOR_Z = 8
 
 #: Fraction of samples on the channel's own minimum or maximum that marks it railed.
 RAILED_FRACTION = 0.05
@@ -208,6 +214,7 @@ def assess_channels(
     z_rms = robust_z(log_rms, _LOG_RMS_SCALE_FLOOR)
     z_line = robust_z(ratio, _LINE_SCALE_FLOOR)
 
+    use_z = n_ch >= MIN_CHANNELS_FOR_Z
     flags = []
     for i in range(n_ch):
         xi = x[i]
@@ -219,8 +226,8 @@ def assess_channels(
             flags.append("railed")
         elif (
             rms[i] > NOISY_UV
-            or z_rms[i] > Z_LIMIT
-            or (z_line[i] > Z_LIMIT and ratio[i] > LINE_DOMINANT)
+            or (use_z and z_rms[i] > Z_LIMIT)
+            or (use_z and z_line[i] > Z_LIMIT and ratio[i] > LINE_DOMINANT)
         ):
             flags.append("noisy")
         else:

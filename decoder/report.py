@@ -83,7 +83,7 @@ def write_report(report: dict, path: str | Path, title: str = "ErrP calibration"
         yticklabels=["true correct", "true error"],
         title=(f"threshold {report['threshold']:.2f}: bal. acc. {report['balanced_accuracy']:.2f}"),
     )
-    status = "usable" if report["usable"] else "NOT USABLE (AUC interval includes 0.5)"
+    status = {"usable": "usable", "weak": "WEAK"}.get(report["status"], "NOT USABLE (chance level)")
     fig.suptitle(f"{title} — {report['classifier']}, {status}")
     path = Path(path)
     fig.savefig(path, dpi=90)

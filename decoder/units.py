@@ -64,14 +64,14 @@ def scale_to_uv(unit: str | None) -> float:
         For a unit that is not a voltage this module knows.
     """
     text = "" if unit is None else str(unit).strip()
+    if re.fullmatch(r"[+-]?\d{1,2}", text):
+        # MNE-LSL: the power of ten of the unit in volts (FIFF unit multiplier).
+        return 10.0 ** (int(text) + 6)
     key = re.sub(r"[\s_\-]", "", text).lower()
     if key == "":
         return 1.0
     if key in _TO_UV:
         return _TO_UV[key]
-    if re.fullmatch(r"[+-]?\d{1,2}", key):
-        # MNE-LSL: the power of ten of the unit in volts (FIFF unit multiplier).
-        return 10.0 ** (int(key) + 6)
     raise DecoderInputError(
         f"unknown channel unit {text!r}: expected microvolts, millivolts, volts (any common "
         "spelling) or an MNE-LSL power of ten such as -6"

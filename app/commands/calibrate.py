@@ -16,13 +16,36 @@ def _optional_float(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"expected a number or 'none', got {text!r}") from None
 
 
+def _notch(text: str) -> float | str | None:
+    return "auto" if text.lower() == "auto" else _optional_float(text)
+
+
+def add_reading_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the recording readers (shared by calibrate and evaluate)."""
+    parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
+    parser.add_argument(
+        "--marker-stream", help="XDF: name of the marker stream (default: streams typed Markers)"
+    )
+    parser.add_argument(
+        "--allow-truncated", action="store_true",
+        help="XDF: use what a truncated file holds instead of refusing it",
+    )  # fmt: skip
+
+
 def add_chain_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the causal chain and the epochs."""
     g = parser.add_argument_group("preprocessing and epochs")
     g.add_argument("--l-freq", type=_optional_float, default=0.1, help="high-pass Hz (0.1)")
     g.add_argument("--h-freq", type=_optional_float, default=25.0, help="low-pass Hz (25)")
-    g.add_argument("--notch", type=_optional_float, default=None, help="line frequency Hz")
-    g.add_argument("--no-car", action="store_true", help="skip the common average reference")
+    g.add_argument(
+        "--notch", type=_notch, default="auto",
+        help="mains notch Hz, 'auto' (50 or 60 Hz as the data show) or 'none' (auto)",
+    )  # fmt: skip
+    g.add_argument(
+        "--reference", choices=("car", "none", "auto"), default="car",
+        help="common average, the recording's own, or the better by cross-validation (car)",
+    )  # fmt: skip
+    g.add_argument("--no-car", action="store_true", help="same as --reference none")
     g.add_argument("--tmin", type=float, default=0.0, help="epoch start after marker, s (0)")
     g.add_argument("--tmax", type=float, default=0.8, help="epoch end after marker, s (0.8)")
     g.add_argument(
@@ -43,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--error-marker", required=True, help="marker of error moves, e.g. 2")
     parser.add_argument("--correct-marker", required=True, help="marker of correct moves")
     parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
-    parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
+    add_reading_arguments(parser)
     add_chain_arguments(parser)
     g = parser.add_argument_group("classifier")
     g.add_argument(
@@ -59,6 +82,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--target-specificity", type=float,
         help="threshold for this specificity (default: best balanced accuracy)",
     )  # fmt: skip
+    g.add_argument(
+        "--permutations", type=int, default=None, metavar="N",
+        help="label rotations of the significance test, each redoing the selection "
+        "(20; 0 skips the test)",
+    )  # fmt: skip
 
 
 def chain_settings(args: argparse.Namespace):
@@ -67,7 +95,8 @@ def chain_settings(args: argparse.Namespace):
     from decoder.preprocessing import FilterSettings
 
     picks = tuple(p.strip() for p in args.picks.split(",") if p.strip()) if args.picks else None
-    fs = FilterSettings(l_freq=args.l_freq, h_freq=args.h_freq, notch=args.notch,
+    notch = args.notch if isinstance(args.notch, float) else None
+    fs = FilterSettings(l_freq=args.l_freq, h_freq=args.h_freq, notch=notch,
                         car=not args.no_car)  # fmt: skip
     es = EpochSettings(
         tmin=args.tmin,
@@ -84,14 +113,19 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.errors import UserError
-    from decoder.calibration import AUTO_BANDS, calibrate_files
+    from decoder.calibration import AUTO_BANDS, N_PERMUTATIONS, calibrate_files
     from decoder.jsonio import write_json
     from decoder.persistence import save_model
     from decoder.report import write_report
 
     if args.target_specificity is not None and not 0 < args.target_specificity < 1:
         raise UserError("--target-specificity must be between 0 and 1, e.g. 0.9")
+    n_perm = N_PERMUTATIONS if args.permutations is None else args.permutations
+    if n_perm < 0:
+        raise UserError("--permutations must be 0 or more, e.g. 20")
+    # Settings are checked before any file is read, so a bad value costs nothing.
     fs, es = chain_settings(args)
+    reference = "none" if args.no_car else args.reference
     bands = None
     if args.choose_band:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
@@ -104,7 +138,12 @@ def run(args: argparse.Namespace) -> int:
         classifier=args.classifier,
         bands=bands,
         target_specificity=args.target_specificity,
+        reference=reference,
+        notch=args.notch,
+        n_permutations=n_perm,
         eeg_stream=args.eeg_stream,
+        marker_stream=args.marker_stream,
+        allow_truncated=args.allow_truncated,
     )
     out = Path(args.out)
     save_model(model, out)
@@ -115,18 +154,31 @@ def run(args: argparse.Namespace) -> int:
     write_json(summary, out.with_name(out.name + ".json"))
     n = report["epochs"]
     lo, hi = report["auc_ci95"]
+    lost = {
+        k: n["error"][k] + n["correct"][k]
+        for k in ("gap", "non_finite", "warm_up", "outside")
+        if n["error"][k] + n["correct"][k]
+    }
+    other = "".join(f", {v} {k.replace('_', '-')}" for k, v in lost.items())
     print(
         f"epochs used: {n['error']['used']} error, {n['correct']['used']} correct; rejected "
-        f"(amplitude): {n['error']['rejected']} error, {n['correct']['rejected']} correct"
+        f"(amplitude): {n['error']['rejected']} error, {n['correct']['rejected']} correct{other}"
     )
+    if report["bad_channels"] or report["ignored_channels"]:
+        print(
+            f"channels: {len(report['channels'])} EEG used; bad (excluded): "
+            f"{', '.join(report['bad_channels']) or 'none'}; not EEG (ignored): "
+            f"{', '.join(report['ignored_channels']) or 'none'}"
+        )
     print(
         f"{report['classifier']} {report['filter']['l_freq']}-{report['filter']['h_freq']} Hz, "
         f"{report['cv']} CV: AUC {report['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], "
         f"balanced accuracy {report['balanced_accuracy']:.3f}, sensitivity "
         f"{report['sensitivity']:.3f}, specificity {report['specificity']:.3f} "
-        f"at threshold {report['threshold']:.3f}"
+        f"at threshold {report['threshold']:.3f}; {report['reference']} reference"
     )
+    print(f"status: {report['status']} (permutation p = {report['p_value']:.3f})")
     print(f"wrote {out}, {out.name}.json, {png.name}")
-    if not report["usable"]:
+    if "warning" in report:
         print(f"warning: {report['warning']}")
     return 0

@@ -12,7 +12,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", metavar="MODEL", help="model file from errp-irl calibrate")
     parser.add_argument("files", nargs="+", metavar="FILE", help="recordings to evaluate")
     parser.add_argument("--out", required=True, metavar="JSON", help="results file to write")
-    parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
+    from app.commands.calibrate import add_reading_arguments
+
+    add_reading_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,7 +26,12 @@ def run(args: argparse.Namespace) -> int:
     from decoder.persistence import load_model
 
     model = load_model(args.model)
-    raws = read_all(args.files, args.eeg_stream)
+    raws = read_all(
+        args.files,
+        eeg_stream=args.eeg_stream,
+        marker_stream=args.marker_stream,
+        allow_truncated=args.allow_truncated,
+    )
     result = evaluate(model, raws, names=[Path(f).name for f in args.files])
     result["model"] = str(args.model)
     write_json(result, Path(args.out))
@@ -34,7 +41,10 @@ def run(args: argparse.Namespace) -> int:
         f"(rejected {result['rejected']['error']} + {result['rejected']['correct']}): AUC "
         f"{result['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], balanced accuracy "
         f"{result['balanced_accuracy']:.3f}, sensitivity {result['sensitivity']:.3f}, "
-        f"specificity {result['specificity']:.3f}"
+        f"specificity {result['specificity']:.3f}; status {result['status']} "
+        f"(permutation p = {result['p_value']:.3f})"
     )
     print(f"wrote {args.out}")
+    if "warning" in result:
+        print(f"warning: {result['warning']}")
     return 0

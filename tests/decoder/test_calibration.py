@@ -53,13 +53,18 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     model_path = d / "subject.errp"
     rc = main([
         "calibrate", str(d / "train_raw.fif"), "--error-marker", "error",
-        "--correct-marker", "correct", "--out", str(model_path),
+        "--correct-marker", "correct", "--out", str(model_path), "--classifier", "xdawn2_ts",
     ])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert "AUC" in out and "warning" not in out
+    assert "AUC" in out and "warning" not in out and "status: usable" in out
     summary = json.loads((d / "subject.errp.json").read_text())
-    assert summary["usable"] is True
+    assert summary["usable"] is True and summary["status"] == "usable"
+    assert summary["p_value"] == pytest.approx(1 / 21)  # no rotation beat the real labels
+    op = summary["operating_point"]
+    assert op["sensitivity_ci95"][0] < op["sensitivity"] < op["sensitivity_ci95"][1]
+    assert op["n_error"] == summary["epochs"]["error"]["used"]
+    assert summary["filter"]["notch"] == 50.0  # the synthetic subject's mains, from the data
     assert summary["epochs"]["error"]["used"] > 50
     assert {"auc", "auc_ci95", "balanced_accuracy", "sensitivity", "specificity"} <= set(summary)
     assert (d / "subject.errp.png").stat().st_size > 10_000
@@ -84,7 +89,8 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
         dec.push(data[:, a : a + 64], np.arange(a, min(a + 64, data.shape[1])) / sfreq)
         decisions += dec.poll()
     decided = [x for x in decisions if x.p_error is not None]
-    assert len(decided) == len(truth) - ev["rejected"]["error"] - ev["rejected"]["correct"]
+    assert len(decided) == ev["epochs"]["error"] + ev["epochs"]["correct"]
+    assert ev["status"] == "usable" and "warning" not in ev
     y = np.array([truth[x.move_id] for x in decided])
     p = np.array([x.p_error for x in decided])
     online_auc = auc_delong(y, p)[0]
@@ -99,8 +105,8 @@ def test_chance_data_is_flagged_unusable():
         for s in (1, 2)
     ]  # fmt: skip
     model, report = calibrate(raws, "error", "correct", classifier="xdawn2_ts")
-    assert report["usable"] is False
-    assert report["auc_ci95"][0] < 0.5 < report["auc_ci95"][1]
+    assert report["usable"] is False and report["status"] == "unusable"
+    assert report["p_value"] >= 0.05
     assert "not usable" in report["warning"]
     assert report["cv"] == "leave-one-recording-out"
     assert model.metrics["usable"] is False
@@ -126,6 +132,7 @@ def _subject1(shared_data):
     return files
 
 
+@pytest.mark.slow
 @pytest.mark.realdata
 def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_path, capsys):
     files = _subject1(shared_data)
@@ -139,8 +146,9 @@ def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_pat
     assert summary["cv"] == "leave-one-recording-out"
     assert summary["auc"] > 0.7 and summary["usable"]
     model = load_model(model_path)
-    assert model.ch_names == ["TP9", "AF7", "AF8", "TP10", "Right AUX"]
-    assert model.epochs.picks == ("TP9", "AF7", "AF8", "TP10")  # Right AUX is not EEG
+    assert model.ch_names == ["TP9", "AF7", "AF8", "TP10"]  # Right AUX is not EEG
+    assert model.ignored_channels == ["Right AUX"] and model.bad_channels == []
+    assert model.epochs.picks == ("TP9", "AF7", "AF8", "TP10")
     rc = main(["evaluate", str(model_path), str(files[5]), "--out", str(tmp_path / "e.json")])
     assert rc == 0
     ev = json.loads((tmp_path / "e.json").read_text())

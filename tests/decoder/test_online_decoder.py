@@ -58,9 +58,9 @@ def test_online_matches_offline_chain(calibrated):
     assert len(decisions) == len(markers)
     assert {d.reason for d in decisions if d.p_error is None} == {"warm-up"}
     decisions = [d for d in decisions if d.reason is None]
-    assert len(decisions) == len(offline) == es.counts["error"]["used"] + es.counts[
-        "correct"
-    ]["used"]
+    assert (
+        len(decisions) == len(offline) == es.counts["error"]["used"] + es.counts["correct"]["used"]
+    )
     got = {d.move_id: d.p_error for d in decisions}
     np.testing.assert_allclose([got[s] for s in offline], list(offline.values()), rtol=1e-9)
     d = decisions[0]

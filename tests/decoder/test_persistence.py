@@ -104,7 +104,9 @@ def test_other_channels_or_rate_refused(model_and_raw):
     # order and extra non-EEG channels do not matter: channels are picked by name
     reordered = raw.copy().reorder_channels([*raw.ch_names[1:], raw.ch_names[0]])
     model.check_raw(reordered)
-    eog = mne.io.RawArray(np.zeros((1, raw.n_times)), mne.create_info(["EOG1"], 256.0, "eog"), verbose=False)
+    eog = mne.io.RawArray(
+        np.zeros((1, raw.n_times)), mne.create_info(["EOG1"], 256.0, "eog"), verbose=False
+    )
     model.check_raw(raw.copy().add_channels([eog], force_update_info=True))
     typed = raw.copy().set_channel_types({"Fz": "misc"}, on_unit_change="ignore")
     with pytest.raises(DecoderInputError, match="EEG in the model but misc"):
