@@ -21,7 +21,7 @@ from decoder.errors import DecoderInputError
 from decoder.model import ErrPModel
 
 FORMAT = "errp-irl-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: chain channels = good EEG only, anti-alias, units, operating point
 
 #: Types a model's pipeline may contain beyond skops' defaults (numpy, builtins, and the
 #: scikit-learn types skops trusts by default).

@@ -253,8 +253,16 @@ def _load_xdf_quietly(path: Path) -> tuple[list, list[logging.LogRecord]]:
     pyxdf_logger.propagate = False
     pyxdf_logger.setLevel(logging.DEBUG)
     try:
+        # Dejittering fits a line per segment; segments break wherever a step exceeds
+        # GAP_FACTOR sample periods, the online decoder's gap rule, so a gap survives
+        # dejittering (by default pyxdf breaks only above 1 s or 500 samples and smooths
+        # shorter gaps away).
         streams, _header = pyxdf.load_xdf(
-            str(path), synchronize_clocks=True, dejitter_timestamps=True
+            str(path),
+            synchronize_clocks=True,
+            dejitter_timestamps=True,
+            jitter_break_threshold_seconds=0.0,
+            jitter_break_threshold_samples=GAP_FACTOR,
         )
     except Exception as exc:  # pyxdf raises many types for a corrupt file
         raise DecoderInputError(f"cannot read {path.name} as XDF: {_first_line(exc)}") from exc

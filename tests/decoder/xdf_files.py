@@ -58,7 +58,8 @@ def write_xdf(
     extra = extra_string_streams or {}
     for k, name in enumerate(extra, start=3):
         writer.add_stream(k, info_xml(name, "Misc", 1, 0, "string"))
-    writer.write_numeric(1, data.T, ts, "double64")
+    for part in np.array_split(np.arange(n), max(1, n // 512)):  # chunks of ~2 s, as LSL
+        writer.write_numeric(1, data[:, part].T, ts[part], "double64")
     if markers:
         writer.write_strings(2, [[m] for _, m in markers], [t for t, _ in markers])
     for k, (_name, items) in enumerate(extra.items(), start=3):
