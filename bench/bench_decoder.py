@@ -5,6 +5,9 @@ Run by hand (not a test)::
     python bench/bench_decoder.py            # full: includes calibration on 1 h of 64-ch data
     python bench/bench_decoder.py --quick    # 10 min of data for calibration
     python bench/bench_decoder.py --realdata # cross-recording AUC on ../shared/data P300 sets
+    python bench/bench_decoder.py --null subject1 --rotations 110 --shuffles 50
+                                             # false-positive rate of "usable" under the null
+    python bench/bench_decoder.py --studies  # units, warm-up, aliasing, CAR (issue 10)
 
 Prints medians and 99th percentiles, and the ratio of our causal chain against MNE's offline
 ``Raw.filter`` on the same data in the same run.
@@ -139,13 +142,252 @@ def realdata() -> None:
         print("\n  ".join(line), flush=True)
 
 
-def main() -> None:
+def _selection(es, families, y):
+    """Best CV AUC over candidates for labels ``y``, with that candidate's DeLong interval."""
+    from decoder.calibration import cross_validated_p
+    from decoder.metrics import auc_delong
+
+    best = (-np.inf, np.nan, np.nan)
+    for family in families:
+        p = cross_validated_p(family, es, y)
+        ok = np.isfinite(p)
+        res = auc_delong(y[ok], p[ok])
+        if res[0] > best[0]:
+            best = res
+    return best
+
+
+def null_study(raws, label, n_rotations, n_shuffles, seed=0, families=None) -> dict:
+    """How often chance data are called usable, by the old and the new rule.
+
+    The epochs are cut once (labels do not change the chain). Null data sets: labels rotated
+    within recordings (``n_rotations``) and shuffled within recordings (``n_shuffles``).
+
+    - old rule (main before issue 10): the best candidate's DeLong interval excludes 0.5;
+    - new rule: permutation p < 0.05 with ``calibrate``'s own ``N_PERMUTATIONS`` rotations.
+      For each of the first ``n_rotations - N_PERMUTATIONS`` null sets, its inner null is
+      ``N_PERMUTATIONS`` other rotations drawn at random from the rest: every rotation is an
+      independent draw of the same kind ``calibrate`` makes, so this is the procedure itself,
+      run on null data, without nesting 20 more selections inside each.
+    """
+    from decoder.calibration import N_PERMUTATIONS
+    from decoder.classifiers import AUTO_CLASSIFIERS
+    from decoder.dataset import extract_epochs
+    from decoder.epochs import EpochSettings
+    from decoder.significance import null_p, rotate_labels
+
+    families = list(families or AUTO_CLASSIFIERS)
+    model, _ = calibrate(raws, "2", "1", n_permutations=0)
+    es = extract_epochs(raws, model.filter, EpochSettings(), "2", "1", model.ch_names)
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    rot = np.array([_selection(es, families, rotate_labels(es.y, es.groups, rng))
+                    for _ in range(n_rotations)])  # fmt: skip
+    shuf = []
+    for _ in range(n_shuffles):
+        y = es.y.copy()
+        for g in np.unique(es.groups):
+            idx = np.flatnonzero(es.groups == g)
+            y[idx] = rng.permutation(y[idx])
+        shuf.append(_selection(es, families, y))
+    shuf = np.array(shuf).reshape(-1, 3)
+    n_outer = n_rotations - N_PERMUTATIONS
+    new = []
+    for i in range(n_outer):
+        others = np.delete(np.arange(n_rotations), i)
+        inner = rng.choice(others, N_PERMUTATIONS, replace=False)
+        new.append(null_p(rot[i, 0], rot[inner, 0]) < 0.05)
+    out = {
+        "label": label,
+        "epochs": len(es.y),
+        "old_rule_shuffled": f"{int((shuf[:, 1] > 0.5).sum())}/{len(shuf)}",
+        "old_rule_rotated": f"{int((rot[:, 1] > 0.5).sum())}/{len(rot)}",
+        "new_rule_rotated": f"{int(np.sum(new))}/{n_outer}",
+        "null_auc_median": float(np.median(rot[:, 0])),
+        "null_auc_p95": float(np.percentile(rot[:, 0], 95)),
+        "seconds": time.perf_counter() - t0,
+    }
+    print(out, flush=True)
+    return out
+
+
+def _online_p(model, data, ts, markers, start=0, chunk=32, units=None) -> dict:
+    """P(error) per marker sample from an online decoder started at sample ``start``."""
+    dec = OnlineDecoder(model, units=units)
+    for s, _ in markers:
+        if s >= start:
+            dec.add_marker(int(s), ts[s])
+    out = {}
+    for i in range(start, data.shape[1], chunk):
+        dec.push(data[:, i : i + chunk], ts[i : i + chunk])
+        out.update({d.move_id: (d.p_error, d.reason) for d in dec.poll()})
+    return out
+
+
+def _markers_of(raw, labels=("2", "1")) -> list[tuple[int, str]]:
+    from decoder.dataset import marker_samples
+
+    out = []
+    for lab in labels:
+        out += [(int(s), lab) for s in marker_samples(raw, lab)]
+    return sorted(out)
+
+
+def warmup_study(model, raw, labels=("2", "1"), starts=None) -> None:
+    """|P(error) started mid-stream - P(error) of a decoder running from the start|.
+
+    The warm-up guard is switched off (``warmup = 0``) to see the raw transient; the table
+    says how far from the start each decision's window begins.
+    """
+    rows = [raw.ch_names.index(c) for c in model.ch_names]
+    data = raw.get_data()[rows] * 1e6
+    sfreq = raw.info["sfreq"]
+    ts = np.arange(data.shape[1]) / sfreq
+    markers = _markers_of(raw, labels)
+
+    def run(start):
+        dec = OnlineDecoder(model)
+        dec.epocher.warmup = 0
+        for s, _ in markers:
+            if s >= start:
+                dec.add_marker(int(s), ts[s])
+        out = {}
+        for i in range(start, data.shape[1], 32):
+            dec.push(data[:, i : i + 32], ts[i : i + 32])
+            out.update({d.move_id: d.p_error for d in dec.poll()})
+        return out
+
+    ref = run(0)
+    bins = [(0, 1), (1, 2), (2, 5), (5, 10), (10, 20)]
+    diffs = {b: [] for b in bins}
+    span = data.shape[1] / sfreq
+    for s_sec in starts if starts is not None else np.arange(20.0, span - 25.0, 3.7):
+        st = int(s_sec * sfreq)
+        for k, p in run(st).items():
+            if p is None or ref.get(k) is None:
+                continue
+            dt = (k + round(model.epochs.tmin * sfreq) - st) / sfreq
+            for b in bins:
+                if b[0] <= dt < b[1]:
+                    diffs[b].append(abs(p - ref[k]))
+    for b in bins:
+        d = np.asarray(diffs[b])
+        if d.size:
+            print(f"  window starts {b[0]}-{b[1]} s after the decoder: median |dP| "
+                  f"{np.median(d):.4f}, max {d.max():.4f} (n={d.size})")  # fmt: skip
+
+
+def aliasing_study() -> None:
+    """Total response of the chain at every frequency that folds into the band."""
+    from scipy import signal
+
+    from decoder.epochs import antialias_cutoff, decimation_factor
+    from decoder.preprocessing import design_sos
+
+    for sfreq in (256.0, 512.0, 1000.0):
+        for notch in (None, 50.0):
+            decim = decimation_factor(sfreq, 64.0, 25.0)
+            new = sfreq / decim
+            fs = FilterSettings(notch=notch, antialias=antialias_cutoff(sfreq, decim))
+            sos = design_sos(fs, sfreq)
+            f = np.linspace(0, sfreq / 2, 20001)
+            _, h = signal.sosfreqz(sos, worN=f, fs=sfreq)
+            folded = np.abs(f - new * np.round(f / new))
+            into_band = (f > new / 2) & (folded <= 25.0)
+            worst = 20 * np.log10(np.abs(h[into_band]).max())
+            at = {x: 20 * np.log10(abs(signal.sosfreqz(sos, worN=[x], fs=sfreq)[1][0]))
+                  for x in (25.0, new / 2, 50.0, 60.0)}  # fmt: skip
+            print(f"  {sfreq:g} Hz -> {new:.1f} Hz (decimate {decim}), notch {notch}: worst "
+                  f"response folding into 0-25 Hz {worst:.1f} dB; 25 Hz {at[25.0]:.1f} dB, "
+                  f"new Nyquist {at[new / 2]:.1f} dB, 50 Hz {at[50.0]:.1f} dB, "
+                  f"60 Hz {at[60.0]:.1f} dB")  # fmt: skip
+
+
+def studies(data_root) -> None:
+    """Issue-10 figures: units online, CAR with a flat channel, warm-up, aliasing."""
+    from decoder.calibration import read_all
+
+    print("aliasing (chain response, dB):")
+    aliasing_study()
+
+    train = simulate_calibration_raw(600.0, np.random.default_rng(21), n_channels=16)
+    test = simulate_calibration_raw(300.0, np.random.default_rng(22), n_channels=16)
+    model, _ = calibrate([train], "error", "correct", n_permutations=0)
+    rows = [test.ch_names.index(c) for c in model.ch_names]
+    data = test.get_data()[rows] * 1e6
+    ts = np.arange(data.shape[1]) / test.info["sfreq"]
+    markers = _markers_of(test, ("error", "correct"))
+    ref = _online_p(model, data, ts, markers)
+    print(f"units (synthetic, 16 ch, model {model.classifier}, threshold {model.threshold:.3f}):")
+    for unit, f in (("mV", 1e-3), ("V", 1e-6), ("-6", 1.0), ("0", 1e-6)):
+        got = _online_p(model, data * f, ts, markers, units=[unit] * len(rows))
+        d = [abs(got[k][0] - ref[k][0]) for k in ref if ref[k][0] is not None]
+        print(f"  stream in {unit!r}: max |P - P(µV)| {max(d):.2e} over {len(d)} decisions")
+    print("warm-up (synthetic, 16 ch at 512 Hz, 300 s):")
+    warmup_study(model, test, ("error", "correct"))
+
+    files = sorted((data_root / "subject1-session1").glob("*.csv"))
+    raws = read_all(files)
+    model, _ = calibrate(raws[:5], "2", "1", n_permutations=0)
+    print(f"warm-up (subject 1 file 6, model on files 1-5, {model.classifier}):")
+    warmup_study(model, raws[5])
+
+    from decoder.readers import read_recording
+
+    xdf = (
+        data_root.parent
+        / "bci-essentials"
+        / ("sub-P001_ses-S001_task-P300Checkboard_run-001_eeg.xdf")
+    )
+    raw = read_recording(xdf)
+    dsi = ["F3", "F4", "C3", "C4", "Pz", "Fz", "Cz"]
+    raw7 = raw.copy().pick(dsi)
+    trg = mne.io.RawArray(
+        np.zeros((1, raw7.n_times)), mne.create_info(["TRG"], raw7.info["sfreq"], "eeg"),
+        verbose=False,
+    )  # fmt: skip
+    with_trg = raw7.copy().add_channels([trg], force_update_info=True)
+    from decoder.channels import infer_types
+
+    with_trg.set_channel_types(
+        dict(zip(with_trg.ch_names, infer_types(with_trg.ch_names, with_trg.get_channel_types()),
+                 strict=True)), on_unit_change="ignore")  # fmt: skip
+    from decoder.dataset import good_eeg_channels
+    from decoder.preprocessing import filter_raw
+
+    ref, _, _ = filter_raw(raw7, FilterSettings(), picks=good_eeg_channels(raw7))
+    got, _, _ = filter_raw(with_trg, FilterSettings(), picks=good_eeg_channels(with_trg))
+    err = np.abs(got - ref).max()
+    kind = with_trg.get_channel_types()[-1]
+    print(f"CAR with a flat TRG typed EEG beside 7 EEG: TRG typed {kind}, "
+          f"max |difference| at any EEG channel {err:.2e} µV")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 min instead of 1 h")
     parser.add_argument("--realdata", action="store_true", help="P300 cross-recording figures")
-    args = parser.parse_args()
+    parser.add_argument("--null", choices=sorted(REAL), help="null-permutation study")
+    parser.add_argument("--rotations", type=int, default=110)
+    parser.add_argument("--shuffles", type=int, default=50)
+    parser.add_argument("--studies", action="store_true", help="issue-10 figures")
+    args = parser.parse_args(argv)
+    if args.studies:
+        from pathlib import Path
+
+        studies(Path(__file__).resolve().parents[2] / "shared" / "data" / "eeg-notebooks-p300")
+        return
     if args.realdata:
         realdata()
+        return
+    if args.null:
+        from pathlib import Path
+
+        from decoder.calibration import read_all
+
+        root = Path(__file__).resolve().parents[2] / "shared" / "data" / "eeg-notebooks-p300"
+        raws = read_all(sorted((root / REAL[args.null]).glob("*.csv")))
+        null_study(raws, args.null, args.rotations, args.shuffles)
         return
     rng = np.random.default_rng(2026)
     print(f"MNE {mne.__version__}; {N_CH} channels at {SFREQ:g} Hz")

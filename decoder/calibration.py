@@ -459,7 +459,7 @@ def evaluate(
         "epochs": {k: v["used"] for k, v in es.counts.items()},
         **{
             key: {k: v[key] for k, v in es.counts.items()}
-            for key in ("rejected", "outside", "gap", "non_finite", "warm_up")
+            for key in ("rejected", "outside", "gap", "non_finite", "warm_up", "flat_channel")
         },
     }
     calibrated = model.metrics.get("operating_point")

@@ -19,6 +19,7 @@ COUNTERS = {
     "gap": "gap",
     "non_finite": "non-finite",
     "warm_up": "warm-up",
+    "flat_channel": "flat channel",
     "rejected": "rejected: amplitude",
 }
 
@@ -38,8 +39,8 @@ class EpochSet:
     counts : dict
         Per class (``"error"``, ``"correct"``): ``markers``, ``used``, ``rejected`` (amplitude),
         ``outside`` (window leaves the recording), ``gap`` (timestamp gap in the window),
-        ``non_finite`` (a NaN/inf sample in the window) and ``warm_up`` (too soon after the
-        filter started).
+        ``non_finite`` (a NaN/inf sample in the window), ``warm_up`` (too soon after the
+        filter started) and ``flat_channel`` (a chain channel flat in the window).
     times : ndarray, shape (n_times,)
         Sample times relative to the marker.
     picks : list of str
@@ -156,7 +157,7 @@ def extract_epochs(
             h_freq=filter_settings.h_freq,
             warmup_seconds=warmup_seconds(filter_settings),
         )
-        data, age = filter_raw(raw, filter_settings, picks=channels)
+        data, age, raw_uv = filter_raw(raw, filter_settings, picks=channels)
         gaps = marker_samples(raw, GAP_ANNOTATION, exact=True)
         # Both classes together in time order, so that epochs of one recording keep their
         # sequence (contiguous folds and the label-rotation test rely on it).
@@ -165,7 +166,7 @@ def extract_epochs(
         labels = np.concatenate([np.ones(len(per_class[0]), int), np.zeros(len(per_class[1]), int)])
         order = np.argsort(samples, kind="stable")
         samples, labels = samples[order], labels[order]
-        X, reasons = epocher.epochs_at(data, samples, age, gaps)
+        X, reasons = epocher.epochs_at(data, samples, age, gaps, raw_uv)
         keep = np.array([r is None for r in reasons], dtype=bool)
         for label, cls in (("error", 1), ("correct", 0)):
             mine = labels == cls

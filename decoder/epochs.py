@@ -12,9 +12,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from decoder.errors import DecoderInputError
+from decoder.quality import FLAT_UV
 
 #: Why an epoch is not decoded, in the order they are checked.
-REASONS = ("outside", "gap", "non-finite", "warm-up", "rejected: amplitude")
+REASONS = ("outside", "gap", "non-finite", "warm-up", "flat channel", "rejected: amplitude")
 
 #: Longest epoch window accepted, in seconds (a window longer than the online buffer could
 #: never be decided).
@@ -197,7 +198,9 @@ class Epocher:
         """First sample of the window of a marker at sample ``marker_sample``."""
         return int(marker_sample) + self.offset
 
-    def cut(self, segment: np.ndarray, age: int | None = None) -> tuple[np.ndarray, str | None]:
+    def cut(
+        self, segment: np.ndarray, age: int | None = None, raw_segment: np.ndarray | None = None
+    ) -> tuple[np.ndarray, str | None]:
         """Turn one undecimated window into an epoch.
 
         Parameters
@@ -207,6 +210,10 @@ class Epocher:
         age : int or None
             Samples since the filter (re)started, at the window's first sample (``None``: do
             not check the warm-up).
+        raw_segment : ndarray, shape (n_channels, n_samples) or None
+            The same window unfiltered, in µV: a channel whose standard deviation in it is
+            below :data:`decoder.quality.FLAT_UV` went flat (a lost electrode or a dead input
+            poisons the average reference), making the epoch ``"flat channel"``.
 
         Returns
         -------
@@ -214,7 +221,7 @@ class Epocher:
             Decimated epoch (baseline-corrected if asked).
         reason : str or None
             ``"non-finite"`` (the window touches a non-finite sample), ``"warm-up"`` (it starts
-            less than ``warmup_seconds`` after the filter started),
+            less than ``warmup_seconds`` after the filter started), ``"flat channel"``,
             ``"rejected: amplitude"`` (peak-to-peak on a picked channel above ``reject_uv``),
             or ``None`` for a good epoch.
         """
@@ -223,6 +230,8 @@ class Epocher:
             return np.zeros((len(self.picks), self.n_times)), "non-finite"
         if age is not None and age < self.warmup:
             return x[:, :: self.decim], "warm-up"
+        if raw_segment is not None and (raw_segment.std(axis=1) < FLAT_UV).any():
+            return x[:, :: self.decim], "flat channel"
         if self._baseline is not None:
             x = x - x[:, self._baseline].mean(axis=1, keepdims=True)
         limit = self.settings.reject_uv
@@ -236,6 +245,7 @@ class Epocher:
         marker_samples: np.ndarray,
         age: np.ndarray | None = None,
         gap_samples: np.ndarray | None = None,
+        raw_data: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Cut epochs from a whole filtered recording.
 
@@ -249,6 +259,8 @@ class Epocher:
             Samples since the filter (re)started (from :func:`~decoder.preprocessing.filter_raw`).
         gap_samples : ndarray of int or None
             First sample after each timestamp gap: a window spanning one is a ``"gap"``.
+        raw_data : ndarray, shape (n_channels, n_total) or None
+            The recording unfiltered in µV, for the flat-channel check.
 
         Returns
         -------
@@ -271,6 +283,8 @@ class Epocher:
                 reasons[i] = "gap"
                 continue
             X[i], reasons[i] = self.cut(
-                data[:, s : s + self.n_samples], None if age is None else int(age[s])
+                data[:, s : s + self.n_samples],
+                None if age is None else int(age[s]),
+                None if raw_data is None else raw_data[:, s : s + self.n_samples],
             )
         return X, reasons

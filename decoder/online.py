@@ -24,6 +24,7 @@ DECISION_REASONS = (
     "gap",
     "non-finite",
     "warm-up",
+    "flat channel",
     "rejected: amplitude",
     "late",
     "timeout",
@@ -44,7 +45,9 @@ class Decision:
         Why ``p_error`` is missing: ``"rejected: amplitude"``, ``"gap"`` (samples missing in
         the window), ``"non-finite"`` (a NaN/inf sample in the window), ``"warm-up"`` (the
         window starts less than :data:`~decoder.preprocessing.WARMUP_SECONDS` after the
-        filter started or restarted), ``"late"`` (the window is older than the buffer) or
+        filter started or restarted), ``"flat channel"`` (a channel of the average reference
+        was flat in the window: the move is undecodable rather than decoded from a poisoned
+        reference), ``"late"`` (the window is older than the buffer) or
         ``"timeout"``.
     marker_time : float
         Marker timestamp (stream clock).
@@ -246,7 +249,9 @@ class OnlineDecoder:
         if ts.size > 1 and np.max(np.diff(ts)) > self._gap:
             return Decision(move_id, None, "gap", t, window_end)
         age = int(self._span(start, start + 1, self._age)[0])
-        epoch, reason = self.epocher.cut(self._span(start, stop), age)
+        epoch, reason = self.epocher.cut(
+            self._span(start, stop), age, self._span(start, stop, self._raw)
+        )
         if reason is not None:
             return Decision(move_id, None, reason, t, window_end)
         p = float(self.model.p_error(epoch[None])[0])

@@ -266,7 +266,7 @@ def eeg_mask_of(info: mne.Info) -> np.ndarray:
 
 def filter_raw(
     raw: mne.io.BaseRaw, settings: FilterSettings, picks: list[str] | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run the causal chain over a whole recording (one chunk: chunking does not matter).
 
     Parameters
@@ -284,6 +284,8 @@ def filter_raw(
         Filtered, re-referenced data in microvolts.
     age : ndarray of int, shape (n_times,)
         Samples since the filter (re)started (-1 at non-finite samples).
+    raw_uv : ndarray, shape (n_channels, n_times)
+        The unfiltered input in microvolts.
     """
     if picks is None:
         mask = eeg_mask_of(raw.info)
@@ -294,4 +296,5 @@ def filter_raw(
     filt = CausalFilter(settings, raw.info["sfreq"], mask)
     with np.errstate(over="ignore", invalid="ignore"):
         x *= 1e6
-    return filt.process_with_age(x)
+    y, age = filt.process_with_age(x)
+    return y, age, x

@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     lo, hi = report["auc_ci95"]
     lost = {
         k: n["error"][k] + n["correct"][k]
-        for k in ("gap", "non_finite", "warm_up", "outside")
+        for k in ("gap", "non_finite", "warm_up", "flat_channel", "outside")
         if n["error"][k] + n["correct"][k]
     }
     other = "".join(f", {v} {k.replace('_', '-')}" for k, v in lost.items())

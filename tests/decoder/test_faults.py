@@ -252,3 +252,26 @@ def test_non_finite_csv_values_are_kept_as_gaps(tmp_path):
                comments="", fmt="%.6f")  # fmt: skip
     raw = read_recording(path)
     assert np.isnan(raw.get_data()[1, 300]) and mne.pick_types(raw.info, eeg=True).size == 4
+
+
+def test_channel_going_flat_online_makes_moves_undecodable_as_offline(model_and_test):
+    model, test = model_and_test
+    rows = [test.ch_names.index(c) for c in model.ch_names]
+    raw = test.copy()
+    k0, k1 = int(50 * SFREQ), int(70 * SFREQ)
+    raw._data[rows[3], k0:k1] = 1e-3  # the electrode came off: a constant 1000 µV
+    ev = evaluate(model, [raw])
+    offline = ev["flat_channel"]["error"] + ev["flat_channel"]["correct"]
+    data = raw.get_data()[rows] * 1e6
+    ts = np.arange(raw.n_times) / SFREQ
+    dec = OnlineDecoder(model)
+    for s, _ in _markers(raw):
+        dec.add_marker(s, ts[s])
+    for a in range(0, raw.n_times, 64):
+        dec.push(data[:, a : a + 64], ts[a : a + 64])
+        if a == k0 + int(5 * SFREQ):
+            health = dec.health(seconds=4.0)
+            assert health.flags[3] == "flat" and health.bad_channels == [model.ch_names[3]]
+        dec.poll()
+    assert offline >= 3 and dec.counts["flat channel"] == offline
+    assert dec.counts["decoded"] == ev["epochs"]["error"] + ev["epochs"]["correct"]
