@@ -363,6 +363,67 @@ def studies(data_root) -> None:
           f"max |difference| at any EEG channel {err:.2e} µV")  # fmt: skip
 
 
+def cross_session_study(data_root, pairs, adapt_epochs: int = 100) -> None:
+    """Train on one session, test on the next: today's chain, each improvement, the peers."""
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+
+    from decoder.calibration import evaluate, read_all
+    from decoder.classifiers import EpochVectorizer, p_error
+    from decoder.dataset import extract_epochs
+    from decoder.metrics import auc_delong, choose_threshold, rates
+
+    def line(name, res):
+        lo, hi = res["auc_ci95"]
+        print(f"    {name:<40} AUC {res['auc']:.3f} [{lo:.3f}, {hi:.3f}]  sens "
+              f"{res['sensitivity']:.3f} spec {res['specificity']:.3f}", flush=True)  # fmt: skip
+
+    for train_dir, test_dir in pairs:
+        train = read_all(sorted((data_root / train_dir).glob("*.csv")))
+        test = read_all(sorted((data_root / test_dir).glob("*.csv")))
+        print(f"  {train_dir} -> {test_dir}:")
+        for ref in ("car", "none", "auto"):
+            model, rep = calibrate(train, "2", "1", reference=ref, n_permutations=0)
+            tag = f"ours --reference {ref} ({model.classifier}, {rep['reference']})"
+            line(tag, evaluate(model, test))
+            if ref == "car":
+                line(
+                    "  + re-centring + threshold follows",
+                    evaluate(model, test, adapt_epochs=adapt_epochs),
+                )
+                from decoder.adaptation import recentre
+
+                es = extract_epochs(test, model.filter, model.epochs, "2", "1", model.ch_names)
+                rec = recentre(model, es.X[:adapt_epochs])
+                p = rec.p_error(es.X)
+                auc, lo, hi = auc_delong(es.y, p)
+                line("  + re-centring only", {"auc": auc, "auc_ci95": [lo, hi],
+                                              **rates(es.y, p, model.threshold)})  # fmt: skip
+        # peers on the same chain and epochs (CAR, the model's filter)
+        es_tr = extract_epochs(train, model.filter, model.epochs, "2", "1", model.ch_names)
+        es_te = extract_epochs(test, model.filter, model.epochs, "2", "1", model.ch_names)
+        from pyriemann.estimation import XdawnCovariances
+        from pyriemann.tangentspace import TangentSpace
+
+        peers = {
+            "peer: shrinkage LDA (sklearn)": make_pipeline(
+                EpochVectorizer(), LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
+            ),
+            "peer: xDAWN(4)+TS+LR (pyRiemann)": make_pipeline(
+                XdawnCovariances(nfilter=4, estimator="lwf", xdawn_estimator="lwf"),
+                TangentSpace(metric="riemann"), LogisticRegression(max_iter=1000),
+            ),
+        }  # fmt: skip
+        for name, clf in peers.items():
+            clf.fit(es_tr.X, es_tr.y)
+            p_tr = p_error(clf, es_tr.X)
+            thr = choose_threshold(es_tr.y, p_tr)  # in-sample: peers have no CV threshold
+            p = p_error(clf, es_te.X)
+            auc, lo, hi = auc_delong(es_te.y, p)
+            line(name, {"auc": auc, "auc_ci95": [lo, hi], **rates(es_te.y, p, thr)})
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 min instead of 1 h")
@@ -371,7 +432,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rotations", type=int, default=110)
     parser.add_argument("--shuffles", type=int, default=50)
     parser.add_argument("--studies", action="store_true", help="issue-10 figures")
+    parser.add_argument("--cross-session", action="store_true", help="session transfer table")
     args = parser.parse_args(argv)
+    if args.cross_session:
+        from pathlib import Path
+
+        root = Path(__file__).resolve().parents[2] / "shared" / "data" / "eeg-notebooks-p300"
+        pairs = [
+            ("subject2/session1", "subject2/session2"),
+            ("subject2/session2", "subject2/session1"),
+        ]
+        cross_session_study(root, pairs)
+        return
     if args.studies:
         from pathlib import Path
 

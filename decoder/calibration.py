@@ -313,6 +313,7 @@ def calibrate(
         "threshold": threshold,
         **scores,
         "operating_point": point,
+        "called_error_rate": float(np.mean(p[ok] >= threshold)),
         "reference": "car" if fs.car else "none",
     }
     model = ErrPModel(
@@ -401,8 +402,13 @@ def evaluate(
     raws: Sequence[mne.io.BaseRaw],
     names: Sequence[str] | None = None,
     rng: np.random.Generator | None = None,
+    adapt_epochs: int | None = None,
 ) -> dict:
     """Apply a model to recordings through the same causal chain.
+
+    With ``adapt_epochs``, the first that many epochs (in time order, labels unused) adapt the
+    model to the recordings first (:func:`decoder.adaptation.adapt`: re-centring and a
+    threshold that follows P(error)); all epochs are then scored.
 
     Returns
     -------
@@ -436,6 +442,13 @@ def evaluate(
             f"every epoch was rejected ({why}): check the recording (units, artefacts, "
             "non-finite samples) or relax --reject at calibration"
         )
+    adapted = None
+    if adapt_epochs:
+        from decoder.adaptation import adapt
+
+        first = np.argsort(es.groups, kind="stable")[:adapt_epochs]  # recordings in order
+        model = adapt(model, es.X[first])
+        adapted = model.metrics["adapted"]
     p = model.p_error(es.X)
     auc, lo, hi = auc_delong(es.y, p)
     scores = rates(es.y, p, model.threshold)
@@ -462,8 +475,10 @@ def evaluate(
             for key in ("rejected", "outside", "gap", "non_finite", "warm_up", "flat_channel")
         },
     }
+    if adapted is not None:
+        result["adapted"] = adapted
     calibrated = model.metrics.get("operating_point")
-    if calibrated:
+    if calibrated and adapted is None:
         warning = threshold_drift(calibrated, point)
         if warning:
             result["warning"] = warning

@@ -78,6 +78,11 @@ class OnlineDecoder:
     gap_factor : float
         A step between consecutive timestamps inside a window larger than this many sample
         periods makes the window a ``"gap"``.
+    adapt_after : int or None
+        Unsupervised adaptation at session start (:func:`decoder.adaptation.adapt`): once this
+        many epochs were decoded, re-centre the model on them and move the threshold to
+        follow their P(error); later decisions use the adapted :attr:`model` and
+        :attr:`threshold`. ``None``: no adaptation.
     """
 
     def __init__(
@@ -86,8 +91,11 @@ class OnlineDecoder:
         buffer_seconds: float = 30.0,
         gap_factor: float = 2.5,
         units: list[str] | None = None,
+        adapt_after: int | None = None,
     ) -> None:
         self.model = model
+        self.adapt_after = adapt_after
+        self._seen: list[np.ndarray] = []  # decoded epochs kept until adaptation
         n_ch = len(model.ch_names)
         if units is None:
             self.scale = np.ones(n_ch)
@@ -117,6 +125,16 @@ class OnlineDecoder:
         self._last_ts = -np.inf
         self._gap = gap_factor / self.sfreq
         self._pending: list[tuple[float, int]] = []  # (time, move_id), sorted by time
+
+    @property
+    def threshold(self) -> float:
+        """Current threshold (the adapted one after adaptation)."""
+        return self.model.threshold
+
+    @property
+    def adapted(self) -> bool:
+        """Whether the session-start adaptation has happened."""
+        return "adapted" in self.model.metrics
 
     @property
     def pending(self) -> int:
@@ -254,5 +272,12 @@ class OnlineDecoder:
         )
         if reason is not None:
             return Decision(move_id, None, reason, t, window_end)
+        if self.adapt_after and not self.adapted:
+            self._seen.append(epoch)
+            if len(self._seen) >= self.adapt_after:
+                from decoder.adaptation import adapt
+
+                self.model = adapt(self.model, np.stack(self._seen))
+                self._seen = []
         p = float(self.model.p_error(epoch[None])[0])
         return Decision(move_id, p, None, t, window_end)
