@@ -137,6 +137,52 @@ def choose_channels(
     return good, list(bad), ignored, quality
 
 
+#: |Spearman r| between out-of-fold P(error) and EOG amplitude above which calibration warns
+#: that the decoder may be reading eye movements.
+EOG_WARN_R = 0.3
+
+
+def eog_control(
+    raws: Sequence[mne.io.BaseRaw], es: EpochSet, p: np.ndarray, fs: FilterSettings, n_samples: int
+) -> dict | None:
+    """Correlation of P(error) with the EOG amplitude in each epoch's window.
+
+    Returns ``None`` when the recordings have no EOG channel in common. Else ``channels``,
+    ``spearman_r`` (P(error) vs the peak-to-peak EOG amplitude, through the same band-pass,
+    no reference), ``eog_auc`` (how well the EOG amplitude alone separates the classes) and
+    ``n`` epochs.
+    """
+    from scipy import stats
+
+    from decoder.preprocessing import filter_raw
+
+    eog = [
+        n for n, t in zip(raws[0].ch_names, raws[0].get_channel_types(), strict=True)
+        if t == "eog" and all(n in r.ch_names for r in raws)
+    ]  # fmt: skip
+    if not eog:
+        return None
+    amp = np.full(len(es.y), np.nan)
+    settings = replace(fs, car=False)
+    for g, raw in enumerate(raws):
+        data, _, _ = filter_raw(raw, settings, picks=eog)
+        for i in np.flatnonzero(es.groups == g):
+            s = es.samples[i] + round(es.times[0] * raw.info["sfreq"])
+            w = data[:, s : s + n_samples]
+            if w.shape[1] == n_samples and np.isfinite(w).all():
+                amp[i] = float(np.ptp(w, axis=1).max())
+    ok = np.isfinite(amp) & np.isfinite(p)
+    if ok.sum() < 10:
+        return None
+    r = float(stats.spearmanr(p[ok], amp[ok]).statistic)
+    return {
+        "channels": eog,
+        "spearman_r": r,
+        "eog_auc": auc_delong(es.y[ok], amp[ok])[0],
+        "n": int(ok.sum()),
+    }
+
+
 def detected_line_freq(quality: dict) -> float | None:
     """The mains frequency most recordings show (``None`` when none could tell)."""
     found = [q["line_freq"] for q in quality.values() if q["line_freq"] is not None]
@@ -355,7 +401,17 @@ def calibrate(
         "calibration_seconds": time.perf_counter() - t_start,
         "_erp": {"X": es.X, "y": es.y, "times": es.times, "picks": es.picks, "p": p, "ok": ok},
     }
+    n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
+    eog = eog_control(raws, es, p, fs, n_win)
+    if eog is not None:
+        report["eog_control"] = eog
     bal = scores["balanced_accuracy"]
+    if eog is not None and abs(eog["spearman_r"]) > EOG_WARN_R:
+        report["eog_warning"] = (
+            f"P(error) follows the eye movements (Spearman r = {eog['spearman_r']:.2f} with the "
+            f"{', '.join(eog['channels'])} amplitude): the decoder may read the eyes, not the "
+            "brain; remove EOG first (mne.preprocessing.EOGRegression) or check the picks"
+        )
     if verdict == "unusable":
         report["warning"] = (
             f"the classifier is not usable: no better than chance (permutation p = "

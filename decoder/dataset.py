@@ -48,6 +48,8 @@ class EpochSet:
         Channels that went through the chain (the average reference is over them).
     decim : int
         Decimation factor of the epochs.
+    samples : ndarray of int, shape (n_epochs,)
+        Marker sample of each epoch in its recording.
     """
 
     X: np.ndarray
@@ -58,6 +60,7 @@ class EpochSet:
     picks: list[str]
     channels: list[str]
     decim: int
+    samples: np.ndarray
 
 
 def _as_number(text: str) -> float | None:
@@ -142,7 +145,7 @@ def extract_epochs(
         raise DecoderInputError(
             "the recordings hold no good EEG channel: check the channel types and info['bads']"
         )
-    Xs, ys, gs = [], [], []
+    Xs, ys, gs, ss = [], [], [], []
     counts = {
         label: {"markers": 0, "used": 0, **dict.fromkeys(COUNTERS, 0)}
         for label in ("error", "correct")
@@ -178,6 +181,7 @@ def extract_epochs(
         Xs.append(X[keep])
         ys.append(labels[keep])
         gs.append(np.full(int(keep.sum()), g))
+        ss.append(samples[keep])
     for label, marker in (("error", error_marker), ("correct", correct_marker)):
         if counts[label]["markers"] == 0:
             found = [m for m in available_markers(raws) if m != GAP_ANNOTATION]
@@ -194,4 +198,5 @@ def extract_epochs(
         picks=list(epocher.picks),
         channels=channels,
         decim=epocher.decim,
+        samples=np.concatenate(ss).astype(int),
     )

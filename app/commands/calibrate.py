@@ -179,6 +179,13 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"status: {report['status']} (permutation p = {report['p_value']:.3f})")
     print(f"wrote {out}, {out.name}.json, {png.name}")
-    if "warning" in report:
-        print(f"warning: {report['warning']}")
+    if "eog_control" in report:
+        eog = report["eog_control"]
+        print(
+            f"EOG control ({', '.join(eog['channels'])}): P(error) vs EOG amplitude Spearman r "
+            f"{eog['spearman_r']:.2f}; EOG amplitude alone AUC {eog['eog_auc']:.2f}"
+        )
+    for key in ("warning", "eog_warning"):
+        if key in report:
+            print(f"warning: {report[key]}")
     return 0

@@ -15,16 +15,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from app.commands.calibrate import add_reading_arguments
 
     add_reading_arguments(parser)
+    parser.add_argument(
+        "--adapt", type=int, metavar="N",
+        help="adapt to these recordings first, unsupervised, on their first N epochs "
+        "(re-centring and a threshold that follows P(error))",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
+    from app.errors import UserError
     from decoder.calibration import evaluate, read_all
     from decoder.jsonio import write_json
     from decoder.persistence import load_model
 
+    if args.adapt is not None and args.adapt < 1:
+        raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     model = load_model(args.model)
     raws = read_all(
         args.files,
@@ -32,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
         marker_stream=args.marker_stream,
         allow_truncated=args.allow_truncated,
     )
-    result = evaluate(model, raws, names=[Path(f).name for f in args.files])
+    result = evaluate(
+        model, raws, names=[Path(f).name for f in args.files], adapt_epochs=args.adapt
+    )
     result["model"] = str(args.model)
     write_json(result, Path(args.out))
     lo, hi = result["auc_ci95"]

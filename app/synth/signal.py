@@ -8,6 +8,12 @@ The model of a person wearing a cap, in microvolts, on a standard 10-20 montage:
 * a posterior 10 Hz alpha rhythm (narrow-band noise, so it waxes and wanes);
 * occasional eye blinks, large on the frontopolar channels and fading towards the back;
 * 50 Hz line noise with a different gain per electrode;
+* optional move-locked eye movements (``saccade_amplitude`` > 0): the eyes follow the agent,
+  so every move is followed ~200 ms later by a horizontal saccade (left or right) that drifts
+  back over about half a second; an erroneous move, which lands somewhere unexpected, draws a
+  larger one (``error_saccade_gain``). It shows on the frontal/temporal channels with opposite
+  signs on the two sides, and on a bipolar ``HEOG`` channel when the generator has one
+  (``eog=True``). A decoder that reads eye movements instead of ErrPs can so be caught;
 * event responses: every move evokes a small visual ERP over occipital channels, and an
   erroneous move adds the ErrP — a fronto-central negativity near 250 ms followed by a
   positivity near 350 ms (report section 2.2), with trial-to-trial amplitude variability and
@@ -125,6 +131,10 @@ class SignalParams:
     blink_amplitude: float = 120.0
     line_freq: float = 50.0
     line_rms: float = 2.0
+    # move-locked horizontal saccades (0 = none), µV at the HEOG channel
+    saccade_amplitude: float = 0.0
+    saccade_latency: float = 0.2
+    error_saccade_gain: float = 2.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -152,6 +162,8 @@ class EEGGenerator:
         Sampling rate in Hz (> 2 × line frequency).
     params : SignalParams | None
         Signal knobs; keyword arguments override single fields (``snr=0.5``).
+    eog : bool
+        Append a bipolar horizontal EOG channel ``HEOG`` (type ``eog``, see :attr:`ch_types`).
     """
 
     def __init__(
@@ -160,6 +172,7 @@ class EEGGenerator:
         n_channels: int = 32,
         sfreq: float = 512.0,
         params: SignalParams | None = None,
+        eog: bool = False,
         **overrides: float,
     ) -> None:
         if not sfreq > 0:
@@ -169,8 +182,10 @@ class EEGGenerator:
             raise ValueError(
                 f"sampling rate {sfreq} Hz is too low for {self.params.line_freq} Hz line noise"
             )
-        self.ch_names = channel_names(n_channels)
+        self.ch_names = channel_names(n_channels) + (["HEOG"] if eog else [])
+        self.ch_types = ["eeg"] * n_channels + (["eog"] if eog else [])
         self.n_channels = n_channels
+        self._n_out = n_channels + int(eog)
         self.sfreq = float(sfreq)
         self.n_generated = 0
 
@@ -180,9 +195,12 @@ class EEGGenerator:
         self._blink_rng = np.random.default_rng(seeds[1])
         self._trial_rng = np.random.default_rng(seeds[2])
         layout_rng = np.random.default_rng(seeds[3])
+        # derived, not drawn from ``rng``: the other streams stay what they were
+        self._saccade_rng = np.random.default_rng([int(seeds[2]), 1])
+        self._eog_rng = np.random.default_rng([int(seeds[0]), 2])
 
         p = self.params
-        pos = channel_positions(self.ch_names)
+        pos = channel_positions(self.ch_names[:n_channels])
         self._pos = pos
         dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
         # exponential kernel: positive definite in 3-D, neighbours correlate ~0.5-0.7
@@ -204,8 +222,20 @@ class EEGGenerator:
         eyes = self._template_pos("Fpz") + np.array([0.0, 0.01, -0.03])
         blink = np.exp(-np.linalg.norm(pos - eyes, axis=1) / 0.03)
         self._blink_topo = blink / blink[:2].max()
+        # horizontal eye dipole: each eye's corneo-retinal potential seen from the scalp, the
+        # two sides with opposite signs (µV at a frontal-temporal electrode per µV of HEOG)
+        side = np.array([0.035, 0.0, 0.0])
+        left = np.exp(-np.linalg.norm(pos - (eyes - side), axis=1) / 0.04)
+        right = np.exp(-np.linalg.norm(pos - (eyes + side), axis=1) / 0.04)
+        heog = 0.5 * (left - right) / max(float(np.max(np.abs(left - right))), 1e-12)
+        self._saccade_topo = np.r_[heog, [1.0]] if eog else heog
+        self._blink_topo = np.r_[self._blink_topo, [0.1]] if eog else self._blink_topo
+
         self._errp_topo = topo("FCz", p.errp_spread)
         self._visual_topo = topo("Oz", 0.05)
+        if eog:  # the EOG electrodes see no cortical response
+            self._errp_topo = np.r_[self._errp_topo, [0.0]]
+            self._visual_topo = np.r_[self._visual_topo, [0.0]]
         self._line_gain = p.line_rms * np.sqrt(2) * layout_rng.uniform(0.3, 1.7, n_channels)
         self._line_phase = layout_rng.uniform(0, 2 * np.pi)
 
@@ -272,6 +302,16 @@ class EEGGenerator:
                 + p.errp_pos_amplitude * _gauss(rel, p.errp_pos_latency + shift, p.errp_pos_width)
             )
             response = response + wave[:, None] * self._errp_topo[None, :]
+        if p.saccade_amplitude > 0:
+            # The eyes follow the agent: a saccade to the new position, then a slow return.
+            # Drawn from its own generator so that turning it on leaves the ErrP draws alone.
+            gain = p.error_saccade_gain if error else 1.0
+            sign = 1.0 if self._saccade_rng.random() < 0.5 else -1.0
+            amp = sign * gain * p.saccade_amplitude * self._saccade_rng.uniform(0.7, 1.3)
+            onset = rel - p.saccade_latency
+            step = np.where(onset > 0, np.exp(-np.clip(onset, 0, None) / 0.3), 0.0)
+            step *= np.clip(onset / 0.03, 0, 1)  # a saccade takes ~30 ms
+            response = response + (amp * step)[:, None] * self._saccade_topo[None, :]
         self._add_response(t, response)
 
     def generate(self, n_samples: int) -> np.ndarray:
@@ -284,7 +324,7 @@ class EEGGenerator:
         """
         n = int(n_samples)
         if n <= 0:
-            return np.zeros((self.n_channels, 0))
+            return np.zeros((self._n_out, 0))
         p = self.params
         c = self.n_channels
         start = self.n_generated
@@ -301,6 +341,8 @@ class EEGGenerator:
         k = np.arange(start, stop)
         line = np.sin(2 * np.pi * p.line_freq * k / self.sfreq + self._line_phase)
         x += line[:, None] * self._line_gain[None, :]
+        if self._n_out > c:  # the bipolar EOG channel: its own sensor noise only
+            x = np.hstack([x, 3.0 * p.sensor_noise_rms * self._eog_rng.standard_normal((n, 1))])
 
         # blinks scheduled on their own generator: independent of chunking
         while self._next_blink * self.sfreq < stop:
@@ -359,6 +401,7 @@ def simulate_calibration_raw(
     sfreq: float = 512.0,
     error_rate: float = 0.2,
     interval: tuple[float, float] = (1.5, 2.0),
+    eog: bool = False,
     **signal_kwargs: float,
 ):
     """Simulate an open-loop calibration recording as an MNE Raw.
@@ -375,8 +418,10 @@ def simulate_calibration_raw(
         Fraction of erroneous moves.
     interval : (float, float)
         Uniform range of the time between moves, in seconds.
+    eog : bool
+        Add the bipolar ``HEOG`` channel (type ``eog``).
     **signal_kwargs
-        Fields of :class:`SignalParams` (``snr=...``, ``errp_neg_latency=...``).
+        Fields of :class:`SignalParams` (``snr=...``, ``saccade_amplitude=...``).
 
     Returns
     -------
@@ -389,13 +434,13 @@ def simulate_calibration_raw(
     from app.markers import CORRECT_LABEL, ERROR_LABEL
 
     onsets, is_error = calibration_schedule(duration_s, rng, error_rate, interval)
-    gen = EEGGenerator(rng, n_channels=n_channels, sfreq=sfreq, **signal_kwargs)
+    gen = EEGGenerator(rng, n_channels=n_channels, sfreq=sfreq, eog=eog, **signal_kwargs)
     for t, err in zip(onsets, is_error, strict=True):
         gen.add_event(float(t), bool(err))
     data = gen.generate(round(duration_s * sfreq))
-    info = mne.create_info(gen.ch_names, sfreq, ch_types="eeg")
+    info = mne.create_info(gen.ch_names, sfreq, ch_types=gen.ch_types)
     raw = mne.io.RawArray(data * 1e-6, info, verbose="error")
-    raw.set_montage(make_montage(), verbose="error")
+    raw.set_montage(make_montage(), verbose="error", on_missing="ignore")
     labels = [ERROR_LABEL if e else CORRECT_LABEL for e in is_error]
     raw.set_annotations(mne.Annotations(onsets, np.zeros(len(onsets)), labels))
     return raw
