@@ -63,13 +63,31 @@ def bench_decision(model, raw, n_decisions: int = 300, chunk: int = 16) -> list[
     return times
 
 
-def bench_throughput(raw, chunk: int) -> float:
+#: The chain as calibration builds it at 512 Hz: band-pass, 50 Hz notch, anti-alias low-pass.
+DEFAULT_CHAIN = FilterSettings(notch=50.0, antialias=SFREQ / 6 / 3)
+
+
+def bench_throughput(raw, chunk: int, settings: FilterSettings = DEFAULT_CHAIN) -> float:
     """Seconds of 64 x 512 Hz data filtered per second of CPU, chunk by chunk."""
     data = raw.get_data() * 1e6
-    filt = CausalFilter(FilterSettings(), SFREQ, eeg_mask_of(raw.info))
+    filt = CausalFilter(settings, SFREQ, eeg_mask_of(raw.info))
     t0 = time.perf_counter()
     for a in range(0, data.shape[1], chunk):
         filt.process(data[:, a : a + chunk])
+    return (data.shape[1] / SFREQ) / (time.perf_counter() - t0)
+
+
+def bench_scipy_chain(raw, settings: FilterSettings = DEFAULT_CHAIN) -> float:
+    """The peer: ``scipy.signal.sosfilt`` of the same sections in one block, then CAR."""
+    from scipy import signal
+
+    from decoder.preprocessing import design_sos
+
+    data = raw.get_data() * 1e6
+    sos = design_sos(settings, SFREQ)
+    t0 = time.perf_counter()
+    y = signal.sosfilt(sos, data, axis=1)
+    y -= y.mean(axis=0, keepdims=True)
     return (data.shape[1] / SFREQ) / (time.perf_counter() - t0)
 
 
@@ -157,7 +175,7 @@ def _selection(es, families, y):
     return best
 
 
-def null_study(raws, label, n_rotations, n_shuffles, seed=0, families=None) -> dict:
+def null_study(raws, label, n_rotations, n_shuffles, seed=0, families=None, n_inner=None) -> dict:
     """How often chance data are called usable, by the old and the new rule.
 
     The epochs are cut once (labels do not change the chain). Null data sets: labels rotated
@@ -177,25 +195,33 @@ def null_study(raws, label, n_rotations, n_shuffles, seed=0, families=None) -> d
     from decoder.significance import null_p, rotate_labels
 
     families = list(families or AUTO_CLASSIFIERS)
-    model, _ = calibrate(raws, "2", "1", n_permutations=0)
+    n_inner = N_PERMUTATIONS if n_inner is None else n_inner
+    model, rep = calibrate(raws, "2", "1", n_permutations=0, classifier=families[0])
+    print(f"{label}: real labels CV AUC {rep['auc']:.4f} {rep['auc_ci95']}", flush=True)
     es = extract_epochs(raws, model.filter, EpochSettings(), "2", "1", model.ch_names)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    rot = np.array([_selection(es, families, rotate_labels(es.y, es.groups, rng))
-                    for _ in range(n_rotations)])  # fmt: skip
+    rot = []
+    for i in range(n_rotations):
+        rot.append(_selection(es, families, rotate_labels(es.y, es.groups, rng)))
+        print(f"  rotation {i}: best CV AUC {rot[-1][0]:.4f} [{rot[-1][1]:.4f}, "
+              f"{rot[-1][2]:.4f}]", flush=True)  # fmt: skip
+    rot = np.array(rot)
     shuf = []
-    for _ in range(n_shuffles):
+    for i in range(n_shuffles):
         y = es.y.copy()
         for g in np.unique(es.groups):
             idx = np.flatnonzero(es.groups == g)
             y[idx] = rng.permutation(y[idx])
         shuf.append(_selection(es, families, y))
+        print(f"  shuffle {i}: best CV AUC {shuf[-1][0]:.4f} [{shuf[-1][1]:.4f}, "
+              f"{shuf[-1][2]:.4f}]", flush=True)  # fmt: skip
     shuf = np.array(shuf).reshape(-1, 3)
-    n_outer = n_rotations - N_PERMUTATIONS
+    n_outer = n_rotations - n_inner
     new = []
     for i in range(n_outer):
         others = np.delete(np.arange(n_rotations), i)
-        inner = rng.choice(others, N_PERMUTATIONS, replace=False)
+        inner = rng.choice(others, n_inner, replace=False)
         new.append(null_p(rot[i, 0], rot[inner, 0]) < 0.05)
     out = {
         "label": label,
@@ -427,6 +453,7 @@ def cross_session_study(data_root, pairs, adapt_epochs: int = 100) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 min instead of 1 h")
+    parser.add_argument("--smoke", action="store_true", help="tiny run (the smoke test)")
     parser.add_argument("--realdata", action="store_true", help="P300 cross-recording figures")
     parser.add_argument("--null", choices=sorted(REAL), help="null-permutation study")
     parser.add_argument("--rotations", type=int, default=110)
@@ -464,14 +491,15 @@ def main(argv: list[str] | None = None) -> None:
     rng = np.random.default_rng(2026)
     print(f"MNE {mne.__version__}; {N_CH} channels at {SFREQ:g} Hz")
 
+    seconds = 150.0 if args.smoke else 600.0
     t0 = time.perf_counter()
-    train = simulate_calibration_raw(600.0, rng, n_channels=N_CH, sfreq=SFREQ)
-    test = simulate_calibration_raw(600.0, rng, n_channels=N_CH, sfreq=SFREQ)
-    print(f"simulated 2 x 10 min in {time.perf_counter() - t0:.1f} s")
+    train = simulate_calibration_raw(seconds, rng, n_channels=N_CH, sfreq=SFREQ)
+    test = simulate_calibration_raw(seconds, rng, n_channels=N_CH, sfreq=SFREQ)
+    print(f"simulated 2 x {seconds:g} s in {time.perf_counter() - t0:.1f} s")
 
     for name in ("lda", "xdawn4_ts"):
-        model, report = calibrate([train], "error", "correct", classifier=name)
-        ms = bench_decision(model, test)
+        model, report = calibrate([train], "error", "correct", classifier=name, n_permutations=0)
+        ms = bench_decision(model, test, n_decisions=5 if args.smoke else 300)
         print(
             f"one decision ({name}, {len(model.epochs.picks)} picks, 0.8 s window, "
             f"16-sample chunk): {_pct(ms)}  [n={len(ms)}, target < 5 ms]"
@@ -480,7 +508,10 @@ def main(argv: list[str] | None = None) -> None:
     for chunk in (1, 16, 32, 512):
         x = max(bench_throughput(test, chunk) for _ in range(2))
         print(f"causal chain, chunks of {chunk:4d} samples: {x:10.1f} x real time")
-    whole = max(bench_throughput(test, test.n_times) for _ in range(2))
+    whole = max(bench_throughput(test, test.n_times) for _ in range(3))
+    peer = max(bench_scipy_chain(test) for _ in range(3))
+    print(f"scipy sosfilt + CAR, same sections, one block: {peer:10.1f} x real time "
+          f"(ours / scipy: {whole / peer:.2f})")  # fmt: skip
     iir = max(
         bench_mne_filter(
             test, method="iir", iir_params=dict(order=4, ftype="butter", output="sos"),
@@ -498,6 +529,10 @@ def main(argv: list[str] | None = None) -> None:
         f"ours/MNE-FIR: one chunk {whole / fir:.2f}, 32-sample chunks {ours32 / fir:.2f}"
     )
 
+    if args.smoke:
+        print(f"aliasing: {aliasing_study.__doc__.splitlines()[0]}")
+        aliasing_study()
+        return
     minutes = 10 if args.quick else 60
     del train, test
     raws = [
@@ -506,7 +541,9 @@ def main(argv: list[str] | None = None) -> None:
     ]
     for classifier in ("auto", "xdawn4_ts"):
         t0 = time.perf_counter()
-        model, report = calibrate(raws, "error", "correct", classifier=classifier)
+        # without the permutation test, which repeats the selection N_PERMUTATIONS times
+        model, report = calibrate(raws, "error", "correct", classifier=classifier,
+                                  n_permutations=0)  # fmt: skip
         dt = time.perf_counter() - t0
         n = report["epochs"]
         print(
