@@ -215,13 +215,16 @@ def make_classifier(name: str, n_channels: int) -> Pipeline:
         from pyriemann.estimation import XdawnCovariances
         from pyriemann.tangentspace import TangentSpace
 
+        from decoder.covariance import ledoit_wolf_covariance
+
         return Pipeline(
             [
                 (
                     "xdawn",
                     XdawnCovariances(
                         nfilter=min(int(name[5]), n_channels),
-                        estimator="lwf",
+                        # scikit-learn's Ledoit-Wolf, without its per-epoch overhead
+                        estimator=ledoit_wolf_covariance,
                         xdawn_estimator="lwf",
                     ),
                 ),

@@ -28,6 +28,7 @@ FORMAT_VERSION = 2  # 2: chain channels = good EEG only, anti-alias, units, oper
 ALLOWED_TYPES = (
     "decoder.classifiers.EpochVectorizer",
     "decoder.classifiers.ShrinkageLDA",
+    "decoder.covariance.ledoit_wolf_covariance",
     "sklearn.pipeline.Pipeline",
     "sklearn.calibration.CalibratedClassifierCV",
     "sklearn.calibration._CalibratedClassifier",

@@ -55,3 +55,14 @@ def test_shrinkage_lda_close_to_sklearn(rng):
 def test_unknown_classifier():
     with pytest.raises(DecoderInputError, match="unknown classifier"):
         make_classifier("svm", 4)
+
+
+def test_fast_ledoit_wolf_equals_sklearn():
+    from sklearn.covariance import ledoit_wolf
+
+    from decoder.covariance import ledoit_wolf_covariance
+
+    rng = np.random.default_rng(0)
+    for p, n in ((8, 69), (4, 52), (1, 30), (16, 200)):
+        X = rng.normal(size=(p, n)) * rng.uniform(1, 20, (p, 1))
+        np.testing.assert_allclose(ledoit_wolf_covariance(X), ledoit_wolf(X.T)[0], rtol=1e-12)
