@@ -127,6 +127,11 @@ class OnlineDecoder:
         self._pending: list[tuple[float, int]] = []  # (time, move_id), sorted by time
 
     @property
+    def seconds_pushed(self) -> float:
+        """Seconds of samples pushed so far."""
+        return self._total / self.sfreq
+
+    @property
     def threshold(self) -> float:
         """Current threshold (the adapted one after adaptation)."""
         return self.model.threshold

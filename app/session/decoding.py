@@ -19,6 +19,9 @@ import numpy as np
 from app.errors import UserError
 from app.session.ports import PortDecision
 
+#: Seconds of EEG after which the decoder checks once that the amplitudes are EEG in µV.
+UNITS_CHECK_SECONDS = 10.0
+
 
 def channel_index(model_channels: list[str], stream_channels: list[str], stream: str) -> np.ndarray:
     """Row of each model channel in the stream; refuse a stream that lacks some."""
@@ -47,6 +50,10 @@ class InProcessDecoder:
         Name of the EEG source (for messages).
     decision_timeout : float
         The core's timeout after a window's end (markers older than that are dropped).
+    units : sequence of str, optional
+        Unit of each channel of the EEG source as its stream states it (same order as
+        ``ch_names``; ``"microvolts"``, ``"mV"``, ``"V"``, MNE-LSL's ``"-6"``...). The decoder
+        scales to microvolts with :mod:`decoder.units`; ``None`` means microvolts.
     on_event : callable, optional
         Gets ``{"event": "decoder-start", "first_sample": t}`` with the first EEG sample
         decoded (a replay starts there, so its causal filter sees the same history).
@@ -60,6 +67,7 @@ class InProcessDecoder:
         *,
         stream: str = "EEG",
         decision_timeout: float = 1.0,
+        units: Sequence[str] | None = None,
         on_event: Callable[[dict], None] | None = None,
     ) -> None:
         from decoder.online import OnlineDecoder
@@ -71,7 +79,10 @@ class InProcessDecoder:
             )
         self.model = model
         self.rows = channel_index(list(model.ch_names), list(ch_names), stream)
-        self.decoder = OnlineDecoder(model)
+        row_units = None if not units else [list(units)[r] for r in self.rows]
+        self.decoder = OnlineDecoder(model, units=row_units)
+        self.stream = stream
+        self._units_checked = False
         self.decision_timeout = float(decision_timeout)
         self.decision_cost_ms: list[float] = []
         self.first_sample: float | None = None
@@ -100,6 +111,15 @@ class InProcessDecoder:
                     }
                 )
         self.decoder.push(np.asarray(data)[self.rows], timestamps)
+        if not self._units_checked and self.decoder.seconds_pushed >= UNITS_CHECK_SECONDS:
+            # Once, at session start: a stream whose stated unit is wrong decodes nothing.
+            self._units_checked = True
+            warning = self.decoder.units_warning(UNITS_CHECK_SECONDS)
+            if warning is not None and self._on_event is not None:
+                self._on_event(
+                    {"event": "warning", "time": float(timestamps[-1]),
+                     "message": f"EEG stream {self.stream!r}: {warning}"}
+                )  # fmt: skip
 
     def poll(self, now: float) -> list[PortDecision]:
         t0 = time.perf_counter()

@@ -35,6 +35,9 @@ class ReceiverSource:
         self.clock = clock
         self.name = str(receiver.name)
         self.ch_names = list(receiver.ch_names)
+        # as the stream description states them (the decoder scales to µV: decoder.units)
+        self.units = list(getattr(receiver, "units", []) or [])
+        self.ch_types = list(getattr(receiver, "ch_types", []) or [])
         self.sfreq = float(receiver.sfreq)
         self._read = int(receiver.n_samples)
 

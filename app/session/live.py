@@ -150,6 +150,7 @@ def make_decisions(
         eeg.sfreq,
         stream=eeg.name,
         decision_timeout=config.decoder.decision_timeout,
+        units=getattr(eeg, "units", None),
         on_event=log,
     )
 
