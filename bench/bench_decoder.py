@@ -63,8 +63,9 @@ def bench_decision(model, raw, n_decisions: int = 300, chunk: int = 16) -> list[
     return times
 
 
-#: The chain as calibration builds it at 512 Hz: band-pass, 50 Hz notch, anti-alias low-pass.
-DEFAULT_CHAIN = FilterSettings(notch=50.0, antialias=SFREQ / 6 / 3)
+#: The chain as calibration builds it at 512 Hz: band-pass and a 50 Hz notch (the band's
+#: low-pass is the anti-alias filter).
+DEFAULT_CHAIN = FilterSettings(notch=50.0)
 
 
 def bench_throughput(raw, chunk: int, settings: FilterSettings = DEFAULT_CHAIN) -> float:
@@ -314,15 +315,17 @@ def aliasing_study() -> None:
         for notch in (None, 50.0):
             decim = decimation_factor(sfreq, 64.0, 25.0)
             new = sfreq / decim
-            fs = FilterSettings(notch=notch, antialias=antialias_cutoff(sfreq, decim))
+            fs = FilterSettings(notch=notch, antialias=antialias_cutoff(sfreq, decim, 25.0))
             sos = design_sos(fs, sfreq)
             f = np.linspace(0, sfreq / 2, 20001)
             _, h = signal.sosfreqz(sos, worN=f, fs=sfreq)
             folded = np.abs(f - new * np.round(f / new))
             into_band = (f > new / 2) & (folded <= 25.0)
-            worst = 20 * np.log10(np.abs(h[into_band]).max())
-            at = {x: 20 * np.log10(abs(signal.sosfreqz(sos, worN=[x], fs=sfreq)[1][0]))
-                  for x in (25.0, new / 2, 50.0, 60.0)}  # fmt: skip
+            # nothing folds when the rate is kept
+            worst = 20 * np.log10(np.abs(h[into_band]).max()) if into_band.any() else -np.inf
+            with np.errstate(divide="ignore"):  # Nyquist of an undecimated rate: -inf dB
+                at = {x: 20 * np.log10(abs(signal.sosfreqz(sos, worN=[x], fs=sfreq)[1][0]))
+                      for x in (25.0, new / 2, 50.0, 60.0)}  # fmt: skip
             print(f"  {sfreq:g} Hz -> {new:.1f} Hz (decimate {decim}), notch {notch}: worst "
                   f"response folding into 0-25 Hz {worst:.1f} dB; 25 Hz {at[25.0]:.1f} dB, "
                   f"new Nyquist {at[new / 2]:.1f} dB, 50 Hz {at[50.0]:.1f} dB, "
@@ -405,9 +408,17 @@ def cross_session_study(data_root, pairs, adapt_epochs: int = 100) -> None:
         print(f"    {name:<40} AUC {res['auc']:.3f} [{lo:.3f}, {hi:.3f}]  sens "
               f"{res['sensitivity']:.3f} spec {res['specificity']:.3f}", flush=True)  # fmt: skip
 
+    def files(where):
+        # "folder/first3" and "folder/last3" split one folder's recordings in time
+        folder, _, part = where.rpartition("/")
+        if part in ("first3", "last3"):
+            found = sorted((data_root / folder).glob("*.csv"))
+            return found[:3] if part == "first3" else found[3:]
+        return sorted((data_root / where).glob("*.csv"))
+
     for train_dir, test_dir in pairs:
-        train = read_all(sorted((data_root / train_dir).glob("*.csv")))
-        test = read_all(sorted((data_root / test_dir).glob("*.csv")))
+        train = read_all(files(train_dir))
+        test = read_all(files(test_dir))
         print(f"  {train_dir} -> {test_dir}:")
         for ref in ("car", "none", "auto"):
             model, rep = calibrate(train, "2", "1", reference=ref, n_permutations=0)
@@ -468,6 +479,9 @@ def main(argv: list[str] | None = None) -> None:
         pairs = [
             ("subject2/session1", "subject2/session2"),
             ("subject2/session2", "subject2/session1"),
+            # not a second session: the same session's last three files (a later-in-time
+            # control with a subject whose ERP does not flip)
+            ("subject1-session1/first3", "subject1-session1/last3"),
         ]
         cross_session_study(root, pairs)
         return
@@ -508,8 +522,9 @@ def main(argv: list[str] | None = None) -> None:
     for chunk in (1, 16, 32, 512):
         x = max(bench_throughput(test, chunk) for _ in range(2))
         print(f"causal chain, chunks of {chunk:4d} samples: {x:10.1f} x real time")
-    whole = max(bench_throughput(test, test.n_times) for _ in range(3))
-    peer = max(bench_scipy_chain(test) for _ in range(3))
+    # interleaved, best of five each: the machine's load moves single runs by 2x
+    pairs = [(bench_throughput(test, test.n_times), bench_scipy_chain(test)) for _ in range(5)]
+    whole, peer = max(p[0] for p in pairs), max(p[1] for p in pairs)
     print(f"scipy sosfilt + CAR, same sections, one block: {peer:10.1f} x real time "
           f"(ours / scipy: {whole / peer:.2f})")  # fmt: skip
     iir = max(

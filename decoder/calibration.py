@@ -293,14 +293,16 @@ def calibrate(
     sets: dict[tuple, EpochSet] = {}
     for band in band_list:
         for ref in references:
-            decim = decimation_factor(sfreq, epoch_settings.target_sfreq, band[1])
+            decim = decimation_factor(
+                sfreq, epoch_settings.target_sfreq, band[1], base_filter.order
+            )
             fs = replace(
                 base_filter,
                 l_freq=band[0],
                 h_freq=band[1],
                 notch=notch_hz,
                 car=REFERENCES[ref] and len(channels) > 1,
-                antialias=antialias_cutoff(sfreq, decim),
+                antialias=antialias_cutoff(sfreq, decim, band[1]),
             )
             es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
             counts = np.bincount(es.y, minlength=2)

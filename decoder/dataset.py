@@ -159,6 +159,7 @@ def extract_epochs(
             np.ones(len(channels), dtype=bool),
             h_freq=filter_settings.h_freq,
             warmup_seconds=warmup_seconds(filter_settings),
+            lowpass_order=filter_settings.order,
         )
         data, age, raw_uv = filter_raw(raw, filter_settings, picks=channels)
         gaps = marker_samples(raw, GAP_ANNOTATION, exact=True)

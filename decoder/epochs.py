@@ -27,21 +27,40 @@ FRONTO_CENTRAL = (
     "CPz", "CP1", "CP2",
 )  # fmt: skip
 
-#: Lowest rate the epochs are decimated to (about; an integer factor is used). The rate is
-#: also kept at least three times the low-pass edge, so the anti-alias low-pass at a third of
-#: the new rate leaves the band alone (0.1-25 Hz at 256 or 512 Hz: 85.3 Hz).
+#: Lowest rate the epochs are decimated to (about; an integer factor is used).
 TARGET_SFREQ = 64.0
 
+#: Attenuation (dB) the chain reaches at every frequency that decimation folds into the band.
+ALIAS_DB = 60.0
 
-def decimation_factor(sfreq: float, target_sfreq: float, h_freq: float | None) -> int:
-    """Integer decimation keeping at least ``target_sfreq`` and ``3 * h_freq``."""
-    floor_rate = max(target_sfreq, 3.0 * h_freq) if h_freq is not None else target_sfreq
+
+def decimation_factor(
+    sfreq: float, target_sfreq: float, h_freq: float | None, order: int = 4
+) -> int:
+    """Integer decimation that keeps aliasing below :data:`ALIAS_DB`.
+
+    The band's own Butterworth low-pass (``order`` at ``h_freq``) is the anti-alias filter: it
+    is :data:`ALIAS_DB` down at ``h_freq * 10**(ALIAS_DB / (20 * order))`` (140.6 Hz for
+    25 Hz, order 4), and the first frequency that folds into 0–``h_freq`` is
+    ``new_rate - h_freq``, so the new rate stays at least their sum (165.6 Hz: 512 Hz is
+    decimated by 3, 256 Hz not at all), at least three times ``h_freq`` and at least
+    ``target_sfreq``. Without a low-pass edge, :func:`antialias_cutoff` adds one.
+    """
+    if h_freq is None:
+        floor_rate = target_sfreq
+    else:
+        stop = h_freq * 10.0 ** (ALIAS_DB / (20.0 * order))
+        floor_rate = max(target_sfreq, 3.0 * h_freq, stop + h_freq)
     return max(1, int(sfreq // floor_rate))
 
 
-def antialias_cutoff(sfreq: float, decim: int) -> float | None:
-    """Cut-off of the anti-alias low-pass for decimating by ``decim`` (``None`` for 1)."""
-    return None if decim <= 1 else sfreq / decim / 3.0
+def antialias_cutoff(sfreq: float, decim: int, h_freq: float | None) -> float | None:
+    """Cut-off of an extra anti-alias low-pass (a third of the new rate), or ``None``.
+
+    Only a chain without a low-pass edge needs one; otherwise the band's low-pass does it
+    (:func:`decimation_factor`).
+    """
+    return None if decim <= 1 or h_freq is not None else sfreq / decim / 3.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +79,9 @@ class EpochSettings:
         Peak-to-peak amplitude in microvolts above which an epoch is rejected.
     target_sfreq : float
         Rate to decimate to (by an integer factor).
+    flat_uv : float or None
+        A chain channel whose standard deviation in the (unfiltered) window is below this is
+        flat, and the epoch is not decoded; ``None`` turns the check off.
     """
 
     tmin: float = 0.0
@@ -68,6 +90,7 @@ class EpochSettings:
     picks: tuple[str, ...] | None = None
     reject_uv: float | None = 150.0
     target_sfreq: float = TARGET_SFREQ
+    flat_uv: float | None = FLAT_UV
 
     def __post_init__(self) -> None:
         for name in ("tmin", "tmax"):
@@ -126,7 +149,9 @@ class Epocher:
     eeg_mask : array of bool
         Which channels are EEG (for the default picks).
     h_freq : float or None
-        Low-pass edge of the chain (the decimated rate stays at least three times it).
+        Low-pass edge of the chain (sets the decimation: :func:`decimation_factor`).
+    lowpass_order : int
+        Butterworth order of that edge.
     warmup_seconds : float
         Windows starting sooner than this after the filter (re)started are ``"warm-up"``.
 
@@ -148,6 +173,7 @@ class Epocher:
         eeg_mask: np.ndarray,
         h_freq: float | None = None,
         warmup_seconds: float = 0.0,
+        lowpass_order: int = 4,
     ) -> None:
         self.settings = settings
         self.sfreq = float(sfreq)
@@ -165,9 +191,9 @@ class Epocher:
         if not self.picks:
             raise DecoderInputError("no EEG channels to epoch: pass --picks NAMES")
         self.pick_idx = np.array([names.index(p) for p in self.picks])
-        # Decimation only picks samples: the chain's anti-alias low-pass at a third of the new
-        # rate (FilterSettings.antialias, set by calibration) removed what would fold back.
-        self.decim = decimation_factor(self.sfreq, settings.target_sfreq, h_freq)
+        # Decimation only picks samples: the chain's low-pass already removed what would fold
+        # back (decimation_factor; FilterSettings.antialias when there is no low-pass edge).
+        self.decim = decimation_factor(self.sfreq, settings.target_sfreq, h_freq, lowpass_order)
         self.warmup = round(warmup_seconds * self.sfreq)
         self.offset = round(settings.tmin * self.sfreq)
         self.n_samples = round((settings.tmax - settings.tmin) * self.sfreq)
@@ -212,7 +238,7 @@ class Epocher:
             not check the warm-up).
         raw_segment : ndarray, shape (n_channels, n_samples) or None
             The same window unfiltered, in µV: a channel whose standard deviation in it is
-            below :data:`decoder.quality.FLAT_UV` went flat (a lost electrode or a dead input
+            below ``settings.flat_uv`` went flat (a lost electrode or a dead input
             poisons the average reference), making the epoch ``"flat channel"``.
 
         Returns
@@ -230,7 +256,8 @@ class Epocher:
             return np.zeros((len(self.picks), self.n_times)), "non-finite"
         if age is not None and age < self.warmup:
             return x[:, :: self.decim], "warm-up"
-        if raw_segment is not None and (raw_segment.std(axis=1) < FLAT_UV).any():
+        flat = self.settings.flat_uv
+        if raw_segment is not None and flat is not None and (raw_segment.std(axis=1) < flat).any():
             return x[:, :: self.decim], "flat channel"
         if self._baseline is not None:
             x = x - x[:, self._baseline].mean(axis=1, keepdims=True)

@@ -108,6 +108,7 @@ class ErrPModel:
             self.eeg_mask,
             h_freq=self.filter.h_freq,
             warmup_seconds=warmup_seconds(self.filter),
+            lowpass_order=self.filter.order,
         )
 
     def check_raw(self, raw: mne.io.BaseRaw, name: str = "recording") -> None:

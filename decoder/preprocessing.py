@@ -51,8 +51,10 @@ class FilterSettings:
     car : bool
         Re-reference EEG channels to their common average.
     antialias : float or None
-        Cut-off (Hz) of the causal anti-alias low-pass applied before decimating (a third of
-        the decimated rate, set by calibration from the epoch settings), or ``None``.
+        Cut-off (Hz) of an extra causal anti-alias low-pass applied before decimating (a third
+        of the decimated rate), or ``None``. Calibration sets it only for a band without a
+        low-pass edge: otherwise that edge is the anti-alias filter
+        (:func:`decoder.epochs.decimation_factor`).
     """
 
     l_freq: float | None = 0.1
@@ -126,7 +128,8 @@ def design_sos(settings: FilterSettings, sfreq: float) -> np.ndarray:
         # l_freq > h_freq makes MNE design a band-stop; ±1 Hz around the line frequency.
         design = mne.filter.create_filter(
             None, sfreq, settings.notch + 1.0, settings.notch - 1.0, method="iir",
-            iir_params=dict(order=2, ftype="butter", output="sos"), phase="forward",
+            # order 1: one section (MNE doubles the order of a band-stop), enough for a notch
+            iir_params=dict(order=1, ftype="butter", output="sos"), phase="forward",
             verbose=False,
         )  # fmt: skip
         sections.append(design["sos"])
@@ -217,17 +220,29 @@ class CausalFilter:
                 f"expected a chunk of shape ({self.n_channels}, n_samples), got {x.shape}"
             )
         n = x.shape[1]
-        age = np.full(n, -1, dtype=np.int64)
         if n == 0:
-            return x.copy(), age
-        with np.errstate(invalid="ignore"):
-            bad = ~(np.abs(x) <= FLOAT32_MAX).all(axis=0)  # NaN compares False
+            return x.copy(), np.full(0, -1, dtype=np.int64)
+        age = np.empty(n, dtype=np.int64)
+        # Three reading passes, no temporary of the chunk's size: a NaN or inf makes the
+        # column sums non-finite, and the extremes catch finite values beyond float32.
+        with np.errstate(invalid="ignore", over="ignore"):
+            clean = (
+                bool(np.isfinite(x.sum(axis=0)).all())
+                and x.max() <= FLOAT32_MAX
+                and x.min() >= -FLOAT32_MAX
+            )
+        if clean:
+            bad = np.zeros(n, dtype=bool)
+        else:
+            with np.errstate(invalid="ignore"):
+                bad = ~(np.abs(x) <= FLOAT32_MAX).all(axis=0)  # NaN compares False
         if not bad.any():
             if self._after_bad:
                 self._restart()
                 self._after_bad = False
             return self._run(x, age, 0, n), age
         self.non_finite += int(bad.sum())
+        age[bad] = -1
         y = np.full_like(x, np.nan)
         d = np.diff(np.r_[0, (~bad).astype(np.int8), 0])
         for start, stop in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):

@@ -29,7 +29,7 @@ def test_round_trip_keeps_predictions_and_metadata(model_and_raw, tmp_path):
     path = save_model(model, tmp_path / "m.errp")
     back = load_model(path)
     assert back.metadata() == model.metadata()
-    X = np.random.default_rng(0).normal(0, 5, (7, len(model.epochs.picks), 69))  # 85.3 Hz
+    X = np.random.default_rng(0).normal(0, 5, (7, len(model.epochs.picks), 205))  # 256 Hz
     np.testing.assert_array_equal(back.p_error(X), model.p_error(X))
     assert set(back.versions) >= {"mne", "scikit-learn", "pyriemann", "numpy"}
     assert back.ch_names == raw.ch_names and back.sfreq == 256.0

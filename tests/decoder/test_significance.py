@@ -67,12 +67,23 @@ def test_wilson_operating_point_and_status():
 def test_decimation_aliasing_below_minus_60_db(sfreq):
     decim = decimation_factor(sfreq, 64.0, 25.0)
     new = sfreq / decim
-    assert new >= 75.0
-    sos = design_sos(FilterSettings(antialias=antialias_cutoff(sfreq, decim)), sfreq)
+    assert new >= 165.0
+    assert antialias_cutoff(sfreq, decim, 25.0) is None  # the band's low-pass does it
+    sos = design_sos(FilterSettings(), sfreq)
     f = np.linspace(0, sfreq / 2, 40001)
     _, h = signal.sosfreqz(sos, worN=f, fs=sfreq)
     folded = np.abs(f - new * np.round(f / new))
     into_band = (f > new / 2) & (folded <= 25.0)
-    assert 20 * np.log10(np.abs(h[into_band]).max()) < -60.0
+    assert decim == 1 or 20 * np.log10(np.abs(h[into_band]).max()) < -60.0
     band = (f > 1.0) & (f < 20.0)
     assert np.abs(h[band]).min() > 0.7  # the band itself is left alone
+
+
+def test_a_band_without_low_pass_gets_an_anti_alias_filter():
+    decim = decimation_factor(512.0, 64.0, None)
+    assert decim == 8 and antialias_cutoff(512.0, decim, None) == pytest.approx(64 / 3)
+    sos = design_sos(FilterSettings(h_freq=None, antialias=64 / 3), 512.0)
+    f = np.linspace(0, 256, 20001)
+    _, h = signal.sosfreqz(sos, worN=f, fs=512.0)
+    into_band = (f > 32) & (np.abs(f - 64 * np.round(f / 64)) <= 64 / 3 * 0.5)
+    assert 20 * np.log10(np.abs(h[into_band]).max()) < -40.0

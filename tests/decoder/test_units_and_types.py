@@ -91,9 +91,10 @@ def test_online_units_give_the_same_p_error(model_and_test, unit, factor):
     decided = [k for k, p in ref.items() if p is not None]
     assert len(decided) > 20
     np.testing.assert_allclose([got[k] for k in decided], [ref[k] for k in decided], atol=1e-9)
-    # what the live path did before: millivolts pushed as microvolts, nothing decoded right
+    # what the live path did before: millivolts pushed as microvolts. Now every channel looks
+    # flat (RMS ~0.01 µV), so no move is decoded from it, rather than all called correct.
     wrong = _online(model, data * 1e-3, ts, markers)
-    assert max(abs(wrong[k] - ref[k]) for k in decided) > 0.05
+    assert all(wrong[k] is None for k in decided)
 
 
 def _xdf_of(raw, path, unit, factor, extra=None, types=None):
