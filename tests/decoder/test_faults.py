@@ -9,12 +9,11 @@ import mne
 import numpy as np
 import pytest
 import skops.io as sio
-from xdf_files import write_xdf
+from decoder_testing import markers_of, write_xdf
 
 from app.cli import main
 from app.synth.signal import simulate_calibration_raw
 from decoder.calibration import calibrate, evaluate
-from decoder.dataset import marker_samples
 from decoder.errors import DecoderInputError
 from decoder.online import OnlineDecoder
 from decoder.persistence import FORMAT, FORMAT_VERSION, _digest, load_model, save_model
@@ -22,21 +21,6 @@ from decoder.preprocessing import CausalFilter, FilterSettings
 from decoder.readers import read_recording
 
 SFREQ = 256.0
-
-
-@pytest.fixture(scope="module")
-def model_and_test():
-    train = simulate_calibration_raw(200.0, np.random.default_rng(51), n_channels=16, sfreq=SFREQ)
-    model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
-    test = simulate_calibration_raw(90.0, np.random.default_rng(52), n_channels=16, sfreq=SFREQ)
-    return model, test
-
-
-def _markers(raw):
-    out = []
-    for label in ("error", "correct"):
-        out += [(int(s), label) for s in marker_samples(raw, label)]
-    return sorted(out)
 
 
 def test_filter_restarts_cleanly_after_a_non_finite_sample():
@@ -70,7 +54,7 @@ def test_online_nan_sample_is_a_gap_not_the_end(model_and_test):
     k = int(40.0 * SFREQ)
     data[5, k] = np.nan
     dec = OnlineDecoder(model)
-    markers = _markers(test)
+    markers = markers_of(test)
     for s, _ in markers:
         dec.add_marker(s, ts[s])
     out = []
@@ -170,7 +154,7 @@ def test_out_of_range_settings_are_one_line_before_any_work(tmp_path, capsys, ar
 def _session_xdf(path, test, **kwargs):
     data = test.get_data() * 1e6
     ts = 1000.0 + np.arange(test.n_times) / SFREQ
-    markers = [(ts[s], lab) for s, lab in _markers(test)]
+    markers = [(ts[s], lab) for s, lab in markers_of(test)]
     return write_xdf(path, data, ts, SFREQ, list(test.ch_names), markers, **kwargs), ts
 
 
@@ -215,7 +199,7 @@ def test_gaps_are_rejected_offline_as_online(model_and_test, tmp_path):
     ts = 1000.0 + np.arange(test.n_times) / SFREQ
     k = int(45.0 * SFREQ)
     ts[k:] += 0.5  # half a second of samples lost
-    markers = [(ts[s], lab) for s, lab in _markers(test)]
+    markers = [(ts[s], lab) for s, lab in markers_of(test)]
     path = write_xdf(tmp_path / "gap.xdf", data, ts, SFREQ, list(test.ch_names), markers)
     raw = read_recording(path)
     assert "BAD_gap" in set(raw.annotations.description)
@@ -223,7 +207,7 @@ def test_gaps_are_rejected_offline_as_online(model_and_test, tmp_path):
     offline_gaps = ev["gap"]["error"] + ev["gap"]["correct"]
     rows = [test.ch_names.index(c) for c in model.ch_names]
     dec = OnlineDecoder(model)
-    for s, _ in _markers(test):
+    for s, _ in markers_of(test):
         dec.add_marker(s, ts[s])
     out = []
     for a in range(0, test.n_times, 32):
@@ -265,7 +249,7 @@ def test_channel_going_flat_online_makes_moves_undecodable_as_offline(model_and_
     data = raw.get_data()[rows] * 1e6
     ts = np.arange(raw.n_times) / SFREQ
     dec = OnlineDecoder(model)
-    for s, _ in _markers(raw):
+    for s, _ in markers_of(raw):
         dec.add_marker(s, ts[s])
     for a in range(0, raw.n_times, 64):
         dec.push(data[:, a : a + 64], ts[a : a + 64])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import mne
 import numpy as np
 import pytest
+from decoder_testing import info_xml
 
 from decoder.errors import DecoderInputError
 from decoder.readers import read_recording
@@ -90,25 +91,6 @@ def test_real_csv_and_xdf(shared_data):
         read_recording(shared_data / "xdf-examples/empty_streams.xdf")
 
 
-def _info_xml(name, kind, n_ch, srate, fmt, labels=None):
-    chans = ""
-    if labels:
-        chans = (
-            "<desc><channels>"
-            + "".join(
-                f"<channel><label>{lab}</label><unit>microvolts</unit><type>EEG</type></channel>"
-                for lab in labels
-            )
-            + "</channels></desc>"
-        )
-    return (
-        f'<?xml version="1.0"?><info><name>{name}</name><type>{kind}</type>'
-        f"<channel_count>{n_ch}</channel_count><nominal_srate>{srate}</nominal_srate>"
-        f"<channel_format>{fmt}</channel_format><source_id>{name}-id</source_id>"
-        f"<created_at>0</created_at>{chans}</info>"
-    )
-
-
 def test_xdf_markers_use_clock_offsets_and_stream_choice(tmp_path, rng):
     from app.recording.xdf_writer import XdfWriter
 
@@ -120,9 +102,9 @@ def test_xdf_markers_use_clock_offsets_and_stream_choice(tmp_path, rng):
     offset = 0.5  # the marker source's clock runs 0.5 s behind the recorder's
     path = tmp_path / "rec.xdf"
     w = XdfWriter(path)
-    w.add_stream(1, _info_xml("cap", "EEG", 4, sfreq, "float32", labels))
-    w.add_stream(2, _info_xml("moves", "Markers", 1, 0, "string"))
-    w.add_stream(3, _info_xml("cap2", "EEG", 4, sfreq, "float32", labels))
+    w.add_stream(1, info_xml("cap", "EEG", 4, sfreq, "float32", labels))
+    w.add_stream(2, info_xml("moves", "Markers", 1, 0, "string"))
+    w.add_stream(3, info_xml("cap2", "EEG", 4, sfreq, "float32", labels))
     w.write_numeric(1, eeg, ts, "float32")
     w.write_numeric(3, eeg, ts, "float32")
     w.write_strings(2, [["error"], ["correct"], ["error"]], list(true_marker_times - offset))

@@ -5,12 +5,11 @@ from __future__ import annotations
 import mne
 import numpy as np
 import pytest
-from xdf_files import write_xdf
+from decoder_testing import markers_of, write_xdf
 
 from app.synth.signal import simulate_calibration_raw
 from decoder.calibration import calibrate, evaluate
 from decoder.channels import infer_types, type_from_name
-from decoder.dataset import marker_samples
 from decoder.errors import DecoderInputError
 from decoder.online import OnlineDecoder
 from decoder.readers import read_recording
@@ -52,21 +51,6 @@ def test_types_from_names_win_over_stated_types():
     assert type_from_name("C3") is None
 
 
-@pytest.fixture(scope="module")
-def model_and_test():
-    train = simulate_calibration_raw(200.0, np.random.default_rng(31), n_channels=16, sfreq=SFREQ)
-    model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
-    test = simulate_calibration_raw(90.0, np.random.default_rng(32), n_channels=16, sfreq=SFREQ)
-    return model, test
-
-
-def _markers(raw):
-    out = []
-    for label in ("error", "correct"):
-        out += [(int(s), label) for s in marker_samples(raw, label)]
-    return sorted(out)
-
-
 def _online(model, data, ts, markers, units=None):
     dec = OnlineDecoder(model, units=units)
     for s, _ in markers:
@@ -84,7 +68,7 @@ def test_online_units_give_the_same_p_error(model_and_test, unit, factor):
     rows = [test.ch_names.index(c) for c in model.ch_names]
     data = test.get_data()[rows] * 1e6
     ts = 100.0 + np.arange(data.shape[1]) / SFREQ
-    markers = _markers(test)
+    markers = markers_of(test)
     ref = _online(model, data, ts, markers)
     got = _online(model, data * factor, ts, markers, units=[unit] * len(rows))
     assert got.keys() == ref.keys()
@@ -108,7 +92,7 @@ def _xdf_of(raw, path, unit, factor, extra=None, types=None):
             units.append("")
             types = [*(types or ["EEG"] * (len(labels) - 1)), t]
     ts = 500.0 + np.arange(raw.n_times) / SFREQ
-    markers = [(ts[s], lab) for s, lab in _markers(raw)]
+    markers = [(ts[s], lab) for s, lab in markers_of(raw)]
     return write_xdf(path, data, ts, SFREQ, labels, markers, units=units, types=types)
 
 

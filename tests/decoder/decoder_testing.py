@@ -1,4 +1,5 @@
-"""Write small XDF files for decoder tests (LabRecorder's layout, through the project's writer)."""
+"""Helpers of the decoder tests: small XDF files (LabRecorder's layout, through the project's
+writer), the markers of a synthetic recording."""
 
 from __future__ import annotations
 
@@ -69,3 +70,13 @@ def write_xdf(
         writer.write_footer(2, markers[0][0], markers[-1][0], len(markers))
     writer.close()
     return path
+
+
+def markers_of(raw, labels=("error", "correct")) -> list[tuple[int, str]]:
+    """``(sample, label)`` of every marker of ``raw`` with one of ``labels``, in time order."""
+    from decoder.dataset import marker_samples
+
+    out = []
+    for label in labels:
+        out += [(int(s), label) for s in marker_samples(raw, label)]
+    return sorted(out)
