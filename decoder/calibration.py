@@ -23,6 +23,7 @@ import mne
 import numpy as np
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, StratifiedKFold
 
+from decoder.channels import infer_types
 from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, p_error
 from decoder.dataset import EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
@@ -108,11 +109,14 @@ def choose_channels(
         amplitudes that are not EEG in microvolts (a wrong unit).
     """
     first = raws[0]
-    eeg = [n for n, t in zip(first.ch_names, first.get_channel_types(), strict=True) if t == "eeg"]
+    # The name rules apply to in-memory recordings too (a Raw built from a stream types every
+    # channel EEG, its sample counter included).
+    types = infer_types(first.ch_names, first.get_channel_types())
+    eeg = [n for n, t in zip(first.ch_names, types, strict=True) if t == "eeg"]
     if not eeg:
         raise DecoderInputError(
-            f"{names[0]} has no EEG channel (types: "
-            f"{', '.join(sorted(set(first.get_channel_types())))}): check the channel types"
+            f"{names[0]} has no EEG channel (types: {', '.join(sorted(set(types)))}): check "
+            "the channel types"
         )
     bad: dict[str, None] = {}
     quality = {}

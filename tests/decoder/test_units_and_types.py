@@ -169,3 +169,13 @@ def test_wrong_unit_is_refused_before_calibration():
     raw._data = raw.get_data() * 1e-6  # microvolt numbers stored as if they were volts
     with pytest.raises(DecoderInputError, match=r"too small for EEG.*check the unit"):
         calibrate([raw], "error", "correct", n_permutations=0)
+
+
+def test_in_memory_raw_with_a_counter_typed_eeg(model_and_test):
+    """A Raw built from a stream types every channel EEG; the counter still stays out."""
+    _, test = model_and_test
+    info = mne.create_info(["sample_index"], SFREQ, "eeg")
+    counter = mne.io.RawArray(np.arange(test.n_times)[None] * 1e-6, info, verbose=False)
+    raw = test.copy().add_channels([counter], force_update_info=True)
+    model, report = calibrate([raw], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
+    assert "sample_index" not in model.ch_names and report["ignored_channels"] == ["sample_index"]
