@@ -108,7 +108,7 @@ def chain_settings(args: argparse.Namespace):
     return fs, es
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Calibrate, write the model, its JSON summary and the report figure."""
     from pathlib import Path
 
@@ -129,6 +129,13 @@ def run(args: argparse.Namespace) -> int:
     bands = None
     if args.choose_band:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
+    import logging
+
+    logging.getLogger(__name__).info(
+        "reading %d recording(s), then cross-validating the candidate pipelines "
+        "(a line per candidate)",
+        len(args.files),
+    )
     model, report = calibrate_files(
         args.files,
         args.error_marker,
@@ -188,4 +195,4 @@ def run(args: argparse.Namespace) -> int:
     for key in ("warning", "eog_warning"):
         if key in report:
             print(f"warning: {report[key]}")
-    return 0
+    return summary

@@ -34,8 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
     parser.add_argument(
-        "--screenshot", default=None, help="save the window as PNG at the end (with the GUI)"
+        "--screenshot",
+        default=None,
+        help="save the console as PNG at the end (the participant's window: NAME-participant.png)",
     )
+    from app.commands.session import add_participant_arguments
+
+    add_participant_arguments(parser)
 
 
 def check_display() -> None:
@@ -55,13 +60,8 @@ def check_display() -> None:
         )
 
 
-def run(args: argparse.Namespace) -> int:
-    import logging
-
-    # Session status lines ("EEG stream ... lost: agent paused") and calibration figures.
-    logging.basicConfig(format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
-    for name in ("app", "decoder.calibration"):
-        logging.getLogger(name).setLevel(logging.INFO)
+def run(args: argparse.Namespace) -> int | dict:
+    # Progress lines (IRL iterations, stream loss, calibration) are set up by app.cli (-v/-q).
     import time
     from pathlib import Path
 
@@ -85,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         task_trajectory=args.trajectory,
         task_calibration_moves=args.calibration_moves,
         streams_prefix=args.prefix,
+        display_screen=args.participant_screen,
+        display_participant=args.participant,
     )
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
@@ -97,9 +99,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     view = None
     if not args.headless:
+        from app.commands.session import open_participant_window
         from app.gui.qt_loop import DemoWindow
 
-        view = DemoWindow(Path(args.screenshot) if args.screenshot else None)
+        view = DemoWindow(
+            Path(args.screenshot) if args.screenshot else None, open_participant_window(config)
+        )
     summary = run_demo(
         config, out=out, speed=speed, view=view, n_channels=args.channels, snr=args.snr
     )
@@ -110,4 +115,4 @@ def run(args: argparse.Namespace) -> int:
     )
     print(headline(summary))
     print(f"demo folder: {out} (summary.json); {time.perf_counter() - t0:.0f} s wall")
-    return 0
+    return summary

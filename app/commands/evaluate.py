@@ -20,9 +20,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="adapt to these recordings first, unsupervised, on their first N epochs "
         "(re-centring and a threshold that follows P(error))",
     )  # fmt: skip
+    parser.add_argument(
+        "--online",
+        choices=("auto", "truth", "scripted", "rule"),
+        help="score the decisions an online session recorded, labels from (app.session.scoring)",
+    )
+    parser.add_argument("--trajectory", type=int, default=1, help="--online rule's trajectory")
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int | dict:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
@@ -34,6 +40,10 @@ def run(args: argparse.Namespace) -> int:
     if args.adapt is not None and args.adapt < 1:
         raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     model = load_model(args.model)
+    if args.online:
+        from app.session.scoring import report_online
+
+        return report_online(args, float(model.threshold))
     raws = read_all(
         args.files,
         eeg_stream=args.eeg_stream,
@@ -57,4 +67,4 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}")
     if "warning" in result:
         print(f"warning: {result['warning']}")
-    return 0
+    return result

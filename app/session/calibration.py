@@ -13,7 +13,7 @@ from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 def calibrate_block(
     result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
 ) -> tuple[Path, dict[str, Any]]:
-    """Calibrate a decoder on a calibration block and write ``out/model.skops`` + ``model.json``.
+    """Calibrate a decoder on a block: ``out/model.skops``, ``model.json``, ``model.png``.
 
     Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
     ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
@@ -37,7 +37,9 @@ def calibrate_block(
             error_marker, correct_marker = SCRIPTED_ERROR, SCRIPTED_CORRECT
     if raw is None:
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
-    model, report = calibrate_raw(raw, source, error_marker, correct_marker)
+    model, report = calibrate_raw(
+        raw, source, error_marker, correct_marker, figure=out / "model.png"
+    )
     path = save_model(model, out / "model.skops")
     write_json(report, out / "model.json")
     return path, report
@@ -45,12 +47,24 @@ def calibrate_block(
 
 
 def calibrate_raw(
-    raw: Any, source: str, error_marker: str = ERROR_LABEL, correct_marker: str = CORRECT_LABEL
+    raw: Any,
+    source: str,
+    error_marker: str = ERROR_LABEL,
+    correct_marker: str = CORRECT_LABEL,
+    figure: Path | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Calibrate on one block's ``Raw``; the report says what it was calibrated on."""
+    """Calibrate on one block's ``Raw``; the report says what it was calibrated on.
+
+    With ``figure``, the calibration report ``errp-irl calibrate`` draws (ERP, ROC, confusion
+    matrix) is written there too.
+    """
     from decoder.calibration import calibrate
 
     model, report = calibrate([raw], error_marker, correct_marker, names=[source])
+    if figure is not None:
+        from decoder.report import write_report
+
+        report["report"] = str(write_report(report, figure, title="calibration block"))
     report.pop("_erp", None)
     report["calibrated_on"] = source
     return model, report

@@ -40,6 +40,7 @@ ENDINGS = (
     "converged",  # the IRL agent converged
     "not-converged",  # the iteration budget ran out first
     "stalled",  # the agent reported it stopped learning (if it says so)
+    "budget",  # the agent's watched-moves budget ran out (if it says so)
     "calibration-done",  # the scripted block is complete
     "stopped",  # the user (Stop, window closed) or --max-moves
     "time-limit",  # the session's timeline limit
@@ -176,6 +177,9 @@ class SessionCore:
         self.started_at: float | None = None
         self.finished_at: float | None = None
         self.pauses: list[dict[str, Any]] = []
+        self._last_window_end = -math.inf
+        #: The montage check's verdict at the start (``""``: none ran).
+        self.montage_check = ""
 
     def bind(
         self,
@@ -313,9 +317,25 @@ class SessionCore:
                     return
                 self._iteration += 1
                 self._rollout = _Rollout(pairs)
+                self._place(now, pairs)
                 self._next_move_time = max(self._next_move_time, now)
             if now >= self._next_move_time and self._rollout.index < len(self._rollout.pairs):
                 self._show_next(now)
+
+    def upcoming_state(self) -> int | None:
+        """State the next move starts from (``None``: no rollout under way or none left).
+
+        The participant display puts the agent there before the move (a placement).
+        """
+        with self.lock:
+            ro = self._rollout
+            if ro is None or ro.index >= len(ro.pairs):
+                return None
+            return int(ro.pairs[ro.index][0])
+
+    def quiet(self, now: float) -> bool:
+        """No shown move's epoch window is open at ``now`` (the display may change freely)."""
+        return now >= self._last_window_end
 
     def next_event_time(self) -> float:
         """Earliest timeline time at which :meth:`tick` has something to do."""
@@ -332,6 +352,19 @@ class SessionCore:
             return [r.window_end for r in self.moves.values() if not r.resolved]
 
     # -- internals ---------------------------------------------------------------------------
+    def _place(self, now: float, pairs: list[tuple[int, int]]) -> None:
+        """Put the agent on the rollout's first cell when the planner says it starts there.
+
+        A placement is not a move: no id, no marker, nothing to decode (the online learner
+        may start a rollout anywhere on its planned path, see :mod:`agent.online`).
+        """
+        start = getattr(self.planner, "start_state", None)
+        if start is None or not pairs or self.world.coords(pairs[0][0]) == self._agent_xy:
+            return
+        self._agent_xy = self.world.coords(pairs[0][0])
+        x, y = self._agent_xy
+        self._log({"event": "placement", "iteration": self._iteration, "time": now, "x": x, "y": y})
+
     def _show_next(self, now: float) -> None:
         ro = self._rollout
         assert ro is not None
@@ -342,7 +375,13 @@ class SessionCore:
         move_id = self._next_id
         self._next_id += 1
         marker = MoveMarker(move_id, state, action, x, y, phase=self.mode)
-        t0 = float(self._send(marker))
+        # Showing a move may wait for its frame on the participant's screen (the GUI thread),
+        # which may itself be waiting for this lock (a snapshot, Pause): not while holding it.
+        self.lock.release()
+        try:
+            t0 = float(self._send(marker))
+        finally:
+            self.lock.acquire()
         rec = MoveRecord(
             move_id=move_id,
             iteration=self._iteration,
@@ -363,6 +402,7 @@ class SessionCore:
                 label = SCRIPTED_ERROR if rec.scripted_error else SCRIPTED_CORRECT
                 self._send_label(label, t0)
         self.moves[move_id] = rec
+        self._last_window_end = rec.window_end
         ro.move_ids.append(move_id)
         self._agent_xy = self.world.coords(next_state)
         last = ro.index >= len(ro.pairs)
@@ -436,7 +476,9 @@ class SessionCore:
             return f"calibration block done: {len(self.moves)} moves"
         if self.planner.converged:
             return f"IRL converged after {len(self.iterations)} iterations"
-        return f"IRL stopped after {len(self.iterations)} iterations without converging"
+        why = getattr(self.planner, "stop_reason", None)
+        why = f" ({why})" if why else ""
+        return f"IRL stopped{why} after {len(self.iterations)} iterations without converging"
 
     def _natural_ending(self) -> str:
         if self.mode == "calibration":
@@ -503,4 +545,6 @@ class SessionCore:
                 health=health or StreamHealth(),
                 decision_latency_ms=lat,
                 threshold=self.threshold,
+                montage_check=self.montage_check,
+                pair_posteriors=dict(getattr(self.planner, "posteriors", dict)()),
             )

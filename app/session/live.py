@@ -18,7 +18,7 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -57,38 +57,60 @@ def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration
     return load_trajectory(config.task.trajectory, world, path)
 
 
+def decoder_belief(model: Any | None):
+    """What the online agent is told about its decoder.
+
+    The model file's operating point (``metrics["operating_point"]``, lower ends of its 95 %
+    intervals, :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); a model
+    without one gets the agent's default belief at the model's threshold.
+    """
+    from agent.decoder_belief import DecoderBelief
+    from agent.online import DEFAULT_BELIEF
+
+    metrics = getattr(model, "metrics", None) or {}
+    op = metrics.get("operating_point") if isinstance(metrics, dict) else None
+    if op:
+        return DecoderBelief.from_operating_point(op)
+    threshold = float(model.threshold) if model is not None else DEFAULT_BELIEF.threshold
+    return replace(DEFAULT_BELIEF, threshold=threshold)
+
+
+def watched_budget(config: SessionConfig) -> int:
+    """Watched moves at most: ``irl.watched_budget``, and ``irl.budget_minutes`` of moves."""
+    budget = config.irl.watched_budget
+    if config.irl.budget_minutes > 0:
+        per_move = config.pacing.move_interval
+        budget = min(budget, max(1, int(config.irl.budget_minutes * 60.0 / per_move)))
+    return budget
+
+
 def make_planner(
     config: SessionConfig,
     mode: str,
     world: GridWorld,
     demo: Demonstration,
     rng: np.random.Generator,
-    threshold: float = 0.5,
+    model: Any | None = None,
 ) -> Planner:
     """Calibration script or online IRL agent, as configured."""
     if mode == "calibration":
         return CalibrationPlanner(
             world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
         )
-    from agent.errp_feature import MajorityErrPFeature
     from agent.online import OnlineIRL
 
     irl_cfg = config.irl
-    memory = MajorityErrPFeature(
-        world.n_states, world.n_actions, prior=irl_cfg.prior, threshold=float(threshold)
-    )
-    # Every executed move costs the person 1.5 s: a rollout that wanders far beyond the
-    # demonstration's length teaches little more than its first steps (simulated with a
-    # 0.1/0.65 decoder: median 81 watched moves to converge at +5, 170 at 30).
-    max_moves = irl_cfg.max_rollout_moves or len(demo.pairs) + 5
     irl = OnlineIRL(
         world,
         [demo],
+        belief=decoder_belief(model),
+        prior=irl_cfg.prior,
         gamma=irl_cfg.gamma,
         epsilon=irl_cfg.epsilon,
         max_iterations=irl_cfg.max_iterations,
-        max_rollout_moves=max_moves,
-        memory=memory,
+        # 0: the rule shared with the simulator (agent.online.rollout_cap: demo + 5).
+        max_rollout_moves=irl_cfg.max_rollout_moves or None,
+        watched_budget=watched_budget(config),
         algorithm=irl_cfg.algorithm,
         rng=rng,
     )
@@ -123,7 +145,7 @@ def make_core(
     threshold = float(model.threshold) if model is not None else 0.5
     return SessionCore(
         world,
-        make_planner(config, mode, world, demo, rng, threshold),
+        make_planner(config, mode, world, demo, rng, model),
         pacing_for(config, model),
         mode=mode,
         demonstration=list(demo.pairs),
@@ -213,6 +235,7 @@ def run_session(
     drive: Callable[[SessionRunner], None] | None = None,
     on_start: Callable[[], None] | None = None,
     max_moves: int | None = None,
+    participant: Any | None = None,
 ) -> SessionResult:
     """Run one live session to its end and write its folder (``summary.json`` always).
 
@@ -245,6 +268,9 @@ def run_session(
         Called just before the first move.
     max_moves : int, optional
         End after this many moves (their decisions still come in).
+    participant : app.session.display.ParticipantPort, optional
+        The participant's window: each move's marker is stamped with the time its first
+        frame was presented plus ``display.offset_ms`` (see :mod:`app.session.display`).
     """
     if mode == "online" and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
@@ -267,6 +293,9 @@ def run_session(
     try:
         if own_eeg:
             eeg = open_receiver(config, clock)
+            checked = montage_check(config, mode, out, eeg.receiver)
+            if checked is not None:
+                core.montage_check = checked.verdict()  # the console shows it
         workers.append(("acquisition", eeg))
         decisions = make_decisions(config, model, eeg, log)
         if subject is not None:
@@ -300,6 +329,9 @@ def run_session(
                 raise
             taps = local
             workers.append(("recording", recorder))
+        presenter = None
+        if participant is not None:
+            presenter = participant_link(participant, core.world, clock, outlets, config)
         loop = SessionLoop(
             core,
             eeg=eeg,
@@ -308,6 +340,7 @@ def run_session(
             truth=truth,
             watchers=[subject.see] if subject is not None else [],
             capture=capture,
+            presenter=presenter,
         )
         runner = SessionRunner(
             loop,
@@ -338,6 +371,9 @@ def run_session(
         extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
         if recording_error:
             extra["recording_error"] = recording_error
+        link = getattr(getattr(runner, "loop", None), "presenter", None)
+        if link is not None:
+            extra["display"] = link.summary()
         cost = getattr(getattr(runner, "loop", None), "decisions", None)
         if cost is not None and getattr(cost, "decision_cost_ms", None):
             extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
@@ -356,6 +392,49 @@ def run_session(
     if capture is not None and core.records():
         raw = capture.to_raw(calibration_events(core))
     return SessionResult(summary, out, recording, core, raw)
+
+
+def montage_check(config: SessionConfig, mode: str, out: Path, receiver: Any):
+    """``errp-irl check`` on the session's EEG inlet; a failing montage stops a calibration.
+
+    Judges the first ``check.seconds`` the session's own receiver gets (no second inlet).
+    Writes ``OUT/check.json``; an online session only warns (its model already knows its bad
+    channels). ``check.ignore`` (``--ignore-check``) calibrates anyway.
+    """
+    if not config.check.seconds:
+        return None
+    from app.session.signal_check import check_receiver
+
+    logger.info("checking the montage on %r for %g s…", config.streams.eeg, config.check.seconds)
+    result = check_receiver(receiver, config.check.seconds)
+    (out / "check.json").write_text(json.dumps(result.to_dict(), indent=2, default=str))
+    for line in result.table().splitlines():
+        logger.info("check: %s", line)
+    if result.passed:
+        return result
+    problems = "; ".join(result.problems)
+    if mode == "calibration" and not config.check.ignore:
+        raise UserError(
+            f"the montage check failed ({problems}): fix the electrodes and run again, or pass "
+            "--ignore-check to calibrate anyway"
+        )
+    logger.warning("montage check failed (%s): continuing", problems)
+    return result
+
+
+def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, config):
+    """The session's link to the participant window (frame-locked marker times)."""
+    from app.session.display import ParticipantLink
+
+    participant.use_clock(clock.now)
+    return ParticipantLink(
+        participant,
+        outlets.publish_marker,
+        world.coords,
+        lambda s, a: int(world.next_state[s, a]),
+        offset_ms=config.display.offset_ms,
+        start=participant.agent_cell,
+    )
 
 
 def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str | None:
