@@ -12,7 +12,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", metavar="MODEL", help="model file from errp-irl calibrate")
     parser.add_argument("files", nargs="+", metavar="FILE", help="recordings to evaluate")
     parser.add_argument("--out", required=True, metavar="JSON", help="results file to write")
-    parser.add_argument("--eeg-stream", help="XDF: name of the EEG stream")
+    from app.commands.calibrate import add_reading_arguments
+
+    add_reading_arguments(parser)
+    parser.add_argument(
+        "--adapt", type=int, metavar="N",
+        help="adapt to these recordings first, unsupervised, on their first N epochs "
+        "(re-centring and a threshold that follows P(error))",
+    )  # fmt: skip
     parser.add_argument(
         "--online",
         choices=("auto", "truth", "scripted", "rule"),
@@ -25,18 +32,28 @@ def run(args: argparse.Namespace) -> int | dict:
     """Evaluate and write the JSON results."""
     from pathlib import Path
 
+    from app.errors import UserError
     from app.outputs import staged
     from decoder.calibration import evaluate, read_all
     from decoder.jsonio import write_json
     from decoder.persistence import load_model
 
+    if args.adapt is not None and args.adapt < 1:
+        raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     model = load_model(args.model)
     if args.online:
         from app.session.scoring import report_online
 
         return report_online(args, float(model.threshold))
-    raws = read_all(args.files, args.eeg_stream)
-    result = evaluate(model, raws, names=[Path(f).name for f in args.files])
+    raws = read_all(
+        args.files,
+        eeg_stream=args.eeg_stream,
+        marker_stream=args.marker_stream,
+        allow_truncated=args.allow_truncated,
+    )
+    result = evaluate(
+        model, raws, names=[Path(f).name for f in args.files], adapt_epochs=args.adapt
+    )
     result["model"] = str(args.model)
     with staged(args.out) as (tmp,):
         write_json(result, tmp)
@@ -46,7 +63,10 @@ def run(args: argparse.Namespace) -> int | dict:
         f"(rejected {result['rejected']['error']} + {result['rejected']['correct']}): AUC "
         f"{result['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], balanced accuracy "
         f"{result['balanced_accuracy']:.3f}, sensitivity {result['sensitivity']:.3f}, "
-        f"specificity {result['specificity']:.3f}"
+        f"specificity {result['specificity']:.3f}; status {result['status']} "
+        f"(permutation p = {result['p_value']:.3f})"
     )
     print(f"wrote {args.out}")
+    if "warning" in result:
+        print(f"warning: {result['warning']}")
     return result
