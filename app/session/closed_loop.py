@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from app.config import SessionConfig
+from app.errors import UserError
 from app.session.calibration import calibrate_raw
 from app.session.demo import calibration_summary
 from app.session.eeg import BlockCapture, SimulatedEEG
@@ -30,6 +31,7 @@ from app.session.loop import SessionLoop, run_offline
 from app.session.ports import NoDecisions
 from app.session.runner import EventLog
 from app.session.summary import build_summary, write_summary
+from decoder.errors import DecoderInputError
 
 
 def simulate_run(
@@ -86,7 +88,15 @@ def simulate_run(
     log.close()
     block = build_summary(core, clock_speed=None)
     t_cal = time.perf_counter()
-    model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
+    try:
+        model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
+    except (UserError, DecoderInputError) as exc:
+        # Too few clean epochs of a class: a real outcome of a short block, counted as such.
+        summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
+        summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+        if out is not None:
+            write_summary(out / "summary.json", summary)
+        return summary
     calibration_seconds = time.perf_counter() - t_cal
 
     log = log_for("online")
@@ -123,6 +133,36 @@ def simulate_run(
     if out is not None:
         write_summary(out / "summary.json", summary)
     return summary
+
+
+def _failed_calibration(
+    config: SessionConfig, block: dict[str, Any], error: str, t_end: float, wall0, cpu0
+) -> dict[str, Any]:
+    """The summary of a run whose calibration block could not train a decoder."""
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    return {
+        "mode": "online",
+        "ending": "calibration-failed",
+        "message": error,
+        "moves": 0,
+        "online_auc": None,
+        "irl_converged": False,
+        "irl_iterations": 0,
+        "undecoded_moves": 0,
+        "trajectory": config.task.trajectory,
+        "seed": config.seed,
+        "calibration": {
+            "moves": block["moves"],
+            "truth_errors": block["truth_errors"],
+            "cv_auc": None,
+            "error": error,
+        },
+        "run_timeline_seconds": t_end,
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "speed_factor": t_end / wall,
+        "speed_factor_cpu": t_end / cpu,
+    }
 
 
 def _one(config: SessionConfig, snr: float, n_channels: int, out: str | None) -> dict[str, Any]:
@@ -200,8 +240,10 @@ RUN_KEYS = (
 
 
 def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Converged share, watched moves (mean, p90), online AUC and calibration CV AUC."""
-    moves = np.array([r["moves"] for r in rows], dtype=float)
+    """Converged share (over every run), watched moves (mean, p90, over runs that reached the
+    online session), online AUC, calibration CV AUC, runs whose calibration failed."""
+    online = [r for r in rows if r["ending"] != "calibration-failed"]
+    moves = np.array([r["moves"] for r in online], dtype=float)
     aucs = [r["online_auc"] for r in rows if r["online_auc"] is not None]
     cv = [r["calibration"]["cv_auc"] for r in rows if r["calibration"]["cv_auc"] is not None]
     speed = np.array([r["speed_factor"] for r in rows], dtype=float)
@@ -210,8 +252,9 @@ def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "snr": snr,
         "runs": len(rows),
         "converged_share": float(np.mean([bool(r["irl_converged"]) for r in rows])),
-        "watched_moves_mean": float(moves.mean()),
-        "watched_moves_p90": float(np.percentile(moves, 90)),
+        "calibration_failed": len(rows) - len(online),
+        "watched_moves_mean": float(moves.mean()) if moves.size else None,
+        "watched_moves_p90": float(np.percentile(moves, 90)) if moves.size else None,
         "online_auc_mean": float(np.mean(aucs)) if aucs else None,
         "calibration_cv_auc_mean": float(np.mean(cv)) if cv else None,
         "speed_factor_median": float(np.median(speed)),
@@ -222,9 +265,9 @@ def aggregate(snr: float, rows: list[dict[str, Any]]) -> dict[str, Any]:
 def markdown_table(summary: dict[str, Any]) -> str:
     """The per-SNR table of a sweep, as Markdown."""
     lines = [
-        "| SNR | runs | converged | watched moves mean | p90 | online AUC | calibration CV AUC |"
-        " speed (wall) | speed (CPU) |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| SNR | runs | converged | calibration failed | watched moves mean | p90 | online AUC |"
+        " calibration CV AUC | speed (wall) | speed (CPU) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in summary["by_snr"]:
 
@@ -233,7 +276,8 @@ def markdown_table(summary: dict[str, Any]) -> str:
 
         lines.append(
             f"| {row['snr']:g} | {row['runs']} | {row['converged_share']:.0%} | "
-            f"{row['watched_moves_mean']:.1f} | {row['watched_moves_p90']:.0f} | "
+            f"{row['calibration_failed']} | "
+            f"{f(row['watched_moves_mean'], '.1f')} | {f(row['watched_moves_p90'], '.0f')} | "
             f"{f(row['online_auc_mean'])} | {f(row['calibration_cv_auc_mean'])} | "
             f"{row['speed_factor_median']:.0f}× | {row['speed_factor_cpu_median']:.0f}× |"
         )

@@ -46,6 +46,7 @@ ENDINGS = (
     "interrupted",  # Ctrl-C / SIGTERM
     "failed",  # an error in the session or one of its workers
     "recording-failed",  # the recorder failed (disk full...)
+    "calibration-failed",  # simulated run: the block could not train a decoder
 )
 
 #: Labels of scripted calibration moves on the labels stream.

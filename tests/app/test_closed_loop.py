@@ -128,3 +128,15 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
 
     assert same(spread) == same(alone)
     assert (tmp_path / "snr-1" / "run-001" / "summary.json").is_file()
+
+
+def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> None:
+    config = replace(_config(0), task=replace(_config(0).task, calibration_moves=20))
+    s = run_sweep(config, snrs=[2.0], runs=1, n_channels=16, out=tmp_path)
+    (run,) = s["runs"]
+    assert run["ending"] == "calibration-failed" and run["irl_converged"] is False
+    row = s["by_snr"][0]
+    assert row["calibration_failed"] == 1 and row["converged_share"] == 0.0
+    assert row["watched_moves_mean"] is None
+    detail = json.loads((tmp_path / "snr-2" / "run-000" / "summary.json").read_text())
+    assert "epochs survived" in detail["calibration"]["error"]
