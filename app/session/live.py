@@ -33,7 +33,7 @@ from app.session.eeg import BlockCapture
 from app.session.loop import SessionLoop
 from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
 from app.session.ports import ErrPStreamDecisions, NoDecisions, SessionOutlets, TruthInlet
-from app.session.runner import EventLog, SessionRunner
+from app.session.runner import EventLog, RecordingFailed, SessionRunner
 from app.session.summary import build_summary, plot_session, write_summary
 from app.streams.clock import StreamClock
 
@@ -257,7 +257,7 @@ def run_session(
     if subject is not None:
         eeg = subject
     workers: list[tuple[str, Any]] = []
-    truth = recorder = runner = None
+    truth = recorder = runner = decisions = None
     taps: list[Any] = []
     setup_ending = "failed"
     capture = None
@@ -331,7 +331,7 @@ def run_session(
             core.abort(clock.now(), setup_ending)
         ending = runner.ending if runner is not None and runner.ending else core.ending
         _untap(taps)
-        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)
+        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
         if recording_error and ending not in ("failed", "interrupted"):
             ending = "recording-failed"
         extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
@@ -348,6 +348,8 @@ def run_session(
             extra=extra,
         )
         write_summary(out / "summary.json", summary)
+    if recording_error:  # the session itself went well; its recording did not
+        raise RecordingFailed(f"{recording_error}: the recording so far stays readable")
     plot_session(core, out / "session.png", core.threshold)
     if recorder is None:
         recording = None
@@ -357,7 +359,9 @@ def run_session(
     return SessionResult(summary, out, recording, core, raw)
 
 
-def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str | None:
+def _close_all(
+    recorder: Any, receiver: Any, truth: Any, decisions: Any, log: EventLog
+) -> str | None:
     """Stop what the session started; return the recorder's error (the file stays readable)."""
     error = None
     if recorder is not None:
@@ -365,11 +369,12 @@ def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str |
             recorder.stop()
         except Exception as exc:
             error = str(exc)
-    if receiver is not None:
-        receiver.receiver.disconnect()
-    if isinstance(truth, TruthInlet):
-        truth.close()
+    for port in (truth, decisions):
+        if isinstance(port, TruthInlet | ErrPStreamDecisions):
+            port.close()
     log.close()
+    if receiver is not None:
+        receiver.receiver.disconnect()  # re-raises an acquisition error
     return error
 
 
