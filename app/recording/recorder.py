@@ -353,6 +353,13 @@ class Recorder:
         now = time.monotonic()
         for key, rec in list(self._by_key.items()):
             if rec.local is not None:
+                if now >= rec.next_offset:
+                    # One clock: offset 0, written like any stream's so readers see the
+                    # usual clock-offset chunks.
+                    t = pylsl.local_clock()
+                    rec.offsets.append((t, 0.0))
+                    writer.write_clock_offset(rec.stream_id, t, 0.0)
+                    rec.next_offset = now + self.clock_offset_interval
                 for values, ts in rec.local.drain():
                     self._write(writer, rec, values, ts)
                 continue
