@@ -188,6 +188,14 @@ class SessionCore:
         if send_label is not None:
             self._send_label = send_label
 
+    def release(self) -> None:
+        """Drop the callables into the loop, outlets and log (after the session ended), so a
+        finished core kept for its records does not keep the session's LSL outlets alive."""
+        with self.lock:
+            self._send = None
+            self._send_label = None
+            self._log = lambda event: None
+
     # -- control -----------------------------------------------------------------------------
     def start(self, now: float) -> None:
         """Begin the session: the first move is shown at ``now``."""

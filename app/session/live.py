@@ -332,6 +332,7 @@ def run_session(
         ending = runner.ending if runner is not None and runner.ending else core.ending
         _untap(taps)
         recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
+        core.release()  # the loop and its outlets go with their last reference, not at a GC
         if recording_error and ending not in ("failed", "interrupted"):
             ending = "recording-failed"
         extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
