@@ -110,4 +110,4 @@ class InProcessDecoder:
         decided = sum(d.p_error is not None for d in decisions)
         if decided:
             self.decision_cost_ms += [cost / decided] * decided
-        return [PortDecision(d.move_id, d.p_error, d.reason) for d in decisions]
+        return [PortDecision(d.move_id, d.p_error, d.reason, d.window_end) for d in decisions]

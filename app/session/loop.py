@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from app.session.ports import DecisionPort, EEGSource, SessionOutlets, TruthSource
+from app.session.ports import DecisionPort, EEGSource, PortDecision, SessionOutlets, TruthSource
 from app.streams.markers import MoveMarker
 
 
@@ -73,6 +73,7 @@ class SessionLoop:
         self.capture = capture
         self.now = -math.inf
         self.steps = 0
+        self._held: list[PortDecision] = []  # decided before their window's end
         core.bind(self._show_move, self._show_label)
 
     def step(self, now: float) -> None:
@@ -87,7 +88,10 @@ class SessionLoop:
                 if self.capture is not None:
                     self.capture(data, ts)
             core.set_stream_state(now, self.eeg.connected, f"EEG stream {self.eeg.name!r} lost")
-        for d in self.decisions.poll(now):
+        self._held += self.decisions.poll(now)
+        due = [d for d in self._held if d.not_before <= now]
+        self._held = [d for d in self._held if d.not_before > now]
+        for d in due:
             if core.deliver(d.move_id, d.p_error, now, d.reason) and self.outlets is not None:
                 self.outlets.publish_decision(d.move_id, d.p_error, now)
         if self.truth is not None:
@@ -98,7 +102,7 @@ class SessionLoop:
     def next_event_time(self) -> float:
         """Timeline time of the next thing to do: a move due, a deadline, or the first sample
         after a pending window's end (a decision can be taken then)."""
-        t = float(self.core.next_event_time())
+        t = min([float(self.core.next_event_time()), *(d.not_before for d in self._held)])
         if self.eeg is not None and hasattr(self.core, "pending_window_ends"):
             # A window's last sample is due one period after its end; while a decision is
             # still missing after that, look again every sample period.

@@ -42,11 +42,16 @@ from decoder.jsonio import to_jsonable
 
 @dataclass(frozen=True, slots=True)
 class PortDecision:
-    """A decision as a port hands it to the loop (``p_error is None``: see ``reason``)."""
+    """A decision as a port hands it to the loop (``p_error is None``: see ``reason``).
+
+    ``not_before`` is the move's window end: the loop hands a decision to the agent no
+    earlier (the window's last sample can exist up to ~1.5 sample periods before it).
+    """
 
     move_id: int
     p_error: float | None
     reason: str | None = None
+    not_before: float = -math.inf
 
 
 class EEGSource(Protocol):

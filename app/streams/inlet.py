@@ -10,7 +10,7 @@ slow to open, or goes away":
   error: :meth:`Inlet.try_open` returns ``False`` and the caller tries again later;
 * a loss while pulling: liblsl's silent recovery is off (``recover=False``), so the loss is
   seen at once (status ``"lost"``, an event); the next pulls look for the stream again
-  without blocking (a continuous resolver), by source id — or by the original query when
+  with short lookups, by source id — or by the original query when
   ``follow="query"`` (a new agent outlet of the same name) — and check that it came back with
   the same shape.
 
@@ -112,6 +112,7 @@ class Inlet:
         self._resolved = info
         self._inlet: pylsl.StreamInlet | None = None
         self._resolver: pylsl.ContinuousResolver | None = None
+        self._next_lookup = 0.0
         self._uid = ""
         self._lost_uid = ""
         self._lost_at = -np.inf
@@ -134,9 +135,7 @@ class Inlet:
         """Look for the stream for up to ``timeout`` s and open it; ``False`` if not (yet).
 
         Never raises for a stream that is absent, vanishing or slow to open; the caller
-        simply tries again (this is what a listener that waits for a sender calls). A
-        continuous resolver keeps looking between calls, and the outlet just lost is never
-        taken again.
+        simply tries again (this is what a listener that waits for a sender calls).
         """
         if self.status == "connected":
             return True
@@ -153,18 +152,32 @@ class Inlet:
         return False
 
     def _candidates(self, pred: str, timeout: float) -> list[pylsl.StreamInfo]:
-        """Streams matching ``pred`` (not the one just lost), waiting up to ``timeout`` s."""
-        if self._resolver is None:
-            self._resolver = pylsl.ContinuousResolver(pred=pred, forget_after=2.0)
-        deadline = time.monotonic() + timeout
-        while True:
-            # The resolver remembers a vanished outlet for a while: skip the one just lost
-            # for that long (it may come back after a mere network break).
-            stale = self._lost_uid if time.monotonic() - self._lost_at < 2.5 else ""
-            found = [i for i in self._resolver.results() if i.uid() != stale]
-            if found or time.monotonic() >= deadline:
-                return found
-            time.sleep(0.02)
+        """Streams matching ``pred`` now (not the one just lost), waiting up to ``timeout`` s.
+
+        ``follow="query"`` (waiting for whichever sender of that name comes next) keeps a
+        continuous resolver between calls; a comeback by source id is looked up with
+        one-shot resolves of at least 0.5 s (on a busy host an answer can take longer than
+        0.1 s), at most one every 0.25 s while nothing is found. liblsl may still list a
+        vanished outlet for a moment: the one just lost is skipped for 2.5 s (it may come
+        back after a mere network break).
+        """
+        stale = self._lost_uid if time.monotonic() - self._lost_at < 2.5 else ""
+        if self.follow == "query":
+            if self._resolver is None:
+                self._resolver = pylsl.ContinuousResolver(pred=pred, forget_after=2.0)
+            deadline = time.monotonic() + timeout
+            while True:
+                found = [i for i in self._resolver.results() if i.uid() != stale]
+                if found or time.monotonic() >= deadline:
+                    return found
+                time.sleep(0.02)
+        if timeout <= 0 and time.monotonic() < self._next_lookup:
+            return []
+        found = pylsl.resolve_bypred(pred, minimum=1, timeout=max(timeout, 0.5))
+        found = [i for i in found if i.uid() != stale]
+        if not found:
+            self._next_lookup = time.monotonic() + 0.25
+        return found
 
     def _attach(self, info: pylsl.StreamInfo, timeout: float) -> None:
         # recover=False: a loss raises LostError at once instead of a silent reconnection
@@ -198,7 +211,6 @@ class Inlet:
         self._uid = full.uid()
         back = self.status == "lost"
         self.status = "connected"
-        self._resolver = None
         if back:
             self._emit("resumed", f"stream {new.name!r} is back")
         else:
@@ -212,8 +224,8 @@ class Inlet:
 
         Numeric streams give ``values`` as an array ``(n_samples, n_channels)``, string
         streams a list of samples. Waits up to ``timeout`` seconds (for ``min_samples``
-        samples when given). While lost, each call looks for the stream again (without
-        blocking beyond ``timeout``).
+        samples when given). While lost, a call may also look for the stream again (by source
+        id: a lookup of up to 0.5 s, at most every 0.25 s).
         """
         inlet = self._inlet
         if inlet is None:
