@@ -156,10 +156,9 @@ class Inlet:
 
         ``follow="query"`` (waiting for whichever sender of that name comes next) keeps a
         continuous resolver between calls; a comeback by source id is looked up with
-        one-shot resolves of at least 0.5 s (on a busy host an answer can take longer than
-        0.1 s), at most one every 0.25 s while nothing is found. liblsl may still list a
-        vanished outlet for a moment: the one just lost is skipped for 2.5 s (it may come
-        back after a mere network break).
+        one-shot resolves of 1 s, at most one every 0.25 s while nothing is found. liblsl
+        may still list a vanished outlet for a moment: the one just lost is skipped for 2.5 s
+        (it may come back after a mere network break).
         """
         stale = self._lost_uid if time.monotonic() - self._lost_at < 2.5 else ""
         if self.follow == "query":
@@ -173,7 +172,9 @@ class Inlet:
                 time.sleep(0.02)
         if timeout <= 0 and time.monotonic() < self._next_lookup:
             return []
-        found = pylsl.resolve_bypred(pred, minimum=1, timeout=max(timeout, 0.5))
+        # liblsl answers a one-shot resolve after ~0.5 s (its first query wave): 1 s, not
+        # 0.5 s, or a lookup can miss a stream that is there.
+        found = pylsl.resolve_bypred(pred, minimum=1, timeout=max(timeout, 1.0))
         found = [i for i in found if i.uid() != stale]
         if not found:
             self._next_lookup = time.monotonic() + 0.25
@@ -225,7 +226,7 @@ class Inlet:
         Numeric streams give ``values`` as an array ``(n_samples, n_channels)``, string
         streams a list of samples. Waits up to ``timeout`` seconds (for ``min_samples``
         samples when given). While lost, a call may also look for the stream again (by source
-        id: a lookup of up to 0.5 s, at most every 0.25 s).
+        id: a lookup of up to 1 s, at most every 0.25 s).
         """
         inlet = self._inlet
         if inlet is None:
