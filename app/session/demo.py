@@ -141,6 +141,8 @@ def run_demo(
         view.finish()
     finally:
         view.close()
+        outlets.close()
+        publisher.close()
     summary = dict(online.summary)
     summary["calibration"] = calibration_summary(calib.summary, report, calibration_seconds)
     summary["calibration"]["recording"] = str(calib.recording) if calib.recording else None

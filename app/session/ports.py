@@ -249,3 +249,7 @@ class SessionOutlets:
     def wait_for_consumers(self, timeout: float) -> bool:
         """Wait until something (an external decoder or subject) listens to the moves."""
         return self._moves.wait_for_consumers(timeout)
+
+    def close(self) -> None:
+        """Take the outlets off the network now (not whenever the last reference goes)."""
+        self._moves = self._agent = self._labels = self._errp = None  # type: ignore[assignment]

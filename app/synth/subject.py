@@ -75,6 +75,10 @@ class SubjectPublisher:
     def publish_truth(self, event: TruthEvent) -> None:
         self.truth.push_sample(format_truth(event.error, event.move_id), event.timestamp)
 
+    def close(self) -> None:
+        """Take both outlets off the network now."""
+        self.eeg = self.truth = None  # type: ignore[assignment]
+
 
 class SyntheticSubject:
     """A person wearing a cap, on LSL.

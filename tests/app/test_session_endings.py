@@ -43,16 +43,21 @@ def _session(prefix: str, out: Path, drive=None, watchers_error_at: int | None =
                 raise KeyboardInterrupt  # Ctrl-C arriving while the loop steps
 
         subject.see = see_then_interrupt
-    return run_session(
-        config,
-        mode="calibration",
-        out=out,
-        clock=clock,
-        outlets=SessionOutlets.from_config(config.streams),
-        subject=subject,
-        rng=np.random.default_rng(0),
-        drive=drive,
-    )
+    outlets = SessionOutlets.from_config(config.streams)
+    try:
+        return run_session(
+            config,
+            mode="calibration",
+            out=out,
+            clock=clock,
+            outlets=outlets,
+            subject=subject,
+            rng=np.random.default_rng(0),
+            drive=drive,
+        )
+    finally:  # off the network now, even when a traceback keeps this frame alive
+        outlets.close()
+        publisher.close()
 
 
 def _summary(out: Path) -> dict:
