@@ -47,6 +47,7 @@ ENDINGS = (
     "interrupted",  # Ctrl-C / SIGTERM
     "failed",  # an error in the session or one of its workers
     "recording-failed",  # the recorder failed (disk full...)
+    "calibration-failed",  # simulated run: the block could not train a decoder
 )
 
 #: Labels of scripted calibration moves on the labels stream.
@@ -190,6 +191,14 @@ class SessionCore:
         self._send = send_move
         if send_label is not None:
             self._send_label = send_label
+
+    def release(self) -> None:
+        """Drop the callables into the loop, outlets and log (after the session ended), so a
+        finished core kept for its records does not keep the session's LSL outlets alive."""
+        with self.lock:
+            self._send = None
+            self._send_label = None
+            self._log = lambda event: None
 
     # -- control -----------------------------------------------------------------------------
     def start(self, now: float) -> None:

@@ -163,6 +163,8 @@ def run_demo(
         raise
     finally:
         view.close()
+        outlets.close()
+        publisher.close()
     summary = dict(online.summary)
     summary["calibration"] = calibration_summary(calib.summary, report, calibration_seconds)
     summary["calibration"]["recording"] = str(calib.recording) if calib.recording else None

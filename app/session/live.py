@@ -35,7 +35,7 @@ from app.session.folder import SessionFolder
 from app.session.loop import SessionLoop
 from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
 from app.session.ports import ErrPStreamDecisions, NoDecisions, SessionOutlets, TruthInlet
-from app.session.runner import EventLog, SessionRunner
+from app.session.runner import EventLog, RecordingFailed, SessionRunner
 from app.session.summary import build_summary, plot_session, write_summary
 from app.streams.clock import StreamClock
 
@@ -291,7 +291,7 @@ def run_session(
     if subject is not None:
         eeg = subject
     workers: list[tuple[str, Any]] = []
-    truth = recorder = runner = None
+    truth = recorder = runner = decisions = None
     taps: list[Any] = []
     setup_ending = "failed"
     capture = checked = None
@@ -382,7 +382,8 @@ def run_session(
         gc.unfreeze()
         outlets.next_move_id = core.next_move_id
         _untap(taps)
-        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, log)
+        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
+        core.release()  # the loop and its outlets go with their last reference, not at a GC
         if runner is None:
             # The start failed (a stream missing, the recorder could not find them): no
             # session happened, so no folder may look like one.
@@ -415,6 +416,8 @@ def run_session(
                 extra=extra,
             )
             write_summary(out / "summary.json", summary)
+    if recording_error and runner is not None:  # the session went well; its recording not
+        raise RecordingFailed(f"{recording_error}: the recording so far stays readable")
     plot_session(core, out / "session.png", core.threshold)
     if recorder is None:
         recording = None
@@ -467,7 +470,9 @@ def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, 
     )
 
 
-def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str | None:
+def _close_all(
+    recorder: Any, receiver: Any, truth: Any, decisions: Any, log: EventLog
+) -> str | None:
     """Stop what the session started; return the recorder's error (the file stays readable)."""
     error = None
     if recorder is not None:
@@ -475,11 +480,12 @@ def _close_all(recorder: Any, receiver: Any, truth: Any, log: EventLog) -> str |
             recorder.stop()
         except Exception as exc:
             error = str(exc)
-    if receiver is not None:
-        receiver.receiver.disconnect()
-    if isinstance(truth, TruthInlet):
-        truth.close()
+    for port in (truth, decisions):
+        if isinstance(port, TruthInlet | ErrPStreamDecisions):
+            port.close()
     log.close()
+    if receiver is not None:
+        receiver.receiver.disconnect()  # re-raises an acquisition error
     return error
 
 
