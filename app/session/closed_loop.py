@@ -21,12 +21,13 @@ from typing import Any
 
 import numpy as np
 
+from agent.errors import AgentInputError
 from app.config import SessionConfig
 from app.errors import UserError
 from app.session.calibration import calibrate_raw
 from app.session.demo import calibration_summary
 from app.session.eeg import BlockCapture, SimulatedEEG
-from app.session.live import calibration_events, make_core, make_decisions
+from app.session.live import calibration_events, decoder_belief, make_core, make_decisions
 from app.session.loop import SessionLoop, run_offline
 from app.session.ports import NoDecisions
 from app.session.runner import EventLog
@@ -88,11 +89,20 @@ def simulate_run(
     log.close()
     block = build_summary(core, clock_speed=None)
     t_cal = time.perf_counter()
+    report = None
     try:
         model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
-    except (UserError, DecoderInputError) as exc:
-        # Too few clean epochs of a class: a real outcome of a short block, counted as such.
+        # A decoder whose conservative operating point is no better than chance carries no
+        # evidence for the agent (the session refuses it the same way).
+        decoder_belief(model)
+    except (UserError, DecoderInputError, AgentInputError) as exc:
+        # Too few clean epochs of a class, or a decoder at chance: real outcomes of a short
+        # block on a weak subject, counted as such.
         summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
+        if report is not None:  # trained, but too weak to use: its figures still count
+            summary["calibration"] = calibration_summary(
+                block, report, time.perf_counter() - t_cal
+            )
         summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
         if out is not None:
             write_summary(out / "summary.json", summary)

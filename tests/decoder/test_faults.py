@@ -136,7 +136,7 @@ def test_nan_threshold_refused_even_with_a_recomputed_digest(model_and_test, tmp
     ("args", "match"),
     [
         (["--l-freq", "-1"], "--l-freq -1.0 is not a positive frequency"),
-        (["--h-freq", "nan"], "--h-freq nan is not a positive frequency"),
+        (["--h-freq", "nan"], "--h-freq must be a finite number"),  # app.cli, every flag
         (["--tmax", "1e6"], "longer than 10 s"),
         (["--tmin", "0.5", "--tmax", "0.2"], "tmax must exceed tmin"),
         (["--reject", "-5"], "--reject -5.0 must be a positive"),
