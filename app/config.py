@@ -22,6 +22,7 @@ class StreamsConfig:
 
     prefix: str = "errp-irl"  # moves / errp / agent streams are "{prefix}-moves" etc.
     eeg: str = "errp-irl-synth"  # name of the EEG stream to decode
+    eeg_type: str = "EEG"  # its LSL type, matched in any case (MNE-LSL's player says "eeg")
     truth: str = ""  # ground-truth marker stream ("" = none, a person; synth: "{eeg}-truth")
     resolve_timeout: float = 10.0  # seconds to wait for a stream to appear
 
@@ -287,7 +288,7 @@ def validate(config: SessionConfig) -> SessionConfig:
     s = config.streams
     if not s.resolve_timeout > 0:
         raise UserError(f"streams.resolve_timeout must be > 0 s, got {s.resolve_timeout}")
-    for key in ("prefix", "eeg"):
+    for key in ("prefix", "eeg", "eeg_type"):
         if not getattr(s, key).strip():
             raise UserError(f"streams.{key} must not be empty")
     lsl_config.check(config.lsl.scope, config.lsl.session_id)

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands.session import add_eeg_type_argument
+
 HELP = "check an EEG stream before a session: flat/railed/noisy channels, line noise, rate, units"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the arguments."""
     parser.add_argument("--eeg-stream", required=True, metavar="NAME", help="LSL stream name")
+    add_eeg_type_argument(parser, default="EEG", help_default="EEG")
     parser.add_argument("--seconds", type=float, default=10.0, help="how long to record (10)")
     parser.add_argument(
         "--line-freq", type=float, default=None, help="mains (50 or 60 Hz; default: from data)"
@@ -22,7 +25,11 @@ def run(args: argparse.Namespace) -> int | tuple[int, dict]:
     from app.session.signal_check import check_stream
 
     result = check_stream(
-        args.eeg_stream, args.seconds, timeout=args.timeout, line_freq=args.line_freq
+        args.eeg_stream,
+        args.seconds,
+        timeout=args.timeout,
+        line_freq=args.line_freq,
+        stype=args.eeg_type,
     )
     print(result.table())
     return (0 if result.passed else 1), result.to_dict()

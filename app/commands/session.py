@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--model", default=None, help="decoder model file (.skops)")
     parser.add_argument("--eeg-stream", default=None, help="name of the EEG LSL stream")
+    add_eeg_type_argument(parser, default=None, help_default="config: streams.eeg_type, EEG")
     parser.add_argument(
         "--truth-stream", default=None, help="ground-truth marker stream (synthetic subject)"
     )
@@ -56,6 +57,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         const=True,
         default=None,
         help="calibrate even when the montage check at the start fails",
+    )
+
+
+def add_eeg_type_argument(parser: argparse.ArgumentParser, default, help_default: str) -> None:
+    """``--eeg-type TYPE`` (session and check): the EEG stream's LSL type, any case."""
+    parser.add_argument(
+        "--eeg-type",
+        default=default,
+        metavar="TYPE",
+        help=f"LSL type of the EEG stream, matched in any case ({help_default})",
     )
 
 
@@ -114,6 +125,7 @@ def run(args: argparse.Namespace) -> int | dict:
             seed=args.seed,
             decoder_model=args.model,
             streams_eeg=args.eeg_stream,
+            streams_eeg_type=args.eeg_type,
             streams_truth=args.truth_stream,
             streams_prefix=args.prefix,
             task_trajectory=args.trajectory,
@@ -136,7 +148,6 @@ def run(args: argparse.Namespace) -> int | dict:
 
     if args.mode == "replay":
         from app.session.replay import replay_session
-        from decoder.persistence import load_model
 
         if not args.recording:
             raise UserError("replay needs --recording FILE.xdf (a session's recording.xdf)")
@@ -144,7 +155,7 @@ def run(args: argparse.Namespace) -> int | dict:
             raise UserError("replay needs --model FILE.skops (the model the session ran with)")
         report = replay_session(
             args.recording,
-            load_model(config.decoder.model),
+            config.decoder.model,
             eeg_stream=args.eeg_stream,
             out=out / "replay.json",
         )

@@ -159,14 +159,27 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
         moved = session_hosts and s.hostname not in session_hosts
         if moved and s.clock_offsets is not None and s.clock_offsets.size:
             s.timestamps = s.timestamps + float(np.median(s.clock_offsets))
-    eegs = [s for s in streams if s.type == EEG_TYPE and eeg_stream in (None, s.name)]
+    moves = [
+        (float(t), move.move_id)
+        for s in streams
+        if s.channel_format == "string" and s.name.endswith("-moves")
+        for (text, *_), t in zip(s.data, s.timestamps, strict=True)
+        if (move := parse_move(text)) is not None
+    ]
+    if not moves:
+        found = [f"{s.name!r} ({s.type})" for s in streams if s.channel_format == "string"]
+        raise UserError(
+            f"{path.name} holds no errp-irl move markers (marker streams: "
+            f"{', '.join(found) or 'none'}): replay the recording.xdf of a session that made "
+            "moves, or stream any XDF with `errp-irl replay FILE`"
+        )
+    eegs = [s for s in streams if s.type.upper() == EEG_TYPE and eeg_stream in (None, s.name)]
     if len(eegs) != 1:
         names = [s.name for s in eegs]
         raise UserError(
             f"{path.name} holds {len(eegs)} EEG streams {names}: pick one with --eeg-stream NAME"
         )
     eeg = eegs[0]
-    markers: list[tuple[float, int]] = []
     online: dict[int, float | None] = {}
     decoder_start = None
     for s in streams:
@@ -176,11 +189,8 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
             for move_id, p in np.asarray(s.data, dtype=np.float64).reshape(-1, 2):
                 online[round(move_id)] = None if math.isnan(p) else float(p)
         elif s.channel_format == "string":
-            for (text, *_), t in zip(s.data, s.timestamps, strict=True):
-                move = parse_move(text)
-                if move is not None and s.name.endswith("-moves"):
-                    markers.append((float(t), move.move_id))
-                elif text.startswith("{") and '"decoder-start"' in text:
+            for text, *_ in s.data:
+                if text.startswith("{") and '"decoder-start"' in text:
                     decoder_start = float(json.loads(text)["first_sample"])
     return {
         "eeg": {
@@ -190,7 +200,7 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
             "sfreq": eeg.sfreq,
             "name": eeg.name,
         },
-        "markers": sorted(markers),
+        "markers": sorted(moves),
         "online": online,
         "decoder_start": decoder_start,
     }

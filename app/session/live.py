@@ -186,6 +186,7 @@ def open_receiver(config: SessionConfig, clock: StreamClock):
 
     receiver = StreamReceiver(
         name=config.streams.eeg,
+        stype=config.streams.eeg_type,
         bufsize=60.0,
         timeout=config.streams.resolve_timeout,
         clock=clock,

@@ -111,8 +111,9 @@ def replay_session(
     ----------
     path : path
         Session recording (XDF).
-    model : decoder.model.ErrPModel
-        The model the session ran with.
+    model : decoder.model.ErrPModel or path
+        The model the session ran with (a model file is loaded once the recording is known to
+        be a session's, so a wrong file is named before a wrong model).
     eeg_stream : str, optional
         Name of the EEG stream when the file holds several.
     chunk : int
@@ -133,6 +134,10 @@ def replay_session(
     from app.session.decoding import InProcessDecoder
 
     rec = load_session_recording(path, eeg_stream)
+    if isinstance(model, (str, Path)):
+        from decoder.persistence import load_model
+
+        model = load_model(model)
     eeg = rec["eeg"]
     if abs(eeg["sfreq"] - float(model.sfreq)) > 1e-6:
         raise UserError(

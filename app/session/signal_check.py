@@ -231,6 +231,7 @@ def check_stream(
     timeout: float = 10.0,
     line_freq: float | None = None,
     clock=None,
+    stype: str = "EEG",
 ) -> SignalCheck:
     """Record ``seconds`` of the EEG stream ``name`` and judge it (``errp-irl check``)."""
     from app.streams.receivers import StreamReceiver
@@ -238,7 +239,12 @@ def check_stream(
     if not seconds >= 2:
         raise UserError(f"--seconds must be at least 2 (line noise needs it), got {seconds:g}")
     receiver = StreamReceiver(
-        name=name, bufsize=seconds + 5.0, timeout=timeout, dejitter=False, clock=clock
+        name=name,
+        stype=stype,
+        bufsize=seconds + 5.0,
+        timeout=timeout,
+        dejitter=False,
+        clock=clock,
     )
     receiver.connect()
     try:

@@ -197,19 +197,53 @@ def describe(info: pylsl.StreamInfo) -> str:
     )
 
 
+#: XPath 1.0 has no lower-case(): ``translate`` folds the type for a case-blind match.
+_LOWER, _UPPER = "abcdefghijklmnopqrstuvwxyz", "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+_FOLD = str.maketrans(_LOWER, _UPPER)
+
+
+def _clauses(name: str | None, stype: str | None, source_id: str | None) -> list[tuple[str, str]]:
+    """The ``(key, value)`` pairs of a query; a quote in a value is refused (no escaping in
+    liblsl predicates)."""
+    pairs = [
+        (key, value)
+        for key, value in (("name", name), ("type", stype), ("source_id", source_id))
+        if value is not None
+    ]
+    for key, value in pairs:
+        if "'" in value:
+            raise UserError(f"stream {key} {value!r} must not contain a quote")
+    if not pairs:
+        raise UserError("say which stream to use: give a name, a type or a source_id")
+    return pairs
+
+
 def predicate(
     name: str | None = None, stype: str | None = None, source_id: str | None = None
 ) -> str:
-    """The liblsl predicate for any combination of name, type and source_id."""
+    """The liblsl predicate for any combination of name, type and source_id.
+
+    Names and source ids match exactly; the type matches whatever its case (LabRecorder's
+    convention is ``EEG``, MNE-LSL's player announces ``eeg``).
+    """
     clauses = []
-    for key, value in (("name", name), ("type", stype), ("source_id", source_id)):
-        if value is not None:
-            if "'" in value:
-                raise UserError(f"stream {key} {value!r} must not contain a quote")
+    for key, value in _clauses(name, stype, source_id):
+        if key == "type":
+            folded = value.translate(_FOLD)  # ASCII only, as translate() folds it
+            clauses.append(f"translate(type,'{_LOWER}','{_UPPER}')='{folded}'")
+        else:
             clauses.append(f"{key}='{value}'")
-    if not clauses:
-        raise UserError("say which stream to use: give a name, a type or a source_id")
     return " and ".join(clauses)
+
+
+def query_text(
+    name: str | None = None, stype: str | None = None, source_id: str | None = None
+) -> str:
+    """A query for messages: ``name='x', type='EEG' (any case)``."""
+    return ", ".join(
+        f"{key}={value!r}" + (" (any case)" if key == "type" else "")
+        for key, value in _clauses(name, stype, source_id)
+    )
 
 
 def resolve(
@@ -227,12 +261,13 @@ def resolve(
         several streams match (say which, and how to pick one).
     """
     pred = predicate(name, stype, source_id)
+    wanted = query_text(name, stype, source_id)
     found = pylsl.resolve_bypred(pred, minimum=1, timeout=timeout)
     if not found:
         visible = pylsl.resolve_streams(wait_time=min(1.0, timeout))
         seen = ", ".join(describe(s) for s in visible[:8]) or "none"
         raise UserError(
-            f"no LSL stream with {pred.replace(' and ', ', ')} found within {timeout:g} s "
+            f"no LSL stream with {wanted} found within {timeout:g} s "
             f"(visible streams: {seen}): start the source first or fix the name/type"
         )
     # resolve_bypred returns with the first answer: listen a little longer for a second
@@ -243,7 +278,6 @@ def resolve(
     if len(by_uid) > 1:
         names = ", ".join(describe(s) for s in list(by_uid.values())[:5])
         raise UserError(
-            f"{len(by_uid)} LSL streams match {pred.replace(' and ', ', ')}: {names}; "
-            "give a source_id to pick one"
+            f"{len(by_uid)} LSL streams match {wanted}: {names}; give a source_id to pick one"
         )
     return found[0]

@@ -84,8 +84,10 @@ def test_rate_drift_fails(rng: np.random.Generator) -> None:
 class _Outlet:
     """A real LSL EEG stream of generated data, pushed in real time from a thread."""
 
-    def __init__(self, name: str, data: np.ndarray, names: list[str], units: str) -> None:
-        info = stream_info(name, "EEG", names, SFREQ, f"{name}-src", units=units)
+    def __init__(
+        self, name: str, data: np.ndarray, names: list[str], units: str, stype: str = "EEG"
+    ) -> None:
+        info = stream_info(name, stype, names, SFREQ, f"{name}-src", units=units)
         self.outlet = pylsl.StreamOutlet(info, chunk_size=8)
         self.data = data
         self._stop = threading.Event()
@@ -169,3 +171,35 @@ def test_session_refuses_to_calibrate_on_a_failing_montage(
     # behind (issue 11), so the next attempt can use the same --out.
     assert names[9] in str(excinfo.value)
     assert not (tmp_path / "cal").exists()
+
+
+@pytest.mark.lsl
+def test_lower_case_eeg_type_is_found_by_check_and_session(
+    rng: np.random.Generator, capsys: pytest.CaptureFixture[str], source_id: str
+) -> None:
+    """MNE-LSL's player announces type ``eeg``: ``check`` and the session's receiver take it;
+    a type it does not have is still refused in one line."""
+    from dataclasses import replace
+
+    from app.config import SessionConfig
+    from app.session.live import open_receiver
+    from app.streams.clock import StreamClock
+
+    name = f"{source_id}-player"
+    data, names = _eeg(rng, 20.0)
+    with _Outlet(name, data, names, "microvolts", stype="eeg"):
+        assert main(["check", "--eeg-stream", name, "--seconds", "2", "--timeout", "5"]) == 0
+        assert f"{name}: PASS" in capsys.readouterr().out
+        code = main(["check", "--eeg-stream", name, "--eeg-type", "ErrP", "--timeout", "1"])
+        assert code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "type='ErrP' (any case)" in err, err
+        config = SessionConfig(record=False)
+        config = replace(config, streams=replace(config.streams, eeg=name, resolve_timeout=5.0))
+        source = open_receiver(config, StreamClock())
+        try:
+            assert source.receiver.info.type == "eeg"
+            assert source.receiver.info.name == name
+            assert source.wait(5.0)
+        finally:
+            source.receiver.disconnect()

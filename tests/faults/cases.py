@@ -596,6 +596,26 @@ FILES = [
         line=r"done: \d+ samples pushed",
     ),
     Fault(
+        id="file-session-replay-not-a-session",
+        what="session --mode replay of an XDF that is no session recording",
+        argv=(
+            "session",
+            "--mode",
+            "replay",
+            "--recording",
+            "small.xdf",
+            "--model",
+            "m.skops",
+            "--out",
+            "out",
+        ),
+        setup=small_xdf,
+        files={"m.skops": b"PK\x03\x04" + bytes(200)},
+        exit=2,
+        line=ONE_LINE + r"no errp-irl move markers .*errp-irl replay FILE",
+        check=no_folder("out"),
+    ),
+    Fault(
         id="file-calibrate-missing",
         what="calibrate a file that does not exist",
         argv=(
