@@ -145,7 +145,8 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
     Returns a dict with ``eeg`` (data ``(n_channels, n)`` µV, ``times``, ``ch_names``,
     ``sfreq``, ``name``), ``markers`` (``[(time, move_id)]``), ``online`` (move id →
     P(error) or ``None``) and ``decoder_start`` (first EEG timestamp the online decoder saw,
-    or ``None``).
+    or ``None``). A file without move markers in a ``*-moves`` stream is no session
+    recording: a :class:`UserError` naming the marker streams it holds.
     """
     path = Path(path)
     if not path.is_file():
