@@ -15,6 +15,7 @@ Runs are independent; :func:`run_sweep` spreads them with joblib (``--jobs``, ``
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,7 @@ def simulate_run(
     snr: float,
     n_channels: int = 32,
     out: Path | None = None,
+    online_eeg: Callable[[SimulatedEEG], Any] | None = None,
 ) -> dict[str, Any]:
     """One closed-loop run (calibration block, calibration, online session); its summary.
 
@@ -55,6 +57,10 @@ def simulate_run(
         Synthetic cap size.
     out : Path, optional
         Run folder: ``summary.json`` and the two blocks' ``agent_log.jsonl``.
+    online_eeg : callable, optional
+        ``online_eeg(subject)`` returns the EEG source the online session's decoder reads
+        instead of the subject itself: a wrapper that injects a fault (a NaN sample, a
+        dropout) into what the decoder receives, while the subject still watches the moves.
     """
     from app.synth.person import SimulatedSubject
 
@@ -118,9 +124,10 @@ def simulate_run(
         log=log,
         first_move_id=core.next_move_id,
     )
-    decisions = make_decisions(config, model, subject, log)
+    eeg = subject if online_eeg is None else online_eeg(subject)
+    decisions = make_decisions(config, model, eeg, log)
     loop = SessionLoop(
-        online, eeg=subject, decisions=decisions, truth=subject, watchers=[subject.see]
+        online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see]
     )
     t_done = run_offline(loop, start=t_end)
     log.close()

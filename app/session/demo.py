@@ -179,6 +179,11 @@ def calibration_summary(
     block: dict[str, Any], report: dict[str, Any], seconds: float
 ) -> dict[str, Any]:
     """The ``calibration`` section of a demo or simulated run's summary."""
+    from decoder.preprocessing import FilterSettings, warmup_seconds
+
+    epochs = report.get("epoch_settings", {})
+    chain = report.get("filter")
+    warmup_s = warmup_seconds(FilterSettings.from_dict(chain)) if chain else None
     return {
         "moves": block["moves"],
         "truth_errors": block["truth_errors"],
@@ -187,5 +192,9 @@ def calibration_summary(
         "cv_balanced_accuracy": report.get("balanced_accuracy"),
         "classifier": report.get("classifier"),
         "calibrated_on": report.get("calibrated_on"),
+        # the model's epoch window and the filter's warm-up after a (re)start: what a fault
+        # in the online EEG (a NaN sample, a gap) can cost
+        "epoch_window_s": [epochs.get("tmin"), epochs.get("tmax")],
+        "filter_warmup_s": warmup_s,
         "calibration_seconds": seconds,
     }
