@@ -405,7 +405,13 @@ def calibrate(
         ],
         **metrics,
         "calibration_seconds": time.perf_counter() - t_start,
-        "_erp": {"X": es.X, "y": es.y, "times": es.times, "picks": es.picks, "p": p, "ok": ok},
+        "_erp": {
+            **erp_epochs(raws, fs, model.epochs, error_marker, correct_marker, channels, es),
+            "picks": es.picks,
+            "p": p,
+            "ok": ok,
+            "y_cv": es.y,
+        },
     }
     n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
     eog = eog_control(raws, es, p, fs, n_win)
@@ -429,6 +435,42 @@ def calibrate(
             f"accuracy {bal:.2f} is below the 0.70 a closed loop needs; record more data"
         )
     return model, report
+
+
+#: Pre-stimulus baseline of the report's ERP (seconds).
+ERP_BASELINE = (-0.2, 0.0)
+
+
+def erp_epochs(
+    raws: Sequence[mne.io.BaseRaw],
+    fs: FilterSettings,
+    epoch_settings: EpochSettings,
+    error_marker: str,
+    correct_marker: str,
+    channels: Sequence[str],
+    es: EpochSet,
+) -> dict:
+    """Epochs for the report's ERP, corrected by the mean of a pre-stimulus baseline.
+
+    An ERP is read against what came before the marker, so the figure's window starts at
+    :data:`ERP_BASELINE`'s start (-200 ms) even when the model's window starts later (the
+    default 0-0.8 s has no pre-stimulus part): the same chain cut once more from the same
+    recordings, with the baseline subtracted. Should that leave a class without epochs (very
+    short recordings), the model's own epochs are drawn, with the window's pre-stimulus part
+    as baseline if it has one, else none; ``"baseline"`` says which.
+    """
+    b0, b1 = ERP_BASELINE
+    b1 = min(b1, epoch_settings.tmax)
+    wide = replace(epoch_settings, tmin=min(epoch_settings.tmin, b0), baseline=(b0, b1))
+    erp = extract_epochs(raws, fs, wide, error_marker, correct_marker, channels)
+    if np.bincount(erp.y, minlength=2).min() > 0:
+        return {"X": erp.X, "y": erp.y, "times": erp.times, "baseline": (b0, b1)}
+    X, baseline = es.X, None
+    pre = es.times < 0
+    if pre.any():  # the window's own pre-stimulus part
+        X = X - X[:, :, pre].mean(axis=2, keepdims=True)
+        baseline = (float(es.times[0]), 0.0)
+    return {"X": X, "y": es.y, "times": es.times, "baseline": baseline}
 
 
 def _selection_p_value(

@@ -22,19 +22,20 @@ def best_channel(X: np.ndarray, y: np.ndarray) -> int:
     return int(np.argmax(np.sqrt((diff**2).mean(axis=1))))
 
 
-def write_report(report: dict, path: str | Path, title: str = "ErrP calibration") -> Path:
-    """Draw the calibration report to a PNG file.
+def draw_report(report: dict, title: str = "ErrP calibration"):
+    """The calibration report as a matplotlib figure (ERP, ROC, confusion matrix).
 
     Parameters
     ----------
     report : dict
-        As returned by :func:`decoder.calibration.calibrate` (uses its ``"_erp"`` entry).
-    path : str or Path
-        Output PNG.
+        As returned by :func:`decoder.calibration.calibrate` (uses its ``"_erp"`` entry: the
+        ERP epochs with their pre-stimulus ``"baseline"``, and the cross-validated ``"p"``).
+    title : str
+        Figure title.
 
     Returns
     -------
-    path : Path
+    fig : matplotlib.figure.Figure
     """
     import matplotlib
 
@@ -43,7 +44,8 @@ def write_report(report: dict, path: str | Path, title: str = "ErrP calibration"
 
     erp = report["_erp"]
     X, y, times, picks = erp["X"], erp["y"], erp["times"] * 1e3, erp["picks"]
-    p, ok = erp["p"], erp["ok"]
+    p, ok, y_cv = erp["p"], erp["ok"], erp.get("y_cv", y)
+    baseline = erp.get("baseline")
     ch = best_channel(X, y)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), layout="constrained")
     ax = axes[0]
@@ -55,10 +57,16 @@ def write_report(report: dict, path: str | Path, title: str = "ErrP calibration"
         ax.fill_between(times, mean - sem, mean + sem, color=color, alpha=0.2)
     ax.plot(times, X[y == 1, ch].mean(0) - X[y == 0, ch].mean(0), "k", lw=2, label="difference")
     ax.axhline(0, color="0.6", lw=0.8)
-    ax.set(xlabel="time after marker (ms)", ylabel="µV", title=f"Grand average at {picks[ch]}")
+    if baseline is not None:
+        b0, b1 = baseline[0] * 1e3, baseline[1] * 1e3
+        ax.axvspan(b0, b1, color="0.9", zorder=0)
+        ylabel = f"µV (baseline {b0:.0f}…{b1:.0f} ms)"
+    else:
+        ylabel = "µV (no pre-stimulus baseline)"
+    ax.set(xlabel="time after marker (ms)", ylabel=ylabel, title=f"Grand average at {picks[ch]}")
     ax.legend(fontsize=8)
 
-    fpr, tpr = roc_points(y[ok], p[ok])
+    fpr, tpr = roc_points(y_cv[ok], p[ok])
     lo, hi = report["auc_ci95"]
     ax = axes[1]
     ax.plot(fpr, tpr, "tab:purple", lw=2)
@@ -85,6 +93,28 @@ def write_report(report: dict, path: str | Path, title: str = "ErrP calibration"
     )
     status = {"usable": "usable", "weak": "WEAK"}.get(report["status"], "NOT USABLE (chance level)")
     fig.suptitle(f"{title} — {report['classifier']}, {status}")
+    return fig
+
+
+def write_report(report: dict, path: str | Path, title: str = "ErrP calibration") -> Path:
+    """Draw the calibration report (:func:`draw_report`) to a PNG file.
+
+    Parameters
+    ----------
+    report : dict
+        As returned by :func:`decoder.calibration.calibrate`.
+    path : str or Path
+        Output PNG.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    path : Path
+    """
+    import matplotlib.pyplot as plt
+
+    fig = draw_report(report, title)
     path = Path(path)
     fig.savefig(path, dpi=90)
     plt.close(fig)
