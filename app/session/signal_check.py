@@ -5,8 +5,9 @@
 - per EEG channel, :func:`decoder.quality.assess_channels`: RMS, line-noise ratio, robust z,
   and a flag (``ok``, ``flat``, ``railed``, ``noisy``);
 - the sampling rate measured from the timestamps against the nominal one (drift beyond
-  :data:`MAX_RATE_DRIFT` fails: a stream that does not deliver what it promises shifts every
-  epoch window) and samples lost;
+  :data:`app.streams.rate.REFUSE_SHARE` fails, beyond ``WARN_SHARE`` warns — the session's own
+  rule: a stream that does not deliver what it promises shifts every epoch window) and
+  samples lost;
 - units: data declared in µV whose median RMS is below :data:`decoder.quality.FLAT_UV` while
   being far from zero is a stream in volts labelled µV (every channel would read "flat").
 
@@ -16,16 +17,17 @@ to calibrate on a failing montage unless told to.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from app.errors import UserError
+from app.streams.rate import RateVerdict
 from decoder.quality import FLAT_UV, ChannelQuality, assess_channels
 
-#: Relative difference between measured and nominal rate that fails the check.
-MAX_RATE_DRIFT = 0.005
+logger = logging.getLogger(__name__)
 
 #: Unit strings that mean microvolts (as LSL sources write them).
 _MICROVOLTS = {"microvolts", "microvolt", "µv", "uv", "μv"}
@@ -176,11 +178,13 @@ def judge(
         bad = quality.describe_bad()
         if bad:
             problems.append(f"bad channels: {bad}")
-    if abs(drift) > MAX_RATE_DRIFT:
-        problems.append(
-            f"sampling rate {measured:.2f} Hz is {drift * 100:+.2f} % off the nominal "
-            f"{nominal_rate:g} Hz"
-        )
+    # One rule for a stream's delivered rate, the session's own (app.streams.rate): more than
+    # 2 % off is a warning, more than 10 % fails the check as it would refuse the session.
+    rate_verdict = RateVerdict(name=stream, nominal=float(rate), measured=float(measured))
+    if rate_verdict.level == "refused":
+        problems.append(rate_verdict.message)
+    elif rate_verdict.level == "warning":
+        logger.warning("check: %s", rate_verdict.message)
     if lost_samples:
         problems.append(f"{lost_samples} samples lost in {times[-1] - times[0]:.1f} s")
     return SignalCheck(

@@ -73,12 +73,17 @@ def test_volts_labelled_microvolts_fail_as_units(rng: np.random.Generator) -> No
     assert _judge(data * 1e-6, names, units="volts").passed
 
 
-def test_rate_drift_fails(rng: np.random.Generator) -> None:
+def test_rate_drift_fails_as_the_session_would_refuse(rng: np.random.Generator) -> None:
     data, names = _eeg(rng, 8.0)
-    times = np.arange(data.shape[1]) / (SFREQ * 1.02)  # delivers 2 % more than promised
     n = len(names)
-    result = judge("drifty", data, times, names, ["microvolts"] * n, ["EEG"] * n, SFREQ)
-    assert any("off the nominal" in p for p in result.problems)
+    units, types = ["microvolts"] * n, ["EEG"] * n
+    times = np.arange(data.shape[1]) / (SFREQ * 1.15)  # delivers 15 % more than promised
+    result = judge("drifty", data, times, names, units, types, SFREQ)
+    assert not result.passed
+    assert any("delivers" in p and "but declares" in p for p in result.problems)
+    # 5 % off: the session's rule warns and goes on, so the check does not fail on it.
+    times = np.arange(data.shape[1]) / (SFREQ * 1.05)
+    assert judge("slightly", data, times, names, units, types, SFREQ).passed
 
 
 class _Outlet:
