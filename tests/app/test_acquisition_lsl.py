@@ -152,7 +152,9 @@ def test_marker_receiver_and_string_check(source_id):
 
 
 _CTRL_C_SCRIPT = """
-import sys, numpy as np
+import signal, sys, numpy as np
+# A child of a shell's background job starts with SIGINT ignored: ask for Ctrl-C explicitly.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from app.streams.receivers import StreamReceiver
 from app.synth.subject import SyntheticSubject
 sid = sys.argv[1]
