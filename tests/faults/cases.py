@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import re
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -264,20 +266,30 @@ def junk_moves(ctx: Context) -> None:
     ctx.notes["thread"] = th
 
 
+_FLAPPING_OUTLETS = """
+import sys, time
+import numpy as np, pylsl
+name = sys.argv[1]
+rng = np.random.default_rng(7)
+time.sleep(1.0)
+for _ in range(40):
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
+    time.sleep(float(rng.uniform(0.0, 0.3)))
+    del outlet
+    time.sleep(float(rng.uniform(0.0, 0.1)))
+"""
+
+
 def flapping_moves(ctx: Context) -> None:
     """Setup: a session's moves outlet that appears and vanishes 40 times (sessions back to
     back, the documented two-terminal workflow), so the subject often connects to one that
     is just going away."""
     name = f"{ctx.uid}-moves"
-    rng = np.random.default_rng(7)
 
     def run() -> None:
-        time.sleep(1.0)
-        for _ in range(40):
-            outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
-            time.sleep(float(rng.uniform(0.0, 0.3)))
-            del outlet
-            time.sleep(float(rng.uniform(0.0, 0.1)))
+        # In a child process: liblsl has crashed (SIGSEGV in StreamOutlet.__del__) when one
+        # thread makes and drops outlets this fast, and that must not take pytest down.
+        subprocess.run([sys.executable, "-c", _FLAPPING_OUTLETS, name], check=False, timeout=60)
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
