@@ -12,8 +12,6 @@ from app.session.eeg import ReceiverSource
 from app.streams.clock import StreamClock
 from app.streams.info import stream_info
 from app.streams.receivers import StreamReceiver
-from app.synth.signal import simulate_calibration_raw
-from decoder.calibration import calibrate
 from decoder.dataset import marker_samples
 
 pytestmark = pytest.mark.lsl
@@ -22,11 +20,11 @@ SFREQ = 256.0
 
 
 @pytest.fixture(scope="module")
-def model_and_test():
-    train = simulate_calibration_raw(200.0, np.random.default_rng(81), n_channels=16, sfreq=SFREQ)
-    model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
-    test = simulate_calibration_raw(24.0, np.random.default_rng(82), n_channels=16, sfreq=SFREQ)
-    return model, test
+def live_model_and_test(model_and_test):
+    """The shared model (tests/decoder/conftest.py) and 24 s of its held-out EEG: the test
+    block is streamed in real time, three times."""
+    model, test = model_and_test
+    return model, test.copy().crop(0.0, 24.0)
 
 
 def _decode_over_lsl(model, test, unit, factor, source_id):
@@ -66,8 +64,8 @@ def _decode_over_lsl(model, test, unit, factor, source_id):
         del outlet
 
 
-def test_uv_mv_v_streams_give_the_same_p_error(model_and_test, source_id):
-    model, test = model_and_test
+def test_uv_mv_v_streams_give_the_same_p_error(live_model_and_test, source_id):
+    model, test = live_model_and_test
     ref, ev = _decode_over_lsl(model, test, "microvolts", 1.0, source_id)
     decided = [k for k, p in ref.items() if p is not None]
     assert len(decided) >= 6 and not [e for e in ev if e["event"] == "warning"]
@@ -78,8 +76,10 @@ def test_uv_mv_v_streams_give_the_same_p_error(model_and_test, source_id):
         assert not [e for e in ev if e["event"] == "warning"]
 
 
-def test_stream_stating_the_wrong_unit_is_warned_at_session_start(model_and_test, source_id):
-    model, test = model_and_test
+def test_stream_stating_the_wrong_unit_is_warned_at_session_start(
+    live_model_and_test, source_id
+):
+    model, test = live_model_and_test
     # volts on the wire, but the description says microvolts: a real amplifier misconfigured
     _, events = _decode_over_lsl(model, test, "microvolts", 1e-6, f"{source_id}-wrong")
     warnings = [e["message"] for e in events if e["event"] == "warning"]
