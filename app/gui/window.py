@@ -14,8 +14,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from agent.gridworld import ACTIONS
 from app.session.state import SessionSnapshot
-from app.streams.markers import ACTIONS
 
 #: Where a move's marker is drawn relative to its cell centre, and with which symbol.
 _ACTION_GLYPH = {

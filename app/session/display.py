@@ -31,7 +31,7 @@ class DisplayMove:
     next_x, next_y : int
         Cell the agent is in once the move is shown.
     action : int
-        Index into :data:`app.streams.markers.ACTIONS`.
+        Index into :data:`agent.gridworld.ACTIONS`.
     placement : bool
         The agent is *put* at ``(next_x, next_y)`` (a rollout starting elsewhere): drawn
         distinctly and never decoded.

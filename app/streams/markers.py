@@ -31,7 +31,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-ACTIONS = ("left", "right", "up", "down", "final")
+# The one definition of the action order lives with the gridworld; markers re-export it.
+from agent.gridworld import ACTIONS
+
 #: States of the session's gridworld (``agent.gridworld.GridWorld()``, 10 x 10).
 N_STATES = 100
 
