@@ -1,9 +1,12 @@
-"""Shared fixtures: headless Qt, unique LSL source ids, the shared real-data folder."""
+"""Shared fixtures: headless Qt, unique LSL source ids, the shared real-data folder; no test
+may leave an LSL outlet open; long tests are collected first."""
 
 from __future__ import annotations
 
+import gc
 import os
 import uuid
+import weakref
 from pathlib import Path
 
 import pytest
@@ -41,3 +44,59 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(12345)
+
+
+# -- no test leaks an LSL outlet ------------------------------------------------------------
+# An outlet a test forgets stays visible on the network and a later test's resolver may find
+# it instead of its own stream (the "no LSL stream found" bursts of issue 8's notes). Every
+# outlet this process makes is tracked weakly; one still alive after its test is an error of
+# that test. Outlets made in child processes die with them.
+_OUTLETS: weakref.WeakSet = weakref.WeakSet()
+
+
+def _track_outlets() -> None:
+    import pylsl
+
+    init = pylsl.StreamOutlet.__init__
+    if getattr(init, "_errp_irl_tracked", False):
+        return
+
+    def tracked_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        _OUTLETS.add(self)
+
+    tracked_init._errp_irl_tracked = True  # type: ignore[attr-defined]
+    pylsl.StreamOutlet.__init__ = tracked_init
+
+
+_track_outlets()
+
+
+def _outlet_names(outlets) -> list[str]:
+    names = []
+    for outlet in outlets:
+        try:
+            names.append(outlet.get_info().name())
+        except Exception:  # a half-destroyed outlet: still counted
+            names.append("?")
+    return names
+
+
+@pytest.fixture(autouse=True)
+def _no_leaked_lsl_outlets():
+    """Fail the test that leaves an LSL outlet alive (module-scoped fixtures excepted)."""
+    before = {id(o) for o in list(_OUTLETS)}
+    yield
+    if not any(id(o) not in before for o in list(_OUTLETS)):
+        return
+    gc.collect()  # an outlet only held by a reference cycle is not a leak once collected
+    leaked = [o for o in list(_OUTLETS) if id(o) not in before]
+    if leaked:
+        names = _outlet_names(leaked)
+        pytest.fail(f"the test left {len(leaked)} LSL outlet(s) open: {', '.join(names)}")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Collect slow tests first (stable otherwise): under pytest-xdist the long real-time
+    tests then overlap the many short ones instead of ending the run alone on one worker."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -51,7 +51,8 @@ def test_online_session_with_participant_window(
     from decoder.calibration import calibrate
 
     raw = simulate_calibration_raw(240.0, np.random.default_rng(3), snr=2.0)
-    model, _ = calibrate([raw], "error", "correct", classifier="lda")
+    # No permutation test: this test is about the display, not about the model's significance.
+    model, _ = calibrate([raw], "error", "correct", classifier="lda", n_permutations=0)
     prefix = source_id.replace("_", "-")
     config = SessionConfig(seed=1)
     config = replace(
