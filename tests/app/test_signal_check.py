@@ -120,23 +120,24 @@ class _Outlet:
 
 @pytest.mark.lsl
 def test_check_command_over_lsl(
-    rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+    rng: np.random.Generator, capsys: pytest.CaptureFixture[str], source_id: str
 ) -> None:
     data, names = _eeg(rng, 20.0)
-    with _Outlet("check-healthy", data, names, "microvolts"):
-        assert main(["check", "--eeg-stream", "check-healthy", "--seconds", "3"]) == 0
+    healthy, faulty, volts = (f"{source_id}-{kind}" for kind in ("healthy", "faulty", "volts"))
+    with _Outlet(healthy, data, names, "microvolts"):
+        assert main(["check", "--eeg-stream", healthy, "--seconds", "2"]) == 0
     out = capsys.readouterr().out
-    assert "check-healthy: PASS" in out
-    with _Outlet("check-faulty", _faulty(data), names, "microvolts"):
-        code = main(["check", "--eeg-stream", "check-faulty", "--seconds", "3", "--json"])
+    assert f"{healthy}: PASS" in out
+    with _Outlet(faulty, _faulty(data), names, "microvolts"):
+        code = main(["check", "--eeg-stream", faulty, "--seconds", "2", "--json"])
     assert code == 1
     captured = capsys.readouterr()
     doc = json.loads(captured.out)  # stdout is one JSON document
     assert doc["passed"] is False
     assert sorted(doc["bad_channels"]) == sorted([names[2], names[5], names[9]])
     assert "FAIL flat" in captured.err  # the table went to stderr
-    with _Outlet("check-volts", data * 1e-6, names, "microvolts"):
-        assert main(["check", "--eeg-stream", "check-volts", "--seconds", "3"]) == 1
+    with _Outlet(volts, data * 1e-6, names, "microvolts"):
+        assert main(["check", "--eeg-stream", volts, "--seconds", "2"]) == 1
     assert "volts labelled µV" in capsys.readouterr().out
 
 
