@@ -70,8 +70,6 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    # label permutations of the significance test when a block is calibrated (0: no test)
-    calibration_permutations: int = 20
     error_rate: float = 0.2  # share of scripted erroneous moves in calibration
 
 
@@ -310,10 +308,6 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    if t.calibration_permutations < 0:
-        raise UserError(
-            "task.calibration_permutations must be 0 (no significance test) or more, e.g. 20"
-        )
     irl = config.irl
     if irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")

@@ -11,20 +11,13 @@ from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 
 
 def calibrate_block(
-    result: Any,
-    eeg_stream: str,
-    out: Path,
-    *,
-    labels: str = "truth",
-    n_permutations: int | None = None,
+    result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
 ) -> tuple[Path, dict[str, Any]]:
     """Calibrate a decoder on a block: ``out/model.skops``, ``model.json``, ``model.png``.
 
     Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
     ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
     (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
-    ``n_permutations``: of the significance test (``task.calibration_permutations``; None:
-    the decoder's default).
     """
     from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
     from decoder.jsonio import write_json
@@ -45,16 +38,12 @@ def calibrate_block(
     if raw is None:
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
     model, report = calibrate_raw(
-        raw,
-        source,
-        error_marker,
-        correct_marker,
-        figure=out / "model.png",
-        n_permutations=n_permutations,
+        raw, source, error_marker, correct_marker, figure=out / "model.png"
     )
     path = save_model(model, out / "model.skops")
     write_json(report, out / "model.json")
     return path, report
+
 
 
 def calibrate_raw(
@@ -63,19 +52,15 @@ def calibrate_raw(
     error_marker: str = ERROR_LABEL,
     correct_marker: str = CORRECT_LABEL,
     figure: Path | None = None,
-    n_permutations: int | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Calibrate on one block's ``Raw``; the report says what it was calibrated on.
 
     With ``figure``, the calibration report ``errp-irl calibrate`` draws (ERP, ROC, confusion
     matrix) is written there too.
     """
-    from decoder.calibration import N_PERMUTATIONS, calibrate
+    from decoder.calibration import calibrate
 
-    perms = N_PERMUTATIONS if n_permutations is None else n_permutations
-    model, report = calibrate(
-        [raw], error_marker, correct_marker, names=[source], n_permutations=perms
-    )
+    model, report = calibrate([raw], error_marker, correct_marker, names=[source])
     if figure is not None:
         from decoder.report import write_report
 

@@ -97,11 +97,7 @@ def simulate_run(
     t_cal = time.perf_counter()
     report = None
     try:
-        model, report = calibrate_raw(
-            capture.to_raw(calibration_events(core)),
-            "simulated block",
-            n_permutations=config.task.calibration_permutations,
-        )
+        model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
         # A decoder whose conservative operating point is no better than chance carries no
         # evidence for the agent (the session refuses it the same way).
         decoder_belief(model)

@@ -37,7 +37,6 @@ def test_flags_override_the_file(tmp_path: Path) -> None:
         ("mode = 'dream'\n", "mode 'dream' is not one of"),
         ("[pacing]\nmove_interval = 0\n", "pacing.move_interval must be > 0 s"),
         ("mode = \n", "is not valid TOML"),
-        ("[task]\ncalibration_permutations = -1\n", "task.calibration_permutations must be 0"),
     ],
 )
 def test_bad_config_fails_with_one_line(tmp_path: Path, text: str, message: str) -> None:
