@@ -61,6 +61,9 @@ class DecoderConfig:
     model: str = ""  # skops model file written by `errp-irl calibrate`
     decision_timeout: float = 1.0  # s after a window's end before a move is undecodable
     remote: bool = False  # decisions from another process's ErrP stream ({prefix}-errp)
+    # label rotations of the significance test when a session calibrates on its block (as
+    # `errp-irl calibrate --permutations`; decoder.calibration.N_PERMUTATIONS); 0 skips it
+    permutations: int = 20
 
 
 @dataclass(frozen=True)
@@ -325,6 +328,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"irl.prior must be in (0, 1), got {irl.prior}")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
+    if config.decoder.permutations < 0:
+        raise UserError("decoder.permutations must be >= 0 (0 skips the significance test)")
     if config.display.graphics not in ("auto", "opengl", "software"):
         raise UserError("display.graphics must be auto, opengl or software")
     if config.check.seconds != 0 and not config.check.seconds >= 2:

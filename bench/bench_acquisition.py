@@ -94,7 +94,9 @@ def measure(kind: str, args: argparse.Namespace) -> dict:
             lat = list(rx._latency[: min(rx._n_latency, len(rx._latency))])
             rx.disconnect()
     finally:
-        pusher.wait(timeout=args.seconds + 30)
+        # The pusher runs 2 s past the window as a margin; once measured, it has done its job.
+        pusher.terminate()
+        pusher.wait(timeout=30)
     cpu = (c1.user + c1.system - c0.user - c0.system) / (t1 - t0) * 100
     n = len(idx)
     contiguous = bool(np.all(np.diff(idx) == 1))

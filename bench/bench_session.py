@@ -34,15 +34,16 @@ import numpy as np
 import psutil
 
 
-def calibrated_model(n_channels: int, seconds: float):
-    """A decoder calibrated on ``seconds`` of a simulated calibration recording."""
+def calibrated_model(n_channels: int, seconds: float, permutations: int | None = None):
+    """A decoder calibrated on ``seconds`` of a simulated calibration recording
+    (``permutations`` label rotations of its significance test, ``None``: the default)."""
     from app.session.calibration import calibrate_raw
     from app.synth.signal import simulate_calibration_raw
 
     raw = simulate_calibration_raw(
         seconds, np.random.default_rng(1), n_channels=n_channels, snr=2.0
     )
-    model, report = calibrate_raw(raw, "simulated calibration")
+    model, report = calibrate_raw(raw, "simulated calibration", permutations=permutations)
     print(f"decoder: {report['classifier']}, CV AUC {report['auc']:.3f} on {n_channels} channels")
     return model
 
@@ -160,11 +161,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--calibration-seconds", type=float, default=360.0, help="simulated calibration length"
     )
+    parser.add_argument(
+        "--permutations",
+        type=int,
+        default=None,
+        help="label rotations of the calibration's significance test (default: the decoder's)",
+    )
     parser.add_argument("--no-gui", action="store_true", help="skip the GUI-on run")
     args = parser.parse_args(argv)
     if "DISPLAY" not in os.environ:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-    model = calibrated_model(args.channels, args.calibration_seconds)
+    model = calibrated_model(args.channels, args.calibration_seconds, args.permutations)
     with tempfile.TemporaryDirectory() as tmp:
         rows = [run_live(model, args, False, Path(tmp) / "gui-off")]
         if not args.no_gui:

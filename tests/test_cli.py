@@ -32,7 +32,9 @@ def test_json_is_the_only_stdout_and_quiet_is_quiet(
     import json
 
     argv = ["simulate", "--trajectory", "1", "--errp", "0.8", "--runs", "2", "--seed", "0"]
-    argv += ["--no-progress", "--out", str(tmp_path / "sim")]
+    argv += ["--max-iterations", "5"]  # what is printed where does not depend on convergence
+    # --jobs 1: the runs print (or not) in this process, where capsys sees it; no worker start
+    argv += ["--jobs", "1", "--no-progress", "--out", str(tmp_path / "sim")]
     assert main([*argv, "--json", "-q"]) == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out)  # one JSON document, nothing else

@@ -221,7 +221,13 @@ def run(args: argparse.Namespace) -> int | dict:
         from app.session.calibration import calibrate_block
 
         labels = "truth" if config.streams.truth else "scripted"
-        model_path, report = calibrate_block(result, config.streams.eeg, out, labels=labels)
+        model_path, report = calibrate_block(
+            result,
+            config.streams.eeg,
+            out,
+            labels=labels,
+            permutations=config.decoder.permutations,
+        )
         print(
             f"decoder: {model_path} (CV AUC {report.get('auc', float('nan')):.3f}, "
             f"{report.get('classifier')})"

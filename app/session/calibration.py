@@ -11,13 +11,19 @@ from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 
 
 def calibrate_block(
-    result: Any, eeg_stream: str, out: Path, *, labels: str = "truth"
+    result: Any,
+    eeg_stream: str,
+    out: Path,
+    *,
+    labels: str = "truth",
+    permutations: int | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Calibrate a decoder on a block: ``out/model.skops``, ``model.json``, ``model.png``.
 
     Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
     ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
     (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
+    ``permutations``: see :func:`calibrate_raw`.
     """
     from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
     from decoder.jsonio import write_json
@@ -38,7 +44,12 @@ def calibrate_block(
     if raw is None:
         raise UserError("the calibration block recorded no EEG: check the EEG stream")
     model, report = calibrate_raw(
-        raw, source, error_marker, correct_marker, figure=out / "model.png"
+        raw,
+        source,
+        error_marker,
+        correct_marker,
+        figure=out / "model.png",
+        permutations=permutations,
     )
     path = save_model(model, out / "model.skops")
     write_json(report, out / "model.json")
@@ -52,15 +63,21 @@ def calibrate_raw(
     error_marker: str = ERROR_LABEL,
     correct_marker: str = CORRECT_LABEL,
     figure: Path | None = None,
+    permutations: int | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Calibrate on one block's ``Raw``; the report says what it was calibrated on.
 
     With ``figure``, the calibration report ``errp-irl calibrate`` draws (ERP, ROC, confusion
-    matrix) is written there too.
+    matrix) is written there too. ``permutations``: label rotations of the significance test
+    (``None``: :data:`decoder.calibration.N_PERMUTATIONS`; 0 skips it, the status then rests on
+    the DeLong interval; the config's ``decoder.permutations``).
     """
-    from decoder.calibration import calibrate
+    from decoder.calibration import N_PERMUTATIONS, calibrate
 
-    model, report = calibrate([raw], error_marker, correct_marker, names=[source])
+    n_permutations = N_PERMUTATIONS if permutations is None else permutations
+    model, report = calibrate(
+        [raw], error_marker, correct_marker, names=[source], n_permutations=n_permutations
+    )
     if figure is not None:
         from decoder.report import write_report
 

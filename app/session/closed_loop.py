@@ -97,7 +97,11 @@ def simulate_run(
     t_cal = time.perf_counter()
     report = None
     try:
-        model, report = calibrate_raw(capture.to_raw(calibration_events(core)), "simulated block")
+        model, report = calibrate_raw(
+            capture.to_raw(calibration_events(core)),
+            "simulated block",
+            permutations=config.decoder.permutations,
+        )
         # A decoder whose conservative operating point is no better than chance carries no
         # evidence for the agent (the session refuses it the same way).
         decoder_belief(model)

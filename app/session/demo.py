@@ -131,7 +131,9 @@ def run_demo(
         )
         t_cal = time.perf_counter()
         view.say("calibrating the decoder on the recorded block…")
-        model_path, report = calibrate_block(calib, eeg_name, out)
+        model_path, report = calibrate_block(
+            calib, eeg_name, out, permutations=config.decoder.permutations
+        )
         model = load_model(model_path)  # what a later session would load
         calibration_seconds = time.perf_counter() - t_cal
         logger.info("calibrated on %s: CV AUC %.3f", report["calibrated_on"], report["auc"])

@@ -36,6 +36,7 @@ def test_bench_acquisition_runs(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.slow
 def test_bench_session_runs(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["--moves", "4", "--channels", "16", "--speed", "8", "--calibration-seconds", "150"]
+    argv += ["--permutations", "0"]  # the significance test is no part of what it measures
     _main("bench_session")([*argv, "--no-gui"])
     out = capsys.readouterr().out
     assert "live, GUI off" in out and "offline (simulated clock)" in out

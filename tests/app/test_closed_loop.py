@@ -27,6 +27,9 @@ def _config(seed: int, **irl) -> SessionConfig:
     config = SessionConfig(seed=seed)
     return replace(
         config,
+        # The calibration's permutation test redoes its whole cross-validated selection 20
+        # times (~85 % of a run's CPU) for a p-value no part of the closed loop reads.
+        decoder=replace(config.decoder, permutations=0),
         task=replace(config.task, calibration_moves=80),
         pacing=replace(config.pacing, iteration_pause=0.75),
         irl=replace(config.irl, **irl),

@@ -51,6 +51,9 @@ def _config() -> SessionConfig:
     config = SessionConfig(seed=11)
     return replace(
         config,
+        # No permutation test at calibration: it costs ~85 % of a run's CPU and its p-value
+        # plays no part in the session.
+        decoder=replace(config.decoder, permutations=0),
         task=replace(config.task, calibration_moves=80),
         pacing=replace(config.pacing, iteration_pause=0.75),
     )

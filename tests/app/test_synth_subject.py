@@ -70,7 +70,7 @@ def test_open_loop_is_deterministic_per_seed(source_id):
             name=f"synth-{source_id[-8:]}",
             source_id=f"{source_id}-{seed}",
             n_channels=16,
-            clock=StreamClock(20.0),
+            clock=StreamClock(100.0),  # the timeline, not the wall clock, paces the moves
             duration=40.0,
         )
         subject.start()
