@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
-from app.config import SessionConfig
+from app.config import SessionConfig, override
+from app.errors import UserError
 from app.session.closed_loop import run_sweep, simulate_run
 
 #: Figures that depend on the wall clock (everything else must repeat to the bit).
@@ -143,3 +144,12 @@ def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> 
     assert row["watched_moves_mean"] is None
     detail = json.loads((tmp_path / "snr-2" / "run-000" / "summary.json").read_text())
     assert "epochs survived" in detail["calibration"]["error"]
+
+
+def test_permutations_knob_keeps_the_decoders_default() -> None:
+    from decoder.calibration import N_PERMUTATIONS
+
+    assert SessionConfig().decoder.permutations == N_PERMUTATIONS
+    assert override(SessionConfig(), decoder_permutations=0).decoder.permutations == 0
+    with pytest.raises(UserError, match=r"decoder\.permutations must be >= 0"):
+        override(SessionConfig(), decoder_permutations=-1)

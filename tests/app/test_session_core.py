@@ -61,9 +61,11 @@ def test_scripted_error_share_and_ids(rng: np.random.Generator) -> None:
     while not core.finished:
         clock["now"] = t
         core.tick(t)
-        for rec in core.records():
-            if not rec.resolved and t >= rec.window_end:
-                core.deliver(rec.move_id, 0.5, t)
+        # copies of the records only when a window has ended (400 moves: ~6000 ticks)
+        if any(t >= end for end in core.pending_window_ends()):
+            for rec in core.records():
+                if not rec.resolved and t >= rec.window_end:
+                    core.deliver(rec.move_id, 0.5, t)
         t += 0.1
     ids = [m.move_id for m, _ in sent]
     assert ids == list(range(400))
