@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
-from app.config import SessionConfig
+from app.config import SessionConfig, override
+from app.errors import UserError
 from app.session.closed_loop import run_sweep, simulate_run
 
 #: Figures that depend on the wall clock (everything else must repeat to the bit).
@@ -27,6 +28,9 @@ def _config(seed: int, **irl) -> SessionConfig:
     config = SessionConfig(seed=seed)
     return replace(
         config,
+        # The calibration's permutation test redoes its whole cross-validated selection 20
+        # times (~85 % of a run's CPU) for a p-value no part of the closed loop reads.
+        decoder=replace(config.decoder, permutations=0),
         task=replace(config.task, calibration_moves=80),
         pacing=replace(config.pacing, iteration_pause=0.75),
         irl=replace(config.irl, **irl),
@@ -140,3 +144,12 @@ def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> 
     assert row["watched_moves_mean"] is None
     detail = json.loads((tmp_path / "snr-2" / "run-000" / "summary.json").read_text())
     assert "epochs survived" in detail["calibration"]["error"]
+
+
+def test_permutations_knob_keeps_the_decoders_default() -> None:
+    from decoder.calibration import N_PERMUTATIONS
+
+    assert SessionConfig().decoder.permutations == N_PERMUTATIONS
+    assert override(SessionConfig(), decoder_permutations=0).decoder.permutations == 0
+    with pytest.raises(UserError, match=r"decoder\.permutations must be >= 0"):
+        override(SessionConfig(), decoder_permutations=-1)
