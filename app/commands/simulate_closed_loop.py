@@ -29,6 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
     )
+    group.add_argument(
+        "--permutations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="label rotations of the block calibration's significance test (default 20, as "
+        "`errp-irl calibrate`; 0 skips it: a sweep's convergence and AUC do not read it)",
+    )
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -46,6 +54,8 @@ def run_command(args: argparse.Namespace) -> int:
         raise UserError(f"--runs {args.runs} must be at least 1")
     if args.jobs == 0:
         raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
+    if args.permutations is not None and args.permutations < 0:
+        raise UserError(f"--permutations must be 0 or more, got {args.permutations}")
     config = SessionConfig(seed=args.seed)
     # The demo's defaults: short pauses between rollouts, as `errp-irl demo` runs.
     config = override(
@@ -54,6 +64,7 @@ def run_command(args: argparse.Namespace) -> int:
         task_calibration_moves=args.calibration_moves,
         task_trajectories_file=args.trajectories,
         pacing_iteration_pause=0.75,
+        decoder_permutations=args.permutations,
     )
     out = Path(args.out)
     _register_backend(args.backend)
