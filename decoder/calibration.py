@@ -28,7 +28,7 @@ from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, 
 from decoder.dataset import EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import auc_delong, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
@@ -559,9 +559,7 @@ def evaluate(
     point = operating_point(scores["confusion"], model.threshold)
     rng = rng if rng is not None else np.random.default_rng(0)
     if len(np.unique(es.y)) == 2:
-        p_value = permutation_p(
-            lambda y: auc_delong(y, p)[0], es.y, es.groups, N_EVAL_PERMUTATIONS, rng
-        )[0]
+        p_value = permutation_p(auc_of_labels(p), es.y, es.groups, N_EVAL_PERMUTATIONS, rng)[0]
     else:
         p_value = float("nan")
     result = {

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import stats
 
@@ -42,6 +44,36 @@ def auc_delong(y: np.ndarray, p: np.ndarray, level: float = 0.95) -> tuple[float
     se = np.sqrt(s10 / m + s01 / n)
     z = stats.norm.ppf(0.5 + level / 2)
     return float(auc), float(max(0.0, auc - z * se)), float(min(1.0, auc + z * se))
+
+
+def auc_of_labels(p: np.ndarray) -> Callable[[np.ndarray], float]:
+    """The ROC-AUC of fixed scores ``p`` as a function of the labels, for permutation tests.
+
+    The midranks of ``p`` are computed once; each call then sums those of the error epochs.
+    The value equals ``auc_delong(y, p)[0]`` exactly (the same ranks, summed in the same
+    order), at a fraction of the cost of ranking three times per permutation.
+
+    Parameters
+    ----------
+    p : ndarray, shape (n,)
+        Scores (higher = more likely error).
+
+    Returns
+    -------
+    auc : callable
+        ``auc(y)`` for labels ``y`` of {0, 1}, shape (n,); ``nan`` when one class is absent.
+    """
+    ranks = stats.rankdata(np.asarray(p, dtype=np.float64))
+
+    def auc(y: np.ndarray) -> float:
+        y = np.asarray(y).astype(bool)
+        m = int(y.sum())
+        n = y.size - m
+        if m == 0 or n == 0:
+            return float("nan")
+        return float((ranks[y].sum() - m * (m + 1) / 2) / (m * n))
+
+    return auc
 
 
 def choose_threshold(

@@ -7,6 +7,7 @@ import pytest
 from scipy import signal
 
 from decoder.epochs import antialias_cutoff, decimation_factor
+from decoder.metrics import auc_of_labels
 from decoder.preprocessing import FilterSettings, design_sos
 from decoder.significance import (
     null_p,
@@ -36,13 +37,8 @@ def test_permutation_p_is_uniform_under_the_null(rng):
     for _ in range(200):
         y = (rng.random(n) < 0.2).astype(int)
         score = rng.normal(size=n)  # unrelated to y
-
-        def auc(labels, score=score):
-            from decoder.metrics import auc_delong
-
-            return auc_delong(labels, score)[0]
-
-        ps.append(permutation_p(auc, y, groups, 19, rng)[0])
+        # the statistic evaluate tests: the AUC of fixed scores (DeLong's, exactly)
+        ps.append(permutation_p(auc_of_labels(score), y, groups, 19, rng)[0])
     ps = np.asarray(ps)
     assert 0.01 <= np.mean(ps < 0.05 + 1e-12) <= 0.10  # nominal 1/20
     assert null_p(1.0, np.array([0.5, np.nan, 1.0])) == pytest.approx(2 / 4)
