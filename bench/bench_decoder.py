@@ -464,7 +464,18 @@ def cross_session_study(data_root, pairs, adapt_epochs: int = 100) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 min instead of 1 h")
-    parser.add_argument("--smoke", action="store_true", help="tiny run (the smoke test)")
+    parser.add_argument(
+        "--smoke", action="store_true",
+        help="tiny run (the smoke test): 5 decisions, one repeat, a 10 s block filtered, no "
+        "long calibration",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seconds", type=float, default=None,
+        help="length of each simulated recording (600 s; --smoke 120 s)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--channels", type=int, default=None, help=f"simulated channels ({N_CH}; --smoke 16)"
+    )
     parser.add_argument("--realdata", action="store_true", help="P300 cross-recording figures")
     parser.add_argument("--null", choices=sorted(REAL), help="null-permutation study")
     parser.add_argument("--rotations", type=int, default=110)
@@ -503,12 +514,16 @@ def main(argv: list[str] | None = None) -> None:
         null_study(raws, args.null, args.rotations, args.shuffles)
         return
     rng = np.random.default_rng(2026)
-    print(f"MNE {mne.__version__}; {N_CH} channels at {SFREQ:g} Hz")
+    # --smoke proves the bench runs: 120 s is the shortest recording that still holds the
+    # 10 error epochs calibration needs; the filters are timed on its first 10 s, once.
+    seconds = args.seconds or (120.0 if args.smoke else 600.0)
+    n_ch = args.channels or (16 if args.smoke else N_CH)
+    repeats, best_of = (1, 1) if args.smoke else (2, 5)
+    print(f"MNE {mne.__version__}; {n_ch} channels at {SFREQ:g} Hz")
 
-    seconds = 150.0 if args.smoke else 600.0
     t0 = time.perf_counter()
-    train = simulate_calibration_raw(seconds, rng, n_channels=N_CH, sfreq=SFREQ)
-    test = simulate_calibration_raw(seconds, rng, n_channels=N_CH, sfreq=SFREQ)
+    train = simulate_calibration_raw(seconds, rng, n_channels=n_ch, sfreq=SFREQ)
+    test = simulate_calibration_raw(seconds, rng, n_channels=n_ch, sfreq=SFREQ)
     print(f"simulated 2 x {seconds:g} s in {time.perf_counter() - t0:.1f} s")
 
     for name in ("lda", "xdawn4_ts"):
@@ -519,24 +534,29 @@ def main(argv: list[str] | None = None) -> None:
             f"16-sample chunk): {_pct(ms)}  [n={len(ms)}, target < 5 ms]"
         )
 
+    block = test.copy().crop(0.0, 10.0, include_tmax=False) if args.smoke else test
+    span = f"{block.n_times / SFREQ:g} s:"
     for chunk in (1, 16, 32, 512):
-        x = max(bench_throughput(test, chunk) for _ in range(2))
+        x = max(bench_throughput(block, chunk) for _ in range(repeats))
         print(f"causal chain, chunks of {chunk:4d} samples: {x:10.1f} x real time")
-    # interleaved, best of five each: the machine's load moves single runs by 2x
-    pairs = [(bench_throughput(test, test.n_times), bench_scipy_chain(test)) for _ in range(5)]
+    # interleaved, best of five each (one with --smoke): the machine's load moves single runs
+    # by 2x
+    pairs = [
+        (bench_throughput(block, block.n_times), bench_scipy_chain(block)) for _ in range(best_of)
+    ]
     whole, peer = max(p[0] for p in pairs), max(p[1] for p in pairs)
     print(f"scipy sosfilt + CAR, same sections, one block: {peer:10.1f} x real time "
           f"(ours / scipy: {whole / peer:.2f})")  # fmt: skip
     iir = max(
         bench_mne_filter(
-            test, method="iir", iir_params=dict(order=4, ftype="butter", output="sos"),
+            block, method="iir", iir_params=dict(order=4, ftype="butter", output="sos"),
             phase="forward",
         )
-        for _ in range(2)
+        for _ in range(repeats)
     )  # fmt: skip
-    fir = max(bench_mne_filter(test) for _ in range(2))
-    ours32 = max(bench_throughput(test, 32) for _ in range(2))
-    print(f"causal chain, one chunk of 10 min:       {whole:10.1f} x real time")
+    fir = max(bench_mne_filter(block) for _ in range(repeats))
+    ours32 = max(bench_throughput(block, 32) for _ in range(repeats))
+    print(f"causal chain, one chunk of {span:<14}{whole:10.1f} x real time")
     print(f"MNE Raw.filter IIR sos forward (no CAR): {iir:10.1f} x real time")
     print(f"MNE Raw.filter default FIR zero-phase:   {fir:10.1f} x real time")
     print(
@@ -551,7 +571,7 @@ def main(argv: list[str] | None = None) -> None:
     minutes = 10 if args.quick else 60
     del train, test
     raws = [
-        simulate_calibration_raw(600.0, rng, n_channels=N_CH, sfreq=SFREQ)
+        simulate_calibration_raw(600.0, rng, n_channels=n_ch, sfreq=SFREQ)
         for _ in range(minutes // 10)
     ]
     for classifier in ("auto", "xdawn4_ts"):
@@ -562,7 +582,7 @@ def main(argv: list[str] | None = None) -> None:
         dt = time.perf_counter() - t0
         n = report["epochs"]
         print(
-            f"calibration ({classifier}) on {minutes} min of {N_CH}-ch data in "
+            f"calibration ({classifier}) on {minutes} min of {n_ch}-ch data in "
             f"{len(raws)} recordings ({n['error']['used']} error + {n['correct']['used']} correct "
             f"epochs, {report['cv']}): {dt:.1f} s, chose {report['classifier']}, "
             f"CV AUC {report['auc']:.3f}"

@@ -12,9 +12,10 @@ from app.cli import main
 from app.synth.signal import simulate_calibration_raw
 from decoder.calibration import calibrate
 from decoder.dataset import marker_samples
-from decoder.metrics import auc_delong, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates
 from decoder.online import OnlineDecoder
 from decoder.persistence import load_model
+from decoder.significance import USABLE_BALANCED_ACCURACY
 
 
 def test_delong_interval_and_thresholds():
@@ -26,6 +27,13 @@ def test_delong_interval_and_thresholds():
     brute = np.mean([(a > b) + 0.5 * (a == b) for a in p[y == 1] for b in p[y == 0]])
     assert auc == pytest.approx(brute)
     assert lo < auc < hi and 0.05 < hi - lo < 0.2
+    # the AUC evaluate's permutation test draws per rotation is DeLong's exactly, ties included
+    tied = np.round(p, 1)
+    auc_of = auc_of_labels(tied)
+    shuffle = np.random.default_rng(2)
+    for y_rot in [y, *(shuffle.permutation(y) for _ in range(20))]:
+        assert auc_of(y_rot) == auc_delong(y_rot, tied)[0]
+    assert np.isnan(auc_of(np.zeros(300, int)))
     # bootstrap standard error agrees with DeLong's to within 20 %
     boot = []
     for _ in range(300):
@@ -132,19 +140,31 @@ def _subject1(shared_data):
     return files
 
 
+#: Label rotations of the real-data CLI test: enough to show that none comes near the real
+#: labels (p at its floor 1/5), not the 20 a "usable" verdict needs (each one redoes the whole
+#: cross-validation; the 20-rotation verdict on these files is in docs/notes/suite-t-dec.md).
+REAL_ROTATIONS = 4
+
+
 @pytest.mark.slow
 @pytest.mark.realdata
 def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_path, capsys):
+    """The CLI on four of subject 1's Muse CSV files, evaluated on the last (held-out) one."""
     files = _subject1(shared_data)
     model_path = tmp_path / "s1.errp"
     rc = main([
-        "calibrate", *map(str, files[:5]), "--error-marker", "2", "--correct-marker", "1",
-        "--out", str(model_path),
+        "calibrate", *map(str, files[:4]), "--error-marker", "2", "--correct-marker", "1",
+        "--out", str(model_path), "--classifier", "xdawn2_ts",
+        "--permutations", str(REAL_ROTATIONS),
     ])  # fmt: skip
     assert rc == 0
     summary = json.loads((tmp_path / "s1.errp.json").read_text())
     assert summary["cv"] == "leave-one-recording-out"
-    assert summary["auc"] > 0.7 and summary["usable"]
+    assert summary["auc"] > 0.7
+    # no rotation of the labels within a recording scores as high as the real labels, and the
+    # operating point has the balanced accuracy "usable" asks for
+    assert summary["p_value"] == pytest.approx(1 / (REAL_ROTATIONS + 1))
+    assert summary["balanced_accuracy"] >= USABLE_BALANCED_ACCURACY
     model = load_model(model_path)
     assert model.ch_names == ["TP9", "AF7", "AF8", "TP10"]  # Right AUX is not EEG
     assert model.ignored_channels == ["Right AUX"] and model.bad_channels == []
@@ -158,7 +178,12 @@ def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_pat
 
 @pytest.mark.realdata
 def test_real_p300_beats_plain_lda(shared_data):
-    """Our default chain beats plain shrinkage LDA, leave-one-recording-out, same epochs."""
+    """Our default chain beats plain shrinkage LDA, leave-one-recording-out, same epochs.
+
+    On three of subject 1's six recordings, spread over the session (1st, 3rd, 5th): every
+    three-file subset keeps a margin of at least 0.044 (0.099 on all six; the full table is
+    ``bench/bench_decoder.py --realdata``).
+    """
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
     from sklearn.pipeline import make_pipeline
 
@@ -168,7 +193,7 @@ def test_real_p300_beats_plain_lda(shared_data):
     from decoder.epochs import EpochSettings
     from decoder.preprocessing import FilterSettings
 
-    raws = read_all(_subject1(shared_data))
+    raws = read_all(_subject1(shared_data)[::2])
     es = extract_epochs(raws, FilterSettings(), EpochSettings(), "2", "1")
     p_peer = np.zeros(len(es.y))
     for g in np.unique(es.groups):
@@ -176,6 +201,7 @@ def test_real_p300_beats_plain_lda(shared_data):
         plain = LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")
         lda = make_pipeline(EpochVectorizer(), plain)
         p_peer[te] = p_error(lda.fit(es.X[tr], es.y[tr]), es.X[te])
-    _, report = calibrate(raws, "2", "1")
+    # the permutation test decides the verdict, not the AUC: skipped here
+    _, report = calibrate(raws, "2", "1", n_permutations=0)
     assert report["auc"] > auc_delong(es.y, p_peer)[0] + 0.03
     assert isinstance(raws[0], mne.io.BaseRaw)

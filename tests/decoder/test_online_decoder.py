@@ -17,7 +17,7 @@ from decoder.preprocessing import WARMUP_SECONDS
 def calibrated():
     rng = np.random.default_rng(7)
     raw = simulate_calibration_raw(150.0, rng, n_channels=16, sfreq=256.0)
-    model, _ = calibrate([raw], "error", "correct", classifier="xdawn4_ts")
+    model, _ = calibrate([raw], "error", "correct", classifier="xdawn4_ts", n_permutations=0)
     test_raw = simulate_calibration_raw(60.0, np.random.default_rng(8), n_channels=16, sfreq=256.0)
     return model, test_raw
 

@@ -11,17 +11,16 @@ import numpy as np
 import pytest
 import skops.io as sio
 
-from app.synth.signal import simulate_calibration_raw
-from decoder.calibration import calibrate, evaluate
+from decoder.calibration import evaluate
 from decoder.errors import DecoderInputError
 from decoder.persistence import FORMAT, FORMAT_VERSION, _digest, load_model, save_model
 
 
-@pytest.fixture(scope="module")
-def model_and_raw():
-    raw = simulate_calibration_raw(120.0, np.random.default_rng(5), n_channels=16, sfreq=256.0)
-    model, _ = calibrate([raw], "error", "correct", classifier="xdawn2_ts")
-    return model, raw
+@pytest.fixture
+def model_and_raw(model_and_test):
+    """The decoder tests' shared model (tests/decoder/conftest.py) and a recording of its
+    channels at its rate."""
+    return model_and_test
 
 
 def test_round_trip_keeps_predictions_and_metadata(model_and_raw, tmp_path):

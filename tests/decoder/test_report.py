@@ -18,7 +18,7 @@ def test_erp_drawn_with_pre_stimulus_baseline(tmp_path: Path) -> None:
                                  snr=2.0)
         for s in (3, 4)
     ]  # fmt: skip
-    model, report = calibrate(raws, "error", "correct", classifier="lda", n_permutations=0)
+    model, report = calibrate(raws, "error", "correct", classifier="xdawn2_ts", n_permutations=0)
     # The model keeps its own window (0-0.8 s by default): only the figure reaches back.
     assert model.epochs.tmin == 0.0 and model.epochs.baseline is None
     erp = report["_erp"]
