@@ -57,18 +57,24 @@ def synthetic_files(tmp_path_factory):
 
 
 def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
+    """Ten minutes of calibration, five of held-out data: the online AUC requirement.
+
+    Without the permutation test (its 20 rotations would redo the cross-validation 20 times on
+    ten minutes of data): the CLI's default rotations are the next test's.
+    """
     d, test = synthetic_files
     model_path = d / "subject.errp"
     rc = main([
         "calibrate", str(d / "train_raw.fif"), "--error-marker", "error",
         "--correct-marker", "correct", "--out", str(model_path), "--classifier", "xdawn2_ts",
+        "--permutations", "0",
     ])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0, out
     assert "AUC" in out and "warning" not in out and "status: usable" in out
     summary = json.loads((d / "subject.errp.json").read_text())
     assert summary["usable"] is True and summary["status"] == "usable"
-    assert summary["p_value"] == pytest.approx(1 / 21)  # no rotation beat the real labels
+    assert summary["significance_test"].startswith("none")
     op = summary["operating_point"]
     assert op["sensitivity_ci95"][0] < op["sensitivity"] < op["sensitivity_ci95"][1]
     assert op["n_error"] == summary["epochs"]["error"]["used"]
@@ -104,6 +110,29 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     online_auc = auc_delong(y, p)[0]
     assert online_auc == pytest.approx(ev["auc"], abs=1e-9)
     assert online_auc >= 0.85
+
+
+def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
+    """The CLI's default significance test: 20 label rotations, none as good as the real ones.
+
+    On two minutes of a clear subject (SNR 2): each rotation redoes the whole cross-validation,
+    which costs a few times less on this than on the ten minutes of the test above.
+    """
+    raw = simulate_calibration_raw(120.0, np.random.default_rng(12), n_channels=16, sfreq=256.0,
+                                   snr=2.0)  # fmt: skip
+    raw.save(tmp_path / "clear_raw.fif", verbose=False)
+    rc = main([
+        "calibrate", str(tmp_path / "clear_raw.fif"), "--error-marker", "error",
+        "--correct-marker", "correct", "--out", str(tmp_path / "c.errp"),
+        "--classifier", "xdawn2_ts",
+    ])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert "warning" not in out and "status: usable (permutation p = 0.048)" in out
+    summary = json.loads((tmp_path / "c.errp.json").read_text())
+    assert summary["significance_test"].startswith("20 within-recording label rotations")
+    assert summary["p_value"] == pytest.approx(1 / 21)  # no rotation beat the real labels
+    assert summary["usable"] is True and summary["status"] == "usable"
 
 
 def test_chance_data_is_flagged_unusable():
