@@ -39,12 +39,9 @@ def model_and_test():
     from app.synth.signal import simulate_calibration_raw
     from decoder.calibration import calibrate
 
-    with threadpool_limits(limits=1):  # session scope: before any module's limit applies
-        train = simulate_calibration_raw(
-            200.0, np.random.default_rng(31), n_channels=16, sfreq=SFREQ
-        )
-        model, _ = calibrate(
-            [train], "error", "correct", classifier="xdawn2_ts", n_permutations=0
-        )
-        test = simulate_calibration_raw(90.0, np.random.default_rng(32), n_channels=16, sfreq=SFREQ)
+    with threadpool_limits(limits=1):  # session scope: set up before any module's limit
+        rng_train, rng_test = np.random.default_rng(31), np.random.default_rng(32)
+        train = simulate_calibration_raw(200.0, rng_train, n_channels=16, sfreq=SFREQ)
+        model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
+        test = simulate_calibration_raw(90.0, rng_test, n_channels=16, sfreq=SFREQ)
     return model, test

@@ -210,7 +210,7 @@ def test_real_p300_beats_plain_lda(shared_data):
     """Our default chain beats plain shrinkage LDA, leave-one-recording-out, same epochs.
 
     On three of subject 1's six recordings, spread over the session (1st, 3rd, 5th): every
-    three-file subset keeps a margin of at least 0.044 (0.099 on all six; the full table is
+    three-file subset keeps a margin of at least 0.044 (0.099 on all six; every subject, nested:
     ``bench/bench_decoder.py --realdata``).
     """
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
