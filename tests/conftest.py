@@ -12,6 +12,13 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+# One BLAS / OpenMP thread per process, for this process and every command a test starts: the
+# suite runs in pytest-xdist workers on few cores, where a second BLAS thread per worker only
+# spins against the other workers (the same decoder tests took 2-5x the CPU seconds with two
+# threads on the 2-core machine; docs/notes/suite-t-dec.md).
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 # A liblsl config with ResolveScope = machine (a developer's private LSL session) finds only one
 # process's streams; the command line replaces it by TTL-0 multicast (app.lsl_config). Do the
@@ -22,6 +29,15 @@ lsl_config.apply()
 
 #: Real recordings live beside the checkout (never copied into the repo).
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_blas_thread():
+    """The same limit at run time, for libraries loaded before the variables were set."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        yield
 
 
 @pytest.fixture

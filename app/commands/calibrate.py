@@ -188,7 +188,10 @@ def run(args: argparse.Namespace) -> int | dict:
         f"{report['sensitivity']:.3f}, specificity {report['specificity']:.3f} "
         f"at threshold {report['threshold']:.3f}; {report['reference']} reference"
     )
-    print(f"status: {report['status']} (permutation p = {report['p_value']:.3f})")
+    if n_perm > 0:
+        print(f"status: {report['status']} (permutation p = {report['p_value']:.3f})")
+    else:  # no rotations: the p the status rests on is the DeLong interval's, not a test's
+        print(f"status: {report['status']} (no permutation test: {report['significance_test']})")
     print(f"wrote {out}, {out.name}.json, {png.name}")
     if "eog_control" in report:
         eog = report["eog_control"]

@@ -1,4 +1,4 @@
-"""Decoder tests: their helper module ``decoder_testing``, one BLAS thread, a small model."""
+"""Decoder tests: their helper module ``decoder_testing`` and a small shared model."""
 
 from __future__ import annotations
 
@@ -7,26 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from threadpoolctl import threadpool_limits
 
 HERE = str(Path(__file__).resolve().parent)
 if HERE not in sys.path:  # --import-mode=importlib puts no test folder on the path
     sys.path.insert(0, HERE)
 
 SFREQ = 256.0
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """Each module's tests (and its module fixtures) run with one BLAS / OpenMP thread.
-
-    The suite runs under pytest-xdist with as many workers as cores; a second BLAS thread per
-    worker then only spins against the other workers (measured: the same decoder tests take
-    2-5x the CPU seconds with two threads on a loaded 2-core machine). Module scope, so the
-    limit ends with the module and no test elsewhere depends on it.
-    """
-    with threadpool_limits(limits=1):
-        yield
 
 
 @pytest.fixture(scope="session")
@@ -39,9 +25,8 @@ def model_and_test():
     from app.synth.signal import simulate_calibration_raw
     from decoder.calibration import calibrate
 
-    with threadpool_limits(limits=1):  # session scope: set up before any module's limit
-        rng_train, rng_test = np.random.default_rng(31), np.random.default_rng(32)
-        train = simulate_calibration_raw(200.0, rng_train, n_channels=16, sfreq=SFREQ)
-        model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
-        test = simulate_calibration_raw(90.0, rng_test, n_channels=16, sfreq=SFREQ)
+    rng_train, rng_test = np.random.default_rng(31), np.random.default_rng(32)
+    train = simulate_calibration_raw(200.0, rng_train, n_channels=16, sfreq=SFREQ)
+    model, _ = calibrate([train], "error", "correct", classifier="xdawn2_ts", n_permutations=0)
+    test = simulate_calibration_raw(90.0, rng_test, n_channels=16, sfreq=SFREQ)
     return model, test

@@ -72,6 +72,7 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     out = capsys.readouterr().out
     assert rc == 0, out
     assert "AUC" in out and "warning" not in out and "status: usable" in out
+    assert "no permutation test" in out and "permutation p =" not in out  # no made-up p
     summary = json.loads((d / "subject.errp.json").read_text())
     assert summary["usable"] is True and summary["status"] == "usable"
     assert summary["significance_test"].startswith("none")
