@@ -16,7 +16,8 @@ from app.session.ports import SessionOutlets
 from app.streams.clock import StreamClock
 from app.synth.subject import SyntheticSubject
 
-pytestmark = [pytest.mark.gui, pytest.mark.lsl]
+# A real-time session over LSL in a Qt window (~10 s): slow, out of the quick loop.
+pytestmark = [pytest.mark.gui, pytest.mark.lsl, pytest.mark.slow]
 
 
 def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -> None:

@@ -19,7 +19,8 @@ from app.session.state import GridGeometry
 from app.streams.clock import StreamClock
 from app.streams.markers import parse_move
 
-pytestmark = [pytest.mark.gui, pytest.mark.lsl]
+# A real-time session over LSL with both windows (~15 s): slow, out of the quick loop.
+pytestmark = [pytest.mark.gui, pytest.mark.lsl, pytest.mark.slow]
 
 OFFSET_MS = 7.5
 

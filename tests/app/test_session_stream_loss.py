@@ -15,7 +15,8 @@ from app.session.ports import SessionOutlets
 from app.streams.clock import StreamClock
 from app.synth.subject import SyntheticSubject
 
-pytestmark = pytest.mark.lsl
+# A real-time drill (a source killed and restarted, ~18 s): slow, out of the quick loop.
+pytestmark = [pytest.mark.lsl, pytest.mark.slow]
 
 
 def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id: str) -> None:

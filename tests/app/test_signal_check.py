@@ -119,6 +119,7 @@ class _Outlet:
 
 
 @pytest.mark.lsl
+@pytest.mark.slow  # three real-time checks of 2 s each
 def test_check_command_over_lsl(
     rng: np.random.Generator, capsys: pytest.CaptureFixture[str], source_id: str
 ) -> None:
