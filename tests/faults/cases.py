@@ -17,6 +17,7 @@ import threading
 import time
 
 import numpy as np
+import psutil
 import pylsl
 from harness import SHARED_DATA, SIGINT, SIGTERM, Context, Fault, Outcome
 
@@ -39,7 +40,8 @@ def session_config(section: str, key: str, value: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: A short live session of the uid's streams (calibration moves every 0.5 s).
+#: A short live session of the uid's streams: half a second of lead-in, and the session-start
+#: montage check at its 2 s minimum (the product's 10 s default would be most of every row).
 LIVE_SESSION = """\
 [streams]
 prefix = "{uid}"
@@ -47,6 +49,8 @@ eeg = "{uid}-eeg"
 resolve_timeout = 8.0
 [pacing]
 lead_in = 0.5
+[check]
+seconds = 2
 """
 
 
@@ -198,7 +202,7 @@ def shape_change(ctx: Context) -> None:
 
     def run() -> None:
         rate = 250.0
-        for n_ch, seconds in ((32, 1.5), (16, 1.5)):
+        for n_ch, seconds in ((32, 1.0), (16, 1.0)):
             info = pylsl.StreamInfo(sid, "EEG", n_ch, rate, "float32", sid)
             outlet = pylsl.StreamOutlet(info)
             if not outlet.wait_for_consumers(40):
@@ -212,7 +216,8 @@ def shape_change(ctx: Context) -> None:
             counts[n_ch] = n
             time.sleep(0.5)  # the recorder pulls the last chunk
             del outlet
-            time.sleep(1.0)
+            if n_ch == 32:
+                time.sleep(1.0)  # gone for a second before it comes back
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
@@ -255,11 +260,11 @@ def junk_moves(ctx: Context) -> None:
         outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
         if not outlet.wait_for_consumers(40):
             return
-        time.sleep(0.5)
+        time.sleep(0.2)
         for text in [*junk, *good]:
             outlet.push_sample([text])
-            time.sleep(0.3)
-        time.sleep(3.0)
+            time.sleep(0.1)
+        time.sleep(1.5)  # the subject pulls them before the stream goes (its buffer goes too)
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
@@ -269,14 +274,14 @@ def junk_moves(ctx: Context) -> None:
 _FLAPPING_OUTLETS = """
 import sys, time
 import numpy as np, pylsl
-name = sys.argv[1]
+name, subject = sys.argv[1:3]
 rng = np.random.default_rng(7)
-time.sleep(1.0)
+pylsl.resolve_byprop("name", subject, minimum=1, timeout=40)  # the subject listens from now on
 for _ in range(40):
     outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
-    time.sleep(float(rng.uniform(0.0, 0.3)))
+    time.sleep(float(rng.uniform(0.0, 0.2)))
     del outlet
-    time.sleep(float(rng.uniform(0.0, 0.1)))
+    time.sleep(float(rng.uniform(0.0, 0.05)))
 """
 
 
@@ -284,12 +289,13 @@ def flapping_moves(ctx: Context) -> None:
     """Setup: a session's moves outlet that appears and vanishes 40 times (sessions back to
     back, the documented two-terminal workflow), so the subject often connects to one that
     is just going away."""
-    name = f"{ctx.uid}-moves"
+    name, subject = f"{ctx.uid}-moves", f"{ctx.uid}-eeg"
 
     def run() -> None:
         # In a child process: liblsl has crashed (SIGSEGV in StreamOutlet.__del__) when one
         # thread makes and drops outlets this fast, and that must not take pytest down.
-        subprocess.run([sys.executable, "-c", _FLAPPING_OUTLETS, name], check=False, timeout=60)
+        script = [sys.executable, "-c", _FLAPPING_OUTLETS, name, subject]
+        subprocess.run(script, check=False, timeout=90)
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
@@ -346,6 +352,19 @@ def closed_loop_synth(ctx: Context) -> None:
     wait_for(ctx, proc, f"{ctx.uid}-eeg")
 
 
+def workers_started(n: int):
+    """``until``: the command has started ``n`` joblib (loky) worker processes."""
+
+    def until(ctx: Context) -> bool:
+        try:
+            kids = psutil.Process(ctx.proc.pid).children(recursive=True)
+            return sum("LokyProcess" in " ".join(k.cmdline()) for k in kids) >= n
+        except psutil.Error:
+            return False
+
+    return until
+
+
 def setup_done(ctx: Context) -> bool:
     """The setup's stream thread has done its part."""
     return not ctx.notes["thread"].is_alive()
@@ -388,6 +407,14 @@ def source_at_rate(declared: float, delivered: float, seconds: float = 40.0):
             raise RuntimeError("rate source did not appear")
 
     return setup
+
+
+def session_warned_of_rate(ctx: Context, out: Outcome) -> str | None:
+    """The session's own rate monitor warned (the montage check before it warns too, as
+    ``check: ...``; the monitor runs with the session, which must go on)."""
+    pattern = r"^\S+ EEG stream .*delivers 4[89]\d\.\d Hz but declares 512"
+    said = re.search(pattern, out.stderr, re.MULTILINE)
+    return None if said else "no rate warning from the session"
 
 
 def stall_source(ctx: Context) -> None:
@@ -663,10 +690,10 @@ def _truncate(ctx: Context, src: str, dst: str) -> None:
 DISK = [
     Fault(
         id="disk-record-fsize",
-        what="record with a 300 kB file-size limit (ulimit -f)",
+        what="record with a 150 kB file-size limit (ulimit -f)",
         argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40"),
         setup=synth_source(),
-        fsize=300_000,
+        fsize=150_000,  # ~2 s of the synth's 32 channels, a few whole chunks
         exit=2,
         line=ONE_LINE + r"(File too large|No space)",
         check=disk_full_check("r.xdf"),
@@ -714,6 +741,8 @@ DISK = [
             "lda",
             "--picks",
             "TP9,AF7,AF8,TP10",
+            "--permutations",
+            "0",  # the significance test (20 more selections) would only delay the write
         ),
         fsize=20_000,
         exit=2,
@@ -731,7 +760,7 @@ SIGNALS = [
         setup=synth_source(),
         signal=sig,
         ready="recording to",
-        after=2.0,
+        after=1.0,
         exit=128 + sig,
         check=xdf_holds_what_was_recorded("r.xdf"),
         lsl=True,
@@ -745,7 +774,7 @@ SIGNALS = [
         argv=("synth", "--name", "{uid}-eeg", "--open-loop"),
         signal=SIGTERM,
         ready="streaming",
-        after=1.5,
+        after=0.5,
         exit=143,
         lsl=True,
     ),
@@ -756,7 +785,7 @@ SIGNALS = [
         setup=small_xdf,
         signal=SIGTERM,
         ready="replaying",
-        after=1.0,
+        after=0.5,
         exit=143,
         lsl=True,
     ),
@@ -765,7 +794,8 @@ SIGNALS = [
         what="SIGTERM to simulate with 2 joblib workers",
         argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
         signal=SIGTERM,
-        after=6.0,
+        until=workers_started(2),
+        after=0.5,
         exit=143,
         check=lambda ctx, out: (
             "partial outputs"
@@ -779,7 +809,8 @@ SIGNALS = [
         what="Ctrl-C to simulate with 2 joblib workers",
         argv=("simulate", "--runs", "400", "--jobs", "2", "--out", "{tmp}/out", "--no-progress"),
         signal=SIGINT,
-        after=6.0,
+        until=workers_started(2),
+        after=0.5,
         exit=130,
         slow=True,
     ),
@@ -799,7 +830,8 @@ SIGNALS = [
             "all",
         ),
         signal=SIGTERM,
-        after=4.0,
+        ready=r"candidate \S+ .*CV AUC",  # the first of several candidates, then 20 permutations
+        after=0.3,
         exit=143,
         check=together("m.skops", "m.skops.json", "m.skops.png"),
         slow=True,
@@ -823,9 +855,10 @@ STREAMS = [
     ),
     Fault(
         id="stream-source-exits",
-        what="the source ends by itself (synth --duration 8) while recorded",
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "12"),
-        setup=synth_source("--duration", "8", "--index-channel"),
+        what="the source ends by itself (synth --duration 5) while recorded",
+        # the recording outlasts the source by ~3 s (its own start-up included)
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "8"),
+        setup=synth_source("--duration", "5", "--index-channel"),
         exit=0,
         check=synth_pushed_all_recorded("r.xdf"),
         lsl=True,
@@ -866,7 +899,7 @@ STREAMS = [
         signal=SIGTERM,
         ready="streaming",
         until=setup_done,
-        after=1.0,
+        after=0.5,
         exit=143,
         lsl=True,
         slow=True,
@@ -889,7 +922,7 @@ SESSIONS = [
         setup=closed_loop_synth,
         signal=sig,
         ready="session running",
-        after=4.0,
+        after=1.5,  # between the first and the second move (lead-in 0.5 s, then every 1.5 s)
         exit=128 + sig,
         check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
         lsl=True,
@@ -911,7 +944,7 @@ SESSIONS = [
         ),
         signal=SIGINT,
         ready="session running",
-        after=4.0,
+        after=1.5,  # some moves into its 4x timeline
         exit=130,
         check=session_left_a_readable_folder("out", ("interrupted", "stopped")),
         lsl=True,
@@ -941,11 +974,11 @@ SESSIONS += [
     ),
     Fault(
         id="session-disk-full",
-        what="calibration session with a 600 kB file-size limit (the recording fills it)",
+        what="calibration session with a 300 kB file-size limit (the recording fills it)",
         argv=(*SESSION_OUT, "--headless", "--moves", "200", "--truth-stream", "{uid}-eeg-truth"),
         files={"c.toml": LIVE_SESSION},
         setup=closed_loop_synth,
-        fsize=600_000,
+        fsize=300_000,  # full after 2 moves or so
         exit=2,
         line=ONE_LINE + r"recording .*failed.*move \d+",
         check=recording_failed_summary,
@@ -956,7 +989,8 @@ SESSIONS += [
     Fault(
         id="session-source-stalls",
         what="the EEG source is SIGSTOPped for 5 s mid-session",
-        argv=(*SESSION_OUT, "--headless", "--moves", "14", "--truth-stream", "{uid}-eeg-truth"),
+        # frozen after 2 moves, 2 more after it comes back
+        argv=(*SESSION_OUT, "--headless", "--moves", "4", "--truth-stream", "{uid}-eeg-truth"),
         files={"c.toml": LIVE_SESSION},
         setup=stall_source,
         exit=0,
@@ -980,15 +1014,12 @@ SESSIONS += [
     Fault(
         id="session-rate-5-percent",
         what="EEG stream declares 512 Hz, delivers 486 Hz (a warning, the session goes on)",
-        argv=(*SESSION_OUT, "--headless", "--moves", "8"),
+        # the last move 8 s in; the session's rate monitor judges ~6 s in
+        argv=(*SESSION_OUT, "--headless", "--moves", "6"),
         files={"c.toml": LIVE_SESSION},
         setup=source_at_rate(512.0, 486.0),
         exit=0,
-        check=lambda ctx, out: (
-            None
-            if re.search(r"delivers 4[89]\d\.\d Hz but declares 512", out.stderr)
-            else "no rate warning"
-        ),
+        check=session_warned_of_rate,
         timeout=60,
         lsl=True,
         slow=True,

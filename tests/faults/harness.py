@@ -42,6 +42,7 @@ class Context:
     tree: Path
     env: dict[str, str]
     background: list[subprocess.Popen] = field(default_factory=list)
+    proc: subprocess.Popen | None = None  # the command, once it runs (for ``until``)
     children: set[int] = field(default_factory=set)  # the command's child processes
     notes: dict[str, object] = field(default_factory=dict)
 
@@ -136,6 +137,11 @@ def child_env(tree: Path) -> dict[str, str]:
     env["PYTHONPATH"] = str(tree)
     env.setdefault("QT_QPA_PLATFORM", "offscreen")
     env["PYTHONUNBUFFERED"] = "1"
+    # The rows judge exits, lines and files, not speed: one BLAS/OpenMP thread per command keeps
+    # the commands of parallel rows (xdist on 2 cores) from spinning threads against each other
+    # (calibrate: 9.0 s wall with OpenBLAS's 2 threads, 5.6 s with 1, at load 4).
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
     return env
 
 
@@ -192,6 +198,7 @@ def _run(case: Fault, ctx: Context) -> Outcome:
         text=True,
         preexec_fn=preexec,
     )
+    ctx.proc = proc
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
     reader.start()

@@ -8,6 +8,7 @@ the slow ones. One case at a time (the machine is shared).
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import tempfile
 from pathlib import Path
@@ -29,26 +30,35 @@ def main(argv: list[str] | None = None) -> int:
 
     lsl_config.apply()  # as tests/conftest.py: TTL-0 multicast, not liblsl's machine scope
     cases = [c for c in CASES if args.k in c.id and not (args.fast and c.slow)]
-    print("| case | fault | expected | outcome | exit | s |")
-    print("|---|---|---|---|---|---|")
+    print("| case | fault | expected | outcome | exit | s | cpu s |")
+    print("|---|---|---|---|---|---|---|")
     bad = 0
     for case in cases:
+        cpu0 = _cpu()
         with tempfile.TemporaryDirectory() as tmp:
             try:
                 out = run_fault(case, Path(tmp), args.tree)
             except Exception as exc:  # the harness's own setup failed: say so, go on
                 bad += 1
-                print(f"| {case.id} | {case.what} | {case.exit} | setup failed: {exc} | | |")
+                print(f"| {case.id} | {case.what} | {case.exit} | setup failed: {exc} | | | |")
                 continue
         bad += not out.ok
         cell = out.verdict().replace("|", "\\|")
         rc = "hang" if out.hung else out.returncode
         print(
-            f"| {case.id} | {case.what} | {case.exit} | {cell} | {rc} | {out.seconds:.1f} |",
+            f"| {case.id} | {case.what} | {case.exit} | {cell} | {rc} | {out.seconds:.1f} "
+            f"| {_cpu() - cpu0:.1f} |",
             flush=True,
         )
     print(f"\n{len(cases) - bad} of {len(cases)} cases as they should be", flush=True)
     return 0
+
+
+def _cpu() -> float:
+    """User + system CPU seconds of this process and its waited-for children so far."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 if __name__ == "__main__":
