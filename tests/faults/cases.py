@@ -295,11 +295,19 @@ def flapping_moves(ctx: Context) -> None:
         # In a child process: liblsl has crashed (SIGSEGV in StreamOutlet.__del__) when one
         # thread makes and drops outlets this fast, and that must not take pytest down.
         script = [sys.executable, "-c", _FLAPPING_OUTLETS, name, subject]
-        subprocess.run(script, check=False, timeout=90)
+        done = subprocess.run(script, check=False, timeout=90, capture_output=True, text=True)
+        ctx.notes["flapped"] = (done.returncode, done.stderr[-300:])
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
     ctx.notes["thread"] = th
+
+
+def flapped_through(ctx: Context, out: Outcome) -> str | None:
+    """The flapping outlets' process made and dropped all 40 (else the row proved nothing)."""
+    ctx.notes["thread"].join(5)
+    rc, err = ctx.notes.get("flapped", (None, ""))
+    return None if rc == 0 else f"the flapping outlets ended with {rc}: {err[-120:]}"
 
 
 def two_sources_one_name(ctx: Context) -> None:
@@ -901,6 +909,7 @@ STREAMS = [
         until=setup_done,
         after=0.5,
         exit=143,
+        check=flapped_through,
         lsl=True,
         slow=True,
     ),
