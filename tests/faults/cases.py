@@ -274,15 +274,17 @@ def junk_moves(ctx: Context) -> None:
 _FLAPPING_OUTLETS = """
 import sys, time
 import numpy as np, pylsl
-name, subject = sys.argv[1:3]
-rng = np.random.default_rng(7)
+name, subject, n, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+rng = np.random.default_rng(seed)
 pylsl.resolve_byprop("name", subject, minimum=1, timeout=40)  # the subject listens from now on
-for _ in range(40):
+for _ in range(n):
     outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name))
     time.sleep(float(rng.uniform(0.0, 0.2)))
     del outlet
+    print("gone", flush=True)
     time.sleep(float(rng.uniform(0.0, 0.05)))
 """
+FLAPS = 40
 
 
 def flapping_moves(ctx: Context) -> None:
@@ -290,13 +292,22 @@ def flapping_moves(ctx: Context) -> None:
     back, the documented two-terminal workflow), so the subject often connects to one that
     is just going away."""
     name, subject = f"{ctx.uid}-moves", f"{ctx.uid}-eeg"
+    ctx.notes["flapped"] = 0
 
     def run() -> None:
-        # In a child process: liblsl has crashed (SIGSEGV in StreamOutlet.__del__) when one
-        # thread makes and drops outlets this fast, and that must not take pytest down.
-        script = [sys.executable, "-c", _FLAPPING_OUTLETS, name, subject]
-        done = subprocess.run(script, check=False, timeout=90, capture_output=True, text=True)
-        ctx.notes["flapped"] = (done.returncode, done.stderr[-300:])
+        # In a child process: liblsl crashes now and then (SIGSEGV in StreamOutlet.__del__,
+        # about one run in ten here) when one thread makes and drops outlets this fast; that
+        # must not take pytest down, and a crashed helper goes on with the flaps left.
+        for attempt in range(5):
+            left = FLAPS - int(ctx.notes["flapped"])
+            if left <= 0:
+                return
+            script = [sys.executable, "-c", _FLAPPING_OUTLETS, name, subject, str(left)]
+            done = subprocess.run(
+                [*script, str(7 + attempt)], check=False, timeout=90, capture_output=True, text=True
+            )
+            ctx.notes["flapped"] = int(ctx.notes["flapped"]) + done.stdout.count("gone")
+            ctx.notes["helper"] = (done.returncode, done.stderr[-200:])
 
     th = threading.Thread(target=run, daemon=True)
     th.start()
@@ -304,10 +315,11 @@ def flapping_moves(ctx: Context) -> None:
 
 
 def flapped_through(ctx: Context, out: Outcome) -> str | None:
-    """The flapping outlets' process made and dropped all 40 (else the row proved nothing)."""
+    """The moves outlet really came and went 40 times (else the row proved nothing)."""
     ctx.notes["thread"].join(5)
-    rc, err = ctx.notes.get("flapped", (None, ""))
-    return None if rc == 0 else f"the flapping outlets ended with {rc}: {err[-120:]}"
+    if ctx.notes["flapped"] >= FLAPS:
+        return None
+    return f"the outlets flapped {ctx.notes['flapped']} of {FLAPS} times: {ctx.notes.get('helper')}"
 
 
 def two_sources_one_name(ctx: Context) -> None:
