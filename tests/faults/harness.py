@@ -91,7 +91,7 @@ class Fault:
     check: Callable[[Context, Outcome], str | None] | None = None  # "what was lost" or None
     signal: int | None = None  # sent once ``ready`` matched stderr, after ``after`` seconds
     ready: str = ""
-    until: Callable[[Context], bool] | None = None  # ...and once this is true (a setup's end)
+    until: Callable[[Context], bool] | None = None  # ...and once this holds (setup done...)
     after: float = 0.0
     stop_within: float = 2.0
     fsize: int | None = None  # RLIMIT_FSIZE of the command, bytes
