@@ -168,6 +168,10 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
         stop = ctx.notes.get("stop")
         if isinstance(stop, threading.Event):
             stop.set()  # a setup's stream thread
+        thread = ctx.notes.get("thread")
+        if isinstance(thread, threading.Thread):
+            # ...ends, and with it the outlet it pushes to: no stream outlives its row
+            thread.join(10)
         for proc in ctx.background:
             if proc.poll() is None:
                 proc.terminate()
