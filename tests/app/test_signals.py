@@ -68,7 +68,11 @@ def test_staged_files_appear_together_or_not_at_all(tmp_path) -> None:
 def test_ctrl_c_reaches_an_idle_qt_event_loop() -> None:
     from PySide6 import QtCore
 
-    app = QtCore.QCoreApplication.instance() or QtCore.QCoreApplication([])
+    from app.gui.window import ensure_app
+
+    # A QApplication, as the product makes: a bare QCoreApplication left in this process
+    # would abort the first Qt Quick window a later test in the same worker opens.
+    app = ensure_app()
     loop = QtCore.QEventLoop()
     guard = QtCore.QTimer()
     guard.setSingleShot(True)
