@@ -65,7 +65,12 @@ def test_step_wise_api_and_placement():
 
 @pytest.mark.parametrize(
     ("traj", "accuracy", "max_mean"),
-    [(1, 0.8, 120), (2, 0.8, 200), (1, 0.7, 260), (3, 0.7, 800)],
+    [
+        (1, 0.8, 120),
+        (2, 0.8, 200),
+        (1, 0.7, 260),
+        pytest.param(3, 0.7, 800, marks=pytest.mark.slow),  # the longest cell, ~3 s of CPU
+    ],
 )
 def test_converges_and_reproduces_with_realistic_decoders(traj, accuracy, max_mean):
     moves = []

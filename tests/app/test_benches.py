@@ -25,6 +25,7 @@ def test_bench_synth_runs(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 @pytest.mark.lsl
+@pytest.mark.slow  # three real-time variants, ~5 s
 def test_bench_acquisition_runs(capsys: pytest.CaptureFixture[str]) -> None:
     _main("bench_acquisition")(["--seconds", "1", "--channels", "4", "--srate", "512"])
     out = capsys.readouterr().out

@@ -46,6 +46,7 @@ def test_nothing_asked_changes_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 @pytest.mark.lsl
+@pytest.mark.slow  # waits out discovery timeouts, ~6 s
 def test_a_stream_of_another_session_id_is_invisible(tmp_path: Path, source_id: str) -> None:
     """Two processes: an outlet under SessionID A; resolvers under A and under B."""
     code = """

@@ -181,6 +181,7 @@ class _EmulatedPhotodiode:
 
 
 @pytest.mark.lsl
+@pytest.mark.slow  # a real-time sensor drill, ~6 s
 def test_check_display_recovers_a_known_offset(
     qapp, capsys: pytest.CaptureFixture[str], source_id: str
 ) -> None:

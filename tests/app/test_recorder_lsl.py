@@ -73,6 +73,7 @@ def test_record_in_process_reads_back(tmp_path, source_id):
     assert replayed[subject.name].ch_names[-1] == "sample_index"
 
 
+@pytest.mark.slow  # a recorder process killed mid-stream, ~6 s
 def test_kill_9_loses_at_most_the_last_second(tmp_path, source_id):
     out = tmp_path / "killed.xdf"
     with _subject(source_id) as subject:

@@ -181,6 +181,7 @@ def test_session_refuses_to_calibrate_on_a_failing_montage(
 
 
 @pytest.mark.lsl
+@pytest.mark.slow  # a real-time check plus a resolve time-out, ~5 s
 def test_lower_case_eeg_type_is_found_by_check_and_session(
     rng: np.random.Generator, capsys: pytest.CaptureFixture[str], source_id: str
 ) -> None:

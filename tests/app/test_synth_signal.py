@@ -134,6 +134,7 @@ def test_raw_has_annotations_and_montage():
     assert 1e-6 < raw.get_data().std() < 1e-4  # volts
 
 
+@pytest.mark.slow  # 400 s of EEG cross-validated, ~4 s of CPU
 def test_default_errp_is_decodable_like_a_real_subject():
     """A standard decoder reaches roughly 75–90 % balanced accuracy on the defaults."""
     from pyriemann.estimation import XdawnCovariances

@@ -56,6 +56,7 @@ def synthetic_files(tmp_path_factory):
     return d, test
 
 
+@pytest.mark.slow  # ten minutes of EEG through the CLI, ~6 s of CPU
 def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     """Ten minutes of calibration, five of held-out data: the online AUC requirement.
 
@@ -113,6 +114,7 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     assert online_auc >= 0.85
 
 
+@pytest.mark.slow  # 20 rotations, each a whole cross-validated selection, ~3 s of CPU
 def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
     """The CLI's default significance test: 20 label rotations, none as good as the real ones.
 
