@@ -5,27 +5,39 @@ error. How much one decoding is worth depends on the decoder's sensitivity P(ala
 and specificity P(no alarm | correct): an alarm multiplies the odds of "error" by
 sens / (1 − spec), a quiet decoding by (1 − sens) / spec.
 
-Hard decisions or probabilities
--------------------------------
+A belief is where the session's estimate *starts*: its sensitivity and specificity are the
+modes of Beta priors whose strength is the number of calibration epochs of each class
+(``n_error``, ``n_correct``). :class:`agent.evidence.EvidenceMemory` re-estimates both rates
+in the session, jointly with every pair's posterior, and may move them up or down.
+
+Hard decisions or scores
+------------------------
 By default the decoder's **hard decisions** are used (P(error) ≥ ``threshold`` is an alarm):
-the model file's operating point gives sensitivity and specificity *at that threshold* with
-confidence intervals measured on held-out calibration epochs, which is exactly the confusion
-model above. A classifier's probabilities are usually not calibrated — LDA and shrinkage
-LDA are over-confident on small calibration sets, and the calibration block's share of
-errors (its class prior) is not the online one — so reading them as likelihoods would
-overstate single decodings. With ``calibrated_probabilities=True`` (a decoder whose
-probabilities were calibrated on held-out data, e.g. Platt or isotonic), a decoding's evidence
-is its log-odds minus the log prior odds of the calibration set, bounded by the hard-decision
-evidence so that no single epoch counts for more than the confusion model allows.
+the model file's operating point gives sensitivity and specificity *at that threshold*,
+measured on held-out calibration epochs, which is exactly the confusion model above. With
+``score_model`` (mean and standard deviation of the decoder's out-of-fold log-odds per class,
+``decoder.metrics.score_model``) the decoded probability itself is used: under an
+equal-variance normal model of the log-odds score per class, a decoding's evidence is linear
+in its score (a logistic, Platt-type calibration), and the memory refits that model online.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from agent.errors import AgentInputError
+
+#: Calibration epochs per class a belief counts for when none are given (its prior strength).
+DEFAULT_PRIOR_EPOCHS = 20.0
+#: Least distance from chance (sensitivity + specificity − 1) a belief's prior mode keeps: a
+#: calibration at chance still lets decodings carry evidence until the session has measured.
+MIN_YOUDEN = 0.02
+#: Largest evidence of one scored decoding, in nats (an outlying score is not proof).
+MAX_SCORE_LLR = 3.0
+#: Decoded probabilities are clipped to [PROB_CLIP, 1 − PROB_CLIP] before taking log-odds.
+PROB_CLIP = 1e-4
 
 
 @dataclass(frozen=True)
@@ -39,20 +51,23 @@ class DecoderBelief:
     specificity : float
         P(no alarm | the move was correct), in (0, 1]. sensitivity + specificity must exceed
         1 (a decoder at or below chance carries no evidence).
-    calibrated_probabilities : bool
-        Use the decoded probabilities (``True``) or only the hard decisions (``False``).
     threshold : float
         Decision threshold of the hard decisions (the model's operating point).
-    train_error_share : float
-        Share of error epochs the probabilities were calibrated on (their prior); only used
-        with ``calibrated_probabilities``.
+    n_error, n_correct : float
+        Calibration epochs of each class the rates were measured on: the strength of the
+        Beta priors the session's estimate starts from.
+    score_model : (float, float, float), optional
+        ``(mean_error, mean_correct, sd)`` of the decoder's log-odds score logit(P(error))
+        per class (out-of-fold on the calibration block). Given: the scores are the
+        evidence (see the module docstring); ``None``: the hard decisions.
     """
 
     sensitivity: float
     specificity: float
-    calibrated_probabilities: bool = False
     threshold: float = 0.5
-    train_error_share: float = 0.5
+    n_error: float = DEFAULT_PRIOR_EPOCHS
+    n_correct: float = DEFAULT_PRIOR_EPOCHS
+    score_model: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("sensitivity", "specificity"):
@@ -67,45 +82,70 @@ class DecoderBelief:
             )
         if not 0.0 < self.threshold < 1.0:
             raise AgentInputError(f"decoder belief: threshold {self.threshold} is not in (0, 1)")
-        if not 0.0 < self.train_error_share < 1.0:
+        if not (self.n_error >= 0 and self.n_correct >= 0):
             raise AgentInputError(
-                f"decoder belief: train_error_share {self.train_error_share} is not in (0, 1)"
+                f"decoder belief: epoch counts {self.n_error}, {self.n_correct} must be >= 0"
             )
+        if self.score_model is not None:
+            m_err, m_cor, sd = (float(v) for v in self.score_model)
+            if not (math.isfinite(m_err) and math.isfinite(m_cor) and sd > 0):
+                raise AgentInputError(
+                    f"decoder belief: score model {self.score_model} needs finite means and "
+                    "a positive standard deviation"
+                )
+            object.__setattr__(self, "score_model", (m_err, m_cor, float(sd)))
 
     # --- constructors ---------------------------------------------------------------------
     @classmethod
     def from_operating_point(
-        cls, op: Mapping, *, calibrated_probabilities: bool = False
+        cls, op: Mapping, *, score_model: Mapping | None = None
     ) -> DecoderBelief:
-        """Belief from a model file's ``metrics["operating_point"]``, conservatively.
+        """Belief from a model file's ``metrics["operating_point"]``: the session's prior.
 
-        ``op`` holds ``threshold``, ``sensitivity``, ``sensitivity_ci95`` ``[lo, hi]``,
-        ``specificity``, ``specificity_ci95``, ``n_error``, ``n_correct``. The lower ends of
-        the 95 % intervals are used: believing the decoder better than it is makes the
-        agent stop on too little evidence, believing it worse only costs watched moves.
+        ``op`` holds ``threshold``, ``sensitivity``, ``specificity``, ``n_error`` and
+        ``n_correct`` (out-of-fold, at the threshold). The point estimates are the prior's
+        modes and the epoch counts its strength: the session re-estimates both rates, so a
+        conservative bound would only slow it down. A calibration at or below chance is
+        kept just above it (:data:`MIN_YOUDEN`); whether the decoder is usable is then the
+        session's own estimate's verdict. ``score_model``: ``metrics["score_model"]``
+        (``mean_error``, ``mean_correct``, ``sd``), to use the decoder's scores.
         """
         try:
-            sens_lo = float(op["sensitivity_ci95"][0])
-            spec_lo = float(op["specificity_ci95"][0])
+            sens = float(op["sensitivity"])
+            spec = float(op["specificity"])
             threshold = float(op["threshold"])
             n_err, n_cor = int(op["n_error"]), int(op["n_correct"])
+            scores = None
+            if score_model is not None:
+                scores = (
+                    float(score_model["mean_error"]),
+                    float(score_model["mean_correct"]),
+                    float(score_model["sd"]),
+                )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise AgentInputError(
                 f"the model's operating point is incomplete or malformed ({exc!r}): "
-                "recalibrate with this version (it stores threshold, sensitivity_ci95, "
-                "specificity_ci95, n_error, n_correct)"
+                "recalibrate with this version (it stores threshold, sensitivity, "
+                "specificity, n_error, n_correct)"
             ) from None
         if n_err < 1 or n_cor < 1:
             raise AgentInputError(
                 f"the model's operating point counts {n_err} error and {n_cor} correct "
                 "epochs: calibrate on both classes"
             )
+        if not (0.0 <= sens <= 1.0 and 0.0 <= spec <= 1.0):
+            raise AgentInputError(
+                f"the model's operating point has sensitivity {sens} and specificity {spec}: "
+                "both must be in [0, 1]"
+            )
+        sens, spec = clear_of_chance(sens, spec)
         return cls(
-            sensitivity=min(sens_lo, 1.0),
-            specificity=min(spec_lo, 1.0),
-            calibrated_probabilities=calibrated_probabilities,
+            sensitivity=sens,
+            specificity=spec,
             threshold=threshold,
-            train_error_share=n_err / (n_err + n_cor),
+            n_error=float(n_err),
+            n_correct=float(n_cor),
+            score_model=scores,
         )
 
     @classmethod
@@ -116,10 +156,14 @@ class DecoderBelief:
     # --- evidence -------------------------------------------------------------------------
     @property
     def label(self) -> str:
-        """``"0.8"`` or ``"0.7/0.9"`` (sensitivity/specificity)."""
-        if self.sensitivity == self.specificity:
-            return f"{self.sensitivity:g}"
-        return f"{self.sensitivity:g}/{self.specificity:g}"
+        """``"0.8"`` or ``"0.7/0.9"`` (sensitivity/specificity, 3 digits)."""
+        sens, spec = f"{self.sensitivity:.3g}", f"{self.specificity:.3g}"
+        return sens if sens == spec else f"{sens}/{spec}"
+
+    @property
+    def youden(self) -> float:
+        """Distance from chance: sensitivity + specificity − 1."""
+        return self.sensitivity + self.specificity - 1.0
 
     @property
     def llr_alarm(self) -> float:
@@ -133,26 +177,50 @@ class DecoderBelief:
 
     def evidence(self, p_error: float) -> float:
         """Log-likelihood ratio error : correct of one decoding with output ``p_error``."""
-        if not self.calibrated_probabilities:
+        if self.score_model is None:
             return self.llr_alarm if p_error >= self.threshold else self.llr_quiet
-        p = min(max(p_error, 1e-6), 1.0 - 1e-6)
-        prior = self.train_error_share
-        llr = math.log(p / (1.0 - p)) - math.log(prior / (1.0 - prior))
-        return min(max(llr, self.llr_quiet), self.llr_alarm)
+        return score_evidence(score(p_error), *self.score_model)
 
-    def shrunk(self, factor: float) -> DecoderBelief:
-        """The same decoder with sensitivity and specificity pulled toward chance (0.5).
+    def with_rates(self, sensitivity: float, specificity: float) -> DecoderBelief:
+        """The same belief with other rates (an estimate), kept clear of chance."""
+        sens, spec = clear_of_chance(sensitivity, specificity)
+        return replace(self, sensitivity=sens, specificity=spec)
 
-        ``factor`` 1 keeps the belief, smaller values shrink both distances to 0.5 by it.
-        """
-        f = min(max(float(factor), 0.05), 1.0)
-        return DecoderBelief(
-            sensitivity=0.5 + f * (self.sensitivity - 0.5),
-            specificity=0.5 + f * (self.specificity - 0.5),
-            calibrated_probabilities=self.calibrated_probabilities,
-            threshold=self.threshold,
-            train_error_share=self.train_error_share,
-        )
+
+def score(p_error: float) -> float:
+    """The decoder's log-odds score of one decoding (probability clipped, :data:`PROB_CLIP`)."""
+    p = min(max(float(p_error), PROB_CLIP), 1.0 - PROB_CLIP)
+    return math.log(p / (1.0 - p))
+
+
+def score_evidence(s: float, mean_error: float, mean_correct: float, sd: float) -> float:
+    """Log-likelihood ratio of score ``s`` under two normals of equal ``sd``, bounded."""
+    llr = (mean_error - mean_correct) / sd**2 * (s - 0.5 * (mean_error + mean_correct))
+    return min(max(llr, -MAX_SCORE_LLR), MAX_SCORE_LLR)
+
+
+def score_rates(
+    threshold: float, mean_error: float, mean_correct: float, sd: float
+) -> tuple[float, float]:
+    """Sensitivity and specificity at ``threshold`` implied by the score model."""
+    t = score(threshold)
+
+    def cdf(z: float) -> float:
+        return 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
+
+    return 1.0 - cdf((t - mean_error) / sd), cdf((t - mean_correct) / sd)
+
+
+def clear_of_chance(sensitivity: float, specificity: float) -> tuple[float, float]:
+    """Rates moved up together, if needed, until their sum is 1 + :data:`MIN_YOUDEN`."""
+    short = 1.0 + MIN_YOUDEN - (sensitivity + specificity)
+    if short > 0:
+        sensitivity, specificity = sensitivity + short / 2, specificity + short / 2
+        if sensitivity > 1.0:
+            sensitivity, specificity = 1.0, specificity + sensitivity - 1.0
+        if specificity > 1.0:
+            sensitivity, specificity = sensitivity + specificity - 1.0, 1.0
+    return min(max(sensitivity, 1e-6), 1.0), min(max(specificity, 1e-6), 1.0)
 
 
 #: Evidence of one decoding by a perfect decoder: large but finite, so that a contradicting

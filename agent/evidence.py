@@ -1,4 +1,4 @@
-"""Evidence memory: P(error | every decoding of a pair), from the decoder's confusion model.
+"""Evidence memory: P(error | decodings) per pair and the decoder's rates, estimated together.
 
 The default :class:`~agent.errp_feature.ErrPFeature` of the online learner. Per (state,
 action) it keeps the log-odds of "this move is an error": the prior's log-odds plus one
@@ -14,31 +14,56 @@ pairs at the prior). The rounding at the two ends matters: μ_E's ErrP entry is 
 posterior of, say, 0.03 on every demonstrated pair would keep t = ‖μ_E − μ̄‖ from ever
 reaching ε although the agent is sure.
 
-Estimated accuracy
-------------------
-Repeated decodings of the same pair should agree as often as the believed decoder makes
-them agree (a² + (1 − a)² for accuracy a). From the pairs decoded more than once the memory
-estimates, by maximum likelihood, how far the decoder really is from chance
-(:meth:`EvidenceMemory.estimated_shrink`); when that is less than the belief says, the
-sensitivity and specificity are shrunk toward 0.5 by that factor and every posterior is
-recomputed (:meth:`EvidenceMemory.refresh_belief`). It is never raised above the belief.
+The decoder's operating point, estimated in the session
+-------------------------------------------------------
+What the agent is told about its decoder (:class:`~agent.decoder_belief.DecoderBelief`, from
+the calibration) is a *prior*, not a fact: sensitivity ~ Beta(1 + sens·n_error,
+1 + (1 − sens)·n_error), specificity likewise with n_correct. :meth:`EvidenceMemory.refresh_belief`
+(every IRL iteration) finds the maximum a posteriori rates by EM over every decoded pair:
+each pair is an error or not, with a label prior from the demonstration (``label_prior``:
+a demonstrated pair is probably correct, any other probably an error — this is what tells
+the two classes apart), its decodings alarm with probability sens or 1 − spec. The E step
+gives each pair's responsibility, the M step the rates (Beta-posterior modes). The estimate
+moves up as well as down; every posterior is then recomputed with it. Likelihood
+inference stays valid although the learner chooses from the decodings which pairs to show
+again (the design is ignorable), which a raw agreement count of repeated decodings is not.
+
+With a belief's ``score_model`` the decodings' scores logit(P(error)) are the evidence: two
+normals of one variance per class, seeded by the calibration's out-of-fold scores (weighted
+as n_error and n_correct epochs), refit by the same EM.
+
+The pair posteriors the learner decides on keep the memory's own ``prior`` (default 0.5):
+the demonstration alone never makes a pair confidently correct.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from agent.decoder_belief import DecoderBelief
+from agent.decoder_belief import (
+    MAX_SCORE_LLR,
+    DecoderBelief,
+    score,
+    score_rates,
+)
 from agent.errors import AgentInputError
 from agent.errp_feature import check_probability
 
-#: Grids of the decoder re-estimate: shrink toward chance, share of error pairs.
-SHRINK_GRID = np.linspace(0.05, 1.0, 39)
-MIX_GRID = np.linspace(0.05, 0.95, 19)
-#: Half the 95 % quantile of χ² with one degree of freedom.
-LR_THRESHOLD = 1.92
+#: EM steps at most per re-estimate, and the change in the rates that ends it earlier.
+EM_STEPS = 200
+EM_TOL = 1e-7
+#: Rates are kept inside [RATE_EPS, 1 − RATE_EPS] (finite evidence per decoding).
+RATE_EPS = 1e-3
+#: Least separation of the two score means, in pooled standard deviations.
+MIN_SCORE_SEPARATION = 0.02
+#: "At chance": after this many decodings, the upper 95 % bound of sens + spec − 1 below
+#: CHANCE_YOUDEN (a decoder that close to chance needs ~150 decodings per pair to settle it).
+CHANCE_DECODINGS = 200
+CHANCE_YOUDEN = 0.1
+Z95 = 1.645
 
 
 def logit(p: float) -> float:
@@ -46,25 +71,36 @@ def logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
 
+def _expit(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def _clip_rate(v: float) -> float:
+    return min(max(float(v), RATE_EPS), 1.0 - RATE_EPS)
+
+
 class EvidenceMemory:
-    """Per-pair posterior P(error) accumulated in log-odds.
+    """Per-pair posterior P(error) accumulated in log-odds, with the decoder's rates.
 
     Parameters
     ----------
     n_states, n_actions : int
     belief : DecoderBelief
-        What the agent is told about its decoder.
+        What the agent is told about its decoder: the prior of the session's estimate.
     prior : float
-        P(error) of a pair never decoded, in (0, 1).
+        P(error) of a pair never decoded, in (0, 1) (the learner's posteriors start there).
     accept : float
         Below this posterior a pair is confidently correct (feature value 0, not re-shown,
         and the stop rule's level).
     reject : float
         Above this posterior a pair is a decided error (feature value 1).
     estimate_accuracy : bool
-        Lower the belief when the agreement of repeated decodings says the decoder is worse.
-    min_repeated_pairs : int
-        Pairs decoded at least twice needed before the decoder is re-estimated.
+        Re-estimate the decoder's rates in the session (:meth:`refresh_belief`).
+    label_prior : ndarray of shape (n_states, n_actions), optional
+        P(error) per pair before evidence, for the rate estimate only (default ``prior``
+        everywhere; the online learner sets it from the demonstration).
+    chance_decodings : int
+        Decodings before :attr:`at_chance` may say the decoder carries no evidence.
 
     Attributes
     ----------
@@ -72,8 +108,10 @@ class EvidenceMemory:
         Decodings per pair (undecodable moves are not counted).
     alarms : ndarray of shape (n_states, n_actions)
         Decodings at or above the decision threshold.
+    belief : DecoderBelief
+        What the agent was told (the estimate's prior).
     effective_belief : DecoderBelief
-        The belief in use (``belief``, or shrunk after the agreement check).
+        The rates in use: the session's latest estimate.
     """
 
     def __init__(
@@ -86,7 +124,8 @@ class EvidenceMemory:
         accept: float = 0.05,
         reject: float = 0.6,
         estimate_accuracy: bool = True,
-        min_repeated_pairs: int = 40,
+        label_prior: np.ndarray | None = None,
+        chance_decodings: int = CHANCE_DECODINGS,
     ) -> None:
         if not 0.0 < prior < 1.0:
             raise AgentInputError(f"prior {prior} must be in (0, 1)")
@@ -101,11 +140,24 @@ class EvidenceMemory:
         self.accept = float(accept)
         self.reject = float(reject)
         self.estimate_accuracy = bool(estimate_accuracy)
-        self.min_repeated_pairs = int(min_repeated_pairs)
+        self.chance_decodings = int(chance_decodings)
         self.counts = np.zeros((n_states, n_actions), dtype=np.int64)
         self.alarms = np.zeros((n_states, n_actions), dtype=np.int64)
+        self.label_prior = np.full((n_states, n_actions), self.prior)
+        if label_prior is not None:
+            self.set_label_prior(label_prior)
         self._decodings: dict[tuple[int, int], list[float]] = {}
+        self._class_decodings = (0.0, 0.0)
         self._log_odds = np.full((n_states, n_actions), logit(self.prior))
+
+    def set_label_prior(self, table: np.ndarray) -> None:
+        """P(error) per pair before evidence, for the rate estimate (values in (0, 1))."""
+        table = np.asarray(table, dtype=float)
+        if table.shape != self.counts.shape or not np.all((table > 0) & (table < 1)):
+            raise AgentInputError(
+                f"label prior must have shape {self.counts.shape} with values in (0, 1)"
+            )
+        self.label_prior = table.copy()
 
     # --- updates --------------------------------------------------------------------------
     def observe(self, state: int, action: int, p_error: float | None) -> float:
@@ -121,62 +173,120 @@ class EvidenceMemory:
             self._log_odds[state, action] += self.effective_belief.evidence(p)
         return self.value(state, action)
 
-    def refresh_belief(self) -> bool:
-        """Re-estimate the decoder from the repeated decodings (never above the belief).
+    @property
+    def decodings(self) -> int:
+        """Decodings so far (every pair)."""
+        return int(self.counts.sum())
 
-        Returns whether the effective belief changed (then every posterior is recomputed).
+    @property
+    def at_chance(self) -> bool:
+        """Whether the session's estimate says the decoder carries no evidence.
+
+        Only after :attr:`chance_decodings` decodings, and only from the estimate: the
+        calibration's figures alone never decide it.
         """
-        if not self.estimate_accuracy:
+        if not self.estimate_accuracy or self.decodings < self.chance_decodings:
             return False
-        factor = self.estimated_shrink()
-        new = self.belief.shrunk(factor) if factor < 1.0 else self.belief
-        if (
-            abs(new.sensitivity - self.effective_belief.sensitivity) < 0.005
-            and abs(new.specificity - self.effective_belief.specificity) < 0.005
-        ):
+        return self.youden_upper < CHANCE_YOUDEN
+
+    @property
+    def youden_upper(self) -> float:
+        """Upper one-sided 95 % bound of the estimate's sens + spec − 1 (normal approximation,
+        with the decodings the EM assigned to each class plus the prior's epochs)."""
+        b = self.effective_belief
+        n_err, n_cor = self._class_decodings
+        var = b.sensitivity * (1 - b.sensitivity) / (n_err + b.n_error + 1) + b.specificity * (
+            1 - b.specificity
+        ) / (n_cor + b.n_correct + 1)
+        return b.youden + Z95 * math.sqrt(var)
+
+    def refresh_belief(self) -> bool:
+        """Re-estimate the decoder's rates (MAP-EM, module docstring); recompute posteriors.
+
+        Returns whether the rates in use changed.
+        """
+        if not self.estimate_accuracy or not self._decodings:
+            return False
+        new = self.estimate()
+        old = self.effective_belief
+        if new == old:
             return False
         self.effective_belief = new
-        base = logit(self.prior)
-        self._log_odds[:] = base
-        for (s, a), ps in self._decodings.items():
-            self._log_odds[s, a] = base + sum(new.evidence(p) for p in ps)
+        self._recompute()
         return True
 
-    def estimated_shrink(self) -> float:
-        """Maximum-likelihood factor f ≤ 1 by which the decoder is closer to chance.
+    def estimate(self) -> DecoderBelief:
+        """The maximum a posteriori decoder given every decoding so far (no side effects)."""
+        keys = [k for k, v in self._decodings.items() if v]
+        if not keys:
+            return self.effective_belief
+        idx = tuple(np.array(keys).T)
+        prior_lo = np.log(self.label_prior[idx]) - np.log1p(-self.label_prior[idx])
+        if self.belief.score_model is not None:
+            return self._estimate_scores(keys, prior_lo)
+        return self._estimate_rates(self.counts[idx], self.alarms[idx], prior_lo)
 
-        Each decoded pair is a mixture: error with probability π (decodings alarm with
-        probability sens_f = ½ + f (sens − ½)) or correct (alarm with 1 − spec_f). The
-        marginal likelihood of every pair's (decodings, alarms) is maximised over f and π on
-        a grid. Likelihood inference stays valid although the learner decides from the
-        decodings which pairs to show again (the design is ignorable); the raw agreement of
-        repeated decodings is not — pairs are re-shown *because* their first decoding
-        disagreed with the rest, which biases it toward a worse decoder. The belief is kept
-        (factor 1) unless a likelihood-ratio test rejects it at 5 %.
-        """
-        n = self.counts
-        repeated = int((n >= 2).sum())
-        if repeated < self.min_repeated_pairs:
-            return 1.0
-        seen = n > 0
-        groups, weight = np.unique(
-            np.stack([n[seen], self.alarms[seen]], axis=1), axis=0, return_counts=True
-        )
-        nn, kk = groups[:, 0][None, None, :], groups[:, 1][None, None, :]
-        b = self.belief
-        f = SHRINK_GRID[:, None, None]
-        pi = MIX_GRID[None, :, None]
-        sens = np.minimum(0.5 + f * (b.sensitivity - 0.5), 1 - 1e-9)
-        spec = np.minimum(0.5 + f * (b.specificity - 0.5), 1 - 1e-9)
-        log_err = kk * np.log(sens) + (nn - kk) * np.log1p(-sens)
-        log_cor = kk * np.log1p(-spec) + (nn - kk) * np.log(spec)
-        ll = np.logaddexp(np.log(pi) + log_err, np.log1p(-pi) + log_cor) @ weight
-        i, _ = np.unravel_index(int(np.argmax(ll)), ll.shape)
-        # Keep the belief unless the data reject it (likelihood-ratio test, 5 %): a small
-        # sample's maximum wanders below the truth and would only cost watched moves.
-        if float(ll.max() - ll[-1].max()) < LR_THRESHOLD:
-            return 1.0
-        return float(SHRINK_GRID[i])
+    def _estimate_rates(self, n: np.ndarray, k: np.ndarray, prior_lo: np.ndarray):
+        told, cur = self.belief, self.effective_belief
+        n, k = n.astype(float), k.astype(float)
+        # Beta(a, b) priors with the told rates as modes, calibration epochs as strength.
+        a_se, b_se = told.sensitivity * told.n_error, (1 - told.sensitivity) * told.n_error
+        a_sp, b_sp = told.specificity * told.n_correct, (1 - told.specificity) * told.n_correct
+        se, sp = cur.sensitivity, cur.specificity
+        for _ in range(EM_STEPS):
+            se_c, sp_c = _clip_rate(se), _clip_rate(sp)
+            la = math.log(se_c / (1 - sp_c))
+            lq = math.log((1 - se_c) / sp_c)
+            r = _expit(prior_lo + k * la + (n - k) * lq)
+            se_new = (r @ k + a_se) / (r @ n + a_se + b_se)
+            sp_new = ((1 - r) @ (n - k) + a_sp) / ((1 - r) @ n + a_sp + b_sp)
+            done = abs(se_new - se) + abs(sp_new - sp) < EM_TOL
+            se, sp = se_new, sp_new
+            if done:
+                break
+        self._class_decodings = (float(r @ n), float((1 - r) @ n))
+        return told.with_rates(_clip_rate(se), _clip_rate(sp))
+
+    def _estimate_scores(self, keys: list[tuple[int, int]], prior_lo: np.ndarray):
+        told, cur = self.belief, self.effective_belief
+        m1_0, m0_0, sd_0 = told.score_model
+        m1, m0, sd = cur.score_model
+        scores = [np.array([score(p) for p in self._decodings[key]]) for key in keys]
+        flat = np.concatenate(scores)
+        owner = np.repeat(np.arange(len(keys)), [s.size for s in scores])
+        n = np.bincount(owner, minlength=len(keys)).astype(float)
+        w1, w0 = told.n_error, told.n_correct
+        for _ in range(EM_STEPS):
+            llr = np.clip(
+                (m1 - m0) / sd**2 * (flat - 0.5 * (m1 + m0)), -MAX_SCORE_LLR, MAX_SCORE_LLR
+            )
+            r = _expit(prior_lo + np.bincount(owner, weights=llr, minlength=len(keys)))
+            rf = r[owner]
+            m1_new = (rf @ flat + w1 * m1_0) / (r @ n + w1)
+            m0_new = ((1 - rf) @ flat + w0 * m0_0) / ((1 - r) @ n + w0)
+            scatter = rf @ (flat - m1_new) ** 2 + (1 - rf) @ (flat - m0_new) ** 2
+            scatter += w1 * (m1_0 - m1_new) ** 2 + w0 * (m0_0 - m0_new) ** 2
+            sd_new = math.sqrt((scatter + (w1 + w0) * sd_0**2) / (flat.size + w1 + w0))
+            m1_new = max(m1_new, m0_new + MIN_SCORE_SEPARATION * sd_new)
+            done = abs(m1_new - m1) + abs(m0_new - m0) + abs(sd_new - sd) < EM_TOL
+            m1, m0, sd = m1_new, m0_new, sd_new
+            if done:
+                break
+        self._class_decodings = (float(r @ n), float((1 - r) @ n))
+        se, sp = score_rates(told.threshold, m1, m0, sd)
+        return replace(told, score_model=(float(m1), float(m0), float(sd))).with_rates(se, sp)
+
+    def _recompute(self) -> None:
+        b = self.effective_belief
+        base = logit(self.prior)
+        if b.score_model is None:
+            self._log_odds = (
+                base + self.alarms * b.llr_alarm + (self.counts - self.alarms) * (b.llr_quiet)
+            )
+            return
+        self._log_odds = np.full(self.counts.shape, base)
+        for (s, a), ps in self._decodings.items():
+            self._log_odds[s, a] = base + sum(b.evidence(p) for p in ps)
 
     # --- reading --------------------------------------------------------------------------
     def log_odds(self) -> np.ndarray:

@@ -143,6 +143,9 @@ class IterationResult:
         ``retest`` or ``free`` (nothing shown), see :mod:`agent.online`.
     start_state : int or None
         Cell the display places the agent on before the first watched move (not a move).
+    sensitivity, specificity : float or None
+        The online learner's estimate of its decoder after this iteration (``None``
+        elsewhere).
     """
 
     iteration: int
@@ -155,6 +158,8 @@ class IterationResult:
     watched: int = 0
     kind: str = "policy"
     start_state: int | None = None
+    sensitivity: float | None = None
+    specificity: float | None = None
 
 
 class IRLLoop:
@@ -343,7 +348,6 @@ class IRLLoop:
             self.weights = normalized(w_next)
             self._plan()
         return result
-
 
     def _record(
         self,

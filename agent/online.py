@@ -37,7 +37,14 @@ Stop rules (``stop_reason``):
   on what it knows): first a re-test of that path's pairs off the expert path (else of the
   expert's undecided pairs), up to ``max_retests`` times; no change after that, it stops;
 * ``budget`` — ``watched_budget`` watched moves (a session can derive it from minutes);
-* ``iterations`` — ``max_iterations`` evaluated policies (free ones included).
+* ``iterations`` — ``max_iterations`` evaluated policies (free ones included);
+* ``chance`` — the session's own estimate of the decoder (:mod:`agent.evidence`) says it
+  carries no evidence, after enough decodings (:attr:`EvidenceMemory.at_chance`).
+
+Every iteration re-estimates the decoder's sensitivity and specificity jointly with the
+pair posteriors (MAP-EM, seeded by the belief the learner was given, with the
+demonstration as the label prior); :attr:`IterationResult.sensitivity` and ``.specificity``
+report the estimate after that iteration.
 
 Typical use by a closed-loop session::
 
@@ -81,7 +88,7 @@ __all__ = [
     "run_online",
 ]
 
-STOP_REASONS = ("converged", "stalled", "budget", "iterations")
+STOP_REASONS = ("converged", "stalled", "budget", "iterations", "chance")
 
 #: Belief used when none is given: a typical single-trial ErrP decoder (70–90 % in the
 #: literature); a session takes it from the model file's operating point instead.
@@ -122,6 +129,9 @@ class OnlineIRL(IRLLoop):
     demo_prior, other_prior : float
         P(error) the expert-path search assumes, before evidence, for a demonstrated pair
         and for any other pair (:mod:`agent.expert`).
+    label_prior_other : float
+        P(error) of a pair off the demonstration in the decoder's rate estimate (a
+        demonstrated pair: ``demo_prior``); used when the learner builds its own memory.
     gamma, epsilon : float
     max_iterations : int
         Evaluated policies at most (free iterations included).
@@ -135,6 +145,9 @@ class OnlineIRL(IRLLoop):
         Re-test rounds a stall may trigger before the run stops as ``stalled``.
     gap : int
         Known pairs allowed inside one watched piece (see the rollout start rule).
+    off_expert_moves : int
+        A policy piece ends after this many pairs off the expert path (0: no cut; see
+        :meth:`_cut_off_expert`).
     algorithm : {"projection", "max-margin"}
     rng : numpy.random.Generator
 
@@ -160,6 +173,7 @@ class OnlineIRL(IRLLoop):
         prior: float = 0.5,
         demo_prior: float = 0.1,
         other_prior: float = 0.99,
+        label_prior_other: float = 0.9,
         gamma: float = 0.9,
         epsilon: float = 0.05,
         max_iterations: int = 1000,
@@ -168,6 +182,7 @@ class OnlineIRL(IRLLoop):
         stall_iterations: int = 10,
         max_retests: int = 3,
         gap: int = 0,
+        off_expert_moves: int = 1,
         algorithm: str = "projection",
         rng: np.random.Generator,
     ) -> None:
@@ -178,16 +193,30 @@ class OnlineIRL(IRLLoop):
         )
         if not demos:
             raise AgentInputError("the online learner needs at least one demonstration")
+        demo_pairs = frozenset(p for d in demos for p in d.pairs)
         if memory is None:
+            if not 0.0 < label_prior_other < 1.0:
+                raise AgentInputError(f"label_prior_other {label_prior_other} is not in (0, 1)")
+            label_prior = np.full((world.n_states, world.n_actions), float(label_prior_other))
+            for s, a in demo_pairs:
+                label_prior[s, a] = demo_prior
             memory = EvidenceMemory(
-                world.n_states, world.n_actions, belief or DEFAULT_BELIEF, prior=prior
+                world.n_states,
+                world.n_actions,
+                belief or DEFAULT_BELIEF,
+                prior=prior,
+                label_prior=label_prior,
             )
         if not isinstance(memory, EvidenceMemory):
             raise AgentInputError("OnlineIRL needs an EvidenceMemory (posteriors per pair)")
-        if watched_budget < 1 or stall_iterations < 1 or max_retests < 0 or gap < 0:
+        if (
+            watched_budget < 1
+            or stall_iterations < 1
+            or min(max_retests, gap, off_expert_moves) < 0
+        ):
             raise AgentInputError(
-                "watched_budget and stall_iterations must be at least 1, max_retests and "
-                "gap non-negative"
+                "watched_budget and stall_iterations must be at least 1, max_retests, gap "
+                "and off_expert_moves non-negative"
             )
         if not 0.0 < demo_prior < other_prior < 1.0:
             raise AgentInputError(
@@ -203,11 +232,12 @@ class OnlineIRL(IRLLoop):
         self.stall_iterations = int(stall_iterations)
         self.max_retests = int(max_retests)
         self.gap = int(gap)
+        self.off_expert_moves = int(off_expert_moves)
         self.stop_reason: str | None = None
         self.expert_changes = 0
         self.retests = 0
         self.start_state: int | None = None
-        self._demo_pairs = frozenset(p for d in demos for p in d.pairs)
+        self._demo_pairs = demo_pairs
         self._segment: list[tuple[int, int]] | None = None
         self._segment_kind = "free"
         self._watched_before = 0
@@ -244,7 +274,7 @@ class OnlineIRL(IRLLoop):
 
     @property
     def belief(self) -> DecoderBelief:
-        """The decoder belief in use (lowered when repeated decodings disagree too often)."""
+        """The decoder's rates in use: the session's latest estimate (see :mod:`agent.evidence`)."""
         return self.memory.effective_belief
 
     def _stop(self, reason: str) -> None:
@@ -302,6 +332,23 @@ class OnlineIRL(IRLLoop):
             seen.add(pair)
         return piece
 
+    def _cut_off_expert(self, piece: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """A policy piece ends after its ``off_expert_moves``-th pair off the expert path.
+
+        Expected information per watched move: once the first pair off the expert path is
+        decoded, the greedy path beyond it is likely to change (that pair is most likely an
+        error), so decodings of the pairs after it are worth little in expectation.
+        """
+        if self.off_expert_moves == 0:
+            return piece
+        seen = 0
+        for k, pair in enumerate(piece):
+            if pair not in self._expert_set:
+                seen += 1
+                if seen >= self.off_expert_moves:
+                    return piece[: k + 1]
+        return piece
+
     def _choose(self) -> tuple[list[tuple[int, int]], str]:
         expert_marks = [i for i, (s, a) in enumerate(self.expert) if not self.is_confident(s, a)]
         if self._show_expert_first:
@@ -317,7 +364,7 @@ class OnlineIRL(IRLLoop):
                 return self._piece(self.expert, expert_marks), "retest"
         marks = [i for i, (s, a) in enumerate(self.path) if self._needs_showing(s, a)]
         if marks:
-            return self._piece(self.path, marks), "policy"
+            return self._cut_off_expert(self._piece(self.path, marks)), "policy"
         if expert_marks:
             return self._piece(self.expert, expert_marks), "expert"
         return [], "free"
@@ -382,9 +429,13 @@ class OnlineIRL(IRLLoop):
         )
         watched = self.watched_moves - self._watched_before
         result = self._record(moves, t, watched, watched, self._segment_kind, self.start_state)
+        result.sensitivity = mem.effective_belief.sensitivity
+        result.specificity = mem.effective_belief.specificity
         self._segment = None
         if self.converged:
             self._stop("converged")
+        elif mem.at_chance:
+            self._stop("chance")
         elif self.iteration >= self.max_iterations:
             self._stop("iterations")
         else:

@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from agent.decoder_belief import MAX_LLR, DecoderBelief, parse_belief
+from agent.decoder_belief import (
+    MAX_LLR,
+    MAX_SCORE_LLR,
+    MIN_YOUDEN,
+    DecoderBelief,
+    parse_belief,
+)
 from agent.errors import AgentInputError
 from agent.evidence import EvidenceMemory
 
@@ -22,31 +28,42 @@ OP = {
 }
 
 
-def test_belief_from_operating_point_takes_the_lower_bounds():
+def test_belief_from_operating_point_is_the_point_estimate_with_its_counts():
     b = DecoderBelief.from_operating_point(OP)
-    assert (b.sensitivity, b.specificity, b.threshold) == (0.74, 0.8, 0.42)
-    assert b.train_error_share == pytest.approx(0.25) and not b.calibrated_probabilities
-    assert b.llr_alarm == pytest.approx(math.log(0.74 / 0.2))
-    assert b.llr_quiet == pytest.approx(math.log(0.26 / 0.8))
+    assert (b.sensitivity, b.specificity, b.threshold) == (0.81, 0.86, 0.42)
+    assert (b.n_error, b.n_correct) == (60, 180) and b.score_model is None
+    assert b.llr_alarm == pytest.approx(math.log(0.81 / 0.14))
+    assert b.llr_quiet == pytest.approx(math.log(0.19 / 0.86))
     # Hard decisions at the operating point's threshold.
     assert b.evidence(0.43) == b.llr_alarm and b.evidence(0.41) == b.llr_quiet
 
 
-def test_calibrated_probabilities_remove_the_training_prior_and_are_bounded():
-    b = DecoderBelief.from_operating_point(OP, calibrated_probabilities=True)
-    # p = 0.25 is the calibration set's prior: no evidence either way.
-    assert b.evidence(0.25) == pytest.approx(0.0, abs=1e-9)
-    assert b.llr_quiet < b.evidence(0.1) < 0 < b.evidence(0.5) < b.llr_alarm
-    assert b.evidence(0.999999) == b.llr_alarm and b.evidence(0.0) == b.llr_quiet
+def test_a_calibration_at_chance_is_kept_just_above_it_for_the_session_to_judge():
+    b = DecoderBelief.from_operating_point({**OP, "sensitivity": 0.45, "specificity": 0.5})
+    assert b.youden == pytest.approx(MIN_YOUDEN)
+    assert b.sensitivity - 0.45 == pytest.approx(b.specificity - 0.5)
+
+
+def test_scored_decodings_are_linear_in_the_log_odds_and_bounded():
+    sm = {"mean_error": 1.0, "mean_correct": -1.0, "sd": 1.0}
+    b = DecoderBelief.from_operating_point(OP, score_model=sm)
+    assert b.score_model == (1.0, -1.0, 1.0)
+    # Midway between the class means: no evidence; the slope is (m1 - m0) / sd².
+    assert b.evidence(0.5) == pytest.approx(0.0, abs=1e-9)
+    assert b.evidence(1 / (1 + math.exp(-0.5))) == pytest.approx(1.0)
+    assert b.evidence(1 / (1 + math.exp(0.5))) == pytest.approx(-1.0)
+    assert b.evidence(1.0) == MAX_SCORE_LLR and b.evidence(0.0) == -MAX_SCORE_LLR
+    with pytest.raises(AgentInputError, match="score model"):
+        DecoderBelief(0.8, 0.8, score_model=(1.0, 0.0, 0.0))
 
 
 @pytest.mark.parametrize(
     ("op", "message"),
     [
-        ({**OP, "sensitivity_ci95": None}, "operating point"),
+        ({**OP, "sensitivity": None}, "operating point"),
         ({k: v for k, v in OP.items() if k != "n_error"}, "operating point"),
         ({**OP, "n_error": 0}, "both classes"),
-        ({**OP, "sensitivity_ci95": [0.3, 0.5], "specificity_ci95": [0.6, 0.7]}, "no evidence"),
+        ({**OP, "sensitivity": 1.3}, "in \\[0, 1\\]"),
     ],
 )
 def test_bad_operating_points_are_one_line_errors(op, message):
@@ -87,26 +104,107 @@ def test_posterior_is_bayes_and_the_feature_rule_rounds_the_ends():
         mem.observe(0, 0, float("nan"))
 
 
-def _decode(mem, rng, accuracy, n_pairs, reps, error_share=0.5):
-    truth = rng.random(n_pairs) < error_share
-    for i, err in enumerate(truth):
-        for _ in range(reps):
-            alarm = rng.random() < (accuracy if err else 1 - accuracy)
-            mem.observe(i % 50, i // 50, float(alarm))
+def _session(rng, sens, spec, *, n_pairs=60, max_reps=8, score=None):
+    """Decodings as a session makes them: half the pairs demonstrated (correct, label prior
+    0.1), half off the demonstration (errors, 0.9), each decoded 1 to ``max_reps`` times."""
+    label_prior = np.full((n_pairs, 1), 0.9)
+    label_prior[: n_pairs // 2] = 0.1
+    decodings = []
+    for i in range(n_pairs):
+        error = i >= n_pairs // 2
+        for _ in range(int(rng.integers(1, max_reps + 1))):
+            if score is None:
+                alarm = rng.random() < (sens if error else 1 - spec)
+                decodings.append((i, float(alarm)))
+            else:
+                s = rng.normal(score[0] if error else score[1], score[2])
+                decodings.append((i, 1 / (1 + math.exp(-s))))
+    return label_prior, decodings
 
 
-def test_a_worse_decoder_than_believed_is_noticed_and_posteriors_recomputed():
-    rng = np.random.default_rng(3)
-    mem = EvidenceMemory(50, 5, DecoderBelief.symmetric(0.9))
-    _decode(mem, rng, 0.7, 120, 4)
-    before = mem.posterior()
+def _memory(told, label_prior, decodings):
+    mem = EvidenceMemory(label_prior.shape[0], 1, told, label_prior=label_prior)
+    for i, p in decodings:
+        mem.observe(i, 0, p)
+    return mem
+
+
+@pytest.mark.parametrize(("told", "truth"), [(0.6, (0.8, 0.75)), (0.9, (0.65, 0.7))])
+def test_em_recovers_known_rates_up_or_down_from_the_told_ones(told, truth):
+    errors = []
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        label_prior, decodings = _session(rng, *truth, n_pairs=120)
+        mem = _memory(DecoderBelief(told, told), label_prior, decodings)
+        before = mem.posterior()
+        assert mem.refresh_belief()
+        est = mem.effective_belief
+        errors.append((est.sensitivity - truth[0], est.specificity - truth[1]))
+        assert not np.allclose(before, mem.posterior())  # recomputed with the estimate
+        # The posteriors are Bayes under the estimate.
+        n, k = mem.counts[0, 0], mem.alarms[0, 0]
+        lo = k * est.llr_alarm + (n - k) * est.llr_quiet
+        assert mem.log_odds_of(0, 0) == pytest.approx(lo)
+    err = np.array(errors)
+    # Pulled from the told rates toward the truth: within 0.06 on average, both ways.
+    assert np.all(np.abs(err.mean(axis=0)) < 0.06), err
+    assert np.all(np.abs(err).max(axis=0) < 0.12), err
+
+
+def test_the_calibration_counts_weigh_against_few_decodings():
+    rng = np.random.default_rng(0)
+    label_prior, decodings = _session(rng, 0.9, 0.9, n_pairs=6, max_reps=2)
+    strong = _memory(DecoderBelief(0.65, 0.65, n_error=500, n_correct=500), label_prior, decodings)
+    weak = _memory(DecoderBelief(0.65, 0.65, n_error=2, n_correct=2), label_prior, decodings)
+    strong.refresh_belief()
+    weak.refresh_belief()
+    assert abs(strong.effective_belief.sensitivity - 0.65) < 0.02
+    assert weak.effective_belief.sensitivity > 0.72
+
+
+def test_em_refits_the_score_model_and_scores_beat_hard_decisions():
+    truth = (1.2, -1.0, 1.0)
+    rng = np.random.default_rng(4)
+    label_prior, decodings = _session(rng, 0, 0, n_pairs=100, score=truth)
+    told = DecoderBelief(0.6, 0.6, score_model=(0.4, -0.4, 1.5))
+    mem = _memory(told, label_prior, decodings)
     assert mem.refresh_belief()
-    assert 0.62 < mem.effective_belief.sensitivity < 0.78
-    assert not np.allclose(before, mem.posterior())  # recomputed with the new belief
+    m1, m0, sd = mem.effective_belief.score_model
+    assert abs(m1 - truth[0]) < 0.25 and abs(m0 - truth[1]) < 0.25 and abs(sd - 1.0) < 0.2
+    hard = _memory(DecoderBelief(0.6, 0.6), label_prior, decodings)
+    hard.refresh_belief()
+    # Same decodings: the scores separate the error pairs from the correct ones better.
+    post_soft, post_hard = mem.posterior()[:, 0], hard.posterior()[:, 0]
+    is_error = np.arange(100) >= 50
+
+    def log_loss(post):
+        p = np.clip(np.where(is_error, post, 1 - post), 1e-9, 1)
+        return -np.mean(np.log(p))
+
+    assert log_loss(post_soft) < log_loss(post_hard)
 
 
-def test_the_belief_is_kept_when_right_and_never_raised():
-    for accuracy, told in ((0.8, 0.8), (0.95, 0.8)):
-        mem = EvidenceMemory(50, 5, DecoderBelief.symmetric(told))
-        _decode(mem, np.random.default_rng(5), accuracy, 120, 4)
-        assert not mem.refresh_belief() and mem.effective_belief.sensitivity == told
+def test_a_decoder_at_chance_is_refused_only_by_the_session_estimate():
+    rng = np.random.default_rng(1)
+    label_prior, decodings = _session(rng, 0.5, 0.5, n_pairs=400, max_reps=10)
+    told = DecoderBelief(0.6, 0.6)
+    mem = _memory(told, label_prior, decodings[:150])
+    mem.refresh_belief()
+    assert not mem.at_chance  # too few decodings to say
+    mem = _memory(told, label_prior, decodings)
+    mem.refresh_belief()
+    assert mem.at_chance and mem.youden_upper < 0.1
+    # As many decodings from a weak but working decoder are not at chance.
+    label_prior, good = _session(rng, 0.6, 0.6, n_pairs=400, max_reps=10)
+    mem = _memory(told, label_prior, good)
+    mem.refresh_belief()
+    assert not mem.at_chance
+
+
+def test_without_the_estimate_the_told_rates_stay():
+    rng = np.random.default_rng(5)
+    _, decodings = _session(rng, 0.95, 0.95)
+    mem = EvidenceMemory(60, 1, DecoderBelief.symmetric(0.8), estimate_accuracy=False)
+    for i, p in decodings:
+        mem.observe(i, 0, p)
+    assert not mem.refresh_belief() and mem.effective_belief.sensitivity == 0.8

@@ -90,14 +90,62 @@ def test_converges_and_reproduces_with_realistic_decoders(traj, accuracy, max_me
 
 
 def test_misjudged_decoder_is_noticed_and_still_converges():
-    # Told 0.8, really 0.7: the repeated decodings disagree more than an 0.8 decoder's do.
-    beliefs = []
+    # Told 0.8, really 0.7: the session's estimate moves toward the truth.
     for seed in range(3):
         w, _demo, src, irl = setup(3, 0.7, seed=seed, belief=DecoderBelief.symmetric(0.8))
         res = run_online(irl, src, w)
         assert res.converged and res.reproduces_demo
-        beliefs.append(res.belief.sensitivity)
-    assert max(beliefs) < 0.75
+        assert (res.belief.sensitivity + res.belief.specificity) / 2 < 0.77
+        assert res.belief.specificity < 0.75
+        # Reported per iteration: the first re-estimate already leaves the told rates.
+        first = res.iteration_results[0]
+        assert first.sensitivity is not None and first.specificity < 0.8
+
+
+def test_an_underrated_decoder_is_believed_better_in_the_session():
+    # Told 0.62, really 0.85: the estimate rises, and the run needs fewer watched moves.
+    watched = {}
+    for told in (0.62, None):
+        w, _demo, src, irl = setup(
+            3, 0.85, seed=4, belief=DecoderBelief.symmetric(told) if told else None
+        )
+        res = run_online(irl, src, w)
+        assert res.converged and res.reproduces_demo
+        watched[told] = res.watched_moves
+        if told:
+            assert res.belief.specificity > 0.75 and res.belief.sensitivity > 0.7
+    fixed = OnlineIRL(
+        w,
+        [load_trajectory(3, w)],
+        memory=EvidenceMemory(
+            w.n_states, w.n_actions, DecoderBelief.symmetric(0.62), estimate_accuracy=False
+        ),
+        rng=np.random.default_rng(4),
+    )
+    src = TrajectoryErrPModel(
+        w, [load_trajectory(3, w)], accuracy=0.85, rng=np.random.default_rng(54)
+    )
+    assert run_online(fixed, src, w).watched_moves > watched[0.62]
+
+
+def test_a_decoder_at_chance_never_converges_and_is_refused_by_its_estimate():
+    class Coin:
+        def __init__(self, seed):
+            self.rng = np.random.default_rng(seed)
+
+        def p_error(self, move):
+            return float(self.rng.random() < 0.5)
+
+    reasons = []
+    for seed in (1, 2, 3):
+        w, _demo, _src, irl = setup(1, 0.8, seed=seed)
+        res = run_online(irl, Coin(seed), w)
+        assert not res.converged
+        reasons.append(res.stop_reason)
+        if res.stop_reason == "chance":
+            assert irl.memory.decodings >= irl.memory.chance_decodings
+            assert irl.memory.youden_upper < 0.1
+    assert "chance" in reasons
 
 
 def test_confidently_correct_pairs_are_not_reshown():
@@ -145,7 +193,15 @@ def test_stall_is_detected_and_stated():
             return 0.0
 
     for seed in (1, 2):
-        w, _demo, _src, irl = setup(3, 0.8, seed=seed)
+        w = GridWorld()
+        # Told rates kept (a decoder that never alarms would otherwise be judged by its
+        # estimate, a stop of its own, tested above) and whole policy pieces shown (with
+        # the cut, the pairs it leaves undecoded keep the prior's ErrP value, and that alone
+        # can make the demonstration the greedy path).
+        memory = EvidenceMemory(
+            w.n_states, w.n_actions, DecoderBelief.symmetric(0.8), estimate_accuracy=False
+        )
+        w, _demo, _src, irl = setup(3, 0.8, seed=seed, memory=memory, off_expert_moves=0)
         res = run_online(irl, Quiet(), w)
         assert res.stop_reason == "stalled" and not res.converged
         assert irl.retests >= irl.max_retests and res.iterations < irl.max_iterations
