@@ -28,7 +28,7 @@ from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, 
 from decoder.dataset import EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates, score_model
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
@@ -365,6 +365,7 @@ def calibrate(
         "threshold": threshold,
         **scores,
         "operating_point": point,
+        "score_model": score_model(es.y[ok], p[ok]),
         "called_error_rate": float(np.mean(p[ok] >= threshold)),
         "reference": "car" if fs.car else "none",
     }

@@ -137,3 +137,34 @@ def rates(y: np.ndarray, p: np.ndarray, threshold: float) -> dict:
         "specificity": float(spec),
         "confusion": [[tn, fp], [fn, tp]],
     }
+
+
+#: Probabilities are clipped to [SCORE_CLIP, 1 − SCORE_CLIP] before their log-odds are taken
+#: (the agent's ``agent.decoder_belief.PROB_CLIP`` reads decoded probabilities the same way).
+SCORE_CLIP = 1e-4
+
+
+def score_model(y: np.ndarray, p: np.ndarray) -> dict:
+    """Per-class mean and pooled standard deviation of the log-odds logit(p).
+
+    On out-of-fold probabilities this is the equal-variance normal model of the decoder's
+    scores that the online agent refits in the session (``agent.evidence``).
+
+    Returns
+    -------
+    model : dict
+        ``mean_error``, ``mean_correct``, ``sd`` (pooled, ddof 2), ``n_error``, ``n_correct``.
+    """
+    y = np.asarray(y).astype(bool)
+    q = np.clip(np.asarray(p, dtype=float), SCORE_CLIP, 1.0 - SCORE_CLIP)
+    s = np.log(q / (1.0 - q))
+    m1, m0 = float(s[y].mean()), float(s[~y].mean())
+    resid = np.concatenate([s[y] - m1, s[~y] - m0])
+    sd = float(np.sqrt(resid @ resid / max(resid.size - 2, 1)))
+    return {
+        "mean_error": m1,
+        "mean_correct": m0,
+        "sd": max(sd, 1e-6),
+        "n_error": int(y.sum()),
+        "n_correct": int((~y).sum()),
+    }

@@ -12,7 +12,7 @@ from app.cli import main
 from app.synth.signal import simulate_calibration_raw
 from decoder.calibration import calibrate
 from decoder.dataset import marker_samples
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates, score_model
 from decoder.online import OnlineDecoder
 from decoder.persistence import load_model
 from decoder.significance import USABLE_BALANCED_ACCURACY
@@ -80,6 +80,9 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     op = summary["operating_point"]
     assert op["sensitivity_ci95"][0] < op["sensitivity"] < op["sensitivity_ci95"][1]
     assert op["n_error"] == summary["epochs"]["error"]["used"]
+    sm = summary["score_model"]  # the agent's soft-evidence prior: out-of-fold log-odds
+    assert sm["mean_error"] > sm["mean_correct"] and sm["sd"] > 0
+    assert sm["n_error"] == op["n_error"]
     assert summary["filter"]["notch"] == 50.0  # the synthetic subject's mains, from the data
     assert summary["epochs"]["error"]["used"] > 50
     assert {"auc", "auc_ci95", "balanced_accuracy", "sensitivity", "specificity"} <= set(summary)
@@ -237,3 +240,16 @@ def test_real_p300_beats_plain_lda(shared_data):
     _, report = calibrate(raws, "2", "1", n_permutations=0)
     assert report["auc"] > auc_delong(es.y, p_peer)[0] + 0.03
     assert isinstance(raws[0], mne.io.BaseRaw)
+
+
+def test_score_model_is_the_per_class_log_odds_normal_model():
+    rng = np.random.default_rng(0)
+    y = np.r_[np.ones(400, bool), np.zeros(600, bool)]
+    s = np.where(y, 1.0, -0.5) + rng.normal(0, 0.8, y.size)
+    sm = score_model(y, 1 / (1 + np.exp(-s)))
+    assert sm["mean_error"] == pytest.approx(1.0, abs=0.1)
+    assert sm["mean_correct"] == pytest.approx(-0.5, abs=0.1)
+    assert sm["sd"] == pytest.approx(0.8, abs=0.05)
+    assert (sm["n_error"], sm["n_correct"]) == (400, 600)
+    # Probabilities of exactly 0 and 1 are clipped, not infinite.
+    assert np.isfinite(score_model(np.array([1, 0, 1, 0]), np.array([1.0, 0.0, 0.9, 0.2]))["sd"])
