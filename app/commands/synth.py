@@ -49,6 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--moves-stream", default="errp-irl-moves", help="agent's moves stream")
     parser.add_argument("--trajectory", type=int, default=1, help="demonstrated trajectory id")
+    parser.add_argument(
+        "--trajectories",
+        default=None,
+        metavar="FILE",
+        help="trajectories file the --trajectory id is read from (default: the packaged one)",
+    )
     parser.add_argument("--error-rate", type=float, default=0.2, help="open loop error rate")
     parser.add_argument("--index-channel", action="store_true", help="add a sample counter")
 
@@ -83,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         open_loop=args.open_loop,
         moves_stream=args.moves_stream,
         trajectory=args.trajectory,
+        trajectories_file=args.trajectories,
         error_rate=args.error_rate,
         duration=args.duration,
         source_id=args.source_id,

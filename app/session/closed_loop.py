@@ -71,6 +71,7 @@ def simulate_run(
         np.random.default_rng(seeds[0]),
         n_channels=n_channels,
         trajectory=config.task.trajectory,
+        trajectories_file=config.task.trajectories_file,
         snr=snr,
     )
     subject = SimulatedEEG(person)

@@ -109,6 +109,7 @@ def run_demo(
         np.random.default_rng(int(rng.integers(2**31))),
         n_channels=n_channels,
         trajectory=config.task.trajectory,
+        trajectories_file=config.task.trajectories_file,
         t0=clock.now(),
         snr=snr,
     )

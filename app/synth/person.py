@@ -9,6 +9,7 @@ the same object on LSL. Sample ``k`` is at ``t0 + k / sfreq`` on the session tim
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -25,14 +26,19 @@ class TruthEvent:
     move_id: int | None
 
 
-def trajectory_error_model(trajectory: int):
-    """The agent package's trajectory ErrP model: what the subject perceives as an error."""
+def trajectory_error_model(trajectory: int | str, trajectories_file: str | Path | None = None):
+    """The agent package's trajectory ErrP model: what the subject perceives as an error.
+
+    ``trajectories_file``: the file the session's demonstration comes from (``None`` or
+    ``""``: the packaged one), so the subject intends the trajectory the agent is shown.
+    """
     from agent.demonstrations import load_trajectory
     from agent.errp_models import TrajectoryErrPModel
     from agent.gridworld import GridWorld
 
     world = GridWorld()
-    return TrajectoryErrPModel(world, load_trajectory(trajectory, world))
+    path = trajectories_file or None
+    return TrajectoryErrPModel(world, load_trajectory(trajectory, world, path))
 
 
 class SimulatedSubject:
@@ -47,6 +53,8 @@ class SimulatedSubject:
     trajectory : int, optional
         Demonstrated trajectory whose ErrP model decides what :meth:`see` perceives as an
         error (``None``: only :meth:`add_event` with explicit labels).
+    trajectories_file : str or Path, optional
+        File holding ``trajectory`` (default: the packaged trajectories).
     t0 : float
         Timeline time of the first sample.
     **signal_kwargs
@@ -60,6 +68,7 @@ class SimulatedSubject:
         n_channels: int = 32,
         sfreq: float = 512.0,
         trajectory: int | None = 1,
+        trajectories_file: str | Path | None = None,
         t0: float = 0.0,
         **signal_kwargs: float,
     ) -> None:
@@ -67,7 +76,9 @@ class SimulatedSubject:
             self.generator = EEGGenerator(rng, n_channels, sfreq, **signal_kwargs)
         except (ValueError, TypeError) as exc:
             raise UserError(f"synthetic subject: {exc}") from None
-        self.error_model = None if trajectory is None else trajectory_error_model(trajectory)
+        self.error_model = (
+            None if trajectory is None else trajectory_error_model(trajectory, trajectories_file)
+        )
         self.sfreq = float(sfreq)
         self.t0 = float(t0)
         self.ch_names = list(self.generator.ch_names)

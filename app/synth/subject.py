@@ -100,6 +100,8 @@ class SyntheticSubject:
     trajectory : int
         Closed loop: demonstrated trajectory (``agent/data/trajectories.toml``) whose ErrP
         model decides what the subject perceives as an error.
+    trajectories_file : str, optional
+        Closed loop: the trajectories file ``trajectory`` is read from (default packaged).
     error_rate, interval : float, (float, float)
         Open loop: fraction of erroneous moves and the range of time between moves.
     duration : float | None
@@ -125,6 +127,7 @@ class SyntheticSubject:
         open_loop: bool = False,
         moves_stream: str = "errp-irl-moves",
         trajectory: int = 1,
+        trajectories_file: str | None = None,
         error_rate: float = 0.2,
         interval: tuple[float, float] = (1.5, 2.0),
         duration: float | None = None,
@@ -142,6 +145,7 @@ class SyntheticSubject:
             n_channels=n_channels,
             sfreq=sfreq,
             trajectory=None if open_loop else trajectory,
+            trajectories_file=trajectories_file,
             **signal_kwargs,
         )
         self.generator = self.person.generator
