@@ -516,6 +516,35 @@ class OnlineIRL(IRLLoop):
             self._stop("stalled")
 
     # --- reports --------------------------------------------------------------------------
+    def belief_report(self) -> dict:
+        """What the learner was told about its decoder and its estimate after each iteration.
+
+        ``{"told": {sensitivity, specificity, n_error, n_correct}, "estimates": [{iteration,
+        watched (so far), sensitivity, specificity}, ...]}``.
+        """
+        told = self.memory.belief
+        estimates, watched = [], 0
+        for r in self.results:
+            watched += r.watched
+            if r.sensitivity is not None:
+                estimates.append(
+                    {
+                        "iteration": r.iteration,
+                        "watched": watched,
+                        "sensitivity": round(r.sensitivity, 4),
+                        "specificity": round(r.specificity, 4),
+                    }
+                )
+        return {
+            "told": {
+                "sensitivity": told.sensitivity,
+                "specificity": told.specificity,
+                "n_error": told.n_error,
+                "n_correct": told.n_correct,
+            },
+            "estimates": estimates,
+        }
+
     def pair_report(self) -> list[dict]:
         """Every decoded pair: cell, action, decodings, alarms, posterior P(error)."""
         mem = self.memory

@@ -100,6 +100,11 @@ def test_misjudged_decoder_is_noticed_and_still_converges():
         # Reported per iteration: the first re-estimate already leaves the told rates.
         first = res.iteration_results[0]
         assert first.sensitivity is not None and first.specificity < 0.8
+        report = irl.belief_report()
+        assert report["told"]["sensitivity"] == 0.8
+        est = report["estimates"]
+        assert len(est) == res.iterations and est[-1]["watched"] == res.watched_moves
+        assert est[-1]["specificity"] == pytest.approx(res.belief.specificity, abs=1e-4)
 
 
 def test_an_underrated_decoder_is_believed_better_in_the_session():
