@@ -237,7 +237,7 @@ def run_sweep(
         "wall_seconds": wall,
         "by_snr": table,
         "runs": [
-            {"snr": s, "run": i, **{k: r[k] for k in RUN_KEYS}}
+            {"snr": s, "run": i, **{k: r.get(k) for k in RUN_KEYS}}
             for (s, i), r in zip(tasks, results, strict=True)
         ],
     }
@@ -258,6 +258,10 @@ RUN_KEYS = (
     "undecoded_moves",
     "speed_factor",
     "speed_factor_cpu",
+    "irl_stop_reason",
+    "irl_belief",
+    "online_sensitivity",
+    "online_specificity",
 )
 
 

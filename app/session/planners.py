@@ -182,12 +182,18 @@ class OnlineIRLPlanner:
         """The learner's figures for ``summary.json``."""
         irl = self.irl
         belief = getattr(irl, "belief", None)
-        return {
+        out = {
             "irl_stop_reason": getattr(irl, "stop_reason", None),
             "irl_watched_moves": getattr(irl, "watched_moves", None),
             "irl_belief": None if belief is None else belief.label,
             "irl_pairs": irl.pair_report() if hasattr(irl, "pair_report") else [],
         }
+        if hasattr(irl, "belief_report"):
+            # What the agent was told about its decoder and its estimate per iteration.
+            beliefs = irl.belief_report()
+            out["irl_belief_told"] = beliefs["told"]
+            out["irl_belief_estimates"] = beliefs["estimates"]
+        return out
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:
         self.irl.observe(state, action, p_error)

@@ -35,6 +35,20 @@ def decoder_scores(
     return auc, bacc, len(scored)
 
 
+def decoder_rates(
+    records: list[MoveRecord], threshold: float = 0.5
+) -> tuple[float | None, float | None]:
+    """Sensitivity and specificity of decided moves at ``threshold`` against the ground
+    truth (``None`` for a class never seen, or without truth)."""
+    scored = [(r.truth, r.p_error >= threshold) for r in records if r.p_error is not None]
+    scored = [(t, a) for t, a in scored if t is not None]
+    errors = [a for t, a in scored if t]
+    corrects = [not a for t, a in scored if not t]
+    sens = float(np.mean(errors)) if errors else None
+    spec = float(np.mean(corrects)) if corrects else None
+    return sens, spec
+
+
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
@@ -58,6 +72,7 @@ def build_summary(
     """
     records = core.records()
     auc, bacc, n_scored = decoder_scores(records, threshold)
+    sens, spec = decoder_rates(records, threshold)
     lat = [r.latency_ms for r in records if r.latency_ms is not None]
     reasons: dict[str, int] = {}
     for r in records:
@@ -86,6 +101,8 @@ def build_summary(
         "scored_moves": n_scored,
         "online_auc": auc,
         "online_balanced_accuracy": bacc,
+        "online_sensitivity": sens,
+        "online_specificity": spec,
         "threshold": threshold,
         "irl_converged": bool(core.planner.converged) if core.mode == "online" else None,
         "irl_iterations": len(core.iterations),

@@ -72,6 +72,37 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
     ]
     assert sum(e["event"] == "move" for e in events) == s["moves"]
     assert sum(e["event"] == "decision" for e in events) == s["moves"]
+    # What the agent was told about its decoder, its estimate per iteration, the truth.
+    told, est = s["irl_belief_told"], s["irl_belief_estimates"]
+    assert told["n_error"] >= 10 and 0.5 < told["sensitivity"] <= 1
+    # (free iterations, evaluated on what the memory knows, are the learner's own)
+    assert len(est) >= s["irl_iterations"] and est[-1]["watched"] == s["irl_watched_moves"]
+    assert 0.5 < s["online_sensitivity"] <= 1 and 0.5 < s["online_specificity"] <= 1
+
+
+HOOK = """
+[[trajectory]]
+id = 1
+name = "hook"
+cells = [[0, 0], [1, 0], [1, 1], [1, 2], [1, 3], [1, 4], [1, 5], [1, 6], [1, 7], [1, 8],
+         [1, 9], [0, 9]]
+"""
+
+
+def test_the_subject_intends_the_trajectory_of_the_file_it_is_given(tmp_path: Path) -> None:
+    path = tmp_path / "hook.toml"
+    path.write_text(HOOK, encoding="utf-8")
+    config = _config(1, max_iterations=1)
+    config = replace(config, task=replace(config.task, trajectories_file=str(path)))
+    s = simulate_run(config, snr=2.0, n_channels=16, out=tmp_path / "run")
+    events = [
+        json.loads(line)
+        for line in (tmp_path / "run" / "calibration_log.jsonl").read_text().splitlines()
+    ]
+    scripted = sum(bool(e.get("scripted_error")) for e in events if e["event"] == "move")
+    # The subject perceives exactly the script's wrong moves as errors (not every move off
+    # the packaged trajectory 1).
+    assert 0 < scripted == s["calibration"]["truth_errors"] < s["calibration"]["moves"] // 2
 
 
 def test_same_seed_same_result_to_the_bit() -> None:
