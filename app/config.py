@@ -99,6 +99,7 @@ class IRLConfig:
     prior: float = 0.5  # P(error) assumed for a state-action never observed
     watched_budget: int = 1500  # watched moves at most, then the session ends with "budget"
     budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
+    evidence: str = "decisions"  # "decisions" (hard, at the threshold) or "scores" (soft)
 
 
 @dataclass(frozen=True)
@@ -250,6 +251,8 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
 
 #: IRL algorithms ``agent.online.OnlineIRL`` knows.
 ALGORITHMS = ("projection", "max-margin")
+#: What a decoding is to the agent: a hard decision or the decoder's score.
+EVIDENCE = ("decisions", "scores")
 
 
 def _non_finite(obj: Any, where: str = "") -> str | None:
@@ -324,6 +327,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"irl.epsilon must be > 0, got {irl.epsilon}")
     if irl.algorithm not in ALGORITHMS:
         raise UserError(f"irl.algorithm {irl.algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if irl.evidence not in EVIDENCE:
+        raise UserError(f"irl.evidence {irl.evidence!r} is not one of {', '.join(EVIDENCE)}")
     if not 0 < irl.prior < 1:
         raise UserError(f"irl.prior must be in (0, 1), got {irl.prior}")
     if not config.decoder.decision_timeout > 0:

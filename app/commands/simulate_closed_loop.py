@@ -30,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
     )
     group.add_argument(
+        "--evidence",
+        choices=("decisions", "scores"),
+        default=None,
+        help="what a decoding is to the agent: its hard decision or its score (irl.evidence; "
+        "default decisions)",
+    )
+    group.add_argument(
         "--permutations",
         type=int,
         default=None,
@@ -65,6 +72,7 @@ def run_command(args: argparse.Namespace) -> int:
         task_trajectories_file=args.trajectories,
         pacing_iteration_pause=0.75,
         decoder_permutations=args.permutations,
+        irl_evidence=args.evidence,
     )
     out = Path(args.out)
     _register_backend(args.backend)

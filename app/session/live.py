@@ -59,12 +59,14 @@ def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration
     return load_trajectory(config.task.trajectory, world, path)
 
 
-def decoder_belief(model: Any | None):
-    """What the online agent is told about its decoder.
+def decoder_belief(model: Any | None, scores: bool = False):
+    """What the online agent is told about its decoder: the prior of its session estimate.
 
-    The model file's operating point (``metrics["operating_point"]``, lower ends of its 95 %
-    intervals, :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); a model
-    without one gets the agent's default belief at the model's threshold.
+    The model file's out-of-fold operating point and its epoch counts
+    (``metrics["operating_point"]``,
+    :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); with ``scores``, also
+    its score model (``metrics["score_model"]``), so decoded probabilities are the evidence.
+    A model without an operating point gets the agent's default belief at its threshold.
     """
     from agent.decoder_belief import DecoderBelief
     from agent.online import DEFAULT_BELIEF
@@ -72,7 +74,13 @@ def decoder_belief(model: Any | None):
     metrics = getattr(model, "metrics", None) or {}
     op = metrics.get("operating_point") if isinstance(metrics, dict) else None
     if op:
-        return DecoderBelief.from_operating_point(op)
+        score_model = metrics.get("score_model") if scores else None
+        if scores and not score_model:
+            raise UserError(
+                "irl.evidence = scores needs a model with a score model: recalibrate with "
+                "this version, or use irl.evidence = decisions"
+            )
+        return DecoderBelief.from_operating_point(op, score_model=score_model)
     threshold = float(model.threshold) if model is not None else DEFAULT_BELIEF.threshold
     return replace(DEFAULT_BELIEF, threshold=threshold)
 
@@ -105,7 +113,7 @@ def make_planner(
     irl = OnlineIRL(
         world,
         [demo],
-        belief=decoder_belief(model),
+        belief=decoder_belief(model, scores=irl_cfg.evidence == "scores"),
         prior=irl_cfg.prior,
         gamma=irl_cfg.gamma,
         epsilon=irl_cfg.epsilon,
