@@ -127,14 +127,26 @@ def make_planner(
     return OnlineIRLPlanner(irl, irl_cfg.max_iterations)
 
 
+#: Seconds the lead-in keeps beyond the decoder's filter warm-up (the first move's window
+#: must start after it, or that move is undecodable).
+LEAD_IN_MARGIN = 0.5
+
+
 def pacing_for(config: SessionConfig, model: Any | None) -> Pacing:
-    """The session's timing: the config's pacing, the model's epoch window."""
+    """The session's timing: the config's pacing, the model's epoch window; the lead-in is
+    at least the model's filter warm-up (so the first move is decoded)."""
+    lead_in = config.pacing.lead_in
+    if model is not None:
+        from decoder.preprocessing import warmup_seconds
+
+        warm = warmup_seconds(model.filter) - float(model.epochs.tmin)
+        lead_in = max(lead_in, warm + LEAD_IN_MARGIN)
     return Pacing(
         move_interval=config.pacing.move_interval,
         window_end=float(model.epochs.tmax) if model is not None else 0.8,
         decision_timeout=config.decoder.decision_timeout,
         iteration_pause=config.pacing.iteration_pause,
-        lead_in=config.pacing.lead_in,
+        lead_in=lead_in,
         expect_decisions=model is not None,
     )
 

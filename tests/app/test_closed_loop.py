@@ -58,6 +58,8 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
     assert s["unaccounted_moves"] == []
     assert s["decoded_moves"] + s["undecoded_moves"] == s["moves"] == s["truth_moves"] > 0
     assert sum(s["undecoded_reasons"].values()) == s["undecoded_moves"]
+    # The lead-in covers the decoder's filter warm-up: the first online move is decoded too.
+    assert "warm-up" not in s["undecoded_reasons"]
     # A decision reaches the agent as soon as the sample that completes its window exists.
     assert s["latency_ms_min"] >= 0.0 and s["latency_ms_max"] <= 2 * 1000 / 512
     # Simulated time: the shape of time is real, the wall clock plays no part.
