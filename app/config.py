@@ -73,7 +73,7 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    error_rate: float = 0.2  # share of scripted erroneous moves in calibration
+    calibration_errors: int = 25  # scripted erroneous moves of a calibration block (exactly)
 
 
 @dataclass(frozen=True)
@@ -310,8 +310,12 @@ def validate(config: SessionConfig) -> SessionConfig:
     t = config.task
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
-    if not 0 <= t.error_rate < 1:
-        raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
+    if not 0 <= t.calibration_errors <= t.calibration_moves // 2:
+        raise UserError(
+            f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
+            f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "
+            f"{t.calibration_errors}"
+        )
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
     irl = config.irl

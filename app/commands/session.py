@@ -32,7 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--prefix", default=None, help="prefix of the session's stream names")
     parser.add_argument("--trajectory", type=int, default=None, help="demonstrated trajectory")
     parser.add_argument("--moves", type=int, default=None, help="calibration: number of moves")
-    parser.add_argument("--error-rate", type=float, default=None, help="calibration: error share")
+    parser.add_argument(
+        "--calibration-errors",
+        type=int,
+        default=None,
+        help="calibration: number of scripted wrong moves (default 25)",
+    )
     parser.add_argument("--interval", type=float, default=None, help="seconds between moves")
     parser.add_argument("--speed", type=float, default=None, help="timeline speed (synth only)")
     parser.add_argument(
@@ -130,7 +135,7 @@ def run(args: argparse.Namespace) -> int | dict:
             streams_prefix=args.prefix,
             task_trajectory=args.trajectory,
             task_calibration_moves=args.moves,
-            task_error_rate=args.error_rate,
+            task_calibration_errors=args.calibration_errors,
             pacing_move_interval=args.interval,
             pacing_speed=args.speed,
             pacing_clock_origin=args.clock_origin,

@@ -105,7 +105,11 @@ def make_planner(
     """Calibration script or online IRL agent, as configured."""
     if mode == "calibration":
         return CalibrationPlanner(
-            world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
+            world,
+            list(demo.pairs),
+            config.task.calibration_moves,
+            config.task.calibration_errors,
+            rng,
         )
     from agent.online import OnlineIRL
 

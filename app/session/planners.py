@@ -45,12 +45,15 @@ class Planner(Protocol):
 
 
 class CalibrationPlanner:
-    """Scripted moves along the demonstrated trajectory with a set share of erroneous moves.
+    """Scripted moves along the demonstrated trajectory with a set number of erroneous moves.
 
-    Each rollout walks the demonstration from the start. With probability ``error_rate`` a
-    step is replaced by a wrong move (another direction that actually moves the agent); the
-    agent is then put back on the demonstrated cell, so the next move continues the
-    trajectory and exactly the scripted moves are errors under the trajectory ErrP model.
+    Each rollout walks the demonstration from the start. Before ``n_errors`` of the block's
+    demonstrated steps, drawn at random without replacement, a wrong move is inserted
+    (another direction that actually moves the agent); the agent is then put back on the
+    demonstrated cell, so the next move continues the trajectory and exactly the scripted
+    moves are errors under the trajectory ErrP model. The block has exactly ``n_moves``
+    moves, ``n_errors`` of them errors: a decoder is calibrated on a known number of error
+    epochs, not on a draw.
 
     Parameters
     ----------
@@ -60,8 +63,9 @@ class CalibrationPlanner:
         The demonstrated pairs, ending with ``final`` at the goal.
     n_moves : int
         Total number of moves of the block.
-    error_rate : float
-        Share of erroneous moves, in ``[0, 1)``.
+    n_errors : int
+        Erroneous moves among them, ``0 <= n_errors <= n_moves // 2`` (every wrong move is
+        followed by a demonstrated one).
     rng : numpy.random.Generator
         Randomness of the script.
     """
@@ -71,17 +75,24 @@ class CalibrationPlanner:
         world: GridWorld,
         demonstration: list[tuple[int, int]],
         n_moves: int,
-        error_rate: float,
+        n_errors: int,
         rng: np.random.Generator,
     ) -> None:
-        if not 0 <= error_rate < 1:
-            raise ValueError(f"error_rate must be in [0, 1), got {error_rate}")
+        if not 0 <= n_errors <= n_moves // 2:
+            raise ValueError(
+                f"n_errors must be between 0 and n_moves // 2 = {n_moves // 2}, got {n_errors}"
+            )
         self.world = world
         self.demonstration = list(demonstration)
         self.n_moves = int(n_moves)
-        self.error_rate = float(error_rate)
+        self.n_errors = int(n_errors)
         self.rng = rng
         self.planned = 0
+        self._steps = 0  # demonstrated steps planned so far
+        n_steps = self.n_moves - self.n_errors
+        self._wrong_before = frozenset(
+            int(i) for i in rng.choice(n_steps, size=self.n_errors, replace=False)
+        )
         self.scripted_errors: dict[tuple[int, int], int] = {}
         self._iteration = 0
 
@@ -105,13 +116,12 @@ class CalibrationPlanner:
         for state, action in self.demonstration:
             if self.planned >= self.n_moves:
                 break
-            if self.rng.random() < self.error_rate:
+            if self._steps in self._wrong_before:
                 rollout.append((state, self._wrong_action(state, action)))
                 self.planned += 1
-                if self.planned >= self.n_moves:
-                    break
             rollout.append((state, action))
             self.planned += 1
+            self._steps += 1
         self._iteration += 1
         return rollout
 

@@ -21,7 +21,7 @@ def test_demo_fast_headless_records_and_replays(tmp_path: Path, source_id: str) 
     out = tmp_path / "demo"
     config = tmp_path / "demo.toml"
     config.write_text(
-        "[task]\ncalibration_moves = 50\nerror_rate = 0.3\n[decoder]\npermutations = 0\n"
+        "[task]\ncalibration_moves = 50\ncalibration_errors = 15\n[decoder]\npermutations = 0\n"
         "[pacing]\nmove_interval = 1.0\niteration_pause = 0.75\nlead_in = 2.0\n"
         "[irl]\nmax_iterations = 2\n"
     )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -16,7 +18,7 @@ from app.streams.markers import MoveMarker
 def _calibration_core(rng: np.random.Generator, n_moves: int = 40):
     world = GridWorld()
     demo = load_trajectory(1, world)
-    planner = CalibrationPlanner(world, list(demo.pairs), n_moves, 0.2, rng)
+    planner = CalibrationPlanner(world, list(demo.pairs), n_moves, n_moves // 5, rng)
     sent: list[tuple[MoveMarker, float]] = []
     clock = {"now": 0.0}
 
@@ -164,3 +166,20 @@ def test_online_irl_driven_by_decisions_in_any_order_converges(rng: np.random.Ge
     assert s["irl_iterations"] == len(core.irl_t) >= 1
     assert s["unaccounted_moves"] == [] and s["decoded_moves"] == s["moves"]
     assert planner.results[-1].reproduces_demo
+
+
+@pytest.mark.parametrize(("n_moves", "n_errors"), [(80, 25), (30, 15), (40, 0)])
+def test_calibration_script_has_exactly_the_set_number_of_errors(n_moves, n_errors) -> None:
+    world = GridWorld()
+    demo = list(load_trajectory(3, world).pairs)
+    for seed in range(3):
+        planner = CalibrationPlanner(world, demo, n_moves, n_errors, np.random.default_rng(seed))
+        moves = []
+        while (rollout := planner.next_rollout()) is not None:
+            moves += rollout
+        wrong = [planner.is_scripted_error(s, a) for s, a in moves]
+        assert len(moves) == n_moves and sum(wrong) == n_errors
+        # Every wrong move is followed by the demonstrated step it stood in front of.
+        assert not any(a and b for a, b in itertools.pairwise(wrong))
+    with pytest.raises(ValueError, match="n_errors"):
+        CalibrationPlanner(world, demo, 20, 11, np.random.default_rng(0))

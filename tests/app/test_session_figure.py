@@ -16,7 +16,7 @@ from app.session.summary import plot_session
 def _run(rng: np.random.Generator, decoder: bool) -> SessionCore:
     world = GridWorld()
     demo = load_trajectory(1, world)
-    planner = CalibrationPlanner(world, list(demo.pairs), 30, 0.2, rng)
+    planner = CalibrationPlanner(world, list(demo.pairs), 30, 6, rng)
     now = {"t": 0.0}
     core = SessionCore(
         world,
