@@ -99,7 +99,7 @@ class IRLConfig:
     prior: float = 0.5  # P(error) assumed for a state-action never observed
     watched_budget: int = 1500  # watched moves at most, then the session ends with "budget"
     budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
-    evidence: str = "decisions"  # "decisions" (hard, at the threshold) or "scores" (soft)
+    evidence: str = "scores"  # "scores" (the decoder's calibrated score) or "decisions" (hard)
 
 
 @dataclass(frozen=True)
@@ -310,14 +310,14 @@ def validate(config: SessionConfig) -> SessionConfig:
     t = config.task
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
+    if t.calibration_moves < 1:
+        raise UserError("task.calibration_moves must be at least 1")
     if not 0 <= t.calibration_errors <= t.calibration_moves // 2:
         raise UserError(
             f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
             f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "
             f"{t.calibration_errors}"
         )
-    if t.calibration_moves < 1:
-        raise UserError("task.calibration_moves must be at least 1")
     irl = config.irl
     if irl.max_iterations < 1:
         raise UserError("irl.max_iterations must be at least 1")

@@ -30,11 +30,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
     )
     group.add_argument(
+        "--calibration-errors",
+        type=int,
+        default=None,
+        help="scripted wrong moves of the calibration block (25; at most half its moves)",
+    )
+    group.add_argument(
         "--evidence",
         choices=("decisions", "scores"),
         default=None,
-        help="what a decoding is to the agent: its hard decision or its score (irl.evidence; "
-        "default decisions)",
+        help="what a decoding is to the agent: its score or its hard decision (irl.evidence; "
+        "default scores)",
     )
     group.add_argument(
         "--permutations",
@@ -69,6 +75,7 @@ def run_command(args: argparse.Namespace) -> int:
         config,
         task_trajectory=args.trajectory,
         task_calibration_moves=args.calibration_moves,
+        task_calibration_errors=args.calibration_errors,
         task_trajectories_file=args.trajectories,
         pacing_iteration_pause=0.75,
         decoder_permutations=args.permutations,

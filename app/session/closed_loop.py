@@ -103,12 +103,12 @@ def simulate_run(
             "simulated block",
             permutations=config.decoder.permutations,
         )
-        # A decoder whose conservative operating point is no better than chance carries no
-        # evidence for the agent (the session refuses it the same way).
-        decoder_belief(model)
+        # The model must give the agent a belief (its operating point and, for scores, its
+        # score model); whether the decoder is at chance is the session's estimate's verdict.
+        decoder_belief(model, scores=config.irl.evidence == "scores")
     except (UserError, DecoderInputError, AgentInputError) as exc:
-        # Too few clean epochs of a class, or a decoder at chance: real outcomes of a short
-        # block on a weak subject, counted as such.
+        # Too few clean epochs of a class: a real outcome of a short block on a weak
+        # subject, counted as such.
         summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
         if report is not None:  # trained, but too weak to use: its figures still count
             summary["calibration"] = calibration_summary(

@@ -169,7 +169,9 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
 
 
 def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> None:
-    config = replace(_config(0), task=replace(_config(0).task, calibration_moves=20))
+    config = replace(
+        _config(0), task=replace(_config(0).task, calibration_moves=20, calibration_errors=5)
+    )
     s = run_sweep(config, snrs=[2.0], runs=1, n_channels=16, out=tmp_path)
     (run,) = s["runs"]
     assert run["ending"] == "calibration-failed" and run["irl_converged"] is False
