@@ -41,6 +41,7 @@ ENDINGS = (
     "not-converged",  # the iteration budget ran out first
     "stalled",  # the agent reported it stopped learning (if it says so)
     "budget",  # the agent's watched-moves budget ran out (if it says so)
+    "decoder-at-chance",  # the agent's own estimate of its decoder: no evidence in it
     "calibration-done",  # the scripted block is complete
     "stopped",  # the user (Stop, window closed) or --max-moves
     "time-limit",  # the session's timeline limit

@@ -20,6 +20,7 @@ IRL_ENDINGS = {
     "stalled": "stalled",
     "budget": "budget",
     "iterations": "not-converged",
+    "chance": "decoder-at-chance",
 }
 
 
