@@ -479,7 +479,9 @@ class SessionCore:
         if t is not None:
             self.irl_t.append(float(t))
         self._log(record)
-        self.message = f"IRL iteration {len(self.iterations)}: t = {t}"
+        sens, spec = record.get("sensitivity"), record.get("specificity")
+        belief = "" if sens is None else f"; decoder estimate {sens:.2f}/{spec:.2f} (sens/spec)"
+        self.message = f"IRL iteration {len(self.iterations)}: t = {t}{belief}"
 
     def _finish_message(self) -> str:
         if self.mode == "calibration":

@@ -99,11 +99,13 @@ class EventLog:
             logger.log(level, "session %s: %s", event.get("status"), event.get("message"))
         elif event.get("event") == "iteration":
             # A line per IRL iteration: a headless operator knows it is learning.
+            sens, spec = event.get("sensitivity"), event.get("specificity")
             logger.info(
-                "IRL iteration %s: t = %.3f, %s moves%s",
+                "IRL iteration %s: t = %.3f, %s moves%s%s",
                 event.get("iteration", "?"),
                 float(event.get("t", float("nan"))),
                 event.get("moves", "?"),
+                f", decoder estimate {sens:.2f}/{spec:.2f}" if sens is not None else "",
                 ", converged" if event.get("converged") else "",
             )
         elif event.get("event") == "move" and int(event.get("move", 0)) % 10 == 9:

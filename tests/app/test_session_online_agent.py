@@ -11,6 +11,7 @@ from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from app.config import SessionConfig, override
+from app.errors import UserError
 from app.session.core import Pacing, SessionCore
 from app.session.live import decoder_belief, load_demonstration, make_planner, watched_budget
 from app.session.summary import build_summary
@@ -62,10 +63,20 @@ def run_core(config: SessionConfig, model, accuracy: float, seed: int = 0):
 
 def test_noisy_decoder_session_converges_with_placements_and_posteriors():
     model = SimpleNamespace(threshold=0.4, metrics={"operating_point": OP})
-    core, _planner, events, snaps, demo = run_core(SessionConfig(), model, 0.8)
+    # The oracle's decodings are hard 0/1 decisions: the agent reads them as such.
+    config = override(SessionConfig(), irl_evidence="decisions")
+    core, _planner, events, snaps, demo = run_core(config, model, 0.8)
     s = build_summary(core, threshold=0.4)
     assert s["ending"] == "converged" and s["irl_stop_reason"] == "converged"
-    assert s["irl_belief"] == "0.78/0.83"  # the lower CI95 bounds
+    # Told the operating point's point estimates, weighted by its epochs; then estimated.
+    told = s["irl_belief_told"]
+    assert (told["sensitivity"], told["specificity"]) == (0.85, 0.88)
+    assert (told["n_error"], told["n_correct"]) == (50, 150)
+    est = s["irl_belief_estimates"]
+    assert est and est[-1]["watched"] == s["irl_watched_moves"]
+    assert s["irl_belief"] == f"{est[-1]['sensitivity']:.3g}/{est[-1]['specificity']:.3g}"
+    # The operator's window shows the estimate with each iteration.
+    assert any("decoder estimate" in snap.message for snap in snaps)
     assert s["irl_watched_moves"] == s["moves"] == s["decoded_moves"]
     pairs = {(p["x"], p["y"], p["action"]): p for p in s["irl_pairs"]}
     assert sum(p["decodings"] for p in pairs.values()) == s["decoded_moves"]
@@ -101,6 +112,13 @@ def test_belief_from_model_and_budget_in_minutes():
     bad = SimpleNamespace(threshold=0.3, metrics={"operating_point": {"threshold": 0.3}})
     with pytest.raises(AgentInputError, match="operating point"):
         decoder_belief(bad)
+    # Scores: the model's out-of-fold score model; one without it is a one-line refusal.
+    sm = {"mean_error": 0.8, "mean_correct": -0.6, "sd": 1.1, "n_error": 50, "n_correct": 150}
+    scored = SimpleNamespace(threshold=0.4, metrics={"operating_point": OP, "score_model": sm})
+    assert decoder_belief(scored, scores=True).score_model == (0.8, -0.6, 1.1)
+    assert decoder_belief(scored).score_model is None
+    with pytest.raises(UserError, match="score model"):
+        decoder_belief(SimpleNamespace(threshold=0.4, metrics={"operating_point": OP}), True)
     cfg = override(SessionConfig(), irl_budget_minutes=10.0, pacing_move_interval=1.5)
     assert watched_budget(cfg) == 400
     assert watched_budget(SessionConfig()) == 1500
