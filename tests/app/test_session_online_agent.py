@@ -55,7 +55,7 @@ def run_core(config: SessionConfig, model, accuracy: float, seed: int = 0):
             if not r.resolved and t >= r.window_end:
                 p = oracle.p_error(SimpleNamespace(state=r.state, action=r.action))
                 core.deliver(r.move_id, p, t)
-        if not snapshots or int(t) % 50 == 0:
+        if not snapshots or int(t) % 50 == 0 or core.message != snapshots[-1].message:
             snapshots.append(core.snapshot())
         t = round(t + 0.05, 6)
     return core, planner, events, snapshots, demo
