@@ -86,13 +86,14 @@ def run_scores(traj, auc: float, i: int, soft: bool) -> dict:
     return {"ok": ok, "watched": res.watched_moves, "stop": res.stop_reason}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark (tables on stdout)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--seed", type=int, default=5000, help="first run's seed (held out)")
     p.add_argument("--part", choices=("all", "long", "scores"), default="all")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     t0 = time.perf_counter()
     seeds = range(args.seed, args.seed + args.runs)
     par = Parallel(n_jobs=args.jobs)
@@ -127,7 +128,8 @@ def main() -> None:
                 flush=True,
             )
     print(f"\n{time.perf_counter() - t0:.0f} s")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -6,6 +6,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "bench"
 
 
@@ -32,3 +34,29 @@ def test_bench_simulate_main(tmp_path, capsys):
     assert bench.main([*argv, "--out", str(tmp_path)]) == 0
     assert "ratio qlearning/value-iteration" in capsys.readouterr().out
     assert (tmp_path / "bench_summaries.json").stat().st_size > 100
+
+
+@pytest.mark.slow  # eight learner runs on weak decoders, ~20 s of CPU
+def test_bench_weak_decoders_main(capsys):
+    bench = load("bench_weak_decoders")
+    assert bench.main(["--runs", "1", "--part", "scores"]) == 0
+    out = capsys.readouterr().out
+    assert "| 3 | 0.70 |" in out and "scores / decisions" in out
+
+
+def test_plot_belief_main(tmp_path, capsys):
+    run = tmp_path / "run-000"
+    run.mkdir()
+    summary = {
+        "irl_belief_told": {"sensitivity": 0.7, "specificity": 0.8},
+        "irl_belief_estimates": [
+            {"iteration": 1, "watched": 10, "sensitivity": 0.75, "specificity": 0.78},
+            {"iteration": 2, "watched": 14, "sensitivity": 0.77, "specificity": 0.77},
+        ],
+        "online_sensitivity": 0.8,
+        "online_specificity": 0.76,
+    }
+    (run / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+    out = tmp_path / "belief.png"
+    assert load("plot_belief").main([str(run), "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and "1 runs" in capsys.readouterr().out
