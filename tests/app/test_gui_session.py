@@ -33,7 +33,7 @@ def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -
     config = replace(
         config,
         streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
-        task=replace(config.task, calibration_moves=8),
+        task=replace(config.task, calibration_moves=8, calibration_errors=2),
         pacing=replace(config.pacing, lead_in=0.5),
     )
     subject = SyntheticSubject(

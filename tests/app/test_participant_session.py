@@ -60,7 +60,7 @@ def test_online_session_with_participant_window(
         config,
         streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
         pacing=replace(config.pacing, lead_in=0.5, iteration_pause=0.5),
-        irl=replace(config.irl, max_rollout_moves=4, max_iterations=4),
+        irl=replace(config.irl, max_rollout_moves=4, max_iterations=12),
         display=replace(config.display, offset_ms=OFFSET_MS, photodiode=True),
     )
     clock = StreamClock(4.0)
