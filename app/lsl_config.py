@@ -61,7 +61,7 @@ def user_config() -> Path | None:
 #: stack never lets leave the host. (liblsl's own ``ResolveScope = machine`` sends discovery
 #: queries to 127.0.0.1:16571 by unicast, which reaches ONE of the processes listening on
 #: that port: with three synthetic subjects running, a resolver found 1 of the 3; with TTL-0
-#: multicast it found all of them — docs/notes/issue-11.md.)
+#: multicast it found all of them.)
 MACHINE_ONLY = {
     "ResolveScope": "site",
     "AddressesOverride": "{239.255.172.215, FF05:113D:6FDD:2C17:A643:FFE2:1BD1:3CD2}",

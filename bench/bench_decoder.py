@@ -7,7 +7,7 @@ Run by hand (not a test)::
     python bench/bench_decoder.py --realdata # cross-recording AUC on ../shared/data P300 sets
     python bench/bench_decoder.py --null subject1 --rotations 110 --shuffles 50
                                              # false-positive rate of "usable" under the null
-    python bench/bench_decoder.py --studies  # units, warm-up, aliasing, CAR (issue 10)
+    python bench/bench_decoder.py --studies  # units, warm-up, aliasing, CAR
 
 Prints medians and 99th percentiles, and the ratio of our causal chain against MNE's offline
 ``Raw.filter`` on the same data in the same run.
@@ -182,7 +182,7 @@ def null_study(raws, label, n_rotations, n_shuffles, seed=0, families=None, n_in
     The epochs are cut once (labels do not change the chain). Null data sets: labels rotated
     within recordings (``n_rotations``) and shuffled within recordings (``n_shuffles``).
 
-    - old rule (main before issue 10): the best candidate's DeLong interval excludes 0.5;
+    - DeLong rule (the peer): the best candidate's DeLong interval excludes 0.5;
     - new rule: permutation p < 0.05 with ``calibrate``'s own ``N_PERMUTATIONS`` rotations.
       For each of the first ``n_rotations - N_PERMUTATIONS`` null sets, its inner null is
       ``N_PERMUTATIONS`` other rotations drawn at random from the rest: every rotation is an
@@ -333,7 +333,7 @@ def aliasing_study() -> None:
 
 
 def studies(data_root) -> None:
-    """Issue-10 figures: units online, CAR with a flat channel, warm-up, aliasing."""
+    """Units online, CAR with a flat channel, filter warm-up, aliasing."""
     from decoder.calibration import read_all
 
     print("aliasing (chain response, dB):")
@@ -393,7 +393,7 @@ def studies(data_root) -> None:
 
 
 def cross_session_study(data_root, pairs, adapt_epochs: int = 100) -> None:
-    """Train on one session, test on the next: today's chain, each improvement, the peers."""
+    """Train on one session, test on the next: the chain, each adaptation step, the peers."""
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
     from sklearn.linear_model import LogisticRegression
     from sklearn.pipeline import make_pipeline

@@ -3,7 +3,7 @@
 Moves are sent from a worker thread (as the session does) at random intervals, to a
 :class:`~app.gui.participant.ParticipantWindow` with its photodiode patch:
 
-- ``timer``: today's model. The marker is stamped when the move is sent; the window redraws
+- ``timer``: the peer. The marker is stamped when the move is sent; the window redraws
   every ``--refresh-ms`` on a Qt timer and the move appears at the next tick.
 - ``frame-locked``: the move is painted on demand and its marker is the time of the first
   frame showing it (``frameSwapped``), as a session with a participant display does.

@@ -8,10 +8,10 @@ Run by hand (not a test)::
 Cells: trajectories 1, 2, 3 and the self-crossing ``3x``; decoders 100/90/80/70 %,
 sensitivity/specificity 0.9/0.7 and 0.7/0.9, and a 70 % decoder the agent is told is 80 %;
 plus suboptimal demonstrations (20 % of the moves replaced by detours) with an 80 % decoder.
-As a peer measured in the same run, ``main``'s loop (vote memory, 30-move rollouts) and this
+As a peer measured in the same run, the majority-vote learner (30-move rollouts) and this
 learner on T3 at 70 %, per-run median time and ratio.
 Prints one Markdown table per trajectory, the per-run wall time (median, p99), the total
-wall time against the 300 s budget, and whether every cell met the issue's bars
+wall time against the 300 s budget, and whether every cell met the bars
 (≥ 39/40 succeeded; T3 at 70 %: mean watched moves < 800, p90 < 1,200; detours: ≥ 36/40).
 """
 
@@ -75,7 +75,7 @@ def timed_run(config: ExperimentConfig, cond: DecoderSpec, run: int) -> tuple[di
 
 
 def check(name: str, summary: dict) -> list[str]:
-    """The issue's bars that a summary misses (empty when all are met)."""
+    """The bars (see the module docstring) that a summary misses (empty when all are met)."""
     misses = []
     for c in summary["conditions"]:
         n = c["runs"]
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         misses += check(name, summaries[name])
     times = np.asarray([dt for _, dt in out])
 
-    # Peer in the same run: main's loop (vote memory, 30-move rollouts) on T3 at 70 %.
+    # Peer in the same run: the majority-vote learner (30-move rollouts) on T3 at 70 %.
     peer_cfg = ExperimentConfig(
         task="online",
         trajectory=3,

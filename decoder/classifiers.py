@@ -25,8 +25,8 @@ CLASSIFIERS = ("lda", "xdawn2_ts", "xdawn4_ts")
 
 #: Candidates of ``classifier="auto"``. LDA on the flattened epochs is left out: with a few
 #: hundred features it needs more epochs than a calibration block gives, lost to xDAWN on every
-#: data set measured (docs/notes/issue-4.md), and letting the selection pick it by a noisy CV
-#: margin cost AUC on held-out recordings. ``"all"`` includes it.
+#: data set measured (docs/benchmarks.md, bench_decoder), and letting the selection pick it by a
+#: noisy CV margin cost AUC on held-out recordings. ``"all"`` includes it.
 AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts")
 
 

@@ -29,7 +29,7 @@ FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 #: Seconds after the filter (re)starts during which epochs are withheld as ``"warm-up"``: the
 #: 0.1 Hz high-pass, started at the steady state of the first sample, still rings with the
-#: signal's slow waves (measured in docs/notes/issue-10.md).
+#: signal's slow waves (the warm-up table in docs/benchmarks.md).
 WARMUP_SECONDS = 5.0
 
 #: Order of the anti-alias Butterworth low-pass at a third of the decimated rate.

@@ -15,7 +15,7 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 # One BLAS / OpenMP thread per process, for this process and every command a test starts: the
 # suite runs in pytest-xdist workers on few cores, where a second BLAS thread per worker only
 # spins against the other workers (the same decoder tests took 2-5x the CPU seconds with two
-# threads on the 2-core machine; docs/notes/suite-t-dec.md).
+# threads on a 2-core machine; docs/benchmarks.md, "The test suite").
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
@@ -64,7 +64,7 @@ def rng():
 
 # -- no test leaks an LSL outlet ------------------------------------------------------------
 # An outlet a test forgets stays visible on the network and a later test's resolver may find
-# it instead of its own stream (the "no LSL stream found" bursts of issue 8's notes). Every
+# it instead of its own stream ("no LSL stream found" failures in bursts). Every
 # outlet this process makes is tracked weakly; one still alive after its test is an error of
 # that test. Outlets made in child processes die with them.
 _OUTLETS: weakref.WeakSet = weakref.WeakSet()

@@ -103,7 +103,7 @@ class SignalParams:
 
     With the defaults, decoders such as xDAWN + shrinkage LDA or xDAWN covariances + tangent
     space + logistic regression on 1–10 Hz, 0.1–0.6 s epochs reach 0.73–0.82 balanced
-    accuracy (5-fold CV) on a 10-minute, 20 %-error calibration run (``docs/notes/issue-3.md``).
+    accuracy (5-fold CV) on a 10-minute, 20 %-error calibration run (``docs/benchmarks.md``).
     ``snr`` scales the ErrP amplitudes (``snr=0`` removes it, 2 makes it easy). The ErrP
     amplitudes are at FCz, where the background is ~6 µV RMS in the 1–10 Hz band.
     """

@@ -174,7 +174,7 @@ def _subject1(shared_data):
 
 #: Label rotations of the real-data CLI test: enough to show that none comes near the real
 #: labels (p at its floor 1/5), not the 20 a "usable" verdict needs (each one redoes the whole
-#: cross-validation; the 20-rotation verdict on these files is in docs/notes/suite-t-dec.md).
+#: cross-validation; with 20 rotations these four files are "usable", p = 1/21).
 REAL_ROTATIONS = 4
 
 

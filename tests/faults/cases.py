@@ -1047,7 +1047,7 @@ SESSIONS += [
     ),
 ]
 
-#: Every case, in the order of the table in docs/notes/issue-11.md.
+#: Every case, in the order ``tests/faults/table.py`` prints them.
 CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS
 
 assert len({c.id for c in CASES}) == len(CASES)

@@ -1,7 +1,7 @@
 """Print the fault table (markdown) for a source tree: ``python tests/faults/table.py``.
 
-``--tree /work/main`` runs every case against another checkout (the "before" column of
-docs/notes/issue-11.md); ``-k TEXT`` keeps the cases whose id contains TEXT; ``--fast`` skips
+``--tree PATH`` runs every case against another checkout (e.g. a clone of ``main``, for a
+before/after comparison); ``-k TEXT`` keeps the cases whose id contains TEXT; ``--fast`` skips
 the slow ones. One case at a time (the machine is shared).
 """
 
