@@ -26,11 +26,14 @@ from agent.irl import IRLLoop, drive, run_irl
 from agent.online import rollout_cap
 from agent.qlearning import QLearningSolver
 from agent.rl_task import run_rl
+from agent.settings import IRLSettings
 from agent.value_iteration import ValueIterationSolver
 
 TASKS = ("irl", "rl", "online")
 SOLVERS = ("qlearning", "value-iteration")
 ERRP_FEATURES = ("naive", "mean", "vote", "evidence")
+#: ``irl`` task: moves of one evaluation rollout at most, unless the settings cap them.
+IRL_ROLLOUT_CAP = 50
 
 
 @dataclass(frozen=True)
@@ -47,17 +50,14 @@ class ExperimentConfig:
     conditions : tuple of (DecoderSpec or None)
         ``None`` is the no-ErrP baseline.
     runs, seed : int
-    algorithm : {"projection", "max-margin"}
     solver : {"qlearning", "value-iteration"}
     errp_feature : {"naive", "mean", "vote", "evidence"}
         How decoded ErrPs become the feature (``irl`` and ``online`` tasks); ``evidence``
         is the active online learner (:mod:`agent.online`), the others the plain loop.
-    gamma, epsilon : float
-    max_iterations : int
-        IRL iterations (``rl``: episodes) per run at most.
-    max_rollout_moves : int, optional
-        Moves of a rollout at most; default 50 for ``irl``, and for ``online`` the rule
-        shared with the session (:func:`agent.online.rollout_cap`: demonstration + 5).
+    irl : IRLSettings
+        Algorithm, gamma, epsilon, iterations (``rl``: episodes), rollout cap and watched
+        budget (:mod:`agent.settings`). A rollout cap left unset is 50 for ``irl``, and for
+        ``online`` the rule shared with the session (:func:`agent.online.rollout_cap`).
     trajectories_path : str, optional
         TOML file with the demonstrations (packaged file when ``None``).
     qlearning_patience : int
@@ -72,8 +72,6 @@ class ExperimentConfig:
     intended_path : str, optional
         TOML file whose trajectory ``trajectory`` is what the person intends
         (``--intended``); the demonstration is then the (other) given one.
-    watched_budget : int
-        Watched moves at most per online run.
     """
 
     task: str = "irl"
@@ -81,19 +79,14 @@ class ExperimentConfig:
     conditions: tuple[DecoderSpec | None, ...] = (None, DecoderSpec())
     runs: int = 40
     seed: int = 0
-    algorithm: str = "projection"
-    solver: str = "value-iteration"
+    solver: str = "qlearning"
     errp_feature: str = "naive"
-    gamma: float = 0.9
-    epsilon: float = 0.05
-    max_iterations: int = 1000
-    max_rollout_moves: int | None = None
+    irl: IRLSettings = field(default_factory=IRLSettings)
     trajectories_path: str | None = None
     qlearning_patience: int = 20
     belief: DecoderBelief | None = None
     demo_corruption: float = 0.0
     intended_path: str | None = None
-    watched_budget: int = 1500
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -119,8 +112,6 @@ class ExperimentConfig:
             raise AgentInputError(
                 f"--demo-corruption {self.demo_corruption} is not a share in [0, 1]"
             )
-        if self.watched_budget < 1:
-            raise AgentInputError(f"--watched-budget {self.watched_budget} must be at least 1")
         if self.runs < 1:
             raise AgentInputError(f"--runs {self.runs} must be at least 1")
         if self.seed < 0:
@@ -168,7 +159,9 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
         kwargs = {"sensitivity": cond.sensitivity, "specificity": cond.specificity, "rng": src_rng}
     if config.task == "rl":
         source = DistanceErrPModel(world, **kwargs) if cond is not None else None
-        rec = run_rl(world, source, rng=rng, gamma=config.gamma, max_episodes=config.max_iterations)
+        rec = run_rl(
+            world, source, rng=rng, gamma=config.irl.gamma, max_episodes=config.irl.max_iterations
+        )
         return {
             "converged": rec.converged,
             "iterations": rec.episodes,
@@ -192,14 +185,16 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
     if config.task == "online" and cond is not None and config.errp_feature == "evidence":
         return _run_online(config, cond, world, demo, intended, source, rng)
     loop_kwargs = {
-        "algorithm": config.algorithm,
-        "gamma": config.gamma,
-        "epsilon": config.epsilon,
-        "max_iterations": config.max_iterations,
-        "max_rollout_moves": config.max_rollout_moves
-        or (rollout_cap([demo]) if config.task == "online" else 50),
+        "algorithm": config.irl.algorithm,
+        "gamma": config.irl.gamma,
+        "epsilon": config.irl.epsilon,
+        "max_iterations": config.irl.max_iterations,
+        "max_rollout_moves": config.irl.max_rollout_moves
+        or (rollout_cap([demo]) if config.task == "online" else IRL_ROLLOUT_CAP),
     }
-    feature = _feature(config.errp_feature, world, prior=0.5) if cond is not None else None
+    feature = (
+        _feature(config.errp_feature, world, prior=config.irl.prior) if cond is not None else None
+    )
     if config.task == "online":
         loop = IRLLoop(
             world,
@@ -238,18 +233,7 @@ def _run_online(config, cond, world, demo, intended, source, rng) -> dict:
     from agent.online import OnlineIRL, run_online
 
     belief = config.belief or DecoderBelief(cond.sensitivity, cond.specificity)
-    irl = OnlineIRL(
-        world,
-        [demo],
-        belief=belief,
-        algorithm=config.algorithm,
-        gamma=config.gamma,
-        epsilon=config.epsilon,
-        max_iterations=config.max_iterations,
-        max_rollout_moves=config.max_rollout_moves,
-        watched_budget=config.watched_budget,
-        rng=rng,
-    )
+    irl = OnlineIRL.from_settings(world, [demo], config.irl, belief=belief, rng=rng)
     res = run_online(irl, source)
     return {
         "converged": res.converged,
@@ -412,20 +396,20 @@ def summarize(
     out = {
         "trajectory": config.trajectory if config.task != "rl" else None,
         "task": config.task,
-        "algorithm": config.algorithm,
+        "algorithm": config.irl.algorithm,
         "solver": "qlearning"
         if config.task == "rl"
         else ("value-iteration" if config.task == "online" else config.solver),
         "errp_feature": config.errp_feature,
-        "gamma": config.gamma,
-        "epsilon": config.epsilon,
-        "max_iterations": config.max_iterations,
+        "gamma": config.irl.gamma,
+        "epsilon": config.irl.epsilon,
+        "max_iterations": config.irl.max_iterations,
         "seed": config.seed,
         "qlearning_patience": config.qlearning_patience,
         "belief": config.belief.label if config.belief is not None else "true condition",
         "demo_corruption": config.demo_corruption,
         "intended": config.intended_path,
-        "watched_budget": config.watched_budget,
+        "watched_budget": config.irl.watched_budget,
         "conditions": [asdict(c) for c in conds],
         "ttest": ttest,
     }

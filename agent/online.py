@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +70,7 @@ from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
 from agent.gridworld import ACTIONS, FINAL, GridWorld
 from agent.irl import IRLLoop, IterationResult, drive, make_updater, normalized
+from agent.settings import DEFAULTS, IRLSettings
 from agent.value_iteration import ValueIterationSolver
 
 __all__ = [
@@ -150,6 +152,29 @@ class OnlineIRL(IRLLoop):
         The current greedy path from the start, up to ``final`` or its first repeated cell.
     """
 
+    @classmethod
+    def from_settings(
+        cls,
+        world: GridWorld,
+        demonstrations: Demonstration | Sequence[Demonstration],
+        settings: IRLSettings,
+        **kwargs: Any,
+    ) -> OnlineIRL:
+        """The learner an :class:`agent.settings.IRLSettings` describes (``kwargs``: the
+        other parameters, ``rng`` and ``belief`` among them)."""
+        return cls(
+            world,
+            demonstrations,
+            prior=settings.prior,
+            gamma=settings.gamma,
+            epsilon=settings.epsilon,
+            max_iterations=settings.max_iterations,
+            max_rollout_moves=settings.max_rollout_moves,
+            watched_budget=settings.watched_budget,
+            algorithm=settings.algorithm,
+            **kwargs,
+        )
+
     def __init__(
         self,
         world: GridWorld,
@@ -157,18 +182,18 @@ class OnlineIRL(IRLLoop):
         *,
         belief: DecoderBelief | None = None,
         memory: EvidenceMemory | None = None,
-        prior: float = 0.5,
+        prior: float = DEFAULTS.prior,
         demo_prior: float = 0.1,
         other_prior: float = 0.99,
-        gamma: float = 0.9,
-        epsilon: float = 0.05,
-        max_iterations: int = 1000,
-        max_rollout_moves: int | None = None,
-        watched_budget: int = 1500,
+        gamma: float = DEFAULTS.gamma,
+        epsilon: float = DEFAULTS.epsilon,
+        max_iterations: int = DEFAULTS.max_iterations,
+        max_rollout_moves: int | None = DEFAULTS.max_rollout_moves,
+        watched_budget: int = DEFAULTS.watched_budget,
         stall_iterations: int = 10,
         max_retests: int = 3,
         gap: int = 0,
-        algorithm: str = "projection",
+        algorithm: str = DEFAULTS.algorithm,
         rng: np.random.Generator,
     ) -> None:
         demos = (

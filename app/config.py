@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from agent.errors import AgentInputError
+from agent.settings import IRLSettings
 from app import lsl_config
 from app.errors import UserError
 
@@ -61,9 +63,31 @@ class DecoderConfig:
     model: str = ""  # skops model file written by `errp-irl calibrate`
     decision_timeout: float = 1.0  # s after a window's end before a move is undecodable
     remote: bool = False  # decisions from another process's ErrP stream ({prefix}-errp)
-    # label rotations of the significance test when a session calibrates on its block (as
-    # `errp-irl calibrate --permutations`; decoder.calibration.N_PERMUTATIONS); 0 skips it
-    permutations: int = 20
+    # What a calibration on the session's block uses; unset: the decoder's defaults
+    # (decoder.calibration.N_PERMUTATIONS label rotations of the significance test, 0 skips
+    # it; decoder.preprocessing.FilterSettings' band-pass; decoder.epochs.EpochSettings'
+    # window). A model file carries its own chain, which online decoding and pacing follow.
+    permutations: int | None = None
+    l_freq: float | None = None  # band-pass edges, Hz
+    h_freq: float | None = None
+    tmin: float | None = None  # epoch window after each move's marker, s
+    tmax: float | None = None
+
+    def calibration_settings(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`decoder.calibration.calibrate` for a block."""
+        from decoder.calibration import N_PERMUTATIONS
+        from decoder.epochs import EpochSettings
+        from decoder.preprocessing import FilterSettings
+
+        band = {
+            k: v for k, v in (("l_freq", self.l_freq), ("h_freq", self.h_freq)) if v is not None
+        }
+        window = {k: v for k, v in (("tmin", self.tmin), ("tmax", self.tmax)) if v is not None}
+        return {
+            "filter_settings": FilterSettings(**band),
+            "epoch_settings": EpochSettings(**window),
+            "n_permutations": N_PERMUTATIONS if self.permutations is None else self.permutations,
+        }
 
 
 @dataclass(frozen=True)
@@ -88,17 +112,22 @@ class PacingConfig:
 
 
 @dataclass(frozen=True)
-class IRLConfig:
-    """Online IRL settings (passed to agent.online.OnlineIRL)."""
+class IRLConfig(IRLSettings):
+    """``[irl]``: the online learner's settings (:class:`agent.settings.IRLSettings`, where
+    each default is written) and the session's time budget.
 
-    max_iterations: int = 1000  # evaluated policies at most (most show 1-3 moves)
-    max_rollout_moves: int = 0  # moves per rollout at most; 0 = the demonstration's + 5
-    epsilon: float = 0.1
-    gamma: float = 0.9
-    algorithm: str = "projection"
-    prior: float = 0.5  # P(error) assumed for a state-action never observed
-    watched_budget: int = 1500  # watched moves at most, then the session ends with "budget"
+    ``max_rollout_moves`` left out (or 0 in the file): the demonstration's length + 5.
+    """
+
     budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
+
+    def settings(self, move_interval: float) -> IRLSettings:
+        """The learner's settings, the watched budget cut to ``budget_minutes`` of moves."""
+        budget = self.watched_budget
+        if self.budget_minutes > 0:
+            budget = min(budget, max(1, int(self.budget_minutes * 60.0 / move_interval)))
+        values = {f.name: getattr(self, f.name) for f in fields(IRLSettings)}
+        return IRLSettings(**{**values, "watched_budget": budget})
 
 
 @dataclass(frozen=True)
@@ -162,6 +191,32 @@ class SessionConfig:
         return out
 
 
+@dataclass(frozen=True)
+class SyntheticDefaults:
+    """Defaults of a run on the built-in synthetic subject (``errp-irl demo``, ``simulate
+    --task closed-loop``) where they differ from a session with a person: an easy subject,
+    a short calibration block and short pauses between rollouts keep ``demo --fast`` under
+    two minutes."""
+
+    snr: float = 2.0  # ErrP strength (1 = the synthetic subject's typical one)
+    channels: int = 32  # cap size
+    calibration_moves: int = 80
+    iteration_pause: float = 0.75
+
+
+#: The one set of synthetic-subject defaults.
+SYNTHETIC = SyntheticDefaults()
+
+
+def synthetic_defaults(config: SessionConfig) -> SessionConfig:
+    """``config`` with the synthetic subject's calibration length and pauses."""
+    return override(
+        config,
+        task_calibration_moves=SYNTHETIC.calibration_moves,
+        pacing_iteration_pause=SYNTHETIC.iteration_pause,
+    )
+
+
 def _plain(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
@@ -194,7 +249,7 @@ def _coerce(value: Any, default: Any, where: str) -> Any:
     return value
 
 
-def _apply(obj: Any, values: dict[str, Any], where: str) -> Any:
+def _apply(obj: Any, values: dict[str, Any], where: str, prefix: str = "") -> Any:
     known = {f.name: f for f in fields(obj)}
     changes: dict[str, Any] = {}
     for key, value in values.items():
@@ -206,10 +261,33 @@ def _apply(obj: Any, values: dict[str, Any], where: str) -> Any:
         if hasattr(current, "__dataclass_fields__"):
             if not isinstance(value, dict):
                 raise UserError(f"{where} [{key}] must be a table")
-            changes[key] = _apply(current, value, f"[{key}] of {where}")
+            changes[key] = _apply(current, value, f"[{key}] of {where}", f"{key}.")
+        elif key in _OPTIONAL:
+            # TOML has no null: a key left out is unset (for a count, 0 is unset too).
+            kind = _OPTIONAL[key]
+            changes[key] = _coerce(value, kind(0), f"{key} in {where}")
+            if key in _ZERO_IS_UNSET and changes[key] == 0:
+                changes[key] = None
         else:
             changes[key] = _coerce(value, current, f"{key} in {where}")
-    return replace(obj, **changes)
+        if isinstance(changes[key], float) and not math.isfinite(changes[key]):
+            raise UserError(f"{prefix}{key} must be a finite number, got {changes[key]!r}")
+    try:
+        return replace(obj, **changes)
+    except AgentInputError as exc:  # a section that checks itself (agent.settings)
+        raise UserError(f"{prefix}{exc}") from None
+
+
+#: Keys whose value may be unset (``None``, their default), with their type.
+_OPTIONAL = {
+    "max_rollout_moves": int,
+    "permutations": int,
+    "l_freq": float,
+    "h_freq": float,
+    "tmin": float,
+    "tmax": float,
+}
+_ZERO_IS_UNSET = frozenset({"max_rollout_moves"})
 
 
 def load_config(path: str | Path | None) -> SessionConfig:
@@ -246,10 +324,6 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
         else:
             top[key] = value
     return validate(_apply(config, {**top, **nested}, "the command-line flags"))
-
-
-#: IRL algorithms ``agent.online.OnlineIRL`` knows.
-ALGORITHMS = ("projection", "max-margin")
 
 
 def _non_finite(obj: Any, where: str = "") -> str | None:
@@ -311,25 +385,22 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    irl = config.irl
-    if irl.max_iterations < 1:
-        raise UserError("irl.max_iterations must be at least 1")
-    if irl.watched_budget < 1 or irl.budget_minutes < 0:
-        raise UserError("irl.watched_budget must be at least 1 and irl.budget_minutes >= 0")
-    if irl.max_rollout_moves < 0:
-        raise UserError("irl.max_rollout_moves must be >= 0 (0: the demonstration's length + 5)")
-    if not 0 < irl.gamma < 1:
-        raise UserError(f"irl.gamma must be in (0, 1), got {irl.gamma}")
-    if not irl.epsilon > 0:
-        raise UserError(f"irl.epsilon must be > 0, got {irl.epsilon}")
-    if irl.algorithm not in ALGORITHMS:
-        raise UserError(f"irl.algorithm {irl.algorithm!r} is not one of {', '.join(ALGORITHMS)}")
-    if not 0 < irl.prior < 1:
-        raise UserError(f"irl.prior must be in (0, 1), got {irl.prior}")
+    if config.irl.budget_minutes < 0:
+        raise UserError("irl.budget_minutes must be >= 0 (0: no time budget)")
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
-    if config.decoder.permutations < 0:
+    d = config.decoder
+    if d.permutations is not None and d.permutations < 0:
         raise UserError("decoder.permutations must be >= 0 (0 skips the significance test)")
+    if d.l_freq is not None and d.h_freq is not None and not 0 <= d.l_freq < d.h_freq:
+        raise UserError(
+            f"decoder.l_freq ({d.l_freq}) and decoder.h_freq ({d.h_freq}) must satisfy "
+            "0 <= l_freq < h_freq (Hz)"
+        )
+    if d.tmin is not None and d.tmax is not None and not d.tmin < d.tmax:
+        raise UserError(f"decoder.tmin ({d.tmin}) must be below decoder.tmax ({d.tmax}) s")
+    if d.tmax is not None and not d.tmax > 0:
+        raise UserError(f"decoder.tmax must be > 0 s, got {d.tmax}")
     if config.display.graphics not in ("auto", "opengl", "software"):
         raise UserError("display.graphics must be auto, opengl or software")
     if config.check.seconds != 0 and not config.check.seconds >= 2:

@@ -31,6 +31,7 @@ from joblib import Parallel, delayed
 from agent.decoder_belief import DecoderBelief
 from agent.errp_models import DecoderSpec
 from agent.experiment import ExperimentConfig, condition_label, markdown_table, run_one, summarize
+from agent.settings import IRLSettings
 
 TRAJECTORIES = (1, 2, 3, "3x")
 DECODERS = (
@@ -141,9 +142,9 @@ def main(argv: list[str] | None = None) -> int:
         runs=max(2, args.runs // 4),
         seed=args.seed,
         errp_feature="vote",
-        max_rollout_moves=30,
+        irl=IRLSettings(max_rollout_moves=30),
     )
-    peer_new = replace(peer_cfg, errp_feature="evidence", max_rollout_moves=None)
+    peer_new = replace(peer_cfg, errp_feature="evidence", irl=IRLSettings())
     lines = []
     medians = {}
     for label, cfg in (("vote loop (main)", peer_cfg), ("evidence learner", peer_new)):

@@ -29,6 +29,7 @@ from joblib import Parallel, delayed
 
 from agent.errp_models import DecoderSpec
 from agent.experiment import ExperimentConfig, condition_label, markdown_table, run_one, summarize
+from agent.settings import IRLSettings
 
 #: The six conditions: no ErrP, four symmetric accuracies, one asymmetric decoder that misses
 #: errors more often than it raises false alarms (sensitivity 0.7, specificity 0.9), as
@@ -90,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             runs=args.runs,
             seed=args.seed,
             solver="value-iteration",
-            max_iterations=args.max_iterations,
+            irl=IRLSettings(max_iterations=args.max_iterations),
         )
         for traj in (1, 2, 3)
     ]
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             "conditions": conds,
             "runs": runs,
             "seed": args.seed,
-            "max_iterations": args.max_iterations,
+            "irl": IRLSettings(max_iterations=args.max_iterations),
         }
         vi = ExperimentConfig(solver="value-iteration", **kw)
         ql = ExperimentConfig(solver="qlearning", **kw)

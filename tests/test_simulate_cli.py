@@ -130,9 +130,9 @@ def test_qlearning_patience_and_l1_weights(tmp_path):
         (["--backend", "foo"], "not a joblib backend"),
         (["--task", "online", "--errp-belief", "loud"], "--errp-belief 'loud'"),
         (["--task", "online", "--errp-belief", "0.5"], "no evidence"),
-        (["--errp-belief", "0.8"], "apply to the online learner"),
+        (["--errp-belief", "0.8"], "--errp-belief does not apply to --task irl"),
         (["--task", "online", "--demo-corruption", "1.5"], "--demo-corruption 1.5"),
-        (["--task", "online", "--watched-budget", "0"], "--watched-budget 0"),
+        (["--task", "online", "--watched-budget", "0"], "--watched-budget must be at least 1"),
         (["--qlearning-patience", "0"], "--qlearning-patience 0"),
         (["--errp-feature", "evidence"], "use it with --task online"),
         (["--task", "online", "--intended", "nope.toml"], "not found"),
@@ -149,3 +149,76 @@ def test_bad_trajectory_file(tmp_path, capsys):
     f.write_text("[[trajectory]]\nid = 1\ncells = [[0, 0], [0, 1], [5, 1]]\n")
     assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path)]) == 2
     assert "skips cells" in capsys.readouterr().err
+
+
+#: A value for every flag of ``errp-irl simulate`` that differs from its default.
+SAMPLE_FLAGS = {
+    "trajectory": ["--trajectory", "2"],
+    "trajectories": ["--trajectories", "mine.toml"],
+    "errp": ["--errp", "0.9"],
+    "runs": ["--runs", "3"],
+    "seed": ["--seed", "5"],
+    "algorithm": ["--algorithm", "max-margin"],
+    "solver": ["--solver", "value-iteration"],
+    "errp_feature": ["--errp-feature", "vote"],
+    "errp_belief": ["--errp-belief", "0.9"],
+    "demo_corruption": ["--demo-corruption", "0.1"],
+    "intended": ["--intended", "intended.toml"],
+    "watched_budget": ["--watched-budget", "100"],
+    "qlearning_patience": ["--qlearning-patience", "7"],
+    "gamma": ["--gamma", "0.8"],
+    "epsilon": ["--epsilon", "0.01"],
+    "max_iterations": ["--max-iterations", "7"],
+    "max_rollout_moves": ["--max-rollout-moves", "9"],
+    "jobs": ["--jobs", "2"],
+    "backend": ["--backend", "threading"],
+    "out": ["--out", "elsewhere"],
+    "no_progress": ["--no-progress"],
+    "snr": ["--snr", "1.5"],
+    "channels": ["--channels", "16"],
+    "calibration_moves": ["--calibration-moves", "40"],
+    "permutations": ["--permutations", "0"],
+}
+
+#: Flags the runner reads itself (workers, backend, output folder, progress bar), not a config.
+RUNNER_FLAGS = {"jobs", "backend", "out", "no_progress"}
+
+
+def _simulate_args(argv: list[str]):
+    from app.cli import build_parser
+
+    return build_parser().parse_args(["simulate", *argv])
+
+
+def test_every_simulate_flag_is_declared_with_the_tasks_that_read_it():
+    from app.commands.simulate import FLAG_TASKS
+
+    args = vars(_simulate_args([]))
+    own = set(args) - {"task", "command", "_run", "verbose", "quiet", "json"}
+    own -= {"lsl_scope", "lsl_session_id"}  # the top-level parser's, every command has them
+    assert own == set(FLAG_TASKS) == set(SAMPLE_FLAGS)
+
+
+def _built(task: str, argv: list[str]):
+    from app.commands.simulate import experiment_config, refuse_foreign_flags
+    from app.commands.simulate_closed_loop import sweep
+
+    args = _simulate_args(["--task", task, *argv])
+    refuse_foreign_flags(args)
+    return sweep(args) if task == "closed-loop" else experiment_config(args)
+
+
+@pytest.mark.parametrize("task", ["irl", "rl", "online", "closed-loop"])
+def test_every_flag_of_every_task_is_honoured_or_refused(task, tmp_path, capsys):
+    from app.commands.simulate import FLAG_TASKS
+
+    base = _built(task, [])
+    for dest, argv in SAMPLE_FLAGS.items():
+        if task not in FLAG_TASKS[dest]:
+            code = main(["simulate", "--task", task, *argv, "--out", str(tmp_path / "x")])
+            err = capsys.readouterr().err.strip()
+            assert code == 2, dest
+            assert f"does not apply to --task {task}" in err and "\n" not in err, dest
+            assert not (tmp_path / "x").exists()
+        elif dest not in RUNNER_FLAGS:
+            assert _built(task, argv) != base, f"--task {task} ignores {argv[0]}"

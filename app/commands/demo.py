@@ -10,7 +10,13 @@ HELP = (
 )
 
 
+#: Stream name prefix of a demo run without ``--config``.
+DEMO_PREFIX = "errp-irl-demo"
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from app.config import SYNTHETIC
+
     parser.add_argument("--headless", action="store_true", help="no window (CI, servers)")
     parser.add_argument(
         "--fast",
@@ -30,16 +36,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
     parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
     parser.add_argument(
-        "--calibration-moves", type=int, default=None, help="moves of the calibration block (80)"
+        "--calibration-moves",
+        type=int,
+        default=None,
+        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
     )
-    parser.add_argument("--channels", type=int, default=32, help="synthetic cap size (16-64)")
+    parser.add_argument(
+        "--channels",
+        type=int,
+        default=None,
+        help=f"synthetic cap size (16-64, default {SYNTHETIC.channels})",
+    )
     parser.add_argument(
         "--snr",
         type=float,
-        default=2.0,
-        help="synthetic ErrP strength (default 2: an easy subject; 1 = the synth's typical one)",
+        default=None,
+        help=f"synthetic ErrP strength (default {SYNTHETIC.snr:g}: an easy subject; 1 = the "
+        "synth's typical one)",
     )
-    parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
+    parser.add_argument(
+        "--prefix", default=None, help=f"stream name prefix (default {DEMO_PREFIX})"
+    )
     parser.add_argument(
         "--screenshot",
         default=None,
@@ -72,7 +89,7 @@ def run(args: argparse.Namespace) -> int | dict:
     import time
     from pathlib import Path
 
-    from app.config import load_config, override
+    from app.config import SYNTHETIC, load_config, override, synthetic_defaults
     from app.errors import UserError
     from app.session.demo import FAST_SPEED, run_demo
     from app.session.folder import SessionFolder, expand
@@ -80,13 +97,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     config = load_config(args.config)
     if args.config is None:
-        # A short block and short pauses between rollouts keep --fast under two minutes.
-        config = override(
-            config,
-            task_calibration_moves=80,
-            pacing_iteration_pause=0.75,
-            streams_prefix="errp-irl-demo",
-        )
+        config = override(synthetic_defaults(config), streams_prefix=DEMO_PREFIX)
     config = override(
         config,
         seed=args.seed,
@@ -96,11 +107,14 @@ def run(args: argparse.Namespace) -> int | dict:
         display_screen=args.participant_screen,
         display_participant=args.participant,
     )
-    speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
+    speed = args.speed
+    if speed is None:
+        speed = FAST_SPEED if args.fast else config.pacing.speed
     if not speed > 0:
         raise UserError(f"--speed must be > 0, got {speed}")
-    if not 16 <= args.channels <= 64:
-        raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
+    channels = SYNTHETIC.channels if args.channels is None else args.channels
+    if not 16 <= channels <= 64:
+        raise UserError(f"--channels must be between 16 and 64, got {channels}")
     if not args.headless:
         check_display()
     t0 = time.perf_counter()
@@ -119,8 +133,8 @@ def run(args: argparse.Namespace) -> int | dict:
         out=out,
         speed=speed,
         view=view,
-        n_channels=args.channels,
-        snr=args.snr,
+        n_channels=channels,
+        snr=SYNTHETIC.snr if args.snr is None else args.snr,
         overwrite=args.overwrite,
     )
     cal = summary["calibration"]

@@ -101,7 +101,7 @@ def open_participant_window(config):
 
     ensure_app()
     w = GridWorld()
-    grid = GridGeometry(w.x_min, w.y_min, w.width, w.height, w.start, w.goal)
+    grid = GridGeometry.of(w)
     cells = tuple(w.coords(s) for s, _ in load_demonstration(config, w).pairs)
     return open_participant(config.display, grid, cells)
 
@@ -226,7 +226,7 @@ def run(args: argparse.Namespace) -> int | dict:
             config.streams.eeg,
             out,
             labels=labels,
-            permutations=config.decoder.permutations,
+            settings=config.decoder,
         )
         print(
             f"decoder: {model_path} (CV AUC {report.get('auc', float('nan')):.3f}, "

@@ -17,21 +17,59 @@ def _trajectory_id(text: str) -> int | str:
     return int(t) if t.isdigit() else t
 
 
+#: The tasks of ``--task``.
+TASKS = ("irl", "rl", "online", "closed-loop")
+
+#: Which tasks read each flag (beyond ``--task``); a flag given to another task is refused.
+FLAG_TASKS: dict[str, tuple[str, ...]] = {
+    "trajectory": ("irl", "online", "closed-loop"),
+    "trajectories": ("irl", "online", "closed-loop"),
+    "errp": ("irl", "rl", "online"),
+    "runs": TASKS,
+    "seed": TASKS,
+    "algorithm": ("irl", "online", "closed-loop"),
+    "solver": ("irl",),
+    "errp_feature": ("irl", "online"),
+    "errp_belief": ("online",),
+    "demo_corruption": ("irl", "online"),
+    "intended": ("irl", "online"),
+    "watched_budget": ("online", "closed-loop"),
+    "qlearning_patience": ("irl",),
+    "gamma": TASKS,
+    "epsilon": ("irl", "online", "closed-loop"),
+    "max_iterations": TASKS,
+    "max_rollout_moves": ("irl", "online", "closed-loop"),
+    "jobs": TASKS,
+    "backend": TASKS,
+    "out": TASKS,
+    "no_progress": ("irl", "rl", "online"),
+    "snr": ("closed-loop",),
+    "channels": ("closed-loop",),
+    "calibration_moves": ("closed-loop",),
+    "permutations": ("closed-loop",),
+}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Register the command's options."""
+    """Register the command's options (a flag not given is ``None``: the task's default)."""
+    from agent.experiment import IRL_ROLLOUT_CAP, ExperimentConfig
+    from agent.settings import ALGORITHMS, DEFAULTS
+
+    exp = ExperimentConfig
     parser.add_argument(
         "--task",
-        choices=("irl", "rl", "online", "closed-loop"),
+        choices=TASKS,
         default="irl",
         help="irl: the report's IRL tables; rl: plain Q-learning with the distance model; "
         "online: watched-moves online IRL (value iteration on an ErrP memory); closed-loop: "
-        "synthetic subject -> calibrated decoder -> online IRL at CPU speed. Default irl.",
+        "synthetic subject -> calibrated decoder -> online IRL at CPU speed. Default irl. "
+        "A flag the task does not read is refused.",
     )
     parser.add_argument(
         "--trajectory",
         type=_trajectory_id,
-        default=1,
-        help="demonstrated trajectory id (1, 2, 3, 3x packaged)",
+        default=None,
+        help=f"demonstrated trajectory id (1, 2, 3, 3x packaged; default {exp.trajectory})",
     )
     parser.add_argument(
         "--trajectories",
@@ -46,14 +84,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="condition, repeatable: none (no ErrP feature), an accuracy 1.0/0.9/0.8/0.7, or "
         "sensitivity/specificity such as 0.7/0.9. Default: none and 1.0.",
     )
-    parser.add_argument("--runs", type=int, default=40, help="runs per condition (default 40)")
-    parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    parser.add_argument("--algorithm", choices=("projection", "max-margin"), default="projection")
+    parser.add_argument(
+        "--runs", type=int, default=None, help=f"runs per condition (default {exp.runs})"
+    )
+    parser.add_argument("--seed", type=int, default=None, help=f"base seed (default {exp.seed})")
+    parser.add_argument(
+        "--algorithm", choices=ALGORITHMS, default=None, help=f"default {DEFAULTS.algorithm}"
+    )
     parser.add_argument(
         "--solver",
         choices=("qlearning", "value-iteration"),
-        default="qlearning",
-        help="inner RL solver of --task irl (default qlearning, as in the report)",
+        default=None,
+        help=f"inner RL solver of --task irl (default {exp.solver}, as in the report)",
     )
     parser.add_argument(
         "--errp-feature",
@@ -73,10 +115,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--demo-corruption",
         type=float,
-        default=0.0,
+        default=None,
         metavar="P",
         help="replace a share P of the demonstration's moves by detours (seeded); the "
-        "simulated person still intends the original trajectory (default 0)",
+        f"simulated person still intends the original trajectory (default {exp.demo_corruption:g})",
     )
     parser.add_argument(
         "--intended",
@@ -88,34 +130,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--watched-budget",
         type=int,
-        default=1500,
+        default=None,
         metavar="N",
-        help="online: stop a run after N watched moves (default 1500)",
+        help=f"online, closed-loop: stop a run after N watched moves (default "
+        f"{DEFAULTS.watched_budget})",
     )
     parser.add_argument(
         "--qlearning-patience",
         type=int,
-        default=20,
+        default=None,
         metavar="N",
         help="the Q-learning inner solver stops after N episodes with an unchanged greedy "
-        "rollout (default 20; 200 matches the report's no-ErrP row best)",
+        f"rollout (default {exp.qlearning_patience}; 200 matches the report's no-ErrP row best)",
     )
-    parser.add_argument("--gamma", type=float, default=0.9, help="discount (default 0.9)")
     parser.add_argument(
-        "--epsilon", type=float, default=0.05, help="IRL stops when t <= epsilon (default 0.05)"
+        "--gamma", type=float, default=None, help=f"discount (default {DEFAULTS.gamma})"
+    )
+    parser.add_argument(
+        "--epsilon",
+        type=float,
+        default=None,
+        help=f"IRL stops when t <= epsilon (default {DEFAULTS.epsilon})",
     )
     parser.add_argument(
         "--max-iterations",
         type=int,
-        default=1000,
-        help="IRL iterations per run at most (rl: episodes); default 1000",
+        default=None,
+        help=f"IRL iterations per run at most (rl: episodes); default {DEFAULTS.max_iterations}",
     )
     parser.add_argument(
         "--max-rollout-moves",
         type=int,
         default=None,
-        help="moves per evaluation rollout at most (default 50; online: the demonstration's "
-        "length + 5, the rule the session uses)",
+        help=f"moves per evaluation rollout at most (default {IRL_ROLLOUT_CAP}; online and "
+        "closed-loop: the demonstration's length + 5, the rule the session uses)",
     )
     parser.add_argument(
         "--jobs", type=int, default=-1, help="parallel workers (default -1: all cores)"
@@ -126,13 +174,96 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="joblib backend: loky (default), threading, multiprocessing, dask, ray",
     )
     parser.add_argument("--out", default="runs/simulate", help="output folder")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-progress", action="store_const", const=True, default=None, help="no progress bar"
+    )
     from app.commands.simulate_closed_loop import add_arguments as closed_loop_arguments
 
     closed_loop_arguments(parser)
 
 
-def _register_backend(name: str) -> None:
+def refuse_foreign_flags(args: argparse.Namespace) -> None:
+    """One line for a flag the chosen task does not read (instead of ignoring it)."""
+    from app.errors import UserError
+
+    for dest, tasks in FLAG_TASKS.items():
+        value = getattr(args, dest)
+        if value is None or args.task in tasks or dest in _ALWAYS_SET:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        raise UserError(
+            f"{flag} does not apply to --task {args.task}: it applies to --task {' / '.join(tasks)}"
+        )
+
+
+#: Flags with a value whether given or not (argparse defaults); every task reads them.
+_ALWAYS_SET = frozenset({"jobs", "backend", "out"})
+
+
+def irl_settings(args: argparse.Namespace):
+    """The IRL settings the flags give (unset flags: :mod:`agent.settings`' defaults)."""
+    from agent.errors import AgentInputError
+    from agent.settings import IRLSettings
+    from app.errors import UserError
+
+    given = {
+        k: getattr(args, k)
+        for k in (
+            "algorithm",
+            "gamma",
+            "epsilon",
+            "max_iterations",
+            "max_rollout_moves",
+            "watched_budget",
+        )
+        if getattr(args, k) is not None
+    }
+    try:
+        return IRLSettings(**given)
+    except AgentInputError as exc:
+        raise UserError(f"--{str(exc).replace('_', '-')}") from None
+
+
+def experiment_config(args: argparse.Namespace):
+    """The :class:`agent.experiment.ExperimentConfig` of ``--task irl|rl|online``."""
+    from agent.decoder_belief import parse_belief
+    from agent.errp_models import parse_decoder
+    from agent.experiment import ExperimentConfig, condition_label
+    from app.errors import UserError
+
+    conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))
+    labels = [condition_label(c) for c in conditions]
+    if len(set(labels)) != len(labels):
+        raise UserError(f"--errp conditions repeat ({', '.join(labels)}): give each once")
+    feature = args.errp_feature or ("evidence" if args.task == "online" else "naive")
+    if (args.errp_belief is not None or args.watched_budget is not None) and feature != (
+        "evidence"
+    ):
+        raise UserError(
+            "--errp-belief and --watched-budget apply to the online learner: use "
+            "--task online (with the default --errp-feature evidence)"
+        )
+    given = {
+        "trajectory": args.trajectory,
+        "runs": args.runs,
+        "seed": args.seed,
+        "solver": args.solver,
+        "trajectories_path": args.trajectories,
+        "qlearning_patience": args.qlearning_patience,
+        "demo_corruption": args.demo_corruption,
+        "intended_path": args.intended,
+    }
+    return ExperimentConfig(
+        task=args.task,
+        conditions=conditions,
+        errp_feature=feature,
+        irl=irl_settings(args),
+        belief=parse_belief(args.errp_belief) if args.errp_belief is not None else None,
+        **{k: v for k, v in given.items() if v is not None},
+    )
+
+
+def register_backend(name: str) -> None:
     """Make cluster backends known to joblib (they register themselves on import)."""
     from app.errors import UserError
 
@@ -166,11 +297,8 @@ def run(args: argparse.Namespace) -> int | dict:
     from joblib import Parallel, delayed, parallel_config
     from tqdm import tqdm
 
-    from agent.decoder_belief import parse_belief
     from agent.demonstrations import load_trajectory
-    from agent.errp_models import parse_decoder
     from agent.experiment import (
-        ExperimentConfig,
         condition_label,
         markdown_table,
         plot_convergence,
@@ -180,68 +308,33 @@ def run(args: argparse.Namespace) -> int | dict:
     from app.errors import UserError
     from app.outputs import staged
 
+    refuse_foreign_flags(args)
+    if args.jobs == 0:
+        raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
+    register_backend(args.backend)
     if args.task == "closed-loop":
         from app.commands.simulate_closed_loop import run_command
 
         return run_command(args)
-    conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))
+    config = experiment_config(args)
+    conditions = config.conditions
     labels = [condition_label(c) for c in conditions]
-    if len(set(labels)) != len(labels):
-        raise UserError(f"--errp conditions repeat ({', '.join(labels)}): give each once")
-    if args.max_iterations < 1:
-        raise UserError(f"--max-iterations {args.max_iterations} must be at least 1")
-    if args.jobs == 0:
-        raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
-    if not 0 < args.gamma < 1:
-        raise UserError(f"--gamma {args.gamma} must be in (0, 1)")
-    if args.epsilon <= 0:
-        raise UserError(f"--epsilon {args.epsilon} must be positive")
-    if args.max_rollout_moves is not None and args.max_rollout_moves < 1:
-        raise UserError(f"--max-rollout-moves {args.max_rollout_moves} must be at least 1")
-    feature = args.errp_feature or ("evidence" if args.task == "online" else "naive")
-    belief = parse_belief(args.errp_belief) if args.errp_belief is not None else None
-    if (belief is not None or args.watched_budget != 1500) and feature != "evidence":
-        raise UserError(
-            "--errp-belief and --watched-budget apply to the online learner: use "
-            "--task online (with the default --errp-feature evidence)"
-        )
-    config = ExperimentConfig(
-        task=args.task,
-        trajectory=args.trajectory,
-        conditions=conditions,
-        runs=args.runs,
-        seed=args.seed,
-        algorithm=args.algorithm,
-        solver=args.solver,
-        errp_feature=feature,
-        gamma=args.gamma,
-        epsilon=args.epsilon,
-        max_iterations=args.max_iterations,
-        max_rollout_moves=args.max_rollout_moves,
-        trajectories_path=args.trajectories,
-        qlearning_patience=args.qlearning_patience,
-        belief=belief,
-        demo_corruption=args.demo_corruption,
-        intended_path=args.intended,
-        watched_budget=args.watched_budget,
-    )
     if args.task != "rl":
-        load_trajectory(args.trajectory, path=args.trajectories)  # fail fast, one line
+        load_trajectory(config.trajectory, path=args.trajectories)  # fail fast, one line
         if args.intended is not None:
-            load_trajectory(args.trajectory, path=args.intended)
+            load_trajectory(config.trajectory, path=args.intended)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot create --out {out}: {exc.strerror}") from None
 
-    tasks = [(c, r) for c in conditions for r in range(args.runs)]
-    _register_backend(args.backend)
+    tasks = [(c, r) for c in conditions for r in range(config.runs)]
     t0 = time.perf_counter()
     with parallel_config(backend=args.backend, n_jobs=args.jobs):
         gen = Parallel(return_as="generator")(delayed(run_one)(config, c, r) for c, r in tasks)
         results = list(
-            tqdm(gen, total=len(tasks), desc="runs", unit="run", disable=args.no_progress)
+            tqdm(gen, total=len(tasks), desc="runs", unit="run", disable=bool(args.no_progress))
         )
     elapsed = time.perf_counter() - t0
     records: dict[str, list[dict]] = {label: [] for label in labels}

@@ -10,70 +10,99 @@ import argparse
 import contextlib
 import os
 from collections.abc import Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from app.config import SessionConfig
 from app.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags only ``--task closed-loop`` reads."""
+    """The flags only ``--task closed-loop`` reads (defaults: :data:`app.config.SYNTHETIC`)."""
+    from app.config import SYNTHETIC
+
     group = parser.add_argument_group("--task closed-loop")
     group.add_argument(
         "--snr",
         type=float,
         action="append",
         default=None,
-        help="synthetic subject's ErrP strength, repeatable (default 2)",
+        help=f"synthetic subject's ErrP strength, repeatable (default {SYNTHETIC.snr:g})",
     )
-    group.add_argument("--channels", type=int, default=32, help="synthetic cap size (16-64)")
     group.add_argument(
-        "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
+        "--channels",
+        type=int,
+        default=None,
+        help=f"synthetic cap size (16-64, default {SYNTHETIC.channels})",
+    )
+    group.add_argument(
+        "--calibration-moves",
+        type=int,
+        default=None,
+        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
     )
     group.add_argument(
         "--permutations",
         type=int,
         default=None,
         metavar="N",
-        help="label rotations of the block calibration's significance test (default 20, as "
+        help="label rotations of the block calibration's significance test (default: as "
         "`errp-irl calibrate`; 0 skips it: a sweep's convergence and AUC do not read it)",
     )
 
 
-def run_command(args: argparse.Namespace) -> int:
-    """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
-    from app.commands.simulate import _register_backend
-    from app.config import SessionConfig, override
-    from app.session.closed_loop import markdown_table, run_sweep
+@dataclass(frozen=True)
+class Sweep:
+    """What ``--task closed-loop`` runs: every run's session config (before its seed is
+    added), the SNRs, the runs per SNR and the cap size."""
 
-    snrs = args.snr or [2.0]
+    config: SessionConfig
+    snrs: tuple[float, ...]
+    runs: int
+    channels: int
+
+
+def sweep(args: argparse.Namespace) -> Sweep:
+    """The sweep the flags ask for (unset flags: the synthetic and IRL defaults)."""
+    from agent.experiment import ExperimentConfig
+    from app.commands.simulate import irl_settings
+    from app.config import SYNTHETIC, override, synthetic_defaults
+
+    snrs = tuple(args.snr or [SYNTHETIC.snr])
+    channels = SYNTHETIC.channels if args.channels is None else args.channels
+    runs = ExperimentConfig.runs if args.runs is None else args.runs
     if any(not s >= 0 for s in snrs):
-        raise UserError(f"--snr must be >= 0, got {snrs}")
-    if not 16 <= args.channels <= 64:
-        raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
-    if args.runs < 1:
-        raise UserError(f"--runs {args.runs} must be at least 1")
-    if args.jobs == 0:
-        raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
+        raise UserError(f"--snr must be >= 0, got {list(snrs)}")
+    if not 16 <= channels <= 64:
+        raise UserError(f"--channels must be between 16 and 64, got {channels}")
+    if runs < 1:
+        raise UserError(f"--runs {runs} must be at least 1")
     if args.permutations is not None and args.permutations < 0:
         raise UserError(f"--permutations must be 0 or more, got {args.permutations}")
-    config = SessionConfig(seed=args.seed)
-    # The demo's defaults: short pauses between rollouts, as `errp-irl demo` runs.
     config = override(
-        config,
+        synthetic_defaults(SessionConfig()),
+        seed=args.seed,
         task_trajectory=args.trajectory,
         task_calibration_moves=args.calibration_moves,
         task_trajectories_file=args.trajectories,
-        pacing_iteration_pause=0.75,
         decoder_permutations=args.permutations,
     )
+    config = replace(config, irl=replace(config.irl, **vars(irl_settings(args))))
+    return Sweep(config, snrs, runs, channels)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
+    from app.session.closed_loop import markdown_table, run_sweep
+
+    plan = sweep(args)
     out = Path(args.out)
-    _register_backend(args.backend)
     with _dask_client(args.backend):
         summary = run_sweep(
-            config,
-            snrs=snrs,
-            runs=args.runs,
-            n_channels=args.channels,
+            plan.config,
+            snrs=list(plan.snrs),
+            runs=plan.runs,
+            n_channels=plan.channels,
             out=out,
             jobs=args.jobs,
             backend=args.backend,

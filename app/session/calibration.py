@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from app.config import DecoderConfig
 from app.errors import UserError
 from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
 
@@ -16,14 +17,14 @@ def calibrate_block(
     out: Path,
     *,
     labels: str = "truth",
-    permutations: int | None = None,
+    settings: DecoderConfig | None = None,
 ) -> tuple[Path, dict[str, Any]]:
     """Calibrate a decoder on a block: ``out/model.skops``, ``model.json``, ``model.png``.
 
     Uses the block's recording (XDF) when there is one, else its in-memory EEG. ``labels``:
     ``"truth"`` (the synthetic subject's ``error``/``correct`` markers) or ``"scripted"``
     (the session's ``scripted-error``/``scripted-correct`` labels, for a person).
-    ``permutations``: see :func:`calibrate_raw`.
+    ``settings``: see :func:`calibrate_raw`.
     """
     from app.session.core import SCRIPTED_CORRECT, SCRIPTED_ERROR
     from decoder.jsonio import write_json
@@ -49,12 +50,11 @@ def calibrate_block(
         error_marker,
         correct_marker,
         figure=out / "model.png",
-        permutations=permutations,
+        settings=settings,
     )
     path = save_model(model, out / "model.skops")
     write_json(report, out / "model.json")
     return path, report
-
 
 
 def calibrate_raw(
@@ -63,21 +63,19 @@ def calibrate_raw(
     error_marker: str = ERROR_LABEL,
     correct_marker: str = CORRECT_LABEL,
     figure: Path | None = None,
-    permutations: int | None = None,
+    settings: DecoderConfig | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """Calibrate on one block's ``Raw``; the report says what it was calibrated on.
 
     With ``figure``, the calibration report ``errp-irl calibrate`` draws (ERP, ROC, confusion
-    matrix) is written there too. ``permutations``: label rotations of the significance test
-    (``None``: :data:`decoder.calibration.N_PERMUTATIONS`; 0 skips it, the status then rests on
-    the DeLong interval; the config's ``decoder.permutations``).
+    matrix) is written there too. ``settings``: the session config's ``[decoder]`` (band-pass,
+    epoch window, label rotations of the significance test; unset keys: the decoder's
+    defaults, see :meth:`app.config.DecoderConfig.calibration_settings`).
     """
-    from decoder.calibration import N_PERMUTATIONS, calibrate
+    from decoder.calibration import calibrate
 
-    n_permutations = N_PERMUTATIONS if permutations is None else permutations
-    model, report = calibrate(
-        [raw], error_marker, correct_marker, names=[source], n_permutations=n_permutations
-    )
+    chain = (settings or DecoderConfig()).calibration_settings()
+    model, report = calibrate([raw], error_marker, correct_marker, names=[source], **chain)
     if figure is not None:
         from decoder.report import write_report
 
@@ -85,4 +83,3 @@ def calibrate_raw(
     report.pop("_erp", None)
     report["calibrated_on"] = source
     return model, report
-

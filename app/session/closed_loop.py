@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from agent.errors import AgentInputError
-from app.config import SessionConfig
+from app.config import SYNTHETIC, SessionConfig
 from app.errors import UserError
 from app.session.calibration import calibrate_raw
 from app.session.demo import calibration_summary
@@ -40,7 +40,7 @@ def simulate_run(
     config: SessionConfig,
     *,
     snr: float,
-    n_channels: int = 32,
+    n_channels: int = SYNTHETIC.channels,
     out: Path | None = None,
     online_eeg: Callable[[SimulatedEEG], Any] | None = None,
 ) -> dict[str, Any]:
@@ -100,7 +100,7 @@ def simulate_run(
         model, report = calibrate_raw(
             capture.to_raw(calibration_events(core)),
             "simulated block",
-            permutations=config.decoder.permutations,
+            settings=config.decoder,
         )
         # A decoder whose conservative operating point is no better than chance carries no
         # evidence for the agent (the session refuses it the same way).
@@ -110,9 +110,7 @@ def simulate_run(
         # block on a weak subject, counted as such.
         summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
         if report is not None:  # trained, but too weak to use: its figures still count
-            summary["calibration"] = calibration_summary(
-                block, report, time.perf_counter() - t_cal
-            )
+            summary["calibration"] = calibration_summary(block, report, time.perf_counter() - t_cal)
         summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
         if out is not None:
             write_summary(out / "summary.json", summary)
@@ -130,9 +128,7 @@ def simulate_run(
     )
     eeg = subject if online_eeg is None else online_eeg(subject)
     decisions = make_decisions(config, model, eeg, log)
-    loop = SessionLoop(
-        online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see]
-    )
+    loop = SessionLoop(online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see])
     t_done = run_offline(loop, start=t_end)
     log.close()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
@@ -198,7 +194,7 @@ def run_sweep(
     *,
     snrs: list[float],
     runs: int,
-    n_channels: int = 32,
+    n_channels: int = SYNTHETIC.channels,
     out: Path | None = None,
     jobs: int = 1,
     backend: str = "loky",

@@ -19,9 +19,12 @@ import numpy as np
 
 from agent.errp_source import Move
 from agent.gridworld import GridWorld
+from agent.settings import DEFAULT_THRESHOLD
+from app.config import DecoderConfig, PacingConfig, SessionConfig
 from app.session.planners import Planner
 from app.session.state import GridGeometry, MoveRecord, SessionSnapshot, StreamHealth
 from app.streams.markers import MoveMarker
+from decoder.epochs import EpochSettings
 
 #: Reasons a move can end without a decoded P(error).
 UNDECODED_REASONS = (
@@ -57,12 +60,12 @@ SCRIPTED_CORRECT = "scripted-correct"
 
 @dataclass(frozen=True, slots=True)
 class Pacing:
-    """Timing of a session, in timeline seconds.
+    """Timing of a session, in timeline seconds (defaults: those of the session config).
 
     Parameters
     ----------
     move_interval : float
-        Time between two moves (default 1.5 s).
+        Time between two moves.
     window_end : float
         End of the decoder's epoch window after a move's marker (the model's ``tmax``).
     decision_timeout : float
@@ -76,20 +79,32 @@ class Pacing:
     expect_decisions : bool
         ``False`` when no decoder runs (a calibration block recorded for a first model):
         each move then ends at its window's end as undecoded with reason ``"no-decoder"``.
+
+    The values are checked where they are read, :func:`app.config.validate`.
     """
 
-    move_interval: float = 1.5
-    window_end: float = 0.8
-    decision_timeout: float = 1.0
-    iteration_pause: float = 1.5
-    lead_in: float = 3.0
+    move_interval: float = PacingConfig.move_interval
+    window_end: float = EpochSettings.tmax
+    decision_timeout: float = DecoderConfig.decision_timeout
+    iteration_pause: float = PacingConfig.iteration_pause
+    lead_in: float = PacingConfig.lead_in
     expect_decisions: bool = True
 
-    def __post_init__(self) -> None:
-        if not self.move_interval > 0:
-            raise ValueError(f"move interval must be > 0 s, got {self.move_interval}")
-        if not self.window_end >= 0 or not self.decision_timeout > 0:
-            raise ValueError("window end must be >= 0 s and decision timeout > 0 s")
+    @classmethod
+    def from_config(cls, config: SessionConfig, model: Any | None) -> Pacing:
+        """The config's pacing with the model's epoch window (no model: the config's)."""
+        if model is not None:
+            window_end = float(model.epochs.tmax)
+        else:  # the window a calibration on this block will cut
+            window_end = config.decoder.calibration_settings()["epoch_settings"].tmax
+        return cls(
+            move_interval=config.pacing.move_interval,
+            window_end=window_end,
+            decision_timeout=config.decoder.decision_timeout,
+            iteration_pause=config.pacing.iteration_pause,
+            lead_in=config.pacing.lead_in,
+            expect_decisions=model is not None,
+        )
 
 
 @dataclass
@@ -145,7 +160,7 @@ class SessionCore:
         first_move_id: int = 0,
         send_label: Callable[[str, float], None] | None = None,
         max_moves: int | None = None,
-        threshold: float = 0.5,
+        threshold: float = DEFAULT_THRESHOLD,
     ) -> None:
         self.world = world
         self.planner = planner
@@ -542,7 +557,7 @@ class SessionCore:
                 status=self.status,
                 message=self.message,
                 time=self._now,
-                grid=GridGeometry(w.x_min, w.y_min, w.width, w.height, w.start, w.goal),
+                grid=GridGeometry.of(w),
                 demonstration=demo,
                 agent=self._agent_xy,
                 moves=moves,

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from app.config import SessionConfig
+from app.config import SYNTHETIC, SessionConfig
 from app.session.calibration import calibrate_block
 from app.session.eeg import SimulatedEEG
 from app.session.folder import SessionFolder
@@ -69,8 +69,8 @@ def run_demo(
     out: Path,
     speed: float = 1.0,
     view: DemoView | None = None,
-    n_channels: int = 32,
-    snr: float = 1.0,
+    n_channels: int = SYNTHETIC.channels,
+    snr: float = SYNTHETIC.snr,
     overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run the demo and return its summary (also written to ``out/summary.json``).
@@ -131,9 +131,7 @@ def run_demo(
         )
         t_cal = time.perf_counter()
         view.say("calibrating the decoder on the recorded block…")
-        model_path, report = calibrate_block(
-            calib, eeg_name, out, permutations=config.decoder.permutations
-        )
+        model_path, report = calibrate_block(calib, eeg_name, out, settings=config.decoder)
         model = load_model(model_path)  # what a later session would load
         calibration_seconds = time.perf_counter() - t_cal
         logger.info("calibrated on %s: CV AUC %.3f", report["calibrated_on"], report["auc"])

@@ -26,6 +26,7 @@ import numpy as np
 
 from agent.demonstrations import Demonstration, load_trajectory
 from agent.gridworld import GridWorld
+from agent.settings import DEFAULT_THRESHOLD
 from app import signals
 from app.config import SessionConfig
 from app.errors import UserError
@@ -77,15 +78,6 @@ def decoder_belief(model: Any | None):
     return replace(DEFAULT_BELIEF, threshold=threshold)
 
 
-def watched_budget(config: SessionConfig) -> int:
-    """Watched moves at most: ``irl.watched_budget``, and ``irl.budget_minutes`` of moves."""
-    budget = config.irl.watched_budget
-    if config.irl.budget_minutes > 0:
-        per_move = config.pacing.move_interval
-        budget = min(budget, max(1, int(config.irl.budget_minutes * 60.0 / per_move)))
-    return budget
-
-
 def make_planner(
     config: SessionConfig,
     mode: str,
@@ -101,34 +93,9 @@ def make_planner(
         )
     from agent.online import OnlineIRL
 
-    irl_cfg = config.irl
-    irl = OnlineIRL(
-        world,
-        [demo],
-        belief=decoder_belief(model),
-        prior=irl_cfg.prior,
-        gamma=irl_cfg.gamma,
-        epsilon=irl_cfg.epsilon,
-        max_iterations=irl_cfg.max_iterations,
-        # 0: the rule shared with the simulator (agent.online.rollout_cap: demo + 5).
-        max_rollout_moves=irl_cfg.max_rollout_moves or None,
-        watched_budget=watched_budget(config),
-        algorithm=irl_cfg.algorithm,
-        rng=rng,
-    )
-    return OnlineIRLPlanner(irl, irl_cfg.max_iterations)
-
-
-def pacing_for(config: SessionConfig, model: Any | None) -> Pacing:
-    """The session's timing: the config's pacing, the model's epoch window."""
-    return Pacing(
-        move_interval=config.pacing.move_interval,
-        window_end=float(model.epochs.tmax) if model is not None else 0.8,
-        decision_timeout=config.decoder.decision_timeout,
-        iteration_pause=config.pacing.iteration_pause,
-        lead_in=config.pacing.lead_in,
-        expect_decisions=model is not None,
-    )
+    settings = config.irl.settings(config.pacing.move_interval)
+    irl = OnlineIRL.from_settings(world, [demo], settings, belief=decoder_belief(model), rng=rng)
+    return OnlineIRLPlanner(irl, settings.max_iterations)
 
 
 def make_core(
@@ -144,11 +111,11 @@ def make_core(
     """The session core of one block (calibration script or online IRL), as configured."""
     world = GridWorld()
     demo = load_demonstration(config, world)
-    threshold = float(model.threshold) if model is not None else 0.5
+    threshold = float(model.threshold) if model is not None else DEFAULT_THRESHOLD
     return SessionCore(
         world,
         make_planner(config, mode, world, demo, rng, model),
-        pacing_for(config, model),
+        Pacing.from_config(config, model),
         mode=mode,
         demonstration=list(demo.pairs),
         log=log,
@@ -315,9 +282,7 @@ def run_session(
         # The streams are there: from here on the folder is this session's.
         folder.create()
         if checked is not None:
-            (out / "check.json").write_text(
-                json.dumps(checked.to_dict(), indent=2, default=str)
-            )
+            (out / "check.json").write_text(json.dumps(checked.to_dict(), indent=2, default=str))
         (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
         log.open(out / "agent_log.jsonl")
         if recording is not None:
@@ -337,9 +302,7 @@ def run_session(
             if config.decoder.remote and model is not None:
                 remote.append(config.streams.errp())
             try:
-                recorder = _start_recorder(
-                    recording, local, remote, config.streams.resolve_timeout
-                )
+                recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
             except UserError:
                 setup_ending = "recording-failed"
                 raise
@@ -406,9 +369,7 @@ def run_session(
                 extra["display"] = link.summary()
             cost = getattr(runner.loop, "decisions", None)
             if cost is not None and getattr(cost, "decision_cost_ms", None):
-                extra["decision_compute_ms_p50"] = float(
-                    np.percentile(cost.decision_cost_ms, 50)
-                )
+                extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
             summary = build_summary(
                 core,
                 threshold=core.threshold,

@@ -10,6 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agent.gridworld import GridWorld
+from agent.settings import DEFAULT_THRESHOLD
+
 #: Session status values, in the order a session usually goes through them.
 STATUSES = ("idle", "running", "paused", "stream-lost", "finished", "failed")
 
@@ -28,12 +31,17 @@ class GridGeometry:
         ``(x, y)`` of the start and goal cells.
     """
 
-    x_min: int = -4
-    y_min: int = 0
-    width: int = 10
-    height: int = 10
-    start: tuple[int, int] = (0, 0)
-    goal: tuple[int, int] = (0, 9)
+    x_min: int = GridWorld.x_min
+    y_min: int = GridWorld.y_min
+    width: int = GridWorld.width
+    height: int = GridWorld.height
+    start: tuple[int, int] = GridWorld.start
+    goal: tuple[int, int] = GridWorld.goal
+
+    @classmethod
+    def of(cls, world: GridWorld) -> GridGeometry:
+        """The geometry of ``world``."""
+        return cls(world.x_min, world.y_min, world.width, world.height, world.start, world.goal)
 
 
 @dataclass(slots=True)
@@ -149,7 +157,7 @@ class SessionSnapshot:
     eeg_labels: list[str] = field(default_factory=list)
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
-    threshold: float = 0.5
+    threshold: float = DEFAULT_THRESHOLD
     montage_check: str = ""
     pair_posteriors: dict = field(default_factory=dict)
 

@@ -12,13 +12,14 @@ import numpy as np
 # within its 2 s, and importing sklearn.metrics alone takes ~1 s on a loaded machine.
 from sklearn.metrics import balanced_accuracy_score, roc_auc_score
 
+from agent.settings import DEFAULT_THRESHOLD
 from app.session.core import SessionCore
 from app.session.state import MoveRecord
 from decoder.jsonio import to_jsonable
 
 
 def decoder_scores(
-    records: list[MoveRecord], threshold: float = 0.5
+    records: list[MoveRecord], threshold: float = DEFAULT_THRESHOLD
 ) -> tuple[float | None, float | None, int]:
     """ROC-AUC and balanced accuracy of decided moves against the subject's ground truth.
 
@@ -42,7 +43,7 @@ def _percentile(values: list[float], q: float) -> float | None:
 def build_summary(
     core: SessionCore,
     *,
-    threshold: float = 0.5,
+    threshold: float = DEFAULT_THRESHOLD,
     clock_speed: float | None = 1.0,
     wall_seconds: float | None = None,
     extra: dict[str, Any] | None = None,
@@ -157,8 +158,7 @@ def write_summary(path: Path, summary: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-
-def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> list[str]:
+def plot_session(core: SessionCore, path: Path, threshold: float = DEFAULT_THRESHOLD) -> list[str]:
     """The session's figure, one panel per thing it has (no empty panels).
 
     - decoded moves: P(error) per move, coloured by ground truth, with the threshold;

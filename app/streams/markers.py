@@ -32,10 +32,10 @@ import json
 from dataclasses import dataclass
 
 # The one definition of the action order lives with the gridworld; markers re-export it.
-from agent.gridworld import ACTIONS
+from agent.gridworld import ACTIONS, GridWorld
 
-#: States of the session's gridworld (``agent.gridworld.GridWorld()``, 10 x 10).
-N_STATES = 100
+#: States of the session's gridworld (``agent.gridworld.GridWorld()``).
+N_STATES = GridWorld.width * GridWorld.height
 
 EEG_TYPE = "EEG"
 MARKER_TYPE = "Markers"

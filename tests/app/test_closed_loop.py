@@ -150,7 +150,9 @@ def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> 
 def test_permutations_knob_keeps_the_decoders_default() -> None:
     from decoder.calibration import N_PERMUTATIONS
 
-    assert SessionConfig().decoder.permutations == N_PERMUTATIONS
-    assert override(SessionConfig(), decoder_permutations=0).decoder.permutations == 0
+    settings = SessionConfig().decoder.calibration_settings()
+    assert settings["n_permutations"] == N_PERMUTATIONS
+    zero = override(SessionConfig(), decoder_permutations=0).decoder
+    assert zero.calibration_settings()["n_permutations"] == 0
     with pytest.raises(UserError, match=r"decoder\.permutations must be >= 0"):
         override(SessionConfig(), decoder_permutations=-1)

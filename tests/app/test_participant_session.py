@@ -70,9 +70,7 @@ def test_online_session_with_participant_window(
 
     ensure_app()
     w = GridWorld()
-    participant = open_participant(
-        config.display, GridGeometry(w.x_min, w.y_min, w.width, w.height, w.start, w.goal)
-    )
+    participant = open_participant(config.display, GridGeometry.of(w))
     console = SessionWindow(None)
     console.show()
     seen = {"runner": None, "grey": [], "paused_scene": False, "paused_at": None}

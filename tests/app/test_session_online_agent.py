@@ -12,7 +12,7 @@ from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from app.config import SessionConfig, override
 from app.session.core import Pacing, SessionCore
-from app.session.live import decoder_belief, load_demonstration, make_planner, watched_budget
+from app.session.live import decoder_belief, load_demonstration, make_planner
 from app.session.summary import build_summary
 
 OP = {
@@ -102,5 +102,5 @@ def test_belief_from_model_and_budget_in_minutes():
     with pytest.raises(AgentInputError, match="operating point"):
         decoder_belief(bad)
     cfg = override(SessionConfig(), irl_budget_minutes=10.0, pacing_move_interval=1.5)
-    assert watched_budget(cfg) == 400
-    assert watched_budget(SessionConfig()) == 1500
+    assert cfg.irl.settings(cfg.pacing.move_interval).watched_budget == 400
+    assert SessionConfig().irl.settings(1.5).watched_budget == 1500
