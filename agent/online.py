@@ -70,7 +70,7 @@ from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
 from agent.gridworld import ACTIONS, FINAL, GridWorld
 from agent.irl import IRLLoop, IterationResult, drive, make_updater, normalized
-from agent.settings import DEFAULTS, IRLSettings
+from agent.settings import DEFAULTS, IRLSettings, StopReason
 from agent.value_iteration import ValueIterationSolver
 
 __all__ = [
@@ -83,7 +83,7 @@ __all__ = [
     "run_online",
 ]
 
-STOP_REASONS = ("converged", "stalled", "budget", "iterations")
+STOP_REASONS = tuple(StopReason)
 
 #: Belief used when none is given: a typical single-trial ErrP decoder (70–90 % in the
 #: literature); a session takes it from the model file's operating point instead.

@@ -10,11 +10,21 @@ copy of its default.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 from agent.errors import AgentInputError
 from agent.irl import ALGORITHMS
 
-__all__ = ["ALGORITHMS", "DEFAULT_THRESHOLD", "IRLSettings"]
+__all__ = ["ALGORITHMS", "DEFAULT_THRESHOLD", "IRLSettings", "StopReason"]
+
+class StopReason(StrEnum):
+    """Why the online learner stopped (:attr:`agent.online.OnlineIRL.stop_reason`)."""
+
+    CONVERGED = "converged"  # t <= epsilon on the expert path, every pair confidently correct
+    STALLED = "stalled"  # path and t unchanged, re-tests spent
+    BUDGET = "budget"  # watched_budget watched moves
+    ITERATIONS = "iterations"  # max_iterations evaluated policies
+
 
 #: Decision threshold on P(error) when no calibrated decoder states one (chance).
 DEFAULT_THRESHOLD = 0.5

@@ -16,6 +16,7 @@ from agent.errors import AgentInputError
 from agent.settings import IRLSettings
 from app import lsl_config
 from app.errors import UserError
+from app.session.state import Mode
 
 
 @dataclass(frozen=True)
@@ -162,7 +163,7 @@ class BidsConfig:
 class SessionConfig:
     """A whole session."""
 
-    mode: str = "online"
+    mode: Mode = Mode.ONLINE
     out: str = "runs/session-{time}"  # {time}: the start time, a fresh folder per session
     gui: bool = True
     seed: int = 0
@@ -221,7 +222,8 @@ def _plain(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
-MODES = ("calibration", "online")
+#: The modes a session config may ask for (a replay is a command of its own).
+MODES = (Mode.CALIBRATION, Mode.ONLINE)
 
 
 def _coerce(value: Any, default: Any, where: str) -> Any:
@@ -350,7 +352,7 @@ def validate(config: SessionConfig) -> SessionConfig:
     if bad:
         raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
     if config.mode not in MODES:
-        raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
+        raise UserError(f"mode {str(config.mode)!r} is not one of {', '.join(MODES)}")
     if config.on_recording_failure not in ("stop", "pause"):
         raise UserError(
             f"on_recording_failure {config.on_recording_failure!r} is not one of stop, pause"
@@ -407,7 +409,7 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("check.seconds must be 0 (no check) or at least 2 s")
     if abs(config.display.offset_ms) > 200:
         raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
-    return config
+    return replace(config, mode=Mode(config.mode))
 
 
 def _get(config: SessionConfig, dotted: str) -> Any:

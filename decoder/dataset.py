@@ -12,15 +12,16 @@ from decoder.epochs import Epocher, EpochSettings
 from decoder.errors import DecoderInputError
 from decoder.preprocessing import FilterSettings, eeg_mask_of, filter_raw, warmup_seconds
 from decoder.readers import GAP_ANNOTATION
+from decoder.reasons import Undecodable
 
 #: Per-class counters of :class:`EpochSet` and the reason each one counts.
 COUNTERS = {
-    "outside": "outside",
-    "gap": "gap",
-    "non_finite": "non-finite",
-    "warm_up": "warm-up",
-    "flat_channel": "flat channel",
-    "rejected": "rejected: amplitude",
+    "outside": Undecodable.OUTSIDE,
+    "gap": Undecodable.GAP,
+    "non_finite": Undecodable.NON_FINITE,
+    "warm_up": Undecodable.WARM_UP,
+    "flat_channel": Undecodable.FLAT_CHANNEL,
+    "rejected": Undecodable.REJECTED,
 }
 
 

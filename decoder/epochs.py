@@ -13,6 +13,7 @@ import numpy as np
 
 from decoder.errors import DecoderInputError
 from decoder.quality import FLAT_UV
+from decoder.reasons import Undecodable
 
 #: Why an epoch is not decoded, in the order they are checked.
 REASONS = ("outside", "gap", "non-finite", "warm-up", "flat channel", "rejected: amplitude")
@@ -253,17 +254,17 @@ class Epocher:
         """
         x = segment[self.pick_idx]
         if not np.isfinite(x).all():
-            return np.zeros((len(self.picks), self.n_times)), "non-finite"
+            return np.zeros((len(self.picks), self.n_times)), Undecodable.NON_FINITE
         if age is not None and age < self.warmup:
-            return x[:, :: self.decim], "warm-up"
+            return x[:, :: self.decim], Undecodable.WARM_UP
         flat = self.settings.flat_uv
         if raw_segment is not None and flat is not None and (raw_segment.std(axis=1) < flat).any():
-            return x[:, :: self.decim], "flat channel"
+            return x[:, :: self.decim], Undecodable.FLAT_CHANNEL
         if self._baseline is not None:
             x = x - x[:, self._baseline].mean(axis=1, keepdims=True)
         limit = self.settings.reject_uv
         if limit is not None and np.ptp(x, axis=1).max() > limit:
-            return x[:, :: self.decim], "rejected: amplitude"
+            return x[:, :: self.decim], Undecodable.REJECTED
         return x[:, :: self.decim], None
 
     def epochs_at(
@@ -303,11 +304,11 @@ class Epocher:
         for i, m in enumerate(np.asarray(marker_samples, dtype=int)):
             s = self.start_index(m)
             if s < 0 or s + self.n_samples > data.shape[1]:
-                reasons[i] = "outside"
+                reasons[i] = Undecodable.OUTSIDE
                 continue
             k = np.searchsorted(gaps, s, side="right")
             if k < gaps.size and gaps[k] < s + self.n_samples:
-                reasons[i] = "gap"
+                reasons[i] = Undecodable.GAP
                 continue
             X[i], reasons[i] = self.cut(
                 data[:, s : s + self.n_samples],

@@ -17,18 +17,11 @@ import numpy as np
 from decoder.errors import DecoderInputError
 from decoder.model import ErrPModel
 from decoder.quality import ChannelQuality, assess_channels
+from decoder.reasons import DECODER_REASONS, Undecodable
 from decoder.units import implausible_amplitude, scale_to_uv, scales_to_uv
 
 #: Every reason a decision can carry (``None`` when decoded).
-DECISION_REASONS = (
-    "gap",
-    "non-finite",
-    "warm-up",
-    "flat channel",
-    "rejected: amplitude",
-    "late",
-    "timeout",
-)
+DECISION_REASONS = DECODER_REASONS
 
 
 @dataclass(frozen=True)
@@ -244,7 +237,7 @@ class OnlineDecoder:
         tmax = self.model.epochs.tmax
         for t, move_id in self._pending:
             if now - (t + tmax) > timeout:
-                out.append(Decision(move_id, None, "timeout", t, t + tmax))
+                out.append(Decision(move_id, None, Undecodable.TIMEOUT, t, t + tmax))
             else:
                 still.append((t, move_id))
         self._pending = still
@@ -258,7 +251,7 @@ class OnlineDecoder:
             return None  # the sample nearest the marker may not have arrived yet
         ts_all = self._span(oldest, total, data=False)
         if t < ts_all[0] - 0.5 / self.sfreq:
-            return Decision(move_id, None, "late", t, window_end)
+            return Decision(move_id, None, Undecodable.LATE, t, window_end)
         i = int(np.searchsorted(ts_all, t))
         if i > 0 and (i == ts_all.size or t - ts_all[i - 1] <= ts_all[i] - t):
             i -= 1
@@ -267,10 +260,10 @@ class OnlineDecoder:
         if stop > total:
             return None
         if start < oldest:
-            return Decision(move_id, None, "late", t, window_end)
+            return Decision(move_id, None, Undecodable.LATE, t, window_end)
         ts = ts_all[start - oldest : stop - oldest]
         if ts.size > 1 and np.max(np.diff(ts)) > self._gap:
-            return Decision(move_id, None, "gap", t, window_end)
+            return Decision(move_id, None, Undecodable.GAP, t, window_end)
         age = int(self._span(start, start + 1, self._age)[0])
         epoch, reason = self.epocher.cut(
             self._span(start, stop), age, self._span(start, stop, self._raw)

@@ -1,4 +1,4 @@
-"""The session's logic, free of threads and sleeps: drive it step by step with timeline times.
+"""The session's logic, free of sleeps and of threads of its own: step it with timeline times.
 
 The core decides when the next move is shown, matches decisions and ground truth to moves by
 id, declares a move undecoded when its decision does not come in time (the one place that
@@ -22,36 +22,18 @@ from agent.gridworld import GridWorld
 from agent.settings import DEFAULT_THRESHOLD
 from app.config import DecoderConfig, PacingConfig, SessionConfig
 from app.session.planners import Planner
-from app.session.state import GridGeometry, MoveRecord, SessionSnapshot, StreamHealth
+from app.session.state import (
+    Ending,
+    GridGeometry,
+    Mode,
+    MoveRecord,
+    SessionSnapshot,
+    Status,
+    StreamHealth,
+)
 from app.streams.markers import MoveMarker
 from decoder.epochs import EpochSettings
-
-#: Reasons a move can end without a decoded P(error).
-UNDECODED_REASONS = (
-    "rejected",
-    "gap",
-    "stream-lost",
-    "timeout",
-    "stopped",
-    "undecodable",
-    "no-decoder",
-)
-
-
-#: How a session can end (``summary.json``'s ``ending``).
-ENDINGS = (
-    "converged",  # the IRL agent converged
-    "not-converged",  # the iteration budget ran out first
-    "stalled",  # the agent reported it stopped learning (if it says so)
-    "budget",  # the agent's watched-moves budget ran out (if it says so)
-    "calibration-done",  # the scripted block is complete
-    "stopped",  # the user (Stop, window closed) or --max-moves
-    "time-limit",  # the session's timeline limit
-    "interrupted",  # Ctrl-C / SIGTERM
-    "failed",  # an error in the session or one of its workers
-    "recording-failed",  # the recorder failed (disk full...)
-    "calibration-failed",  # simulated run: the block could not train a decoder
-)
+from decoder.reasons import Undecodable
 
 #: Labels of scripted calibration moves on the labels stream.
 SCRIPTED_ERROR = "scripted-error"
@@ -116,7 +98,11 @@ class _Rollout:
 
 
 class SessionCore:
-    """Thread-free closed-loop session logic.
+    """Closed-loop session logic, stepped by one thread (the loop's), never sleeping.
+
+    ``lock`` guards its state against a view reading it from another thread (the GUI's
+    snapshot, Pause); it is let go while a move is shown, because showing a move may wait
+    for the participant window's frame, drawn by the thread that may be waiting for it.
 
     Parameters
     ----------
@@ -154,7 +140,7 @@ class SessionCore:
         pacing: Pacing,
         send_move: Callable[[MoveMarker], float] | None = None,
         *,
-        mode: str = "online",
+        mode: Mode = Mode.ONLINE,
         demonstration: list[tuple[int, int]] | None = None,
         log: Callable[[dict[str, Any]], None] | None = None,
         first_move_id: int = 0,
@@ -175,7 +161,7 @@ class SessionCore:
         self.moves: dict[int, MoveRecord] = {}
         self.iterations: list[dict[str, Any]] = []
         self.irl_t: list[float] = []
-        self.status = "idle"
+        self.status = Status.IDLE
         self.message = ""
         self.lock = threading.RLock()
         self._rollout: _Rollout | None = None
@@ -183,12 +169,12 @@ class SessionCore:
         self._user_paused = False
         self._stream_ok = True
         self._stopping = False
-        self._stop_reason = "stopped"
+        self._stop_reason = Ending.STOPPED
         self._next_id = int(first_move_id)
         self._iteration = 0
         self._agent_xy: tuple[int, int] | None = None
         self._pending_truth: dict[int, bool] = {}
-        self.ending: str | None = None
+        self.ending: Ending | None = None
         self._now = 0.0
         self.started_at: float | None = None
         self.finished_at: float | None = None
@@ -219,24 +205,24 @@ class SessionCore:
     def start(self, now: float) -> None:
         """Begin the session: the first move is shown at ``now``."""
         with self.lock:
-            if self.status != "idle":
+            if self.status != Status.IDLE:
                 return
             self.started_at = now
-            self._set_status(now, "running", f"{self.mode} session started")
+            self._set_status(now, Status.RUNNING, f"{self.mode} session started")
             self._next_move_time = now + self.pacing.lead_in
 
     def pause(self, now: float, paused: bool = True) -> None:
         """Pause (or resume) showing moves at the user's request."""
         with self.lock:
             self._user_paused = paused
-            if self.status in ("finished", "failed", "idle"):
+            if self.status in (Status.FINISHED, Status.FAILED, Status.IDLE):
                 return
             if paused:
-                self._set_status(now, "paused", "paused by the user")
+                self._set_status(now, Status.PAUSED, "paused by the user")
             elif self._stream_ok:
                 self._resume(now, "resumed by the user")
 
-    def stop(self, now: float, reason: str = "stopped") -> None:
+    def stop(self, now: float, reason: Ending = Ending.STOPPED) -> None:
         """Stop showing moves; pending moves still get their decision or time out."""
         with self.lock:
             if not self._stopping:
@@ -244,8 +230,9 @@ class SessionCore:
                 self._stop_reason = reason
                 self._log({"event": "stop", "time": now, "reason": reason})
 
-    def abort(self, now: float, reason: str = "stopped") -> None:
-        """End now: moves still waiting for a decision are counted as undecoded (``reason``)."""
+    def abort(self, now: float, reason: Ending = Ending.STOPPED) -> None:
+        """End now as ``reason``: moves still waiting for a decision are counted as undecoded
+        with it."""
         with self.lock:
             for rec in self.moves.values():
                 if not rec.resolved:
@@ -254,7 +241,7 @@ class SessionCore:
 
     @property
     def finished(self) -> bool:
-        return self.status in ("finished", "failed")
+        return self.status in (Status.FINISHED, Status.FAILED)
 
     @property
     def next_move_id(self) -> int:
@@ -268,18 +255,20 @@ class SessionCore:
             if ok == self._stream_ok:
                 return
             self._stream_ok = ok
-            if self.finished or self.status == "idle":
+            if self.finished or self.status == Status.IDLE:
                 return
             if not ok:
                 self.pauses.append({"lost_at": now, "resumed_at": None, "message": message})
                 self._set_status(
-                    now, "stream-lost", f"{message or 'EEG stream lost'}: agent paused"
+                    now, Status.STREAM_LOST, f"{message or 'EEG stream lost'}: agent paused"
                 )
             else:
                 if self.pauses and self.pauses[-1]["resumed_at"] is None:
                     self.pauses[-1]["resumed_at"] = now
                 if self._user_paused:
-                    self._set_status(now, "paused", "EEG stream back; still paused by the user")
+                    self._set_status(
+                        now, Status.PAUSED, "EEG stream back; still paused by the user"
+                    )
                 else:
                     self._resume(now, "EEG stream back: agent resumed")
 
@@ -295,7 +284,9 @@ class SessionCore:
             if p_error is not None and not math.isfinite(p_error):
                 p_error = None
             if p_error is None:
-                reason = reason or ("stream-lost" if not self._stream_ok else "undecodable")
+                reason = reason or (
+                    Undecodable.STREAM_LOST if not self._stream_ok else Undecodable.UNDECODABLE
+                )
             self._resolve(rec, p_error, reason, arrival_time)
             return True
 
@@ -313,22 +304,22 @@ class SessionCore:
         """Advance to timeline time ``now``: time out late decisions, show due moves."""
         with self.lock:
             self._now = now
-            if self.finished or self.status == "idle":
+            if self.finished or self.status == Status.IDLE:
                 return
             for rec in self.moves.values():
                 if rec.resolved:
                     continue
                 if not self.pacing.expect_decisions and now >= rec.window_end:
-                    self._resolve(rec, None, "no-decoder", now)
+                    self._resolve(rec, None, Undecodable.NO_DECODER, now)
                 elif now >= rec.deadline:
-                    reason = "stream-lost" if not self._stream_ok else "timeout"
+                    reason = Undecodable.STREAM_LOST if not self._stream_ok else Undecodable.TIMEOUT
                     self._resolve(rec, None, reason, now)
             if self._stopping:
                 if all(r.resolved for r in self.moves.values()):
                     reason = self._stop_reason
                     self._finish(now, f"session ended ({reason})", reason)
                 return
-            if self.status != "running":
+            if self.status != Status.RUNNING:
                 return
             if self._rollout is not None and self._rollout.index >= len(self._rollout.pairs):
                 if not all(self.moves[i].resolved for i in self._rollout.move_ids):
@@ -366,7 +357,7 @@ class SessionCore:
         with self.lock:
             due = "deadline" if self.pacing.expect_decisions else "window_end"
             times = [getattr(r, due) for r in self.moves.values() if not r.resolved]
-            if self.status == "running" and not self._stopping:
+            if self.status == Status.RUNNING and not self._stopping:
                 times.append(self._next_move_time)
             return min(times) if times else math.inf
 
@@ -382,7 +373,7 @@ class SessionCore:
         A placement is not a move: no id, no marker, nothing to decode (the online learner
         may start a rollout anywhere on its planned path, see :mod:`agent.online`).
         """
-        start = getattr(self.planner, "start_state", None)
+        start = self.planner.start_state
         if start is None or not pairs or self.world.coords(pairs[0][0]) == self._agent_xy:
             return
         self._agent_xy = self.world.coords(pairs[0][0])
@@ -419,12 +410,10 @@ class SessionCore:
             deadline=t0 + self.pacing.window_end + self.pacing.decision_timeout,
             phase=self.mode,
         )
-        scripted = getattr(self.planner, "is_scripted_error", None)
-        if scripted is not None:
-            rec.scripted_error = bool(scripted(state, action))
-            if self._send_label is not None:
-                label = SCRIPTED_ERROR if rec.scripted_error else SCRIPTED_CORRECT
-                self._send_label(label, t0)
+        rec.scripted_error = self.planner.scripted_error(state, action)
+        if rec.scripted_error is not None and self._send_label is not None:
+            label = SCRIPTED_ERROR if rec.scripted_error else SCRIPTED_CORRECT
+            self._send_label(label, t0)
         self.moves[move_id] = rec
         self._last_window_end = rec.window_end
         ro.move_ids.append(move_id)
@@ -455,7 +444,7 @@ class SessionCore:
 
     def _resolve(self, rec: MoveRecord, p: float | None, reason: str | None, now: float) -> None:
         rec.p_error = p
-        rec.reason = None if p is not None else (reason or "undecodable")
+        rec.reason = None if p is not None else (reason or Undecodable.UNDECODABLE)
         rec.arrival_time = now
         self._observe_in_order()
         self._log(
@@ -496,33 +485,32 @@ class SessionCore:
         self.message = f"IRL iteration {len(self.iterations)}: t = {t}"
 
     def _finish_message(self) -> str:
-        if self.mode == "calibration":
+        if self.mode == Mode.CALIBRATION:
             return f"calibration block done: {len(self.moves)} moves"
         if self.planner.converged:
             return f"IRL converged after {len(self.iterations)} iterations"
-        why = getattr(self.planner, "stop_reason", None)
+        why = self.planner.stop_reason
         why = f" ({why})" if why else ""
         return f"IRL stopped{why} after {len(self.iterations)} iterations without converging"
 
-    def _natural_ending(self) -> str:
-        if self.mode == "calibration":
-            return "calibration-done"
+    def _natural_ending(self) -> Ending:
         if self.planner.converged:
-            return "converged"
-        return getattr(self.planner, "stop_reason", None) or "not-converged"
+            return Ending.CONVERGED
+        default = Ending.CALIBRATION_DONE if self.mode == Mode.CALIBRATION else None
+        return self.planner.stop_reason or default or Ending.NOT_CONVERGED
 
-    def _finish(self, now: float, message: str, ending: str) -> None:
+    def _finish(self, now: float, message: str, ending: Ending) -> None:
         if self.finished:
             return
         self.ending = ending
         self.finished_at = now
-        self._set_status(now, "finished", message)
+        self._set_status(now, Status.FINISHED, message)
 
     def _resume(self, now: float, message: str) -> None:
-        self._set_status(now, "running", message)
+        self._set_status(now, Status.RUNNING, message)
         self._next_move_time = max(self._next_move_time, now + self.pacing.move_interval)
 
-    def _set_status(self, now: float, status: str, message: str) -> None:
+    def _set_status(self, now: float, status: Status, message: str) -> None:
         self.status = status
         self.message = message
         self._log({"event": "status", "time": now, "status": status, "message": message})
@@ -570,5 +558,5 @@ class SessionCore:
                 decision_latency_ms=lat,
                 threshold=self.threshold,
                 montage_check=self.montage_check,
-                pair_posteriors=dict(getattr(self.planner, "posteriors", dict)()),
+                pair_posteriors=self.planner.posteriors(),
             )

@@ -8,23 +8,28 @@ session core never knows which kind it drives.
 from __future__ import annotations
 
 from dataclasses import asdict, is_dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from agent.gridworld import ACTIONS, DELTAS, FINAL, GridWorld
+from agent.settings import StopReason
+from app.session.state import IRL_ENDINGS, Ending
 
-#: The online learner's stop reasons as session endings (:data:`app.session.core.ENDINGS`).
-IRL_ENDINGS = {
-    "converged": "converged",
-    "stalled": "stalled",
-    "budget": "budget",
-    "iterations": "not-converged",
+if TYPE_CHECKING:
+    from agent.online import OnlineIRL
+
+#: What a planner without a learner reports (the keys every summary carries).
+NO_LEARNER: dict[str, Any] = {
+    "irl_stop_reason": None,
+    "irl_watched_moves": None,
+    "irl_belief": None,
+    "irl_pairs": [],
 }
 
-
 class Planner(Protocol):
-    """Source of the moves a session executes."""
+    """Source of the moves a session executes; every member is required (the core never
+    probes for one)."""
 
     def next_rollout(self) -> list[tuple[int, int]] | None:
         """The next rollout's ``(state, action)`` pairs, or ``None`` when the session is done."""
@@ -41,6 +46,29 @@ class Planner(Protocol):
     @property
     def converged(self) -> bool:
         """Whether the learner has converged (always ``False`` for scripted moves)."""
+        ...
+
+    @property
+    def stop_reason(self) -> Ending | None:
+        """How the session ends once :meth:`next_rollout` says ``None``."""
+        ...
+
+    @property
+    def start_state(self) -> int | None:
+        """Cell the display places the agent on before the next rollout (``None``: where the
+        last move left it)."""
+        ...
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
+        """Whether a move is a scripted error (``None``: moves are not scripted)."""
+        ...
+
+    def posteriors(self) -> dict[tuple[int, int, int], float]:
+        """Posterior P(error) per visited ``(x, y, action)``, for the display."""
+        ...
+
+    def report(self) -> dict[str, Any]:
+        """The planner's figures for ``summary.json`` (the same keys from every planner)."""
         ...
 
 
@@ -115,9 +143,23 @@ class CalibrationPlanner:
         self._iteration += 1
         return rollout
 
-    def is_scripted_error(self, state: int, action: int) -> bool:
+    @property
+    def stop_reason(self) -> Ending | None:
+        return Ending.CALIBRATION_DONE if self.planned >= self.n_moves else None
+
+    @property
+    def start_state(self) -> int | None:
+        return None
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
         """Whether a move is an erroneous one of the script (not a demonstrated pair)."""
         return (state, action) not in set(self.demonstration)
+
+    def posteriors(self) -> dict[tuple[int, int, int], float]:
+        return {}
+
+    def report(self) -> dict[str, Any]:
+        return dict(NO_LEARNER)
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:
         # Scripted moves do not depend on the decoder; the session logs every decision.
@@ -133,13 +175,12 @@ class OnlineIRLPlanner:
     Parameters
     ----------
     irl : agent.online.OnlineIRL
-        Step-wise IRL: ``plan_rollout()``, ``observe(state, action, p_error)``,
-        ``end_iteration()``, ``converged``.
+        The online learner.
     max_iterations : int
         Stop after this many IRL iterations even when not converged.
     """
 
-    def __init__(self, irl: Any, max_iterations: int) -> None:
+    def __init__(self, irl: OnlineIRL, max_iterations: int) -> None:
         self.irl = irl
         self.max_iterations = int(max_iterations)
         self.iterations = 0
@@ -150,22 +191,23 @@ class OnlineIRLPlanner:
         return bool(self.irl.converged)
 
     @property
-    def stop_reason(self) -> str | None:
+    def stop_reason(self) -> Ending | None:
         """Why the learner stopped, as a session ending (``None`` while it runs)."""
-        reason = getattr(self.irl, "stop_reason", None)
-        if reason is None and self.iterations >= self.max_iterations:
-            return "not-converged"
-        return IRL_ENDINGS.get(reason) if reason is not None else None
+        reason = self.irl.stop_reason
+        if reason is None:
+            return Ending.NOT_CONVERGED if self.iterations >= self.max_iterations else None
+        return IRL_ENDINGS[StopReason(reason)]
 
     @property
     def start_state(self) -> int | None:
         """Cell the display places the agent on before the next rollout (not a move)."""
-        return getattr(self.irl, "start_state", None)
+        return self.irl.start_state
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
+        return None
 
     def next_rollout(self) -> list[tuple[int, int]] | None:
-        if self.converged or self.iterations >= self.max_iterations:
-            return None
-        if getattr(self.irl, "done", False):
+        if self.converged or self.iterations >= self.max_iterations or self.irl.done:
             return None
         moves = [(int(s), int(a)) for s, a in self.irl.plan_rollout()]
         # An empty rollout: the learner stopped while evaluating what it already knew.
@@ -173,20 +215,19 @@ class OnlineIRLPlanner:
 
     def posteriors(self) -> dict[tuple[int, int, int], float]:
         """Posterior P(error) per visited (x, y, action), for the display."""
-        report = getattr(self.irl, "pair_report", None)
-        if report is None:
-            return {}
-        return {(r["x"], r["y"], ACTIONS.index(r["action"])): r["posterior"] for r in report()}
+        return {
+            (r["x"], r["y"], ACTIONS.index(r["action"])): r["posterior"]
+            for r in self.irl.pair_report()
+        }
 
     def report(self) -> dict[str, Any]:
         """The learner's figures for ``summary.json``."""
         irl = self.irl
-        belief = getattr(irl, "belief", None)
         return {
-            "irl_stop_reason": getattr(irl, "stop_reason", None),
-            "irl_watched_moves": getattr(irl, "watched_moves", None),
-            "irl_belief": None if belief is None else belief.label,
-            "irl_pairs": irl.pair_report() if hasattr(irl, "pair_report") else [],
+            "irl_stop_reason": irl.stop_reason,
+            "irl_watched_moves": irl.watched_moves,
+            "irl_belief": irl.belief.label,
+            "irl_pairs": irl.pair_report(),
         }
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:

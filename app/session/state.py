@@ -7,14 +7,57 @@ session's lock, so drawing never blocks acquisition or decoding.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
 from agent.gridworld import GridWorld
-from agent.settings import DEFAULT_THRESHOLD
+from agent.settings import DEFAULT_THRESHOLD, StopReason
 
-#: Session status values, in the order a session usually goes through them.
-STATUSES = ("idle", "running", "paused", "stream-lost", "finished", "failed")
+
+class Mode(StrEnum):
+    """What a session block does (a marker's ``phase``, ``summary.json``'s ``mode``)."""
+
+    CALIBRATION = "calibration"  # scripted moves with a set share of errors
+    ONLINE = "online"  # the IRL agent learns from decoded ErrPs
+    REPLAY = "replay"  # a recorded session decoded again
+
+
+class Status(StrEnum):
+    """A session's status, in the order a session usually goes through them."""
+
+    IDLE = "idle"
+    RUNNING = "running"
+    PAUSED = "paused"
+    STREAM_LOST = "stream-lost"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+class Ending(StrEnum):
+    """How a session ended (``summary.json``'s ``ending``); set once, by the session core."""
+
+    CONVERGED = "converged"  # the IRL agent converged
+    NOT_CONVERGED = "not-converged"  # the iteration budget ran out first
+    STALLED = "stalled"  # the agent stopped learning
+    BUDGET = "budget"  # the agent's watched-moves budget ran out
+    CALIBRATION_DONE = "calibration-done"  # the scripted block is complete
+    STOPPED = "stopped"  # the user (Stop, window closed) or --max-moves
+    TIME_LIMIT = "time-limit"  # the session's timeline limit
+    INTERRUPTED = "interrupted"  # Ctrl-C / SIGTERM
+    FAILED = "failed"  # an error in the session or one of its workers
+    RECORDING_FAILED = "recording-failed"  # the recorder failed (disk full...)
+    CALIBRATION_FAILED = "calibration-failed"  # the block could not train a usable decoder
+    REPLAYED = "replayed"  # a replay went through its recording
+
+
+#: The online learner's stop reasons as endings.
+IRL_ENDINGS = {
+    StopReason.CONVERGED: Ending.CONVERGED,
+    StopReason.STALLED: Ending.STALLED,
+    StopReason.BUDGET: Ending.BUDGET,
+    StopReason.ITERATIONS: Ending.NOT_CONVERGED,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,10 +146,8 @@ class SessionSnapshot:
 
     Parameters
     ----------
-    mode : str
-        ``"calibration"`` or ``"online"``.
-    status : str
-        One of :data:`STATUSES`.
+    mode : Mode
+    status : Status
     message : str
         Last human-readable event (``"EEG stream lost: agent paused"``...).
     time : float
@@ -142,8 +183,8 @@ class SessionSnapshot:
         (empty for scripted moves).
     """
 
-    mode: str = "online"
-    status: str = "idle"
+    mode: Mode = Mode.ONLINE
+    status: Status = Status.IDLE
     message: str = ""
     time: float = 0.0
     grid: GridGeometry = field(default_factory=GridGeometry)

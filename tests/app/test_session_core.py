@@ -69,7 +69,7 @@ def test_scripted_error_share_and_ids(rng: np.random.Generator) -> None:
         t += 0.1
     ids = [m.move_id for m, _ in sent]
     assert ids == list(range(400))
-    errors = [planner.is_scripted_error(m.state, m.action) for m, _ in sent]
+    errors = [planner.scripted_error(m.state, m.action) for m, _ in sent]
     assert 0.13 < np.mean(errors) < 0.27
     # After an erroneous move the agent continues from the demonstrated cell.
     demo_states = {s for s, _ in planner.demonstration}
@@ -116,10 +116,10 @@ def test_truth_markers_match_moves_by_id_and_score(rng: np.random.Generator) -> 
         core.tick(t)
         for rec in core.records():
             if rec.truth is None and rec.move_id > 0:
-                err = planner.is_scripted_error(rec.state, rec.action)
+                err = planner.scripted_error(rec.state, rec.action)
                 core.add_truth(rec.move_id, err)
             if not rec.resolved and t >= rec.window_end:
-                p = 0.8 if planner.is_scripted_error(rec.state, rec.action) else 0.2
+                p = 0.8 if planner.scripted_error(rec.state, rec.action) else 0.2
                 core.deliver(rec.move_id, p, t)
         t += 0.1
     s = build_summary(core)
