@@ -31,6 +31,7 @@ import pylsl
 def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) -> dict:
     from PySide6 import QtCore, QtWidgets
 
+    from app.analysis.display_timing import light_changes, match_lags, summarize_lags
     from app.gui.display_check import (
         SensorReader,
         run_moves,
@@ -39,7 +40,6 @@ def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) ->
         swap_lags,
     )
     from app.gui.participant import ParticipantWindow
-    from app.session.display_timing import light_changes, match_lags, summarize_lags
     from app.session.state import GridGeometry
 
     app = QtWidgets.QApplication.instance()

@@ -37,13 +37,15 @@ import psutil
 def calibrated_model(n_channels: int, seconds: float, permutations: int | None = None):
     """A decoder calibrated on ``seconds`` of a simulated calibration recording
     (``permutations`` label rotations of its significance test, ``None``: the default)."""
+    from app.config import DecoderConfig
     from app.session.calibration import calibrate_raw
     from app.synth.signal import simulate_calibration_raw
 
     raw = simulate_calibration_raw(
         seconds, np.random.default_rng(1), n_channels=n_channels, snr=2.0
     )
-    model, report = calibrate_raw(raw, "simulated calibration", permutations=permutations)
+    settings = DecoderConfig(permutations=permutations)
+    model, report = calibrate_raw(raw, "simulated calibration", settings=settings)
     print(f"decoder: {report['classifier']}, CV AUC {report['auc']:.3f} on {n_channels} channels")
     return model
 
@@ -104,12 +106,14 @@ def run_live(model, args: argparse.Namespace, gui: bool, out: Path) -> dict:
     wall = time.perf_counter() - wall0
     cpu1 = proc.cpu_times()
     cpu = cpu1.user + cpu1.system - cpu0.user - cpu0.system
-    return _row("live, GUI on" if gui else "live, GUI off", result.core, result.summary, wall, cpu)
+    return _row(
+        "live, GUI on" if gui else "live, GUI off", result.core, result.summary.to_dict(), wall, cpu
+    )
 
 
 def run_offline(model, args: argparse.Namespace) -> dict:
     from app.config import SessionConfig
-    from app.session.live import make_core, make_decisions
+    from app.session.assembly import make_core, make_decisions
     from app.session.loop import SessionLoop
     from app.session.loop import run_offline as drive
     from app.session.summary import build_summary
@@ -129,8 +133,8 @@ def run_offline(model, args: argparse.Namespace) -> dict:
     cpu1 = proc.cpu_times()
     cpu = cpu1.user + cpu1.system - cpu0.user - cpu0.system
     summary = build_summary(core, clock_speed=None, wall_seconds=wall)
-    summary["decision_compute_ms_p50"] = float(np.percentile(decisions.decision_cost_ms, 50))
-    return _row("offline (simulated clock)", core, summary, wall, cpu)
+    summary.decision_compute_ms_p50 = float(np.percentile(decisions.decision_cost_ms, 50))
+    return _row("offline (simulated clock)", core, summary.to_dict(), wall, cpu)
 
 
 def _row(kind: str, core, s: dict, wall: float, cpu: float) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.session import add_eeg_type_argument
+from app.commands.shared import add_eeg_type_argument
 
 HELP = "check an EEG stream before a session: flat/railed/noisy channels, line noise, rate, units"
 
@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int | tuple[int, dict]:
     """Record, judge, print the table; exit 1 when the check fails."""
-    from app.session.signal_check import check_stream
+    from app.analysis.signal_check import check_stream
 
     result = check_stream(
         args.eeg_stream,

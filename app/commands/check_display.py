@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int | dict:
         raise UserError(f"--interval must be at least 0.1 s, got {args.interval:g}")
     from PySide6 import QtWidgets
 
+    from app.analysis.display_timing import light_changes, match_lags, summarize_lags
     from app.gui.display_check import (
         SensorReader,
         run_moves,
@@ -57,7 +58,6 @@ def run(args: argparse.Namespace) -> int | dict:
         start_screen_sensor,
     )
     from app.gui.participant import ParticipantWindow, choose_graphics
-    from app.session.display_timing import light_changes, match_lags, summarize_lags
     from app.session.state import GridGeometry
     from app.streams.markers import MARKER_TYPE
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import shared
+
 HELP = (
     "Closed-loop demo on the synthetic subject: scripted calibration block, decoder "
     "calibration, then online IRL on trajectory 1 (GUI, or --headless)."
@@ -62,26 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="save the console as PNG at the end (the participant's window: NAME-participant.png)",
     )
-    from app.commands.session import add_participant_arguments
-
-    add_participant_arguments(parser)
-
-
-def check_display() -> None:
-    """Refuse to open a window where there is no display (instead of Qt aborting)."""
-    import os
-    import sys
-
-    from app.errors import UserError
-
-    if os.environ.get("QT_QPA_PLATFORM"):
-        return
-    if sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    ):
-        raise UserError(
-            "no display for the session window: add --headless, or set QT_QPA_PLATFORM=offscreen"
-        )
+    shared.add_participant_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int | dict:
@@ -116,17 +99,17 @@ def run(args: argparse.Namespace) -> int | dict:
     if not 16 <= channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {channels}")
     if not args.headless:
-        check_display()
+        shared.check_display()
     t0 = time.perf_counter()
     out = expand(args.out)
     SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
     view = None
     if not args.headless:
-        from app.commands.session import open_participant_window
         from app.gui.qt_loop import DemoWindow
 
         view = DemoWindow(
-            Path(args.screenshot) if args.screenshot else None, open_participant_window(config)
+            Path(args.screenshot) if args.screenshot else None,
+            shared.open_participant_window(config),
         )
     summary = run_demo(
         config,
@@ -137,6 +120,7 @@ def run(args: argparse.Namespace) -> int | dict:
         snr=SYNTHETIC.snr if args.snr is None else args.snr,
         overwrite=args.overwrite,
     )
+    summary = summary.to_dict()
     cal = summary["calibration"]
     print(
         f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "

@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--online",
         choices=("auto", "truth", "scripted", "rule"),
-        help="score the decisions an online session recorded, labels from (app.session.scoring)",
+        help="score the decisions an online session recorded, labels from (app.analysis.scoring)",
     )
     parser.add_argument("--trajectory", type=int, default=1, help="--online rule's trajectory")
 
@@ -42,9 +42,7 @@ def run(args: argparse.Namespace) -> int | dict:
         raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     model = load_model(args.model)
     if args.online:
-        from app.session.scoring import report_online
-
-        return report_online(args, float(model.threshold))
+        return _report_online(args, float(model.threshold))
     raws = read_all(
         args.files,
         eeg_stream=args.eeg_stream,
@@ -69,4 +67,35 @@ def run(args: argparse.Namespace) -> int | dict:
     print(f"wrote {args.out}")
     if "warning" in result:
         print(f"warning: {result['warning']}")
+    return result
+
+
+def _report_online(args: argparse.Namespace, threshold: float) -> dict:
+    """``--online LABELS``: score the decisions a session recorded, print, write."""
+    from pathlib import Path
+
+    from app.analysis.scoring import score_online
+    from app.errors import UserError
+    from decoder.jsonio import write_json
+
+    if len(args.files) != 1:
+        raise UserError("--online scores one session recording at a time")
+    result = score_online(
+        args.files[0], threshold=threshold, labels=args.online, trajectory=args.trajectory
+    )
+    write_json(result, Path(args.out))
+    line = (
+        f"{result['moves']} moves, {result['decided']} decided, {result['scored']} scored "
+        f"({result['errors']} errors, labels: {result['labels']})"
+    )
+    if "auc" in result:
+        lo, hi = result["auc_ci95"]
+        line += (
+            f": AUC {result['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], balanced accuracy "
+            f"{result['balanced_accuracy']:.3f} at threshold {threshold:.3f}"
+        )
+    else:
+        line += f": {result['warning']}"
+    print(line)
+    print(f"wrote {args.out}")
     return result

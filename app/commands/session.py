@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import shared
+
 HELP = (
     "Run a closed-loop session on a live EEG stream: --mode calibration (scripted block, "
     "optionally --calibrate), online (IRL from decoded ErrPs) or replay (offline comparison)."
@@ -25,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--model", default=None, help="decoder model file (.skops)")
     parser.add_argument("--eeg-stream", default=None, help="name of the EEG LSL stream")
-    add_eeg_type_argument(parser, default=None, help_default="config: streams.eeg_type, EEG")
+    shared.add_eeg_type_argument(parser, default=None, help_default="config: streams.eeg_type, EEG")
     parser.add_argument(
         "--truth-stream", default=None, help="ground-truth marker stream (synthetic subject)"
     )
@@ -50,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="calibration: train a decoder on the block right after it (OUT/model.skops)",
     )
     parser.add_argument("--recording", default=None, help="replay: the session's recording.xdf")
-    add_participant_arguments(parser)
+    shared.add_participant_arguments(parser)
     parser.add_argument(
         "--ignore-check",
         action="store_const",
@@ -58,52 +60,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="calibrate even when the montage check at the start fails",
     )
-
-
-def add_eeg_type_argument(parser: argparse.ArgumentParser, default, help_default: str) -> None:
-    """``--eeg-type TYPE`` (session and check): the EEG stream's LSL type, any case."""
-    parser.add_argument(
-        "--eeg-type",
-        default=default,
-        metavar="TYPE",
-        help=f"LSL type of the EEG stream, matched in any case ({help_default})",
-    )
-
-
-def add_participant_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--participant-screen N`` / ``--no-participant`` (session and demo)."""
-    parser.add_argument(
-        "--participant-screen",
-        type=int,
-        default=None,
-        metavar="N",
-        help="the participant's window fullscreen on screen N (default: windowed)",
-    )
-    parser.add_argument(
-        "--no-participant",
-        action="store_const",
-        const=False,
-        default=None,
-        dest="participant",
-        help="no participant window (the operator console only)",
-    )
-
-
-def open_participant_window(config):
-    """The participant window of a GUI session (``None`` when ``display.participant`` is off)."""
-    if not config.display.participant:
-        return None
-    from agent.gridworld import GridWorld
-    from app.gui.participant import open_participant
-    from app.gui.window import ensure_app
-    from app.session.live import load_demonstration
-    from app.session.state import GridGeometry
-
-    ensure_app()
-    w = GridWorld()
-    grid = GridGeometry.of(w)
-    cells = tuple(w.coords(s) for s, _ in load_demonstration(config, w).pairs)
-    return open_participant(config.display, grid, cells)
 
 
 def run(args: argparse.Namespace) -> int | dict:
@@ -184,11 +140,10 @@ def run(args: argparse.Namespace) -> int | dict:
     if gui:
         import functools
 
-        from app.commands.demo import check_display
         from app.gui.qt_loop import drive_in_window, interactive_display
 
-        check_display()
-        participant = open_participant_window(config)
+        shared.check_display()
+        participant = shared.open_participant_window(config)
         # Nobody can press Start on an offscreen window.
         drive = functools.partial(
             drive_in_window, wait_for_start=interactive_display(), participant=participant
@@ -215,7 +170,7 @@ def run(args: argparse.Namespace) -> int | dict:
     )
     if participant is not None:
         participant.close_for_good()
-    s = result.summary
+    s = result.summary.to_dict()
     print(headline(s))
     if config.mode == "calibration" and args.calibrate:
         from app.session.calibration import calibrate_block

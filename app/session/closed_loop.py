@@ -25,13 +25,18 @@ import numpy as np
 from agent.errors import AgentInputError
 from app.config import SYNTHETIC, SessionConfig
 from app.errors import UserError
+from app.session.assembly import (
+    BlockRun,
+    Sources,
+    assemble,
+    calibrate_then_online,
+    calibration_events,
+)
 from app.session.calibration import calibrate_raw
-from app.session.demo import calibration_summary
-from app.session.eeg import BlockCapture, SimulatedEEG
-from app.session.live import calibration_events, decoder_belief, make_core, make_decisions
-from app.session.loop import SessionLoop, run_offline
-from app.session.ports import NoDecisions
-from app.session.runner import EventLog
+from app.session.eeg import SimulatedEEG
+from app.session.event_log import EventLog
+from app.session.loop import run_offline
+from app.session.state import Mode
 from app.session.summary import build_summary, write_summary
 from decoder.errors import DecoderInputError
 
@@ -74,112 +79,55 @@ def simulate_run(
         snr=snr,
     )
     subject = SimulatedEEG(person)
+    sources = Sources(subject, truth=subject, watchers=[subject.see])
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+    clock = {"now": 0.0, "next_id": 0}  # the simulated timeline, across both blocks
 
-    def log_for(name: str) -> EventLog:
-        return EventLog(out / f"{name}_log.jsonl" if out is not None else None)
-
-    log = log_for("calibration")
-    core = make_core(config, "calibration", None, np.random.default_rng(seeds[1]), log=log)
-    capture = BlockCapture(subject.ch_names, subject.sfreq, subject.name)
-    loop = SessionLoop(
-        core,
-        eeg=subject,
-        decisions=NoDecisions(),
-        truth=subject,
-        watchers=[subject.see],
-        capture=capture,
-    )
-    t_end = run_offline(loop, start=0.0)
-    log.close()
-    block = build_summary(core, clock_speed=None)
-    t_cal = time.perf_counter()
-    report = None
-    try:
-        model, report = calibrate_raw(
-            capture.to_raw(calibration_events(core)),
-            "simulated block",
-            settings=config.decoder,
+    def run_block(mode: Mode, model: Any | None) -> BlockRun:
+        log = EventLog(out / f"{mode}_log.jsonl" if out is not None else None)
+        seed = seeds[1] if mode == Mode.CALIBRATION else seeds[2]
+        block = assemble(
+            config,
+            mode,
+            model,
+            np.random.default_rng(seed),
+            sources,
+            log=log,
+            decisions_eeg=online_eeg(subject) if online_eeg and model is not None else None,
+            first_move_id=clock["next_id"],
         )
-        # A decoder whose conservative operating point is no better than chance carries no
-        # evidence for the agent (the session refuses it the same way).
-        decoder_belief(model)
-    except (UserError, DecoderInputError, AgentInputError) as exc:
-        # Too few clean epochs of a class, or a decoder at chance: real outcomes of a short
-        # block on a weak subject, counted as such.
-        summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
-        if report is not None:  # trained, but too weak to use: its figures still count
-            summary["calibration"] = calibration_summary(block, report, time.perf_counter() - t_cal)
-        summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
-        if out is not None:
-            write_summary(out / "summary.json", summary)
-        return summary
-    calibration_seconds = time.perf_counter() - t_cal
+        clock["now"] = run_offline(block.loop, start=clock["now"])
+        clock["next_id"] = block.core.next_move_id
+        log.close()
+        summary = build_summary(block.core, clock_speed=None)
+        raw = None
+        if block.capture is not None:
+            raw = block.capture.to_raw(calibration_events(block.core))
+        return BlockRun(summary, block.core, raw)
 
-    log = log_for("online")
-    online = make_core(
-        config,
-        "online",
-        model,
-        np.random.default_rng(seeds[2]),
-        log=log,
-        first_move_id=core.next_move_id,
+    def calibrate(block: BlockRun) -> tuple[Any, dict[str, Any]]:
+        return calibrate_raw(block.raw, "simulated block", settings=config.decoder)
+
+    blocks = calibrate_then_online(
+        run_block, calibrate, tolerate=(UserError, DecoderInputError, AgentInputError)
     )
-    eeg = subject if online_eeg is None else online_eeg(subject)
-    decisions = make_decisions(config, model, eeg, log)
-    loop = SessionLoop(online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see])
-    t_done = run_offline(loop, start=t_end)
-    log.close()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    summary = build_summary(
-        online,
-        threshold=online.threshold,
-        clock_speed=None,
-        wall_seconds=wall,
-        extra={"trajectory": config.task.trajectory, "seed": config.seed},
-    )
-    summary["calibration"] = calibration_summary(block, report, calibration_seconds)
-    summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    summary = blocks.summary()
+    summary.trajectory = config.task.trajectory
+    summary.seed = config.seed
+    summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
     # Timeline of the whole run (calibration block, calibration, online session) per wall
     # second, and per CPU second of this process (what one core does on a shared machine).
-    summary["run_timeline_seconds"] = t_done
-    summary["cpu_seconds"] = cpu
-    summary["speed_factor"] = t_done / wall
-    summary["speed_factor_cpu"] = t_done / cpu
+    t_done = clock["now"]
+    summary.run_timeline_seconds = t_done
+    summary.wall_seconds = wall
+    summary.cpu_seconds = cpu
+    summary.speed_factor = t_done / wall
+    summary.speed_factor_cpu = t_done / cpu
     if out is not None:
         write_summary(out / "summary.json", summary)
-    return summary
-
-
-def _failed_calibration(
-    config: SessionConfig, block: dict[str, Any], error: str, t_end: float, wall0, cpu0
-) -> dict[str, Any]:
-    """The summary of a run whose calibration block could not train a decoder."""
-    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    return {
-        "mode": "online",
-        "ending": "calibration-failed",
-        "message": error,
-        "moves": 0,
-        "online_auc": None,
-        "irl_converged": False,
-        "irl_iterations": 0,
-        "undecoded_moves": 0,
-        "trajectory": config.task.trajectory,
-        "seed": config.seed,
-        "calibration": {
-            "moves": block["moves"],
-            "truth_errors": block["truth_errors"],
-            "cv_auc": None,
-            "error": error,
-        },
-        "run_timeline_seconds": t_end,
-        "wall_seconds": wall,
-        "cpu_seconds": cpu,
-        "speed_factor": t_end / wall,
-        "speed_factor_cpu": t_end / cpu,
-    }
+    return summary.to_dict()
 
 
 def _one(config: SessionConfig, snr: float, n_channels: int, out: str | None) -> dict[str, Any]:

@@ -239,6 +239,19 @@ class SessionCore:
                     self._resolve(rec, None, reason, now)
             self._finish(now, f"session ended ({reason})", reason)
 
+    def end_as(self, now: float, ending: Ending, failure: str | None = None) -> None:
+        """End as ``ending`` for a cause outside the core (an error in a worker, a signal, the
+        recording): with :meth:`abort` the only way ``ending`` is set from outside.
+
+        ``failure``: what went wrong; the status becomes ``failed`` with it as the message.
+        """
+        with self.lock:
+            self.abort(now, ending)
+            self.ending = ending
+            if failure is not None:
+                self.status = Status.FAILED
+                self.message = failure
+
     @property
     def finished(self) -> bool:
         return self.status in (Status.FINISHED, Status.FAILED)

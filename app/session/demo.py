@@ -20,13 +20,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from app.config import SYNTHETIC, SessionConfig
+from app.session.assembly import BlockRun, calibrate_then_online
 from app.session.calibration import calibrate_block
 from app.session.eeg import SimulatedEEG
 from app.session.folder import SessionFolder
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
 from app.session.runner import SessionRunner
-from app.session.summary import write_summary
+from app.session.state import Ending, Mode
+from app.session.summary import SessionSummary, write_summary
 from app.streams.clock import StreamClock
 
 logger = logging.getLogger(__name__)
@@ -72,7 +74,7 @@ def run_demo(
     n_channels: int = SYNTHETIC.channels,
     snr: float = SYNTHETIC.snr,
     overwrite: bool = False,
-) -> dict[str, Any]:
+) -> SessionSummary:
     """Run the demo and return its summary (also written to ``out/summary.json``).
 
     Parameters
@@ -116,30 +118,15 @@ def run_demo(
         eeg_name, person.ch_names, person.sfreq, f"{config.streams.prefix}-synth-eeg"
     )
     subject = SimulatedEEG(person, publisher)
-    phase = "calibration"
-    try:
-        calib = run_session(
+    phase = Mode.CALIBRATION
+
+    def run_block(mode: Mode, model: Any | None) -> BlockRun:
+        nonlocal phase
+        phase = mode
+        return run_session(
             config,
-            mode="calibration",
-            out=out / "calibration",
-            clock=clock,
-            outlets=outlets,
-            subject=subject,
-            drive=view.drive,
-            participant=getattr(view, "participant", None),
-            rng=np.random.default_rng(int(rng.integers(2**31))),
-        )
-        t_cal = time.perf_counter()
-        view.say("calibrating the decoder on the recorded block…")
-        model_path, report = calibrate_block(calib, eeg_name, out, settings=config.decoder)
-        model = load_model(model_path)  # what a later session would load
-        calibration_seconds = time.perf_counter() - t_cal
-        logger.info("calibrated on %s: CV AUC %.3f", report["calibrated_on"], report["auc"])
-        phase = "online"
-        online = run_session(
-            config,
-            mode="online",
-            out=out / "online",
+            mode=mode,
+            out=out / str(mode),
             clock=clock,
             outlets=outlets,
             subject=subject,
@@ -148,53 +135,31 @@ def run_demo(
             participant=getattr(view, "participant", None),
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
-        phase = "done"
+
+    def calibrate(block: BlockRun) -> tuple[Any, dict[str, Any]]:
+        view.say("calibrating the decoder on the recorded block…")
+        model_path, report = calibrate_block(block, eeg_name, out, settings=config.decoder)
+        logger.info("calibrated on %s: CV AUC %.3f", report["calibrated_on"], report["auc"])
+        return load_model(model_path), report  # what a later session would load
+
+    try:
+        blocks = calibrate_then_online(run_block, calibrate)
         # The demo is complete: Ctrl-C on its last picture just closes the window.
         with contextlib.suppress(KeyboardInterrupt):
             view.finish()
     except BaseException as exc:
         # Every ending leaves a summary.json saying how (each phase's own is in its folder).
-        ending = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
-        write_summary(
-            out / "summary.json",
-            {"ending": ending, "phase": phase, "message": str(exc) or type(exc).__name__,
-             "demo_wall_seconds": time.perf_counter() - wall0},
-        )  # fmt: skip
+        ending = Ending.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else Ending.FAILED
+        failed = SessionSummary(ending=ending, phase=phase, message=str(exc) or type(exc).__name__)
+        failed.demo_wall_seconds = time.perf_counter() - wall0
+        write_summary(out / "summary.json", failed)
         raise
     finally:
         view.close()
         outlets.close()
         publisher.close()
-    summary = dict(online.summary)
-    summary["calibration"] = calibration_summary(calib.summary, report, calibration_seconds)
-    summary["calibration"]["recording"] = str(calib.recording) if calib.recording else None
-    summary["online_recording"] = str(online.recording) if online.recording else None
-    summary["demo_wall_seconds"] = time.perf_counter() - wall0
-    summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    summary = blocks.summary()
+    summary.demo_wall_seconds = time.perf_counter() - wall0
+    summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
     write_summary(out / "summary.json", summary)
     return summary
-
-
-def calibration_summary(
-    block: dict[str, Any], report: dict[str, Any], seconds: float
-) -> dict[str, Any]:
-    """The ``calibration`` section of a demo or simulated run's summary."""
-    from decoder.preprocessing import FilterSettings, warmup_seconds
-
-    epochs = report.get("epoch_settings", {})
-    chain = report.get("filter")
-    warmup_s = warmup_seconds(FilterSettings.from_dict(chain)) if chain else None
-    return {
-        "moves": block["moves"],
-        "truth_errors": block["truth_errors"],
-        "cv_auc": report.get("auc"),
-        "cv_auc_ci95": report.get("auc_ci95"),
-        "cv_balanced_accuracy": report.get("balanced_accuracy"),
-        "classifier": report.get("classifier"),
-        "calibrated_on": report.get("calibrated_on"),
-        # the model's epoch window and the filter's warm-up after a (re)start: what a fault
-        # in the online EEG (a NaN sample, a gap) can cost
-        "epoch_window_s": [epochs.get("tmin"), epochs.get("tmax")],
-        "filter_warmup_s": warmup_s,
-        "calibration_seconds": seconds,
-    }

@@ -132,6 +132,7 @@ class SimulatedEEG:
         self.name = publisher.name if publisher is not None else "simulated-subject"
         self.ch_names = list(person.ch_names)
         self.sfreq = float(person.sfreq)
+        self.units: list[str] | None = None  # microvolts
         self._scope = RingBuffer(len(self.ch_names), int(scope_seconds * self.sfreq))
         self._truth: list[tuple[int, bool]] = []
         self.n_samples = 0
@@ -161,9 +162,9 @@ class SimulatedEEG:
         out, self._truth = self._truth, []
         return out
 
-    @property
-    def connected(self) -> bool:
-        return True
+    #: Samples are made on demand: the source never stalls.
+    flowing = True
+    state = "connected"
 
     def health(self) -> StreamHealth:
         return StreamHealth(self.name, True, self.sfreq, self.sfreq)

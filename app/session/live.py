@@ -1,7 +1,8 @@
-"""Putting a live session together: EEG source, decoder, recorder, loop, runner, folder.
+"""One block in real time: the assembled loop (:mod:`app.session.assembly`) on the session
+clock, with the recorder, the runner and the session folder around it.
 
-:func:`run_session` runs one session (calibration or online) against the EEG stream the
-config names (or an in-process source: the demo's simulated subject) and writes its folder,
+:func:`run_session` runs one block (calibration or online) against the EEG stream the
+config names (or the demo's in-process simulated subject) and writes its folder,
 ``summary.json`` included whatever the ending::
 
     OUT/recording.xdf     every stream of the session (EEG, moves, truth, ErrP, agent events)
@@ -18,132 +19,26 @@ import json
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agent.demonstrations import Demonstration, load_trajectory
-from agent.gridworld import GridWorld
-from agent.settings import DEFAULT_THRESHOLD
 from app import signals
 from app.config import SessionConfig
 from app.errors import UserError
-from app.session.core import Pacing, SessionCore
-from app.session.eeg import BlockCapture
+from app.session.assembly import BlockRun, Sources, assemble, calibration_events
+from app.session.decoding import InProcessDecoder
+from app.session.eeg import SimulatedEEG
+from app.session.event_log import EventLog
 from app.session.folder import SessionFolder
-from app.session.loop import SessionLoop
-from app.session.planners import CalibrationPlanner, OnlineIRLPlanner, Planner
-from app.session.ports import ErrPStreamDecisions, NoDecisions, SessionOutlets, TruthInlet
-from app.session.runner import EventLog, RecordingFailed, SessionRunner
+from app.session.ports import ErrPStreamDecisions, SessionOutlets, TruthInlet
+from app.session.runner import RecordingFailed, SessionRunner
+from app.session.state import Ending, Mode
 from app.session.summary import build_summary, plot_session, write_summary
 from app.streams.clock import StreamClock
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass
-class SessionResult:
-    """What a finished session left behind."""
-
-    summary: dict[str, Any]
-    out: Path
-    recording: Path | None
-    core: SessionCore
-    raw: Any | None = None  # calibration: the block's EEG with class labels (mne Raw)
-
-
-def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration:
-    """The configured demonstrated trajectory."""
-    path = config.task.trajectories_file or None
-    return load_trajectory(config.task.trajectory, world, path)
-
-
-def decoder_belief(model: Any | None):
-    """What the online agent is told about its decoder.
-
-    The model file's operating point (``metrics["operating_point"]``, lower ends of its 95 %
-    intervals, :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); a model
-    without one gets the agent's default belief at the model's threshold.
-    """
-    from agent.decoder_belief import DecoderBelief
-    from agent.online import DEFAULT_BELIEF
-
-    metrics = getattr(model, "metrics", None) or {}
-    op = metrics.get("operating_point") if isinstance(metrics, dict) else None
-    if op:
-        return DecoderBelief.from_operating_point(op)
-    threshold = float(model.threshold) if model is not None else DEFAULT_BELIEF.threshold
-    return replace(DEFAULT_BELIEF, threshold=threshold)
-
-
-def make_planner(
-    config: SessionConfig,
-    mode: str,
-    world: GridWorld,
-    demo: Demonstration,
-    rng: np.random.Generator,
-    model: Any | None = None,
-) -> Planner:
-    """Calibration script or online IRL agent, as configured."""
-    if mode == "calibration":
-        return CalibrationPlanner(
-            world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
-        )
-    from agent.online import OnlineIRL
-
-    settings = config.irl.settings(config.pacing.move_interval)
-    irl = OnlineIRL.from_settings(world, [demo], settings, belief=decoder_belief(model), rng=rng)
-    return OnlineIRLPlanner(irl, settings.max_iterations)
-
-
-def make_core(
-    config: SessionConfig,
-    mode: str,
-    model: Any | None,
-    rng: np.random.Generator,
-    *,
-    log: Callable[[dict], None] | None = None,
-    first_move_id: int = 0,
-    max_moves: int | None = None,
-) -> SessionCore:
-    """The session core of one block (calibration script or online IRL), as configured."""
-    world = GridWorld()
-    demo = load_demonstration(config, world)
-    threshold = float(model.threshold) if model is not None else DEFAULT_THRESHOLD
-    return SessionCore(
-        world,
-        make_planner(config, mode, world, demo, rng, model),
-        Pacing.from_config(config, model),
-        mode=mode,
-        demonstration=list(demo.pairs),
-        log=log,
-        first_move_id=first_move_id,
-        max_moves=max_moves,
-        threshold=threshold,
-    )
-
-
-def make_decisions(
-    config: SessionConfig, model: Any | None, eeg: Any, log: Callable[[dict], None] | None
-):
-    """The decision port: the in-process decoder, another process's ErrP stream, or none."""
-    from app.session.decoding import InProcessDecoder
-
-    if model is None:
-        return NoDecisions()
-    if config.decoder.remote:
-        return ErrPStreamDecisions(config.streams.errp(), config.streams.resolve_timeout)
-    return InProcessDecoder(
-        model,
-        eeg.ch_names,
-        eeg.sfreq,
-        stream=eeg.name,
-        decision_timeout=config.decoder.decision_timeout,
-        units=getattr(eeg, "units", None),
-        on_event=log,
-    )
 
 
 def open_receiver(config: SessionConfig, clock: StreamClock):
@@ -192,14 +87,13 @@ def _untap(outlets: list[Any]) -> None:
 def run_session(
     config: SessionConfig,
     *,
-    mode: str,
+    mode: Mode,
     out: Path,
     clock: StreamClock,
     outlets: SessionOutlets,
     rng: np.random.Generator,
     model: Any | None = None,
-    eeg: Any | None = None,
-    subject: Any | None = None,
+    subject: SimulatedEEG | None = None,
     truth_stream: str | None = None,
     max_timeline_seconds: float | None = None,
     drive: Callable[[SessionRunner], None] | None = None,
@@ -207,13 +101,14 @@ def run_session(
     max_moves: int | None = None,
     participant: Any | None = None,
     overwrite: bool = False,
-) -> SessionResult:
-    """Run one live session to its end and write its folder (``summary.json`` always).
+) -> BlockRun:
+    """Run one block in real time to its end and write its folder (``summary.json`` always).
 
     Parameters
     ----------
     config : SessionConfig
-    mode : {"calibration", "online"}
+    mode : Mode
+        ``calibration`` or ``online``.
     out : Path
         Session folder: created once the streams are found, removed again if the start
         fails; ``{time}`` in it becomes the start time (:mod:`app.session.folder`).
@@ -225,10 +120,9 @@ def run_session(
         The agent's / the script's randomness.
     model : decoder.model.ErrPModel, optional
         Required online; in calibration, decisions are made (and logged) only when given.
-    eeg : EEGSource, optional
-        Where EEG comes from; default: the LSL stream ``config.streams.eeg``.
     subject : app.session.eeg.SimulatedEEG, optional
-        The in-process synthetic subject: EEG source, move watcher and truth source at once.
+        The in-process synthetic subject: EEG source, move watcher and truth source at once
+        (default: the LSL stream ``config.streams.eeg``).
     truth_stream : str, optional
         Ground-truth stream of a synthetic subject in another process.
     max_timeline_seconds : float, optional
@@ -246,39 +140,45 @@ def run_session(
     overwrite : bool
         Replace a folder that already holds files (else refused before anything starts).
     """
-    if mode == "online" and model is None:
+    if mode == Mode.ONLINE and model is None:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
     # Refused now if it holds an earlier session; created only once the streams are found.
     folder = SessionFolder(out, overwrite=overwrite)
     out = folder.path
     log = EventLog(None, outlets)  # holds its lines until the folder exists
-    core = make_core(
-        config, mode, model, rng, log=log, first_move_id=outlets.next_move_id, max_moves=max_moves
-    )
-    own_eeg = eeg is None and subject is None
-    if subject is not None:
-        eeg = subject
+    own_eeg = subject is None
+    eeg: Any = subject
     workers: list[tuple[str, Any]] = []
-    truth = recorder = runner = decisions = None
+    truth = recorder = runner = block = None
     taps: list[Any] = []
-    setup_ending = "failed"
-    capture = checked = None
+    setup_ending = Ending.FAILED
+    checked = None
     recording = out / "recording.xdf" if config.record else None
     wall = None
     try:
         if own_eeg:
             eeg = open_receiver(config, clock)
             checked = montage_check(config, mode, eeg.receiver)
-            if checked is not None:
-                core.montage_check = checked.verdict()  # the console shows it
         workers.append(("acquisition", eeg))
-        decisions = make_decisions(config, model, eeg, log)
         if subject is not None:
             truth = subject
         elif truth_stream:
             truth = TruthInlet(truth_stream, config.streams.resolve_timeout)
-        if mode == "calibration":
-            capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)
+        watchers = [subject.see] if subject is not None else []
+        block = assemble(
+            config,
+            mode,
+            model,
+            rng,
+            Sources(eeg, truth, watchers),
+            log=log,
+            outlets=outlets,
+            first_move_id=outlets.next_move_id,
+            max_moves=max_moves,
+        )
+        core = block.core
+        if checked is not None:
+            core.montage_check = checked.verdict()  # the console shows it
         # The streams are there: from here on the folder is this session's.
         folder.create()
         if checked is not None:
@@ -290,7 +190,8 @@ def run_session(
             # This process's own streams are written into it directly; only streams of other
             # processes (an amplifier's EEG, an external subject's truth) are subscribed to.
             local = outlets.outlets(
-                labels=mode == "calibration", errp=model is not None and not config.decoder.remote
+                labels=mode == Mode.CALIBRATION,
+                errp=model is not None and not config.decoder.remote,
             )
             remote = []
             if subject is not None and subject.publisher is not None:
@@ -304,27 +205,17 @@ def run_session(
             try:
                 recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
             except UserError:
-                setup_ending = "recording-failed"
+                setup_ending = Ending.RECORDING_FAILED
                 raise
             taps = local
             workers.append(("recording", recorder))
-        presenter = None
         if participant is not None:
-            presenter = participant_link(participant, core.world, clock, outlets, config)
+            block.loop.presenter = participant_link(participant, core.world, clock, outlets, config)
         workers.append(("recording", log))  # the agent log is the session's record too
-        loop = SessionLoop(
-            core,
-            eeg=eeg,
-            decisions=decisions,
-            outlets=outlets,
-            truth=truth,
-            watchers=[subject.see] if subject is not None else [],
-            capture=capture,
-            presenter=presenter,
-        )
         runner = SessionRunner(
-            loop,
+            block.loop,
             clock,
+            eeg,
             workers=workers,
             max_timeline_seconds=max_timeline_seconds,
             scope_channels=tuple(config.montage.scope),
@@ -344,52 +235,47 @@ def run_session(
         wall = time.perf_counter() - wall0
     finally:
         gc.unfreeze()
-        outlets.next_move_id = core.next_move_id
         _untap(taps)
+        decisions = block.decisions if block is not None else None
         recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
-        core.release()  # the loop and its outlets go with their last reference, not at a GC
+        if block is not None:
+            outlets.next_move_id = block.core.next_move_id
+            block.core.release()  # the loop's outlets go with their last reference, not a GC
         if runner is None:
             # The start failed (a stream missing, the recorder could not find them): no
             # session happened, so no folder may look like one.
             folder.abandon()
         else:
+            core = block.core
             if not core.finished:  # an error before the first step
                 core.abort(clock.now(), setup_ending)
-            ending = runner.ending or core.ending
             if runner.recording_error is not None:
                 recording_error = runner.recording_error
-            if recording_error and ending not in ("failed", "interrupted"):
-                ending = "recording-failed"
-            extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
+            if recording_error and core.ending not in (Ending.FAILED, Ending.INTERRUPTED):
+                core.end_as(clock.now(), Ending.RECORDING_FAILED)
+            summary = build_summary(core, clock_speed=clock.speed, wall_seconds=wall)
+            summary.trajectory = config.task.trajectory
+            summary.recording = str(recording) if recorder is not None else None
             if recording_error:
-                extra["recording_error"] = recording_error
-                extra["recording_failed_at_move"] = runner.failed_at_move
-            link = getattr(runner.loop, "presenter", None)
-            if link is not None:
-                extra["display"] = link.summary()
-            cost = getattr(runner.loop, "decisions", None)
-            if cost is not None and getattr(cost, "decision_cost_ms", None):
-                extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
-            summary = build_summary(
-                core,
-                threshold=core.threshold,
-                clock_speed=clock.speed,
-                wall_seconds=wall,
-                extra=extra,
-            )
+                summary.recording_error = recording_error
+                summary.recording_failed_at_move = runner.failed_at_move
+            if block.loop.presenter is not None:
+                summary.display = block.loop.presenter.summary()
+            if isinstance(decisions, InProcessDecoder) and decisions.decision_cost_ms:
+                summary.decision_compute_ms_p50 = float(
+                    np.percentile(decisions.decision_cost_ms, 50)
+                )
             write_summary(out / "summary.json", summary)
-    if recording_error and runner is not None:  # the session went well; its recording not
+    if recording_error:  # the session went well; its recording not
         raise RecordingFailed(f"{recording_error}: the recording so far stays readable")
     plot_session(core, out / "session.png", core.threshold)
-    if recorder is None:
-        recording = None
     raw = None
-    if capture is not None and core.records():
-        raw = capture.to_raw(calibration_events(core))
-    return SessionResult(summary, out, recording, core, raw)
+    if block.capture is not None and core.records():
+        raw = block.capture.to_raw(calibration_events(core))
+    return BlockRun(summary, core, raw, recording if recorder is not None else None, out)
 
 
-def montage_check(config: SessionConfig, mode: str, receiver: Any):
+def montage_check(config: SessionConfig, mode: Mode, receiver: Any):
     """``errp-irl check`` on the session's EEG inlet; a failing montage stops a calibration.
 
     Judges the first ``check.seconds`` the session's own receiver gets (no second inlet).
@@ -399,7 +285,7 @@ def montage_check(config: SessionConfig, mode: str, receiver: Any):
     """
     if not config.check.seconds:
         return None
-    from app.session.signal_check import check_receiver
+    from app.analysis.signal_check import check_receiver
 
     logger.info("checking the montage on %r for %g s…", config.streams.eeg, config.check.seconds)
     result = check_receiver(receiver, config.check.seconds)
@@ -408,7 +294,7 @@ def montage_check(config: SessionConfig, mode: str, receiver: Any):
     if result.passed:
         return result
     problems = "; ".join(result.problems)
-    if mode == "calibration" and not config.check.ignore:
+    if mode == Mode.CALIBRATION and not config.check.ignore:
         raise UserError(
             f"the montage check failed ({problems}): fix the electrodes and run again, or pass "
             "--ignore-check to calibrate anyway"
@@ -449,16 +335,3 @@ def _close_all(
     if receiver is not None:
         receiver.receiver.disconnect()  # re-raises an acquisition error
     return error
-
-
-def calibration_events(core: SessionCore) -> list[tuple[float, str]]:
-    """``(marker time, "error"|"correct")`` per move: the subject's truth when known, else the
-    script's label."""
-    from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
-
-    out = []
-    for r in core.records():
-        err = r.truth if r.truth is not None else r.scripted_error
-        if err is not None:
-            out.append((r.marker_time, ERROR_LABEL if err else CORRECT_LABEL))
-    return out

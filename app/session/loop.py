@@ -25,7 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from app.session.ports import DecisionPort, EEGSource, PortDecision, SessionOutlets, TruthSource
+from app.session.ports import (
+    DecisionPort,
+    EEGSource,
+    LoopCore,
+    PortDecision,
+    SessionOutlets,
+    TruthSource,
+)
+from app.session.state import Ending
 from app.streams.markers import MoveMarker
 
 
@@ -34,9 +42,8 @@ class SessionLoop:
 
     Parameters
     ----------
-    core : SessionCore
-        The session logic (or any object with its ``tick``/``deliver``/``add_truth``/
-        ``set_stream_state``/``bind`` methods: the replay's recorded moves).
+    core : LoopCore
+        The session logic (or the replay's recorded moves).
     eeg : EEGSource, optional
         New EEG samples each step (``None``: no EEG, decisions come from elsewhere).
     decisions : DecisionPort
@@ -58,7 +65,7 @@ class SessionLoop:
 
     def __init__(
         self,
-        core: Any,
+        core: LoopCore,
         *,
         eeg: EEGSource | None,
         decisions: DecisionPort,
@@ -94,9 +101,8 @@ class SessionLoop:
                     self.capture(data, ts)
             # A stalled source (no sample for a second: a frozen amplifier app) pauses the
             # agent like a lost one: a move shown then would be watched for nothing.
-            flowing = getattr(self.eeg, "flowing", self.eeg.connected)
-            state = getattr(self.eeg, "state", "lost")
-            core.set_stream_state(now, flowing, f"EEG stream {self.eeg.name!r} {state}")
+            message = f"EEG stream {self.eeg.name!r} {self.eeg.state}"
+            core.set_stream_state(now, self.eeg.flowing, message)
         self._held += self.decisions.poll(now)
         due = [d for d in self._held if d.not_before <= now]
         self._held = [d for d in self._held if d.not_before > now]
@@ -114,7 +120,7 @@ class SessionLoop:
         """Timeline time of the next thing to do: a move due, a deadline, or the first sample
         after a pending window's end (a decision can be taken then)."""
         t = min([float(self.core.next_event_time()), *(d.not_before for d in self._held)])
-        if self.eeg is not None and hasattr(self.core, "pending_window_ends"):
+        if self.eeg is not None:
             # A window's last sample is due one period after its end; while a decision is
             # still missing after that, look again every sample period.
             period = 1.0 / self.eeg.sfreq
@@ -161,7 +167,7 @@ def run_offline(
     end = now + max_timeline_seconds
     while not core.finished:
         if now > end:
-            core.abort(now, "time-limit")
+            core.abort(now, Ending.TIME_LIMIT)
             break
         loop.step(now)
         now = min(max(loop.next_event_time(), now + 1e-6), now + max_step)

@@ -3,7 +3,9 @@
 A port is a small object the :class:`~app.session.loop.SessionLoop` calls; what is behind it
 (LSL, the in-process decoder, the simulated subject, a recording) is invisible to the loop.
 
-* :class:`EEGSource` — new EEG samples up to a time (:mod:`app.session.eeg`).
+* :class:`EEGSource` — new EEG samples up to a time (:mod:`app.session.eeg`);
+  :class:`RealTimeEEG` adds what only a live source has (waiting, its worker, the scope).
+* :class:`LoopCore` — what the loop steps: the session core, or a replay's recorded moves.
 * :class:`DecisionPort` — moves in, P(error) out: :class:`app.session.decoding.InProcessDecoder`
   (the default), :class:`ErrPStreamDecisions` (a decoder in another process, read from its
   ``ErrP`` stream: ``decoder.remote = true`` in the config) or :class:`NoDecisions`.
@@ -20,13 +22,14 @@ from __future__ import annotations
 import json
 import math
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 import pylsl
 
-from app.session.state import StreamHealth
+from app.session.state import Ending, StreamHealth
 from app.streams.info import marker_info, stream_info
 from app.streams.inlet import Inlet
 from app.streams.markers import (
@@ -56,18 +59,39 @@ class PortDecision:
 
 
 class EEGSource(Protocol):
-    """New EEG samples (µV, channels as rows) up to a timeline time."""
+    """New EEG samples (µV, channels as rows) up to a timeline time: what the loop reads."""
 
     name: str
     ch_names: list[str]
     sfreq: float
+    units: list[str] | None  # per channel as the stream states them; None: microvolts
 
     def read(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """Samples since the last call: ``(data (n_channels, n), timestamps (n,))``."""
         ...
 
     @property
-    def connected(self) -> bool: ...
+    def flowing(self) -> bool:
+        """Samples arrive (neither lost nor stalled): a source that stops pauses the agent."""
+        ...
+
+    @property
+    def state(self) -> str:
+        """A word for the source's state (``"connected"``, ``"stalled"``, ``"lost"``...)."""
+        ...
+
+
+class RealTimeEEG(EEGSource, Protocol):
+    """What only a source on the wall clock has: the real-time runner waits on it, checks
+    its worker and shows its last seconds (an offline source has none of this)."""
+
+    def wait(self, timeout: float) -> bool:
+        """Block until new samples or ``timeout`` wall seconds."""
+        ...
+
+    def check(self) -> None:
+        """Re-raise an error of whatever produces the samples."""
+        ...
 
     def health(self) -> StreamHealth: ...
 
@@ -75,13 +99,37 @@ class EEGSource(Protocol):
         """The last ``seconds``: ``(timestamps (n,), data (n_channels, n))`` (the scope)."""
         ...
 
-    def wait(self, timeout: float) -> bool:
-        """Real-time runners only: block until new samples or ``timeout`` wall seconds."""
-        ...
 
-    def check(self) -> None:
-        """Re-raise an error of whatever produces the samples."""
-        ...
+class LoopCore(Protocol):
+    """What the loop drives: :class:`app.session.core.SessionCore`, or a replay's recorded
+    moves (:class:`app.session.replay.RecordedMoves`)."""
+
+    def bind(
+        self,
+        send_move: Callable[[MoveMarker, float | None], float],
+        send_label: Callable[[str, float], None] | None = None,
+    ) -> None: ...
+
+    def start(self, now: float) -> None: ...
+
+    def tick(self, now: float) -> None: ...
+
+    def deliver(
+        self, move_id: int, p_error: float | None, arrival_time: float, reason: str | None = None
+    ) -> bool: ...
+
+    def add_truth(self, move_id: int, is_error: bool) -> None: ...
+
+    def set_stream_state(self, now: float, ok: bool, message: str = "") -> None: ...
+
+    def next_event_time(self) -> float: ...
+
+    def pending_window_ends(self) -> list[float]: ...
+
+    @property
+    def finished(self) -> bool: ...
+
+    def abort(self, now: float, reason: Ending) -> None: ...
 
 
 class DecisionPort(Protocol):

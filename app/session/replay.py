@@ -12,6 +12,7 @@ and reports every move whose decision differs.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +21,11 @@ import numpy as np
 from app.errors import UserError
 from app.recording.session_file import load_session_recording
 from app.session.loop import SessionLoop
-from app.session.state import StreamHealth
+from app.session.state import Ending, Mode
+from app.session.summary import SessionSummary
 from app.streams.markers import MoveMarker
 from decoder.jsonio import write_json
+from decoder.reasons import Undecodable
 
 
 class RecordedEEG:
@@ -31,6 +34,7 @@ class RecordedEEG:
     def __init__(self, data: np.ndarray, times: np.ndarray, name: str, ch_names, sfreq) -> None:
         self.data, self.times = data, times
         self.name, self.ch_names, self.sfreq = name, list(ch_names), float(sfreq)
+        self.units: list[str] | None = None  # the session file's samples are in microvolts
         self._next = 0
 
     def read(self, now: float) -> tuple[np.ndarray, np.ndarray]:
@@ -42,21 +46,9 @@ class RecordedEEG:
     def exhausted(self) -> bool:
         return self._next >= self.times.size
 
-    connected = True
-
-    def health(self) -> StreamHealth:
-        return StreamHealth(self.name, True, self.sfreq, self.sfreq)
-
-    def recent(self, seconds: float) -> tuple[np.ndarray, np.ndarray]:
-        n = int(seconds * self.sfreq)
-        lo = max(0, self._next - n)
-        return self.times[lo : self._next], self.data[:, lo : self._next]
-
-    def wait(self, timeout: float) -> bool:
-        return True
-
-    def check(self) -> None:
-        return None
+    #: A recording holds what it holds: released up to each step, never stalled.
+    flowing = True
+    state = "recorded"
 
 
 class RecordedMoves:
@@ -94,6 +86,16 @@ class RecordedMoves:
 
     def next_event_time(self) -> float:
         return math.inf
+
+    def pending_window_ends(self) -> list[float]:
+        return []  # the replay steps on every chunk: no event to wait for
+
+    @property
+    def finished(self) -> bool:
+        return self._shown >= len(self.markers)
+
+    def abort(self, now: float, reason: str) -> None:
+        return None
 
 
 def replay_session(
@@ -164,7 +166,7 @@ def replay_session(
     replayed, reasons = moves.decided, moves.reasons
     for _t, move_id in rec["markers"]:
         if move_id not in replayed:  # its window never got covered
-            replayed[move_id], reasons[move_id] = None, "end of recording"
+            replayed[move_id], reasons[move_id] = None, Undecodable.END_OF_RECORDING
 
     online = rec["online"]
     both = sorted(m for m in online if online[m] is not None and replayed.get(m) is not None)
@@ -195,6 +197,20 @@ def replay_session(
         "replay_undecodable": {str(m): reasons[m] for m in replayed if replayed[m] is None},
         "started_at_decoder_start": rec["decoder_start"] is not None,
     }
+    # The replay as a session summary too (the keys every mode writes).
+    undecoded = [m for m in replayed if replayed[m] is None]
+    summary = SessionSummary(
+        mode=Mode.REPLAY,
+        ending=Ending.REPLAYED,
+        message=f"replayed {len(rec['markers'])} moves of {path}",
+        moves=len(rec["markers"]),
+        decoded_moves=len(replayed) - len(undecoded),
+        undecoded_moves=len(undecoded),
+        undecoded_reasons=dict(Counter(str(reasons[m]) for m in undecoded)),
+        threshold=thr,
+        recording=str(path),
+    )
+    report["summary"] = summary.to_dict()
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         write_json(report, out)

@@ -5,45 +5,30 @@ thread) repeats: check every worker (acquisition, recorder, subject) and surface
 step the loop at ``clock.now()``, then wait for the next EEG chunk or the core's next event
 (at most 20 ms of wall clock). The session has ONE stop path, :meth:`SessionRunner.stop`
 (``reason``), callable from any thread or a signal handler; every ending — converged, budget,
-stopped, interrupted, failed, recording-failed — leaves :attr:`SessionRunner.ending` set and
-the core finished, so the caller can write ``summary.json`` saying how it ended.
+stopped, interrupted, failed, recording-failed — leaves
+the core finished with its ``ending`` (the core owns it), so the caller can write
+``summary.json`` saying how it ended.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
-import os
 import threading
 import time
-import weakref
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from app import signals
 from app.errors import UserError
-from app.outputs import write_whole
 from app.session.loop import SessionLoop
-from app.session.state import SessionSnapshot
+from app.session.ports import RealTimeEEG
+from app.session.state import Ending, SessionSnapshot
 from app.streams.clock import StreamClock
-from decoder.jsonio import to_jsonable
 
 logger = logging.getLogger(__name__)
-
-#: Agent events also published on the ``{prefix}-agent`` stream (and so recorded).
-PUBLISHED_EVENTS = ("iteration", "status", "stop", "decoder-start")
-
-_RUNNING: weakref.WeakSet[SessionRunner] = weakref.WeakSet()
-
-
-def running_sessions() -> list[SessionRunner]:
-    """Runners currently running (a signal handler stops them: ``r.stop("interrupted")``)."""
-    return [r for r in list(_RUNNING) if r.running]
-
 
 #: What a session does when its recording fails: end at once, or pause until stopped.
 RECORDING_FAILURE = ("stop", "pause")
@@ -51,85 +36,6 @@ RECORDING_FAILURE = ("stop", "pause")
 
 class RecordingFailed(UserError):
     """The session's recorder died (disk full, unwritable file...): one line for the user."""
-
-
-class EventLog:
-    """JSON-lines agent log, one ``os.write`` per line so a crash loses nothing already
-    logged and a full disk never leaves half a line (the file is cut back to the last whole
-    line, the error kept for :meth:`check`).
-
-    Events named in :data:`PUBLISHED_EVENTS` also go out on the agent stream. Without a
-    path the log holds its lines until :meth:`open` (a session writes nothing until its
-    streams are resolved).
-    """
-
-    def __init__(self, path: Path | None = None, outlets: Any | None = None) -> None:
-        self._fd: int | None = None
-        self._held: list[bytes] = []
-        self._outlets = outlets
-        self._lock = threading.Lock()
-        self._size = 0
-        self.error: OSError | None = None
-        self.lines = 0
-        if path is not None:
-            self.open(path)
-
-    def open(self, path: Path) -> None:
-        """Start writing to ``path`` (lines logged so far first)."""
-        with self._lock:
-            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o640)
-            held, self._held = self._held, []
-            for data in held:
-                self._write(data)
-
-    def __call__(self, event: dict[str, Any]) -> None:
-        line = json.dumps(to_jsonable(event), separators=(",", ":"), default=str)
-        data = (line + "\n").encode("utf-8")
-        with self._lock:
-            if self._fd is not None:
-                self._write(data)
-            elif self.error is None:
-                self._held.append(data)
-            self.lines += 1
-            if self._outlets is not None and event.get("event") in PUBLISHED_EVENTS:
-                self._outlets.publish_event(event, float(event.get("time", 0.0)))
-        if event.get("event") == "status":
-            # Said where a headless run's operator sees it, too (the window shows it anyway).
-            level = logging.WARNING if event.get("status") == "stream-lost" else logging.INFO
-            logger.log(level, "session %s: %s", event.get("status"), event.get("message"))
-        elif event.get("event") == "iteration":
-            # A line per IRL iteration: a headless operator knows it is learning.
-            logger.info(
-                "IRL iteration %s: t = %.3f, %s moves%s",
-                event.get("iteration", "?"),
-                float(event.get("t", float("nan"))),
-                event.get("moves", "?"),
-                ", converged" if event.get("converged") else "",
-            )
-        elif event.get("event") == "move" and int(event.get("move", 0)) % 10 == 9:
-            logger.info("move %d shown (%s)", int(event["move"]) + 1, event.get("phase", ""))
-
-    def _write(self, data: bytes) -> None:
-        if self.error is not None or self._fd is None:
-            return
-        try:
-            write_whole(self._fd, data, self._size)  # a full disk: cut back to whole lines
-        except OSError as exc:
-            self.error = exc
-            return
-        self._size += len(data)
-
-    def check(self) -> None:
-        """Raise the write error that stopped the log (the session polls it with the
-        recorder: both are the session's record)."""
-        if self.error is not None:
-            raise UserError(f"agent log: {self.error.strerror}")
-
-    def close(self) -> None:
-        with self._lock:
-            if self._fd is not None:
-                os.close(self._fd)
-                self._fd = None
 
 
 class SessionRunner:
@@ -141,6 +47,9 @@ class SessionRunner:
         The closed loop.
     clock : StreamClock
         Session timeline.
+    eeg : RealTimeEEG, optional
+        The loop's EEG source as the runner needs it: waited on between steps, shown in the
+        scope (``None``: no EEG, the runner sleeps).
     workers : sequence of (str, object)
         ``(kind, obj)`` whose ``obj.check()`` is called every step; an error ends the
         session as ``"recording-failed"`` when ``kind == "recording"``, else ``"failed"``.
@@ -154,6 +63,7 @@ class SessionRunner:
         self,
         loop: SessionLoop,
         clock: StreamClock,
+        eeg: RealTimeEEG | None = None,
         *,
         workers: Sequence[tuple[str, Any]] = (),
         max_timeline_seconds: float | None = None,
@@ -173,18 +83,18 @@ class SessionRunner:
         self.max_timeline_seconds = max_timeline_seconds
         self.scope_seconds = scope_seconds
         self.error: BaseException | None = None
-        self.ending: str | None = None
         self.wall_started: float | None = None
         self.wall_finished: float | None = None
         self._stop_request: tuple[str, bool] | None = None
         self._thread: threading.Thread | None = None
         self._active = False
-        names = list(loop.eeg.ch_names) if loop.eeg is not None else []
+        self.eeg = eeg
+        names = list(eeg.ch_names) if eeg is not None else []
         self._scope_rows = [names.index(c) for c in scope_channels if c in names][:6]
         self._scope_labels = [names[i] for i in self._scope_rows]
 
     # -- the one stop path (any thread, a signal handler) -------------------------------
-    def stop(self, reason: str = "stopped", *, drain: bool | None = None) -> None:
+    def stop(self, reason: Ending = Ending.STOPPED, *, drain: bool | None = None) -> None:
         """End the session for ``reason`` (``"stopped"``, ``"interrupted"``...).
 
         ``drain`` (default: only for ``"stopped"``) lets the decisions of moves already
@@ -192,7 +102,7 @@ class SessionRunner:
         undecoded with ``reason`` at the next step, within one step (≤ 20 ms wall).
         """
         if drain is None:
-            drain = reason == "stopped"
+            drain = reason == Ending.STOPPED
         if self._stop_request is None or not drain:
             self._stop_request = (reason, drain)
 
@@ -205,7 +115,6 @@ class SessionRunner:
         self.wall_started = time.perf_counter()
         core, loop, clock = self.core, self.loop, self.clock
         self._active = True
-        _RUNNING.add(self)
         core.start(clock.now())
         deadline = None
         if self.max_timeline_seconds is not None:
@@ -222,30 +131,29 @@ class SessionRunner:
                         core.abort(now, reason)
                         break
                 if deadline is not None and now > deadline:
-                    core.abort(now, "time-limit")
+                    core.abort(now, Ending.TIME_LIMIT)
                     break
                 if signals.requested() is not None and self._stop_request is None:
-                    self.stop("interrupted")  # Ctrl-C / SIGTERM: app.signals (deferred)
+                    self.stop(Ending.INTERRUPTED)  # Ctrl-C / SIGTERM: app.signals (deferred)
                     continue
                 self._check_workers()
                 loop.step(now)
                 wait = loop.next_event_time() - clock.now()
                 wall = min(max(clock.to_wall_seconds(wait), 0.0), 0.02)
-                if loop.eeg is not None:
-                    loop.eeg.wait(wall)
+                if self.eeg is not None:
+                    self.eeg.wait(wall)
                 else:
                     time.sleep(wall)
-            self.ending = core.ending
             if self.recording_error is not None:  # paused on it, then stopped
-                self.ending = core.ending = "recording-failed"
+                core.end_as(clock.now(), Ending.RECORDING_FAILED)
         except KeyboardInterrupt as exc:
-            self._end_abnormally("interrupted", exc)
+            self._end_abnormally(Ending.INTERRUPTED, exc)
             raise
         except RecordingFailed as exc:
-            self._end_abnormally("recording-failed", exc)
+            self._end_abnormally(Ending.RECORDING_FAILED, exc)
             raise
         except BaseException as exc:
-            self._end_abnormally("failed", exc)
+            self._end_abnormally(Ending.FAILED, exc)
             raise
         finally:
             self._active = False
@@ -278,14 +186,15 @@ class SessionRunner:
         self.core.message = f"{self.recording_error}; session paused: stop it when ready"
         logger.warning("session paused: %s", self.recording_error)
 
-    def _end_abnormally(self, ending: str, exc: BaseException) -> None:
+    def _end_abnormally(self, ending: Ending, exc: BaseException) -> None:
         self.error = exc
-        self.ending = ending
-        self.core.abort(self.clock.now(), ending)
-        self.core.ending = ending
-        if ending != "interrupted":
-            self.core.status = "failed"
-            self.core.message = f"session {ending}: {exc}"
+        failure = None if ending == Ending.INTERRUPTED else f"session {ending}: {exc}"
+        self.core.end_as(self.clock.now(), ending, failure)
+
+    @property
+    def ending(self) -> Ending | None:
+        """How the session ended (the core's word; ``None`` while it runs)."""
+        return self.core.ending
 
     def start_thread(self) -> threading.Thread:
         """Run in a background thread (the GUI keeps the main thread)."""
@@ -322,7 +231,7 @@ class SessionRunner:
     # -- the view ----------------------------------------------------------------------
     def snapshot(self) -> SessionSnapshot:
         """What the GUI draws (cheap: a copy of the core's state and the scope's last seconds)."""
-        eeg = self.loop.eeg
+        eeg = self.eeg
         if eeg is None:
             return self.core.snapshot()
         ts, data = eeg.recent(self.scope_seconds)

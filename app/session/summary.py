@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from sklearn.metrics import balanced_accuracy_score, roc_auc_score
 
 from agent.settings import DEFAULT_THRESHOLD
 from app.session.core import SessionCore
-from app.session.state import MoveRecord
+from app.session.state import Mode, MoveRecord
 from decoder.jsonio import to_jsonable
 
 
@@ -40,31 +41,94 @@ def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
 
+@dataclass(slots=True)
+class SessionSummary:
+    """``summary.json``: the same keys from every mode (live, demo, simulation, replay).
+
+    :func:`build_summary` fills what a session core knows; a mode fills the rest by
+    attribute (a misspelt key is an error, a key a mode has nothing for stays ``None``).
+    Adding a key is adding a field here.
+    """
+
+    # what the core knows (build_summary)
+    mode: str | None = None
+    ending: str | None = None
+    status: str | None = None
+    message: str | None = None
+    moves: int = 0
+    decoded_moves: int = 0
+    undecoded_moves: int = 0
+    undecoded_reasons: dict[str, int] = field(default_factory=dict)
+    unaccounted_moves: list[int] = field(default_factory=list)
+    truth_moves: int = 0
+    truth_errors: int = 0
+    scripted_errors: int | None = None  # a calibration block's scripted errors
+    scored_moves: int = 0
+    online_auc: float | None = None
+    online_balanced_accuracy: float | None = None
+    threshold: float = DEFAULT_THRESHOLD
+    irl_converged: bool | None = None
+    irl_iterations: int = 0
+    irl_t: list[float] = field(default_factory=list)
+    irl_stop_reason: str | None = None
+    irl_watched_moves: int | None = None
+    irl_belief: str | None = None
+    irl_pairs: list[dict[str, Any]] = field(default_factory=list)
+    latency_ms_p50: float | None = None
+    latency_ms_p99: float | None = None
+    latency_ms_max: float | None = None
+    latency_ms_min: float | None = None
+    latency_wall_ms_p50: float | None = None
+    latency_wall_ms_p99: float | None = None
+    stream_pauses: list[dict[str, Any]] = field(default_factory=list)
+    timeline_seconds: float | None = None
+    clock_speed: float | None = None
+    wall_seconds: float | None = None
+    speed_factor: float | None = None
+    # what the mode knows
+    trajectory: int | str | None = None
+    seed: int | None = None
+    phase: str | None = None  # the demo's phase an error ended it in
+    recording: str | None = None  # this block's recording
+    recording_error: str | None = None
+    recording_failed_at_move: int | None = None
+    display: dict[str, Any] | None = None  # the participant display's frame timing
+    decision_compute_ms_p50: float | None = None
+    calibration: dict[str, Any] | None = None  # the calibration block and its decoder
+    synthetic_subject: dict[str, Any] | None = None
+    run_timeline_seconds: float | None = None  # a whole simulated run (block + online)
+    cpu_seconds: float | None = None
+    speed_factor_cpu: float | None = None
+    demo_wall_seconds: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every key, in declaration order."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
 def build_summary(
     core: SessionCore,
     *,
-    threshold: float = DEFAULT_THRESHOLD,
     clock_speed: float | None = 1.0,
     wall_seconds: float | None = None,
-    extra: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """The session's ``summary.json`` content.
+) -> SessionSummary:
+    """The summary of one block, from its core.
 
     Latencies are measured from the end of a move's epoch window to its decision reaching the
     agent: ``latency_ms_*`` on the session timeline, ``latency_wall_ms_*`` in wall-clock
     milliseconds (the timeline's divided by ``clock_speed``; ``None`` on a simulated clock,
     where the timeline does not follow the wall clock). ``speed_factor`` is timeline seconds
-    per wall second of the session. ``ending`` says how the session ended (one of
-    :data:`app.session.core.ENDINGS`).
+    per wall second of the session. ``ending`` says how the session ended
+    (:class:`app.session.state.Ending`).
     """
     records = core.records()
+    threshold = core.threshold
     auc, bacc, n_scored = decoder_scores(records, threshold)
     lat = [r.latency_ms for r in records if r.latency_ms is not None]
     reasons: dict[str, int] = {}
     for r in records:
         if r.p_error is None and r.reason is not None:
             reasons[r.reason] = reasons.get(r.reason, 0) + 1
-    unaccounted = [r.move_id for r in records if not r.resolved]
     truth = [r.truth for r in records if r.truth is not None]
     duration = (
         (core.finished_at - core.started_at)
@@ -72,50 +136,43 @@ def build_summary(
         else None
     )
     wall_lat = [v / clock_speed for v in lat] if clock_speed else []
-    summary: dict[str, Any] = {
-        "mode": core.mode,
-        "ending": core.ending,
-        "status": core.status,
-        "message": core.message,
-        "moves": len(records),
-        "decoded_moves": sum(r.p_error is not None for r in records),
-        "undecoded_moves": sum(r.p_error is None and r.reason is not None for r in records),
-        "undecoded_reasons": reasons,
-        "unaccounted_moves": unaccounted,
-        "truth_moves": len(truth),
-        "truth_errors": int(sum(truth)),
-        "scored_moves": n_scored,
-        "online_auc": auc,
-        "online_balanced_accuracy": bacc,
-        "threshold": threshold,
-        "irl_converged": bool(core.planner.converged) if core.mode == "online" else None,
-        "irl_iterations": len(core.iterations),
-        "irl_t": list(core.irl_t),
-        "latency_ms_p50": _percentile(lat, 50),
-        "latency_ms_p99": _percentile(lat, 99),
-        "latency_ms_max": max(lat) if lat else None,
-        "latency_ms_min": min(lat) if lat else None,
-        "latency_wall_ms_p50": _percentile(wall_lat, 50),
-        "latency_wall_ms_p99": _percentile(wall_lat, 99),
-        "stream_pauses": core.pauses,
-        "timeline_seconds": duration,
-        "clock_speed": clock_speed,
-        "wall_seconds": wall_seconds,
-        "speed_factor": (
-            duration / wall_seconds if duration is not None and wall_seconds else None
-        ),
-    }
-    if core.mode == "calibration":
-        scripted = [r.scripted_error for r in records if r.scripted_error is not None]
-        summary["scripted_errors"] = int(sum(scripted))
-    report = getattr(core.planner, "report", None)
-    if core.mode == "online" and report is not None:
+    scripted = [r.scripted_error for r in records if r.scripted_error is not None]
+    online = core.mode == Mode.ONLINE
+    return SessionSummary(
+        mode=core.mode,
+        ending=core.ending,
+        status=core.status,
+        message=core.message,
+        moves=len(records),
+        decoded_moves=sum(r.p_error is not None for r in records),
+        undecoded_moves=sum(r.p_error is None and r.reason is not None for r in records),
+        undecoded_reasons=reasons,
+        unaccounted_moves=[r.move_id for r in records if not r.resolved],
+        truth_moves=len(truth),
+        truth_errors=int(sum(truth)),
+        scripted_errors=int(sum(scripted)) if core.mode == Mode.CALIBRATION else None,
+        scored_moves=n_scored,
+        online_auc=auc,
+        online_balanced_accuracy=bacc,
+        threshold=threshold,
+        irl_converged=bool(core.planner.converged) if online else None,
+        irl_iterations=len(core.iterations),
+        irl_t=list(core.irl_t),
+        latency_ms_p50=_percentile(lat, 50),
+        latency_ms_p99=_percentile(lat, 99),
+        latency_ms_max=max(lat) if lat else None,
+        latency_ms_min=min(lat) if lat else None,
+        latency_wall_ms_p50=_percentile(wall_lat, 50),
+        latency_wall_ms_p99=_percentile(wall_lat, 99),
+        stream_pauses=core.pauses,
+        timeline_seconds=duration,
+        clock_speed=clock_speed,
+        wall_seconds=wall_seconds,
+        speed_factor=duration / wall_seconds if duration is not None and wall_seconds else None,
         # Why the agent stopped, what it believed about the decoder, and its posterior
-        # P(error) per visited state-action (irl_pairs).
-        summary.update(report())
-    if extra:
-        summary.update(extra)
-    return summary
+        # P(error) per visited state-action (irl_pairs); empty for a scripted block.
+        **core.planner.report(),
+    )
 
 
 #: The figures ``errp-irl demo`` and ``errp-irl session`` print when a session ends.
@@ -151,10 +208,11 @@ def headline(summary: dict[str, Any]) -> str:
     return f"{text}\n{note}"
 
 
-def write_summary(path: Path, summary: dict[str, Any]) -> None:
+def write_summary(path: Path, summary: SessionSummary | dict[str, Any]) -> None:
     """Write ``summary`` as indented JSON (atomically: a crash never leaves half a file)."""
+    doc = summary.to_dict() if isinstance(summary, SessionSummary) else summary
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(to_jsonable(summary), indent=2, default=str) + "\n")
+    tmp.write_text(json.dumps(to_jsonable(doc), indent=2, default=str) + "\n")
     tmp.replace(path)
 
 

@@ -55,3 +55,30 @@ def test_demo_fast_headless_records_and_replays(tmp_path: Path, source_id: str) 
     assert report["compared"] == s["decoded_moves"]
     assert report["max_abs_difference"] < 1e-9
     assert report["threshold_disagreements"] == [] and report["only_online"] == []
+
+    # Every mode writes the same summary keys: the live blocks, the demo, the replay and the
+    # offline simulation fill one SessionSummary.
+    from dataclasses import replace
+
+    from app.config import SessionConfig
+    from app.session.closed_loop import simulate_run
+
+    config = SessionConfig()
+    config = replace(
+        config,
+        task=replace(config.task, calibration_moves=40),
+        decoder=replace(config.decoder, permutations=0),
+        irl=replace(config.irl, max_iterations=2),
+    )
+    simulated = simulate_run(config, snr=2.0, n_channels=16)
+    schemas = {
+        "demo": set(s),
+        "live online block": set(json.loads((online / "summary.json").read_text())),
+        "live calibration block": set(
+            json.loads((out / "calibration" / "summary.json").read_text())
+        ),
+        "replay": set(report["summary"]),
+        "offline simulation": set(simulated),
+    }
+    assert all(keys == schemas["demo"] for keys in schemas.values()), schemas
+    assert report["summary"]["mode"] == "replay" and simulated["mode"] == "online"

@@ -86,7 +86,10 @@ def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -
 
     assert "press Start" in str(seen["status_before_start"])
     assert seen["moves_before_start"] == 0
-    assert result.summary["moves"] == 8 and result.summary["unaccounted_moves"] == []
+    assert (
+        result.summary.to_dict()["moves"] == 8
+        and result.summary.to_dict()["unaccounted_moves"] == []
+    )
     assert seen["scope_points"] > 100  # the EEG scope was drawing the live stream
     assert len(window._moves_scatter.data) == len(result.core.snapshot().latest_by_state_action())
     assert Path(seen["png"]).stat().st_size > 10_000

@@ -14,8 +14,8 @@ import pytest
 
 pytest.importorskip("PySide6")
 
+from app.analysis.display_timing import light_changes, match_lags, summarize_lags
 from app.session.display import DisplayMove, ParticipantLink
-from app.session.display_timing import light_changes, match_lags, summarize_lags
 from app.session.state import GridGeometry
 
 pytestmark = pytest.mark.gui

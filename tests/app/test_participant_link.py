@@ -12,8 +12,8 @@ def test_placements_and_breaks_fall_between_epoch_windows(rng: np.random.Generat
     from dataclasses import replace
 
     from app.config import SessionConfig
+    from app.session.assembly import make_core
     from app.session.display import NoDisplay, ParticipantLink
-    from app.session.live import make_core
     from app.session.loop import SessionLoop
     from app.session.ports import NoDecisions
     from app.streams.markers import parse_move

@@ -97,7 +97,7 @@ def test_online_session_with_participant_window(
     poll.setInterval(150)
     poll.timeout.connect(watch)
     poll.start()
-    caplog.set_level(logging.INFO, logger="app.session.runner")
+    caplog.set_level(logging.INFO, logger="app.session")
     try:
         result = run_session(
             config,
@@ -149,9 +149,9 @@ def test_online_session_with_participant_window(
     assert seen["paused_scene"]
 
     # The console showed decisions; the participant never saw any colour.
-    assert result.summary["decoded_moves"] > 0
+    assert result.summary.to_dict()["decoded_moves"] > 0
     assert seen["grey"] and all(seen["grey"])
-    assert result.summary["display"]["frame_locked_moves"] == 12
+    assert result.summary.to_dict()["display"]["frame_locked_moves"] == 12
     # A headless operator hears of every IRL iteration and of every tenth move.
     assert "IRL iteration 1: t = " in caplog.text
     assert "move 10 shown (online)" in caplog.text

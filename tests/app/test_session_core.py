@@ -47,7 +47,7 @@ def test_moves_are_paced_and_never_decided_before_their_window(rng: np.random.Ge
     gaps = np.diff(times)
     assert gaps.min() >= 1.5 - 1e-9
     assert len(sent) == 40
-    s = build_summary(core)
+    s = build_summary(core).to_dict()
     assert s["moves"] == s["decoded_moves"] == 40
     assert s["unaccounted_moves"] == []
     assert s["latency_ms_p50"] == pytest.approx(5.0, abs=5.1)
@@ -99,7 +99,7 @@ def test_missing_decisions_time_out_and_stream_loss_pauses(rng: np.random.Genera
     assert not core.deliver(0, 0.9, 12.0)
     assert not core.deliver(99, 0.9, 12.0)
     core.abort(12.0)
-    s = build_summary(core)
+    s = build_summary(core).to_dict()
     assert s["moves"] == 2 and s["undecoded_moves"] == 2 and s["unaccounted_moves"] == []
     assert s["undecoded_reasons"] == {"stream-lost": 1, "stopped": 1}
 
@@ -122,7 +122,7 @@ def test_truth_markers_match_moves_by_id_and_score(rng: np.random.Generator) -> 
                 p = 0.8 if planner.scripted_error(rec.state, rec.action) else 0.2
                 core.deliver(rec.move_id, p, t)
         t += 0.1
-    s = build_summary(core)
+    s = build_summary(core).to_dict()
     assert s["truth_moves"] == 60 and core.records()[0].truth is True
     assert s["ending"] == "calibration-done"
     auc, bacc, n = decoder_scores(core.records()[1:])
@@ -159,7 +159,7 @@ def test_online_irl_driven_by_decisions_in_any_order_converges(rng: np.random.Ge
             r = ready[k]
             core.deliver(r.move_id, 1.0 if oracle.is_error(r.state, r.action) else 0.0, t)
         t = round(t + 0.05, 6)
-    s = build_summary(core)
+    s = build_summary(core).to_dict()
     assert s["irl_converged"] is True
     assert s["irl_iterations"] == len(core.irl_t) >= 1
     assert s["unaccounted_moves"] == [] and s["decoded_moves"] == s["moves"]

@@ -11,8 +11,8 @@ from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from app.config import SessionConfig, override
+from app.session.assembly import decoder_belief, load_demonstration, make_planner
 from app.session.core import Pacing, SessionCore
-from app.session.live import decoder_belief, load_demonstration, make_planner
 from app.session.summary import build_summary
 
 OP = {
@@ -63,7 +63,8 @@ def run_core(config: SessionConfig, model, accuracy: float, seed: int = 0):
 def test_noisy_decoder_session_converges_with_placements_and_posteriors():
     model = SimpleNamespace(threshold=0.4, metrics={"operating_point": OP})
     core, _planner, events, snaps, demo = run_core(SessionConfig(), model, 0.8)
-    s = build_summary(core, threshold=0.4)
+    core.threshold = 0.4
+    s = build_summary(core).to_dict()
     assert s["ending"] == "converged" and s["irl_stop_reason"] == "converged"
     assert s["irl_belief"] == "0.78/0.83"  # the lower CI95 bounds
     assert s["irl_watched_moves"] == s["moves"] == s["decoded_moves"]
@@ -88,7 +89,7 @@ def test_noisy_decoder_session_converges_with_placements_and_posteriors():
 def test_watched_budget_ends_the_session_with_budget():
     config = override(SessionConfig(), irl_watched_budget=40, task_trajectory=3)
     core, _planner, _, _, _ = run_core(config, None, 0.7)
-    s = build_summary(core)
+    s = build_summary(core).to_dict()
     assert s["ending"] == "budget" and s["irl_stop_reason"] == "budget"
     assert s["moves"] == 40 and not s["irl_converged"]
     assert "budget" in core.message

@@ -8,9 +8,9 @@ import pytest
 from agent.demonstrations import load_trajectory
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
+from app.analysis.scoring import score_online
 from app.errors import UserError
 from app.recording.xdf_writer import XdfWriter, description_xml
-from app.session.scoring import score_online
 from app.streams.markers import MoveMarker, format_move
 
 

@@ -79,7 +79,7 @@ def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id:
         for s in subjects:
             s.stop()
 
-    s = result.summary
+    s = result.summary.to_dict()
     assert s["status"] == "finished" and s["ending"] == "calibration-done"
     # Told at once, and resumed when the stream came back.
     pauses = s["stream_pauses"]

@@ -11,8 +11,8 @@ import numpy as np
 import pylsl
 import pytest
 
+from app.analysis.signal_check import judge
 from app.cli import main
-from app.session.signal_check import judge
 from app.streams.info import stream_info
 from app.synth.signal import EEGGenerator
 

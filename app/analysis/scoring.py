@@ -173,30 +173,3 @@ def score_online(
         confusion=[[tn, fp], [fn, tp]],
     )
     return out
-
-
-def report_online(args: Any, threshold: float) -> dict[str, Any]:
-    """``errp-irl evaluate MODEL REC.xdf --online LABELS --out JSON``: score, print, write."""
-    from decoder.jsonio import write_json
-
-    if len(args.files) != 1:
-        raise UserError("--online scores one session recording at a time")
-    result = score_online(
-        args.files[0], threshold=threshold, labels=args.online, trajectory=args.trajectory
-    )
-    write_json(result, Path(args.out))
-    line = (
-        f"{result['moves']} moves, {result['decided']} decided, {result['scored']} scored "
-        f"({result['errors']} errors, labels: {result['labels']})"
-    )
-    if "auc" in result:
-        lo, hi = result["auc_ci95"]
-        line += (
-            f": AUC {result['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], balanced accuracy "
-            f"{result['balanced_accuracy']:.3f} at threshold {threshold:.3f}"
-        )
-    else:
-        line += f": {result['warning']}"
-    print(line)
-    print(f"wrote {args.out}")
-    return result

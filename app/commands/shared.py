@@ -1,0 +1,68 @@
+"""Flags and steps several commands share (session, demo, check): parse and check only."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_eeg_type_argument(parser: argparse.ArgumentParser, default, help_default: str) -> None:
+    """``--eeg-type TYPE`` (session and check): the EEG stream's LSL type, any case."""
+    parser.add_argument(
+        "--eeg-type",
+        default=default,
+        metavar="TYPE",
+        help=f"LSL type of the EEG stream, matched in any case ({help_default})",
+    )
+
+
+def add_participant_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--participant-screen N`` / ``--no-participant`` (session and demo)."""
+    parser.add_argument(
+        "--participant-screen",
+        type=int,
+        default=None,
+        metavar="N",
+        help="the participant's window fullscreen on screen N (default: windowed)",
+    )
+    parser.add_argument(
+        "--no-participant",
+        action="store_const",
+        const=False,
+        default=None,
+        dest="participant",
+        help="no participant window (the operator console only)",
+    )
+
+
+def open_participant_window(config):
+    """The participant window of a GUI session (``None`` when ``display.participant`` is off)."""
+    if not config.display.participant:
+        return None
+    from agent.gridworld import GridWorld
+    from app.gui.participant import open_participant
+    from app.gui.window import ensure_app
+    from app.session.assembly import load_demonstration
+    from app.session.state import GridGeometry
+
+    ensure_app()
+    w = GridWorld()
+    grid = GridGeometry.of(w)
+    cells = tuple(w.coords(s) for s, _ in load_demonstration(config, w).pairs)
+    return open_participant(config.display, grid, cells)
+
+
+def check_display() -> None:
+    """Refuse to open a window where there is no display (instead of Qt aborting)."""
+    import os
+    import sys
+
+    from app.errors import UserError
+
+    if os.environ.get("QT_QPA_PLATFORM"):
+        return
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise UserError(
+            "no display for the session window: add --headless, or set QT_QPA_PLATFORM=offscreen"
+        )
