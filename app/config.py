@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,14 @@ from agent.errors import AgentInputError
 from agent.settings import IRLSettings
 from app import lsl_config
 from app.errors import UserError
-from app.session.state import Mode
+
+
+class Mode(StrEnum):
+    """What a session block does (a marker's ``phase``, ``summary.json``'s ``mode``)."""
+
+    CALIBRATION = "calibration"  # scripted moves with a set share of errors
+    ONLINE = "online"  # the IRL agent learns from decoded ErrPs
+    REPLAY = "replay"  # a recorded session decoded again
 
 
 @dataclass(frozen=True)

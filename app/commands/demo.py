@@ -17,8 +17,6 @@ DEMO_PREFIX = "errp-irl-demo"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from app.config import SYNTHETIC
-
     parser.add_argument("--headless", action="store_true", help="no window (CI, servers)")
     parser.add_argument(
         "--fast",
@@ -37,25 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=None, help="TOML config (docs/session.example.toml)")
     parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
     parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
-    parser.add_argument(
-        "--calibration-moves",
-        type=int,
-        default=None,
-        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
-    )
-    parser.add_argument(
-        "--channels",
-        type=int,
-        default=None,
-        help=f"synthetic cap size (16-64, default {SYNTHETIC.channels})",
-    )
-    parser.add_argument(
-        "--snr",
-        type=float,
-        default=None,
-        help=f"synthetic ErrP strength (default {SYNTHETIC.snr:g}: an easy subject; 1 = the "
-        "synth's typical one)",
-    )
+    shared.add_synthetic_arguments(parser, several_snrs=False)
     parser.add_argument(
         "--prefix", default=None, help=f"stream name prefix (default {DEMO_PREFIX})"
     )

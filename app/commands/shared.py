@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_eeg_type_argument(parser: argparse.ArgumentParser, default, help_default: str) -> None:
@@ -66,3 +67,54 @@ def check_display() -> None:
         raise UserError(
             "no display for the session window: add --headless, or set QT_QPA_PLATFORM=offscreen"
         )
+
+
+def irl_settings(args: argparse.Namespace):
+    """The IRL settings the flags give (unset flags: :mod:`agent.settings`' defaults)."""
+    from agent.errors import AgentInputError
+    from agent.settings import IRLSettings
+    from app.errors import UserError
+
+    given = {
+        k: getattr(args, k)
+        for k in (
+            "algorithm",
+            "gamma",
+            "epsilon",
+            "max_iterations",
+            "max_rollout_moves",
+            "watched_budget",
+        )
+        if getattr(args, k) is not None
+    }
+    try:
+        return IRLSettings(**given)
+    except AgentInputError as exc:
+        raise UserError(f"--{str(exc).replace('_', '-')}") from None
+
+
+def add_synthetic_arguments(parser: Any, *, several_snrs: bool) -> None:
+    """``--snr``, ``--channels``, ``--calibration-moves``: the built-in synthetic subject
+    (demo, ``simulate --task closed-loop``; defaults :data:`app.config.SYNTHETIC`)."""
+    from app.config import SYNTHETIC
+
+    parser.add_argument(
+        "--snr",
+        type=float,
+        action="append" if several_snrs else "store",
+        default=None,
+        help=f"synthetic subject's ErrP strength{', repeatable' if several_snrs else ''} "
+        f"(default {SYNTHETIC.snr:g}: an easy subject; 1 = the synth's typical one)",
+    )
+    parser.add_argument(
+        "--channels",
+        type=int,
+        default=None,
+        help=f"synthetic cap size (16-64, default {SYNTHETIC.channels})",
+    )
+    parser.add_argument(
+        "--calibration-moves",
+        type=int,
+        default=None,
+        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
+    )

@@ -200,35 +200,12 @@ def refuse_foreign_flags(args: argparse.Namespace) -> None:
 _ALWAYS_SET = frozenset({"jobs", "backend", "out"})
 
 
-def irl_settings(args: argparse.Namespace):
-    """The IRL settings the flags give (unset flags: :mod:`agent.settings`' defaults)."""
-    from agent.errors import AgentInputError
-    from agent.settings import IRLSettings
-    from app.errors import UserError
-
-    given = {
-        k: getattr(args, k)
-        for k in (
-            "algorithm",
-            "gamma",
-            "epsilon",
-            "max_iterations",
-            "max_rollout_moves",
-            "watched_budget",
-        )
-        if getattr(args, k) is not None
-    }
-    try:
-        return IRLSettings(**given)
-    except AgentInputError as exc:
-        raise UserError(f"--{str(exc).replace('_', '-')}") from None
-
-
 def experiment_config(args: argparse.Namespace):
     """The :class:`agent.experiment.ExperimentConfig` of ``--task irl|rl|online``."""
     from agent.decoder_belief import parse_belief
     from agent.errp_models import parse_decoder
     from agent.experiment import ExperimentConfig, condition_label
+    from app.commands.shared import irl_settings
     from app.errors import UserError
 
     conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))

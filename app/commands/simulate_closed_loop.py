@@ -19,28 +19,10 @@ from app.errors import UserError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags only ``--task closed-loop`` reads (defaults: :data:`app.config.SYNTHETIC`)."""
-    from app.config import SYNTHETIC
+    from app.commands.shared import add_synthetic_arguments
 
     group = parser.add_argument_group("--task closed-loop")
-    group.add_argument(
-        "--snr",
-        type=float,
-        action="append",
-        default=None,
-        help=f"synthetic subject's ErrP strength, repeatable (default {SYNTHETIC.snr:g})",
-    )
-    group.add_argument(
-        "--channels",
-        type=int,
-        default=None,
-        help=f"synthetic cap size (16-64, default {SYNTHETIC.channels})",
-    )
-    group.add_argument(
-        "--calibration-moves",
-        type=int,
-        default=None,
-        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
-    )
+    add_synthetic_arguments(group, several_snrs=True)
     group.add_argument(
         "--permutations",
         type=int,
@@ -65,7 +47,7 @@ class Sweep:
 def sweep(args: argparse.Namespace) -> Sweep:
     """The sweep the flags ask for (unset flags: the synthetic and IRL defaults)."""
     from agent.experiment import ExperimentConfig
-    from app.commands.simulate import irl_settings
+    from app.commands.shared import irl_settings
     from app.config import SYNTHETIC, override, synthetic_defaults
 
     snrs = tuple(args.snr or [SYNTHETIC.snr])

@@ -13,14 +13,7 @@ import numpy as np
 
 from agent.gridworld import GridWorld
 from agent.settings import DEFAULT_THRESHOLD, StopReason
-
-
-class Mode(StrEnum):
-    """What a session block does (a marker's ``phase``, ``summary.json``'s ``mode``)."""
-
-    CALIBRATION = "calibration"  # scripted moves with a set share of errors
-    ONLINE = "online"  # the IRL agent learns from decoded ErrPs
-    REPLAY = "replay"  # a recorded session decoded again
+from app.config import Mode
 
 
 class Status(StrEnum):
