@@ -22,6 +22,7 @@ import numpy as np
 from app.config import SYNTHETIC, SessionConfig
 from app.session.assembly import BlockRun, calibrate_then_online
 from app.session.calibration import calibrate_block
+from app.session.display import ParticipantPort
 from app.session.eeg import SimulatedEEG
 from app.session.folder import SessionFolder
 from app.session.live import run_session
@@ -40,6 +41,9 @@ FAST_SPEED = 4.0
 class DemoView(Protocol):
     """How the demo is shown: :class:`app.gui.qt_loop.DemoWindow`, or headless."""
 
+    #: The participant's window (``None``: the console only, or no window at all).
+    participant: ParticipantPort | None
+
     def drive(self, runner: SessionRunner) -> None: ...
 
     def say(self, text: str) -> None: ...
@@ -51,6 +55,8 @@ class DemoView(Protocol):
 
 class Headless:
     """No window: the runner runs in this thread, messages go to the log."""
+
+    participant = None
 
     def drive(self, runner: SessionRunner) -> None:
         runner.run()
@@ -132,7 +138,7 @@ def run_demo(
             subject=subject,
             model=model,
             drive=view.drive,
-            participant=getattr(view, "participant", None),
+            participant=view.participant,
             rng=np.random.default_rng(int(rng.integers(2**31))),
         )
 
