@@ -3,7 +3,6 @@ participant view without decoder output, placements between rollouts, a break.""
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,6 @@ import pytest
 pytest.importorskip("PySide6")
 
 from agent.gridworld import GridWorld
-from app.config import SessionConfig
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
 from app.session.state import GridGeometry
@@ -35,7 +33,7 @@ def _grey(img) -> bool:
 
 
 def test_online_session_with_participant_window(
-    tmp_path: Path, source_id: str, caplog: pytest.LogCaptureFixture
+    tmp_path: Path, source_id: str, caplog: pytest.LogCaptureFixture, live_config
 ) -> None:
     import logging
 
@@ -55,13 +53,11 @@ def test_online_session_with_participant_window(
     # No permutation test: this test is about the display, not about the model's significance.
     model, _ = calibrate([raw], "error", "correct", classifier="lda", n_permutations=0)
     prefix = source_id.replace("_", "-")
-    config = SessionConfig(seed=1)
-    config = replace(
-        config,
-        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
-        pacing=replace(config.pacing, lead_in=0.5, iteration_pause=0.5),
-        irl=replace(config.irl, max_rollout_moves=4, max_iterations=4),
-        display=replace(config.display, offset_ms=OFFSET_MS, photodiode=True),
+    config = live_config(
+        seed=1,
+        pacing={"lead_in": 0.5, "iteration_pause": 0.5},
+        irl={"max_rollout_moves": 4, "max_iterations": 4},
+        display={"offset_ms": OFFSET_MS, "photodiode": True},
     )
     clock = StreamClock(4.0)
     person = SimulatedSubject(np.random.default_rng(5), n_channels=32, t0=clock.now(), snr=2.0)

@@ -34,7 +34,7 @@ w.close()
 
 def test_a_full_disk_leaves_a_readable_file_of_whole_chunks(tmp_path: Path) -> None:
     path = tmp_path / "full.xdf"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
     run = subprocess.run(
         [sys.executable, "-c", WRITE_UNTIL_FULL, str(path)],
         env=env,

@@ -208,7 +208,7 @@ def test_check_display_recovers_a_known_offset(
 
 
 def test_bench_display_smoke(qapp) -> None:
-    sys.path.insert(0, str(Path(__file__).parents[2] / "bench"))
+    sys.path.insert(0, str(Path(__file__).parents[3] / "bench"))
     try:
         import bench_display
     finally:

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _imports(package: str) -> dict[str, set[str]]:
     """Every module of ``package`` → the modules it imports (at any depth of the file)."""
     out: dict[str, set[str]] = {}
-    for path in (ROOT / package.replace(".", "/")).rglob("*.py"):
+    base = ROOT / package.replace(".", "/")
+    for path in base.rglob("*.py") if base.is_dir() else [base.with_suffix(".py")]:
         module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
         names: set[str] = set()
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -32,6 +33,8 @@ def _imports(package: str) -> dict[str, set[str]]:
         ("app.streams", ("app.session", "app.gui", "app.recording", "app.commands")),
         ("app.recording", ("app.session", "app.gui", "app.commands")),
         ("app.synth", ("app.session", "app.gui", "app.commands")),
+        ("app.analysis", ("app.session", "app.gui", "app.commands")),
+        ("app.config", ("app.session", "app.gui", "app.commands")),
         ("agent", ("app", "decoder")),
         ("decoder", ("app", "agent")),
     ],
@@ -51,9 +54,15 @@ def test_session_code_never_reads_back_its_own_streams() -> None:
         if module in ("app.session.ports",):
             continue  # the remote-decoder and truth ports listen to OTHER processes
         assert "app.streams.inlet" not in names, module
-    source = (ROOT / "app" / "session" / "ports.py").read_text()
-    assert "Inlet(name=name, stype=ERRP_TYPE" in source  # only the remote ErrP port
-    assert "stype=MARKER_TYPE" in source  # and another process's truth stream
+    tree = ast.parse((ROOT / "app" / "session" / "ports.py").read_text(encoding="utf-8"))
+    opening = {
+        cls.name
+        for cls in ast.walk(tree)
+        if isinstance(cls, ast.ClassDef)
+        for call in ast.walk(cls)
+        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Inlet"
+    }
+    assert opening == {"ErrPStreamDecisions", "TruthInlet"}  # other processes' streams only
 
 
 def test_test_folders_are_not_packages() -> None:

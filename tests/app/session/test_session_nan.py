@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from app.config import SessionConfig
 from app.session.closed_loop import simulate_run
 from app.session.eeg import SimulatedEEG
 
@@ -47,18 +45,6 @@ class NaNAt:
         return getattr(self.source, name)
 
 
-def _config() -> SessionConfig:
-    config = SessionConfig(seed=11)
-    return replace(
-        config,
-        # No permutation test at calibration: it costs ~85 % of a run's CPU and its p-value
-        # plays no part in the session.
-        decoder=replace(config.decoder, permutations=0),
-        task=replace(config.task, calibration_moves=80),
-        pacing=replace(config.pacing, iteration_pause=0.75),
-    )
-
-
 def _moves(folder: Path) -> tuple[dict[int, dict], float]:
     """Online moves by id (marker time, the decision's P(error) and reason); the decoder's
     first sample."""
@@ -81,8 +67,8 @@ def _startup(moves: dict[int, dict], first: float, tmin: float, warm: float) -> 
     return {k for k, m in moves.items() if round((m["time"] + tmin - first) * SFREQ) < warm * SFREQ}
 
 
-def test_one_nan_costs_only_the_moves_whose_epochs_touch_it(tmp_path: Path) -> None:
-    config = _config()
+def test_one_nan_costs_only_the_moves_whose_epochs_touch_it(tmp_path: Path, offline_config) -> None:
+    config = offline_config(11)
     clean = simulate_run(config, snr=2.0, n_channels=16, out=tmp_path / "clean")
     clean_moves, first = _moves(tmp_path / "clean")
     assert clean["ending"] in ("converged", "not-converged")

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import threading
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from app.config import SessionConfig
 from app.session.eeg import SimulatedEEG
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
@@ -21,15 +19,10 @@ from app.synth.subject import SubjectPublisher
 pytestmark = pytest.mark.lsl
 
 
-def _session(prefix: str, out: Path, drive=None, watchers_error_at: int | None = None):
+def _session(live_config, out: Path, drive=None, watchers_error_at: int | None = None):
     clock = StreamClock(8.0)
-    config = SessionConfig(seed=2)
-    config = replace(
-        config,
-        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
-        task=replace(config.task, calibration_moves=200),
-        pacing=replace(config.pacing, lead_in=0.5),
-    )
+    config = live_config(seed=2, task={"calibration_moves": 200}, pacing={"lead_in": 0.5})
+    prefix = config.streams.prefix
     person = SimulatedSubject(np.random.default_rng(1), n_channels=16, t0=clock.now())
     publisher = SubjectPublisher(config.streams.eeg, person.ch_names, 512.0, f"{prefix}-eeg")
     subject = SimulatedEEG(person, publisher)
@@ -77,12 +70,12 @@ def _stop_after(seconds: float, reason: str):
 
 @pytest.mark.parametrize(("reason", "drained"), [("stopped", True), ("interrupted", False)])
 def test_stop_reason_ends_the_session_and_the_summary_says_so(
-    tmp_path: Path, source_id: str, reason: str, drained: bool
+    tmp_path: Path, source_id: str, reason: str, drained: bool, live_config
 ) -> None:
     import pyxdf
 
     out = tmp_path / reason
-    result = _session(source_id.replace("_", "-"), out, drive=_stop_after(1.5, reason))
+    result = _session(live_config, out, drive=_stop_after(1.5, reason))
     s = _summary(out)
     assert s["ending"] == reason and 0 < s["moves"] < 200
     assert s["unaccounted_moves"] == []
@@ -95,11 +88,11 @@ def test_stop_reason_ends_the_session_and_the_summary_says_so(
 
 
 def test_ctrl_c_inside_the_loop_writes_the_summary_and_propagates(
-    tmp_path: Path, source_id: str
+    tmp_path: Path, source_id: str, live_config
 ) -> None:
     out = tmp_path / "ctrl-c"
     with pytest.raises(KeyboardInterrupt):
-        _session(source_id.replace("_", "-"), out, watchers_error_at=3)
+        _session(live_config, out, watchers_error_at=3)
     s = _summary(out)
     # Interrupted while move 3 was being shown: moves 0-2 are in the summary, all accounted.
     assert s["ending"] == "interrupted" and s["moves"] == 3 and s["unaccounted_moves"] == []

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import threading
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from app.config import SessionConfig
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
 from app.streams.clock import StreamClock
@@ -19,18 +17,14 @@ from app.synth.subject import SyntheticSubject
 pytestmark = [pytest.mark.lsl, pytest.mark.slow]
 
 
-def test_source_killed_mid_session_pauses_and_resumes(tmp_path: Path, source_id: str) -> None:
+def test_source_killed_mid_session_pauses_and_resumes(
+    tmp_path: Path, source_id: str, live_config
+) -> None:
     import pyxdf
 
     prefix = source_id.replace("_", "-")
     clock = StreamClock(4.0)
-    config = SessionConfig(seed=3)
-    config = replace(
-        config,
-        streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
-        task=replace(config.task, calibration_moves=24),
-        pacing=replace(config.pacing, lead_in=1.0),
-    )
+    config = live_config(seed=3, task={"calibration_moves": 24}, pacing={"lead_in": 1.0})
 
     def make_subject():
         return SyntheticSubject(

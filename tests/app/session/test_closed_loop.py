@@ -24,19 +24,6 @@ WALL_KEYS = {
 }
 
 
-def _config(seed: int, **irl) -> SessionConfig:
-    config = SessionConfig(seed=seed)
-    return replace(
-        config,
-        # The calibration's permutation test redoes its whole cross-validated selection 20
-        # times (~85 % of a run's CPU) for a p-value no part of the closed loop reads.
-        decoder=replace(config.decoder, permutations=0),
-        task=replace(config.task, calibration_moves=80),
-        pacing=replace(config.pacing, iteration_pause=0.75),
-        irl=replace(config.irl, **irl),
-    )
-
-
 def _without_wall(summary: dict) -> dict:
     out = {k: v for k, v in summary.items() if k not in WALL_KEYS}
     out["calibration"] = {
@@ -45,8 +32,8 @@ def _without_wall(summary: dict) -> dict:
     return out
 
 
-def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
-    s = simulate_run(_config(0), snr=2.0, out=tmp_path / "run")
+def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path, offline_config) -> None:
+    s = simulate_run(offline_config(0), snr=2.0, out=tmp_path / "run")
 
     # The decoder, calibrated on the simulated calibration block, works online.
     assert s["calibration"]["moves"] == 80 and s["calibration"]["cv_auc"] > 0.85
@@ -74,8 +61,8 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path) -> None:
     assert sum(e["event"] == "decision" for e in events) == s["moves"]
 
 
-def test_same_seed_same_result_to_the_bit() -> None:
-    config = _config(3, max_iterations=2)
+def test_same_seed_same_result_to_the_bit(offline_config) -> None:
+    config = offline_config(3, irl={"max_iterations": 2})
     first = simulate_run(config, snr=1.0, n_channels=16)
     again = simulate_run(config, snr=1.0, n_channels=16)
     other = simulate_run(replace(config, seed=4), snr=1.0, n_channels=16)
@@ -83,8 +70,8 @@ def test_same_seed_same_result_to_the_bit() -> None:
     assert _without_wall(other) != _without_wall(first)
 
 
-def test_sweep_aggregates_per_snr(tmp_path: Path) -> None:
-    config = _config(0, max_iterations=1)
+def test_sweep_aggregates_per_snr(tmp_path: Path, offline_config) -> None:
+    config = offline_config(0, irl={"max_iterations": 1})
     s = run_sweep(config, snrs=[0.5, 2.0], runs=1, n_channels=16, out=tmp_path)
     assert [row["snr"] for row in s["by_snr"]] == [0.5, 2.0]
     assert all(row["runs"] == 1 for row in s["by_snr"])
@@ -115,9 +102,9 @@ def test_simulate_closed_loop_refuses_bad_arguments(
 
 
 @pytest.mark.slow
-def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
+def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path, offline_config) -> None:
     distributed = pytest.importorskip("distributed")
-    config = _config(5, max_iterations=1)
+    config = offline_config(5, irl={"max_iterations": 1})
     kwargs = {"snrs": [1.0], "runs": 2, "n_channels": 16}
     alone = run_sweep(config, jobs=1, **kwargs)
     with (
@@ -135,8 +122,10 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path) -> None:
     assert (tmp_path / "snr-1" / "run-001" / "summary.json").is_file()
 
 
-def test_a_block_too_short_to_calibrate_is_a_counted_outcome(tmp_path: Path) -> None:
-    config = replace(_config(0), task=replace(_config(0).task, calibration_moves=20))
+def test_a_block_too_short_to_calibrate_is_a_counted_outcome(
+    tmp_path: Path, offline_config
+) -> None:
+    config = offline_config(0, task={"calibration_moves": 20})
     s = run_sweep(config, snrs=[2.0], runs=1, n_channels=16, out=tmp_path)
     (run,) = s["runs"]
     assert run["ending"] == "calibration-failed" and run["irl_converged"] is False
