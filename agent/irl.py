@@ -21,7 +21,6 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import nnls
 
 from agent.demonstrations import Demonstration
 from agent.errors import AgentInputError
@@ -30,9 +29,8 @@ from agent.errp_source import ErrPSource, Move
 from agent.features import FeatureMap
 from agent.gridworld import GridWorld
 from agent.planning import PlanningProblem, Solver
+from agent.settings import ALGORITHMS
 from agent.value_iteration import ValueIterationSolver
-
-ALGORITHMS = ("projection", "max-margin")
 
 
 def expert_feature_expectations(
@@ -88,6 +86,9 @@ class MaxMarginUpdater:
 
     def add(self, mu: np.ndarray) -> tuple[float, np.ndarray]:
         """Add μ of the newest policy; return (t, next weights)."""
+        # scipy.optimize takes ~2 s to import on a loaded machine: paid by max-margin only.
+        from scipy.optimize import nnls
+
         self.mus.append(np.asarray(mu, dtype=float))
         m = np.stack(self.mus, axis=1)
         rho = self.equality_weight * max(1.0, float(np.abs(m).max()))

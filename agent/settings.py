@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from agent.errors import AgentInputError
-from agent.irl import ALGORITHMS
 
 __all__ = ["ALGORITHMS", "DEFAULT_THRESHOLD", "IRLSettings", "StopReason"]
 
@@ -25,6 +24,9 @@ class StopReason(StrEnum):
     BUDGET = "budget"  # watched_budget watched moves
     ITERATIONS = "iterations"  # max_iterations evaluated policies
 
+
+#: The IRL algorithms (Abbeel & Ng 2004), as :func:`agent.irl.make_updater` names them.
+ALGORITHMS = ("projection", "max-margin")
 
 #: Decision threshold on P(error) when no calibrated decoder states one (chance).
 DEFAULT_THRESHOLD = 0.5
