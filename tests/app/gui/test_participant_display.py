@@ -14,8 +14,8 @@ import pytest
 
 pytest.importorskip("PySide6")
 
+from app.analysis.display_timing import light_changes, match_lags, summarize_lags
 from app.session.display import DisplayMove, ParticipantLink
-from app.session.display_timing import light_changes, match_lags, summarize_lags
 from app.session.state import GridGeometry
 
 pytestmark = pytest.mark.gui
@@ -208,7 +208,7 @@ def test_check_display_recovers_a_known_offset(
 
 
 def test_bench_display_smoke(qapp) -> None:
-    sys.path.insert(0, str(Path(__file__).parents[2] / "bench"))
+    sys.path.insert(0, str(Path(__file__).parents[3] / "bench"))
     try:
         import bench_display
     finally:
