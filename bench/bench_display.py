@@ -3,7 +3,7 @@
 Moves are sent from a worker thread (as the session does) at random intervals, to a
 :class:`~app.gui.participant.ParticipantWindow` with its photodiode patch:
 
-- ``timer``: today's model. The marker is stamped when the move is sent; the window redraws
+- ``timer``: the peer. The marker is stamped when the move is sent; the window redraws
   every ``--refresh-ms`` on a Qt timer and the move appears at the next tick.
 - ``frame-locked``: the move is painted on demand and its marker is the time of the first
   frame showing it (``frameSwapped``), as a session with a participant display does.
@@ -31,6 +31,7 @@ import pylsl
 def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) -> dict:
     from PySide6 import QtCore, QtWidgets
 
+    from app.analysis.display_timing import light_changes, match_lags, summarize_lags
     from app.gui.display_check import (
         SensorReader,
         run_moves,
@@ -39,7 +40,6 @@ def run_mode(mode: str, moves: int, refresh_ms: int, sensor: bool, seed: int) ->
         swap_lags,
     )
     from app.gui.participant import ParticipantWindow
-    from app.session.display_timing import light_changes, match_lags, summarize_lags
     from app.session.state import GridGeometry
 
     app = QtWidgets.QApplication.instance()
