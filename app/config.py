@@ -106,7 +106,7 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    calibration_errors: int = 25  # scripted erroneous moves of a calibration block (exactly)
+    calibration_errors: int = 25  # scripted wrong moves of a block, exactly (at most moves // 2)
 
 
 @dataclass(frozen=True)
@@ -398,12 +398,8 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    if not 0 <= t.calibration_errors <= t.calibration_moves // 2:
-        raise UserError(
-            f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
-            f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "
-            f"{t.calibration_errors}"
-        )
+    if t.calibration_errors < 0:
+        raise UserError(f"task.calibration_errors must be >= 0, got {t.calibration_errors}")
     if config.irl.budget_minutes < 0:
         raise UserError("irl.budget_minutes must be >= 0 (0: no time budget)")
     if config.irl.evidence not in EVIDENCE:

@@ -47,6 +47,8 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "channels": ("closed-loop",),
     "calibration_moves": ("closed-loop",),
     "permutations": ("closed-loop",),
+    "calibration_errors": ("closed-loop",),
+    "evidence": ("closed-loop",),
 }
 
 

@@ -112,13 +112,11 @@ def make_planner(
 ) -> Planner:
     """Calibration script or online IRL agent, as configured."""
     if mode == Mode.CALIBRATION:
-        return CalibrationPlanner(
-            world,
-            list(demo.pairs),
-            config.task.calibration_moves,
-            config.task.calibration_errors,
-            rng,
-        )
+        # Every wrong move is followed by a right one: a block has at most half its moves
+        # wrong, so a short block has moves // 2.
+        n_moves = config.task.calibration_moves
+        n_errors = min(config.task.calibration_errors, n_moves // 2)
+        return CalibrationPlanner(world, list(demo.pairs), n_moves, n_errors, rng)
     from agent.online import OnlineIRL
 
     settings = config.irl.settings(config.pacing.move_interval)

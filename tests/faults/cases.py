@@ -533,7 +533,7 @@ CONFIG = [
     config_case("cfg-epsilon-negative", "irl", "epsilon", "-1", "epsilon"),
     config_case("cfg-algorithm-foo", "irl", "algorithm", '"foo"', "algorithm"),
     config_case("cfg-prior-2", "irl", "prior", "2", "prior"),
-    config_case("cfg-cal-errors-900", "task", "calibration_errors", "900", "calibration_errors"),
+    config_case("cfg-cal-errors-neg", "task", "calibration_errors", "-1", "calibration_errors"),
     config_case("cfg-unknown-key", "irl", "gama", "0.9", "unknown key 'gama'"),
     Fault(
         id="cfg-not-toml",

@@ -178,6 +178,8 @@ SAMPLE_FLAGS = {
     "channels": ["--channels", "16"],
     "calibration_moves": ["--calibration-moves", "40"],
     "permutations": ["--permutations", "0"],
+    "calibration_errors": ["--calibration-errors", "10"],
+    "evidence": ["--evidence", "decisions"],
 }
 
 #: Flags the runner reads itself (workers, backend, output folder, progress bar), not a config.
