@@ -13,6 +13,7 @@ from typing import Any
 from app import signals
 from app.errors import UserError
 from app.gui.window import SessionWindow, ensure_app
+from app.session.state import Ending
 
 
 def interactive_display() -> bool:
@@ -29,7 +30,7 @@ def drive_in_window(
     """Run ``runner`` in a worker thread and show it in ``window``; return when it ends.
 
     With ``wait_for_start`` the first move waits for the window's Start button (a person
-    gets ready first); closing the window stops the session (``runner.stop("stopped")``).
+    gets ready first); closing the window stops the session (``runner.stop(Ending.STOPPED)``).
     ``participant`` (the participant's window) is shown as a thumbnail in the console.
     """
     from PySide6 import QtCore
@@ -59,7 +60,7 @@ def drive_in_window(
 
     def check() -> None:
         if not win.isVisible() and runner.running:
-            runner.stop("stopped")  # the window was closed: end cleanly
+            runner.stop(Ending.STOPPED)  # the window was closed: end cleanly
         if started["yes"] and not runner.running:
             win.refresh()
             loop.quit()

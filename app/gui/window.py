@@ -15,7 +15,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from agent.gridworld import ACTIONS
-from app.session.state import SessionSnapshot
+from app.session.state import SessionSnapshot, Status
 
 #: Where a move's marker is drawn relative to its cell centre, and with which symbol.
 _ACTION_GLYPH = {
@@ -183,7 +183,7 @@ class SessionWindow(QtWidgets.QMainWindow):
         )
         self.irl_plot.addItem(self._irl_curve)
 
-        self.status_label = QtWidgets.QLabel("idle")
+        self.status_label = QtWidgets.QLabel(Status.IDLE)
         self.status_label.setStyleSheet("font-weight: bold;")
         # Wrapped between words (never inside a figure), so a long message cannot widen
         # the grid's column and squeeze the plots.
