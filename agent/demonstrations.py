@@ -79,6 +79,8 @@ def demonstration_from_cells(
                 f"{label}: cell {k} ({x}, {y}) leaves the grid x in [{world.x_min}, "
                 f"{world.x_max}], y in [{world.y_min}, {world.y_max}]"
             )
+        if world.is_obstacle(x, y):
+            raise AgentInputError(f"{label}: cell {k} ({x}, {y}) is an obstacle of the world")
         parsed.append((x, y))
     if not parsed:
         raise AgentInputError(f"{label} has no cells: list at least the start cell")

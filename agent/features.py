@@ -82,6 +82,10 @@ class FeatureMap:
             phi[-1] = errp
         return phi
 
+    def base_reward(self, w_base: np.ndarray) -> np.ndarray:
+        """ErrP-free reward w · φ(s, a) per pair, shape (n_states, n_actions)."""
+        return self.base @ w_base
+
     def reward_table(self, weights: np.ndarray, errp_table: np.ndarray | None) -> np.ndarray:
         """R(s, a) = w · φ(s, a, errp(s, a)) for every pair, shape (n_states, n_actions).
 

@@ -1,9 +1,11 @@
 """The seed report's gridworld: a deterministic grid MDP with a precomputed transition table.
 
-The default world is 10 × 10 with x ∈ [−4, 5] and y ∈ [0, 9], start (0, 0) and goal (0, 9).
-Five actions in the order left, right, up, down, final (:data:`ACTIONS`, the one definition
+The default world is 10 × 10 with x ∈ [−4, 5] and y ∈ [0, 9], start (0, 0) and goal (0, 9);
+any W × H grid with obstacle cells works the same way (:mod:`agent.worlds` loads them). Five
+actions in the order left, right, up, down, final (:data:`ACTIONS`, the one definition
 of the project: markers, features and the GUI use this order); moves are clipped at the
-walls and ``final`` ends the episode without moving.
+walls, a move into an obstacle stays where it is, and ``final`` ends the episode without
+moving. Obstacle cells keep their state index (nothing enters them).
 
 States are indexed row by row: ``s = (y - y_min) * width + (x - x_min)``.
 """
@@ -44,6 +46,8 @@ class GridWorld:
         Coordinates of the lower-left cell.
     start, goal : tuple of int
         Start and goal cells as (x, y).
+    obstacles : frozenset of (int, int)
+        Cells no move enters (none by default).
 
     Attributes
     ----------
@@ -58,6 +62,7 @@ class GridWorld:
     y_min: int = 0
     start: tuple[int, int] = (0, 0)
     goal: tuple[int, int] = (0, 9)
+    obstacles: frozenset[tuple[int, int]] = frozenset()
     next_state: np.ndarray = field(init=False, repr=False)
     _state: int | None = field(init=False, default=None, repr=False)
 
@@ -74,13 +79,24 @@ class GridWorld:
                     f"{name} {cell} is outside the grid x in [{self.x_min}, {self.x_max}], "
                     f"y in [{self.y_min}, {self.y_max}]: choose a cell inside it"
                 )
+        self.obstacles = frozenset((int(x), int(y)) for x, y in self.obstacles)
+        for cell in self.obstacles:
+            if not self.contains(*cell):
+                raise AgentInputError(f"obstacle {cell} is outside the grid: remove it")
+        for name, cell in (("start", self.start), ("goal", self.goal)):
+            if cell in self.obstacles:
+                raise AgentInputError(f"{name} {cell} is an obstacle: free that cell")
+        blocked = np.zeros(self.n_states, dtype=bool)
+        for x, y in self.obstacles:
+            blocked[self.state_index(x, y)] = True
+        xy = self.all_coords()
+        s = np.arange(self.n_states)
         table = np.empty((self.n_states, self.n_actions), dtype=np.intp)
-        for s in range(self.n_states):
-            x, y = self.coords(s)
-            for a, (dx, dy) in enumerate(DELTAS):
-                nx = min(max(x + dx, self.x_min), self.x_max)
-                ny = min(max(y + dy, self.y_min), self.y_max)
-                table[s, a] = self.state_index(nx, ny)
+        for a, (dx, dy) in enumerate(DELTAS):
+            nx = np.clip(xy[:, 0] + dx, self.x_min, self.x_max) - self.x_min
+            ny = np.clip(xy[:, 1] + dy, self.y_min, self.y_max) - self.y_min
+            to = ny * self.width + nx
+            table[:, a] = np.where(blocked[to], s, to)
         table.setflags(write=False)
         self.next_state = table
 
@@ -94,8 +110,16 @@ class GridWorld:
 
     @property
     def layout(self) -> tuple:
-        """(width, height, x_min, y_min, start, goal): what defines the world."""
-        return (self.width, self.height, self.x_min, self.y_min, self.start, self.goal)
+        """(width, height, x_min, y_min, start, goal, obstacles): what defines the world."""
+        return (
+            self.width,
+            self.height,
+            self.x_min,
+            self.y_min,
+            self.start,
+            self.goal,
+            tuple(sorted(self.obstacles)),
+        )
 
     # --- geometry -------------------------------------------------------------------------
     @property
@@ -131,6 +155,10 @@ class GridWorld:
     def contains(self, x: int, y: int) -> bool:
         """Whether (x, y) is a cell of the grid."""
         return self.x_min <= x <= self.x_max and self.y_min <= y <= self.y_max
+
+    def is_obstacle(self, x: int, y: int) -> bool:
+        """Whether (x, y) is an obstacle cell."""
+        return (x, y) in self.obstacles
 
     def state_index(self, x: int, y: int) -> int:
         """Index of cell (x, y); raises :class:`AgentInputError` outside the grid."""

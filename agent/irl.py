@@ -27,6 +27,7 @@ from agent.demonstrations import Demonstration
 from agent.errors import AgentInputError
 from agent.errp_feature import ErrPFeature, NaiveErrPFeature
 from agent.errp_source import ErrPSource, Move
+from agent.basis_features import StateActionFeatures
 from agent.features import FeatureMap
 from agent.gridworld import GridWorld
 from agent.planning import PlanningProblem, Solver
@@ -185,6 +186,8 @@ class IRLLoop:
         Length cap of a rollout (a policy that never takes ``final``).
     move_ids : iterator of int, optional
         Source of move ids (shared with a model-free solver's queries); ``count(1)`` default.
+    fmap : FeatureMap or StateActionFeatures, optional
+        Feature map (its ``use_errp`` must match); the report's :class:`FeatureMap` default.
     """
 
     def __init__(
@@ -203,6 +206,7 @@ class IRLLoop:
         max_iterations: int = 1000,
         max_rollout_moves: int = 50,
         move_ids: Iterator[int] | None = None,
+        fmap: FeatureMap | StateActionFeatures | None = None,
     ) -> None:
         if not 0.0 < gamma < 1.0:
             raise AgentInputError(f"gamma {gamma} is not in (0, 1)")
@@ -219,7 +223,7 @@ class IRLLoop:
             else tuple(demonstrations)
         )
         self.rng = rng
-        self.fmap = FeatureMap(world, use_errp=use_errp)
+        self.fmap = fmap if fmap is not None else FeatureMap(world, use_errp=use_errp)
         self.errp_feature = (
             (errp_feature or NaiveErrPFeature(world.n_states, world.n_actions))
             if use_errp
@@ -272,7 +276,7 @@ class IRLLoop:
         nb = self.fmap.n_base
         problem = PlanningProblem(
             world=self.world,
-            base_reward=self.fmap.base @ w[:nb],
+            base_reward=self.fmap.base_reward(w[:nb]),
             gamma=self.gamma,
             errp_weight=float(w[nb]) if self.fmap.use_errp else 0.0,
             errp=self.errp_feature,
