@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import nnls
 
+from agent.basis_features import StateActionFeatures
 from agent.demonstrations import Demonstration
 from agent.errors import AgentInputError
 from agent.errp_feature import ErrPFeature, NaiveErrPFeature
 from agent.errp_source import ErrPSource, Move
-from agent.basis_features import StateActionFeatures
 from agent.features import FeatureMap
 from agent.gridworld import GridWorld
 from agent.planning import PlanningProblem, Solver

@@ -14,6 +14,7 @@ the data and its recipe never drift apart.
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from collections.abc import Sequence
 
@@ -77,7 +78,7 @@ def shortest_cells(
 def staircase_cells(corners: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
     """Cells along axis-parallel runs through ``corners``."""
     cells = [tuple(corners[0])]
-    for (x0, y0), (x1, y1) in zip(corners, corners[1:], strict=False):
+    for (x0, y0), (x1, y1) in itertools.pairwise(corners):
         if x0 != x1 and y0 != y1:
             raise ValueError("consecutive corners must share x or y")
         n = abs(x1 - x0) + abs(y1 - y0)
