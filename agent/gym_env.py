@@ -14,7 +14,7 @@ from it). Libraries built on Gymnasium (imitation, stable-baselines3) can run on
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -45,7 +45,7 @@ class GridWorldEnv(gym.Env):
     render_mode : {"ansi"}, optional
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    metadata: ClassVar[dict] = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(
         self,

@@ -94,8 +94,8 @@ class ReachTask:
             lo, hi = getattr(self, name)
             if not lo < hi:
                 raise AgentInputError(f"{name} {[lo, hi]} must be [low, high] with low < high")
-        n1 = int(round((self.theta1_range[1] - self.theta1_range[0]) / self.step_deg)) + 1
-        n2 = int(round((self.theta2_range[1] - self.theta2_range[0]) / self.step_deg)) + 1
+        n1 = round((self.theta1_range[1] - self.theta1_range[0]) / self.step_deg) + 1
+        n2 = round((self.theta2_range[1] - self.theta2_range[0]) / self.step_deg) + 1
         start = self.posture_cell(*self.start_posture, n1, n2)
         goal_angles = self.inverse_kinematics(*self.target)
         if goal_angles is None:
@@ -143,8 +143,8 @@ class ReachTask:
 
     def posture_cell(self, d1: float, d2: float, n1: int, n2: int) -> tuple[int, int]:
         """Nearest lattice cell of a posture (degrees)."""
-        i = int(round((d1 - self.theta1_range[0]) / self.step_deg))
-        j = int(round((d2 - self.theta2_range[0]) / self.step_deg))
+        i = round((d1 - self.theta1_range[0]) / self.step_deg)
+        j = round((d2 - self.theta2_range[0]) / self.step_deg)
         if not (0 <= i < n1 and 0 <= j < n2):
             raise AgentInputError(f"posture {[d1, d2]} is outside the joint limits")
         return i, j
