@@ -1,11 +1,19 @@
-"""Inner solvers that approximate Q instead of storing a table: linear fitted Q iteration.
+"""Inner solvers that approximate the value function instead of storing a table.
 
-:class:`LinearFittedQSolver` represents Q(s, a) = ψ(s) · θ_a over a sparse state basis ψ
-(:mod:`agent.basis_features`; RBFs by default) and runs fitted Q iteration on the known
-deterministic model: each sweep regresses the Bellman targets R(s, a) + γ max_a' Q(s', a')
-(``final``: R alone) on ψ by ridge least squares. The Gram matrix ψᵀψ + λI is factored once
-per basis, so a sweep costs O(nnz(ψ) · n_actions + k² · n_actions): linear in the number of
-states at a fixed basis size. With the tabular basis it is exact value iteration.
+Both represent the state value as V(s) = ψ(s) · θ over a sparse state basis ψ
+(:mod:`agent.basis_features`; the world's RBFs by default, k ≪ n_states columns) and use
+the known deterministic model for a one-step look-ahead,
+Q(s, a) = R(s, a) + γ V(s′(s, a)) (``final``: R alone): the reward — which carries the
+per-pair ErrP feature — is used exactly, only the continuation value is approximated.
+
+* :class:`LinearFittedQSolver` — fitted value iteration: each sweep regresses the targets
+  max_a Q(s, a) on ψ by ridge least squares (ψᵀψ + λI factored once per basis). A sweep
+  costs O(nnz(ψ) · n_actions + k²): linear in the number of states at a fixed basis size.
+* :class:`LSPISolver` — approximate policy iteration with least-squares evaluation
+  (LSTD(0) of the greedy policy, the state-value form of Lagoudakis & Parr's LSPI): a k × k
+  system per iteration, built in O(nnz(ψ)) time, and usually a handful of iterations.
+
+With the tabular basis (ψ = I) both are exact (value and policy iteration).
 
 The neural solver (a small MLP, PyTorch) lives in :mod:`agent.neural_solver` behind the
 ``deep`` extra.
@@ -33,7 +41,7 @@ def continuation(shape: tuple[int, int], gamma: float) -> np.ndarray:
 
 @dataclass
 class LinearFittedQSolver:
-    """Fitted Q iteration with a linear Q over a sparse state basis.
+    """Fitted value iteration with a linear V over a sparse state basis (see the module).
 
     Parameters
     ----------
@@ -44,7 +52,7 @@ class LinearFittedQSolver:
     ridge : float
         λ of the ridge regression, relative to the mean diagonal of ψᵀψ.
     tol : float
-        Stop when the largest change of Q in a sweep is below ``tol`` times max |R|.
+        Stop when the largest change of V in a sweep is below ``tol`` times max |R|.
     max_sweeps : int
     warm_start : bool
         Start from the previous solve's θ (rescaled to the new reward's size).
@@ -54,7 +62,7 @@ class LinearFittedQSolver:
     spacing: int | None = None
     ridge: float = 1e-6
     tol: float = 1e-5
-    max_sweeps: int = 2000
+    max_sweeps: int = 5000
     warm_start: bool = True
     model_free: bool = False
     sweeps: int = field(default=0, init=False, repr=False)
@@ -67,51 +75,47 @@ class LinearFittedQSolver:
     def _prepare(self, world: GridWorld) -> None:
         if self._world is world and self._psi is not None:
             return
-        psi = self.basis if self.basis is not None else rbf_basis(world, self.spacing)[0]
-        psi = sp.csr_matrix(psi, dtype=float)
-        if psi.shape[0] != world.n_states:
-            raise ValueError("the basis must have one row per state")
+        psi = _basis(self.basis, world, self.spacing)
         gram = (psi.T @ psi).toarray()
         lam = self.ridge * max(float(np.mean(np.diag(gram))), 1e-12)
         self._chol = sla.cho_factor(gram + lam * np.eye(gram.shape[0]))
-        self._psi, self._world, self._theta = psi, world, None
+        self._psi, self._psi_t, self._world, self._theta = psi, psi.T.tocsr(), world, None
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> SolverResult:
-        """Fitted Q iteration on ``problem.reward_table()``; executes no environment step."""
+        """Fitted value iteration on ``problem.reward_table()``; no environment step."""
         world = problem.world
         self._prepare(world)
         psi, nxt = self._psi, world.next_state
         r = problem.reward_table()
         scale = max(float(np.abs(r).max()), 1e-12)
         cont = continuation(r.shape, problem.gamma)
-        psi_t = psi.T.tocsr()
         if self.warm_start and self._theta is not None:
             theta = self._theta * (scale / self._scale)
         else:
-            theta = sla.cho_solve(self._chol, psi_t @ r)
-        q = psi @ theta
+            theta = sla.cho_solve(self._chol, self._psi_t @ r.max(axis=1))
+        v = psi @ theta
         for _ in range(self.max_sweeps):
-            v = q.max(axis=1)
-            theta = sla.cho_solve(self._chol, psi_t @ (r + cont * v[nxt]))
-            q_new = psi @ theta
+            target = (r + cont * v[nxt]).max(axis=1)
+            theta = sla.cho_solve(self._chol, self._psi_t @ target)
+            v_new = psi @ theta
             self.sweeps += 1
-            delta = float(np.abs(q_new - q).max())
-            q = q_new
+            delta = float(np.abs(v_new - v).max())
+            v = v_new
             if delta <= self.tol * scale or not np.isfinite(delta):
                 break
         self._theta, self._scale = theta, scale
+        q = r + cont * v[nxt]
         return SolverResult(policy=greedy(q, rng), q=q, env_steps=0)
 
 
 @dataclass
 class LSPISolver:
-    """Least-squares policy iteration (Lagoudakis & Parr 2003) on the known model.
+    """Approximate policy iteration with LSTD(0) evaluation over a sparse basis.
 
-    Q(s, a) = ψ(s) · θ_a. Each iteration evaluates the current greedy policy π by LSTD-Q —
-    θ solves Φᵀ(Φ − γ Φ′_π) θ = Φᵀ R over every (state, action) sample, Φ′_π the features of
-    (s′, π(s′)) (zero after ``final``) — and makes π greedy in the new Q. The system has
-    k · n_actions unknowns whatever the number of states; building it is linear in the
-    number of states. Stops when π no longer changes (or after ``max_iterations``).
+    Each iteration evaluates the greedy policy π: θ solves the projected Bellman equation
+    ψᵀ(ψ − γ C_π ψ′_π) θ = ψᵀ R_π (ψ′_π the basis at s′(s, π(s)), C_π zero where π takes
+    ``final``), then makes π greedy in Q(s, a) = R(s, a) + γ ψ(s′) · θ. Stops when π no
+    longer changes, on a policy seen before (a cycle), or after ``max_iterations``.
 
     Parameters
     ----------
@@ -120,7 +124,7 @@ class LSPISolver:
     spacing : int, optional
         RBF spacing when the basis is built here.
     ridge : float
-        Ridge λ added to the LSTD-Q system, relative to its mean diagonal.
+        Ridge λ added to the system, relative to the mean diagonal of ψᵀψ.
     max_iterations : int
     warm_start : bool
         Start from the previous solve's greedy policy.
@@ -129,58 +133,33 @@ class LSPISolver:
     basis: sp.spmatrix | None = None
     spacing: int | None = None
     ridge: float = 1e-6
-    max_iterations: int = 30
+    max_iterations: int = 50
     warm_start: bool = True
     model_free: bool = False
     iterations: int = field(default=0, init=False, repr=False)
     _world: GridWorld | None = field(default=None, init=False, repr=False)
     _psi: sp.csr_matrix | None = field(default=None, init=False, repr=False)
-    _phi: sp.csr_matrix | None = field(default=None, init=False, repr=False)
     _policy: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def _prepare(self, world: GridWorld) -> None:
         if self._world is world and self._psi is not None:
             return
-        psi = self.basis if self.basis is not None else rbf_basis(world, self.spacing)[0]
-        psi = sp.csr_matrix(psi, dtype=float)
-        if psi.shape[0] != world.n_states:
-            raise ValueError("the basis must have one row per state")
-        n_a, k = world.n_actions, psi.shape[1]
-        coo = psi.tocoo()
-        rows = np.concatenate([coo.row * n_a + a for a in range(n_a)])
-        cols = np.concatenate([a * k + coo.col for a in range(n_a)])
-        vals = np.tile(coo.data, n_a)
-        self._phi = sp.csr_matrix((vals, (rows, cols)), shape=(world.n_states * n_a, k * n_a))
-        self._psi, self._world, self._policy = psi, world, None
-
-    def _next_features(self, policy: np.ndarray, gamma: float) -> sp.csr_matrix:
-        """Φ′_π: row (s, a) holds γ ψ(s′) in the block of π(s′); zero for ``final``."""
-        world, psi = self._world, self._psi
-        n_a, k = world.n_actions, psi.shape[1]
-        parts_r, parts_c, parts_v = [], [], []
-        for a in range(n_a):
-            if a == FINAL:
-                continue
-            nxt = world.next_state[:, a]
-            g = psi[nxt].tocoo()
-            parts_r.append(g.row * n_a + a)
-            parts_c.append(policy[nxt[g.row]] * k + g.col)
-            parts_v.append(gamma * g.data)
-        return sp.csr_matrix(
-            (np.concatenate(parts_v), (np.concatenate(parts_r), np.concatenate(parts_c))),
-            shape=self._phi.shape,
-        )
+        self._psi = _basis(self.basis, world, self.spacing)
+        self._psi_t = self._psi.T.tocsr()
+        gram = (self._psi_t @ self._psi).toarray()
+        self._gram = gram
+        self._lam = self.ridge * max(float(np.mean(np.diag(gram))), 1e-12)
+        self._world, self._policy = world, None
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> SolverResult:
         """LSPI on ``problem.reward_table()``; executes no environment step."""
         world = problem.world
         self._prepare(world)
-        n_s, n_a = world.n_states, world.n_actions
+        psi, psi_t, nxt = self._psi, self._psi_t, world.next_state
+        n_s = world.n_states
         r = problem.reward_table()
-        phi, phi_t = self._phi, self._phi.T.tocsr()
-        b = phi_t @ r.ravel()
-        a_own = (phi_t @ phi).toarray()
-        lam = self.ridge * max(float(np.mean(np.diag(a_own))), 1e-12)
+        cont = continuation(r.shape, problem.gamma)
+        rows = np.arange(n_s)
         policy = (
             self._policy
             if self.warm_start and self._policy is not None
@@ -189,13 +168,17 @@ class LSPISolver:
         q = r
         seen: set[bytes] = set()
         for _ in range(self.max_iterations):
-            mat = a_own - (phi_t @ self._next_features(policy, problem.gamma)).toarray()
-            mat[np.diag_indices_from(mat)] += lam
+            c = cont[rows, policy]
+            nxt_psi = sp.diags(c) @ psi[nxt[rows, policy]]
+            mat = self._gram - (psi_t @ nxt_psi).toarray()
+            mat[np.diag_indices_from(mat)] += self._lam
+            b = psi_t @ r[rows, policy]
             try:
                 theta = np.linalg.solve(mat, b)
             except np.linalg.LinAlgError:
                 theta = np.linalg.lstsq(mat, b, rcond=None)[0]
-            q = (phi @ theta).reshape(n_s, n_a)
+            v = psi @ theta
+            q = r + cont * v[nxt]
             self.iterations += 1
             new = np.argmax(q, axis=1)
             key = new.tobytes()
@@ -206,3 +189,11 @@ class LSPISolver:
             policy = new
         self._policy = policy
         return SolverResult(policy=greedy(q, rng), q=q, env_steps=0)
+
+
+def _basis(basis: sp.spmatrix | None, world: GridWorld, spacing: int | None) -> sp.csr_matrix:
+    psi = basis if basis is not None else rbf_basis(world, spacing)[0]
+    psi = sp.csr_matrix(psi, dtype=float)
+    if psi.shape[0] != world.n_states:
+        raise ValueError("the basis must have one row per state")
+    return psi

@@ -29,7 +29,8 @@ from agent.rl_task import run_rl
 from agent.value_iteration import ValueIterationSolver
 
 TASKS = ("irl", "rl", "online")
-SOLVERS = ("qlearning", "value-iteration")
+SOLVERS = ("qlearning", "value-iteration", "fitted-q", "lspi", "mlp-q")
+ALGORITHMS = ("projection", "max-margin", "maxent", "deep-maxent")
 ERRP_FEATURES = ("naive", "mean", "vote", "evidence")
 
 
@@ -74,6 +75,11 @@ class ExperimentConfig:
         (``--intended``); the demonstration is then the (other) given one.
     watched_budget : int
         Watched moves at most per online run.
+    world : str
+        ``report`` (the report's grid and trajectories file), a packaged world (``maze50``,
+        ``open200``, ``reach``) or a world TOML file (:mod:`agent.worlds`).
+    features : str, optional
+        Feature set overriding the world's (:data:`agent.basis_features.FEATURE_KINDS`).
     """
 
     task: str = "irl"
@@ -94,6 +100,8 @@ class ExperimentConfig:
     demo_corruption: float = 0.0
     intended_path: str | None = None
     watched_budget: int = 1500
+    world: str = "report"
+    features: str | None = None
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -101,6 +109,10 @@ class ExperimentConfig:
         if self.solver not in SOLVERS:
             raise AgentInputError(
                 f"solver {self.solver!r} is unknown: use one of {', '.join(SOLVERS)}"
+            )
+        if self.algorithm not in ALGORITHMS:
+            raise AgentInputError(
+                f"algorithm {self.algorithm!r} is unknown: use one of {', '.join(ALGORITHMS)}"
             )
         if self.errp_feature not in ERRP_FEATURES:
             raise AgentInputError(
@@ -158,7 +170,10 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
     ``feature_names``.
     """
     from agent.demonstrations import corrupt_demonstration, load_trajectory
+    from agent.world_runs import needs_world_runs, run_world_one
 
+    if config.task != "rl" and needs_world_runs(config):
+        return run_world_one(config, cond, run)
     world = GridWorld()
     agent_ss, source_ss = run_seeds(config, cond, run).spawn(2)
     rng = np.random.default_rng(agent_ss)
@@ -429,6 +444,9 @@ def summarize(
         "conditions": [asdict(c) for c in conds],
         "ttest": ttest,
     }
+    if config.world != "report" or config.features is not None:
+        out["world"] = config.world
+        out["features"] = config.features
     for c in out["conditions"]:
         c.pop("extra", None)
     if elapsed_s is not None:

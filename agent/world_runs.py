@@ -1,0 +1,201 @@
+"""One simulated run on any world with any IRL method (``simulate --world/--solver/--algorithm``).
+
+:func:`agent.experiment.run_one` hands a run here whenever it leaves the report's own set-up
+(another world, a MaxEnt algorithm or an approximate solver); the report's tables keep their
+code path. Methods:
+
+* ``projection`` / ``max-margin`` (Abbeel & Ng) with an inner solver: ``value-iteration``
+  (tabular), ``qlearning`` (tabular, model-free), ``fitted-q`` or ``lspi`` (linear
+  approximations over an RBF basis, :mod:`agent.approx_solvers`), ``mlp-q`` (neural fitted
+  Q, :mod:`agent.neural_solver`, needs the ``deep`` extra);
+* ``maxent`` (linear reward) and ``deep-maxent`` (MLP reward), :mod:`agent.maxent`.
+
+Every method runs with and without the ErrP feature under the same simulated decoders; the
+``online`` task gives the learner the evidence memory (posterior per pair) instead of the
+report's naive bit. A run *succeeds* when its final greedy rollout does the world's task
+(:meth:`agent.worlds.WorldSpec.is_success`: the demonstration itself, or — for one that
+crosses itself — the demonstration with its loop cut out, which is all a stationary policy
+can follow; the reaching task: every move correct, ``final`` at the target).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import zlib
+
+import numpy as np
+
+from agent.decoder_belief import DecoderBelief
+from agent.demonstrations import loop_erased
+from agent.errors import AgentInputError
+from agent.errp_feature import ErrPMemory, MajorityErrPFeature, NaiveErrPFeature
+from agent.errp_source import Move
+from agent.irl import IRLLoop, drive
+from agent.worlds import WorldSpec, load_world
+
+MAXENT_ALGORITHMS = ("maxent", "deep-maxent")
+APPROX_SOLVERS = ("fitted-q", "lspi", "mlp-q")
+#: Adam step sizes of the MaxEnt rewards (chosen on the report's trajectories 1 and 3).
+MAXENT_LR = {"maxent": 1.0, "deep-maxent": 0.1}
+
+
+@functools.lru_cache(maxsize=8)
+def cached_world(name: str) -> WorldSpec:
+    """:func:`agent.worlds.load_world`, once per process (the large worlds take a moment)."""
+    return load_world(name)
+
+
+def needs_world_runs(config) -> bool:
+    """Whether a run leaves the report's own code path."""
+    return (
+        getattr(config, "world", "report") != "report"
+        or config.algorithm in MAXENT_ALGORITHMS
+        or config.solver in APPROX_SOLVERS
+        or getattr(config, "features", None) is not None
+    )
+
+
+def make_solver(name: str, spec: WorldSpec, qlearning_patience: int = 20):
+    """The inner solver ``name`` for ``spec`` (approximate ones on the world's RBF basis)."""
+    from agent.approx_solvers import LinearFittedQSolver, LSPISolver
+    from agent.qlearning import QLearningSolver
+    from agent.value_iteration import ValueIterationSolver
+
+    basis = spec.state_basis()[0] if spec.state_basis is not None else None
+    if name == "value-iteration":
+        return ValueIterationSolver(max_sweeps=20000)
+    if name == "qlearning":
+        return QLearningSolver(patience=qlearning_patience)
+    if name == "fitted-q":
+        return LinearFittedQSolver(basis=basis, spacing=spec.rbf_spacing)
+    if name == "lspi":
+        return LSPISolver(basis=basis, spacing=spec.rbf_spacing)
+    if name == "mlp-q":
+        from agent.neural_solver import MLPQSolver
+
+        return MLPQSolver()
+    raise AgentInputError(f"solver {name!r} is unknown")
+
+
+def _errp_feature(config, cond, spec: WorldSpec):
+    n_s, n_a = spec.world.n_states, spec.world.n_actions
+    if config.task == "online" or config.errp_feature == "evidence":
+        from agent.evidence import EvidenceMemory
+
+        belief = config.belief or DecoderBelief(cond.sensitivity, cond.specificity)
+        return EvidenceMemory(n_s, n_a, belief)
+    if config.errp_feature == "mean":
+        return ErrPMemory(n_s, n_a, prior=0.5)
+    if config.errp_feature == "vote":
+        return MajorityErrPFeature(n_s, n_a, prior=0.5)
+    return NaiveErrPFeature(n_s, n_a)
+
+
+def world_run_seeds(config, cond, run: int) -> np.random.SeedSequence:
+    """Seed sequence of one run, keyed by everything that defines its condition."""
+    label = "none" if cond is None else cond.label
+    key = f"{config.world}|{config.task}|{config.trajectory}|{config.algorithm}|" \
+          f"{config.solver}|{label}"
+    return np.random.SeedSequence([config.seed, zlib.crc32(key.encode()), run])
+
+
+def run_world_one(config, cond, run: int) -> dict:
+    """One run on ``config.world`` with ``config.algorithm``; a JSON-ready record.
+
+    Keys as :func:`agent.experiment.run_one`'s plus ``follows_reachable`` (the run did the
+    task, see the module docstring), ``demo_prefix`` (share of the target path the final
+    rollout follows before it first leaves it), ``world`` and ``method``.
+    """
+    spec = cached_world(config.world)
+    world = spec.world
+    demo = spec.demonstration(config.trajectory)
+    target = loop_erased(demo, world) if spec.success is None else demo
+    agent_ss, source_ss = world_run_seeds(config, cond, run).spawn(2)
+    rng = np.random.default_rng(agent_ss)
+    use_errp = cond is not None
+    source = None
+    if use_errp:
+        source = spec.make_errp_model(
+            [demo],
+            sensitivity=cond.sensitivity,
+            specificity=cond.specificity,
+            rng=np.random.default_rng(source_ss),
+        )
+    fmap = spec.feature_map(use_errp, config.features)
+    feature = _errp_feature(config, cond, spec) if use_errp else None
+    cap = config.max_rollout_moves or len(demo.pairs) + 5
+    gamma = config.gamma
+    if config.algorithm in MAXENT_ALGORITHMS:
+        from agent.maxent import MaxEntIRL
+
+        loop = MaxEntIRL(
+            world,
+            [demo],
+            fmap=fmap,
+            rng=rng,
+            reward="linear" if config.algorithm == "maxent" else "mlp",
+            errp_feature=feature,
+            gamma=gamma,
+            lr=MAXENT_LR[config.algorithm],
+            max_iterations=config.max_iterations,
+            max_rollout_moves=cap,
+            watched_budget=config.watched_budget if config.task == "online" else None,
+            is_success=lambda moves: spec.is_success(moves, target),
+        )
+    else:
+        solver = make_solver(config.solver, spec, config.qlearning_patience)
+        ids = itertools.count(1)
+        query = None
+        if getattr(solver, "model_free", False) and use_errp:
+            nxt = world.next_state
+
+            def query(s: int, a: int) -> float:
+                return feature.observe(s, a, source.p_error(Move(next(ids), s, a, int(nxt[s, a]))))
+
+        loop = IRLLoop(
+            world,
+            [demo],
+            rng=rng,
+            use_errp=use_errp,
+            errp_feature=feature,
+            solver=solver,
+            query=query,
+            algorithm=config.algorithm,
+            gamma=gamma,
+            epsilon=config.epsilon,
+            max_iterations=config.max_iterations,
+            max_rollout_moves=cap,
+            move_ids=ids,
+            fmap=fmap,
+        )
+    record = drive(loop, source)
+    final = list(_final_path(loop))
+    want = list(target.pairs)
+    prefix = next((k for k, (a, b) in enumerate(zip(final, want, strict=False)) if a != b),
+                  min(len(final), len(want)))
+    success = spec.is_success(final, target)
+    return {
+        "converged": record.converged,
+        "iterations": record.iterations,
+        "timesteps": record.env_steps,
+        "watched_moves": record.watched_moves,
+        "reproduces_demo": tuple(final) == tuple(demo.pairs),
+        "follows_intended": success,
+        "follows_reachable": success,
+        "demo_prefix": prefix / len(want),
+        "world": spec.name,
+        "method": config.algorithm if config.algorithm in MAXENT_ALGORITHMS
+        else f"{config.algorithm}/{config.solver}",
+        "t_history": [float(t) for t in record.t_history],
+        "weights": [float(w) for w in record.weights],
+        "feature_names": list(record.feature_names),
+    }
+
+
+def _final_path(loop) -> list[tuple[int, int]]:
+    """The last evaluated greedy rollout of a loop."""
+    path = getattr(loop, "final_path", None)  # MaxEntIRL
+    if path is None:
+        path = loop._rollout  # IRLLoop: not re-planned after its last evaluation
+    return path or []
