@@ -6,9 +6,9 @@ the known deterministic model for a one-step look-ahead,
 Q(s, a) = R(s, a) + γ V(s′(s, a)) (``final``: R alone): the reward — which carries the
 per-pair ErrP feature — is used exactly, only the continuation value is approximated.
 
-* :class:`LinearFittedQSolver` — fitted value iteration: each sweep regresses the targets
-  max_a Q(s, a) on ψ by ridge least squares (ψᵀψ + λI factored once per basis). A sweep
-  costs O(nnz(ψ) · n_actions + k²): linear in the number of states at a fixed basis size.
+* :class:`LinearFittedQSolver` — fitted value iteration with a kernel averager: each sweep
+  averages the targets max_a Q(s, a) into the basis weights and back (always converges).
+  A sweep costs O(nnz(ψ) + n_states · n_actions): linear in the number of states.
 * :class:`LSPISolver` — approximate policy iteration with least-squares evaluation
   (LSTD(0) of the greedy policy, the state-value form of Lagoudakis & Parr's LSPI): a k × k
   system per iteration, built in O(nnz(ψ)) time, and usually a handful of iterations.
@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 
 from agent.basis_features import rbf_basis
@@ -41,16 +40,20 @@ def continuation(shape: tuple[int, int], gamma: float) -> np.ndarray:
 
 @dataclass
 class LinearFittedQSolver:
-    """Fitted value iteration with a linear V over a sparse state basis (see the module).
+    """Fitted value iteration with a kernel averager over a sparse basis (see the module).
+
+    V(s) = Σ_j ψ̄_sj θ_j with ψ̄ the row-normalised basis, and each sweep sets every
+    θ_j to the ψ-weighted mean of the targets max_a Q(s, a). Both steps are averages, so the
+    sweep is a γ-contraction and always converges (Gordon 1995, "stable function
+    approximation"); a least-squares fit has no such guarantee and diverges on mazes,
+    where V is far from smooth in (x, y). A sweep costs O(nnz(ψ) + n_states · n_actions).
 
     Parameters
     ----------
     basis : scipy.sparse matrix, optional
-        ψ of shape (n_states, k); RBFs of the world (:func:`rbf_basis`) when ``None``.
+        ψ of shape (n_states, k), non-negative; RBFs of the world when ``None``.
     spacing : int, optional
         RBF spacing when the basis is built here.
-    ridge : float
-        λ of the ridge regression, relative to the mean diagonal of ψᵀψ.
     tol : float
         Stop when the largest change of V in a sweep is below ``tol`` times max |R|.
     max_sweeps : int
@@ -60,48 +63,49 @@ class LinearFittedQSolver:
 
     basis: sp.spmatrix | None = None
     spacing: int | None = None
-    ridge: float = 1e-6
     tol: float = 1e-5
     max_sweeps: int = 5000
     warm_start: bool = True
     model_free: bool = False
     sweeps: int = field(default=0, init=False, repr=False)
     _world: GridWorld | None = field(default=None, init=False, repr=False)
-    _psi: sp.csr_matrix | None = field(default=None, init=False, repr=False)
-    _chol: tuple | None = field(default=None, init=False, repr=False)
     _theta: np.ndarray | None = field(default=None, init=False, repr=False)
     _scale: float = field(default=1.0, init=False, repr=False)
 
     def _prepare(self, world: GridWorld) -> None:
-        if self._world is world and self._psi is not None:
+        if self._world is world:
             return
         psi = _basis(self.basis, world, self.spacing)
-        gram = (psi.T @ psi).toarray()
-        lam = self.ridge * max(float(np.mean(np.diag(gram))), 1e-12)
-        self._chol = sla.cho_factor(gram + lam * np.eye(gram.shape[0]))
-        self._psi, self._psi_t, self._world, self._theta = psi, psi.T.tocsr(), world, None
+        if psi.nnz and psi.data.min() < 0:
+            raise ValueError("a kernel averager needs a non-negative basis")
+        rows = np.asarray(psi.sum(axis=1)).ravel()
+        cols = np.asarray(psi.sum(axis=0)).ravel()
+        if (rows <= 0).any():
+            raise ValueError("every state needs a basis function covering it")
+        self._row_avg = sp.diags(1.0 / rows) @ psi  # V = row_avg @ θ
+        self._col_avg = (psi @ sp.diags(1.0 / np.where(cols > 0, cols, 1.0))).T.tocsr()
+        self._world, self._theta = world, None
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> SolverResult:
         """Fitted value iteration on ``problem.reward_table()``; no environment step."""
         world = problem.world
         self._prepare(world)
-        psi, nxt = self._psi, world.next_state
+        nxt = world.next_state
         r = problem.reward_table()
         scale = max(float(np.abs(r).max()), 1e-12)
         cont = continuation(r.shape, problem.gamma)
         if self.warm_start and self._theta is not None:
             theta = self._theta * (scale / self._scale)
         else:
-            theta = sla.cho_solve(self._chol, self._psi_t @ r.max(axis=1))
-        v = psi @ theta
+            theta = self._col_avg @ r.max(axis=1)
+        v = self._row_avg @ theta
         for _ in range(self.max_sweeps):
-            target = (r + cont * v[nxt]).max(axis=1)
-            theta = sla.cho_solve(self._chol, self._psi_t @ target)
-            v_new = psi @ theta
+            theta = self._col_avg @ (r + cont * v[nxt]).max(axis=1)
+            v_new = self._row_avg @ theta
             self.sweeps += 1
             delta = float(np.abs(v_new - v).max())
             v = v_new
-            if delta <= self.tol * scale or not np.isfinite(delta):
+            if delta <= self.tol * scale:
                 break
         self._theta, self._scale = theta, scale
         q = r + cont * v[nxt]

@@ -21,11 +21,11 @@ from collections.abc import Sequence
 import numpy as np
 
 #: Parameters of the packaged worlds.
-MAZE50 = {"size": 50, "seed": 18, "gamma": 0.995, "rbf_spacing": 4}
+MAZE50 = {"size": 50, "seed": 18, "gamma": 0.99, "rbf_spacing": 4}
 OPEN200 = {
     "size": 200,
     "corners": ((0, 0), (60, 0), (60, 80), (140, 80), (140, 150), (199, 150), (199, 199)),
-    "gamma": 0.995,
+    "gamma": 0.99,
     "rbf_spacing": 10,
 }
 
