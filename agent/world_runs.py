@@ -78,13 +78,45 @@ def make_solver(name: str, spec: WorldSpec, qlearning_patience: int = 20):
     raise AgentInputError(f"solver {name!r} is unknown")
 
 
+class SaturatingFeature:
+    """An ErrP feature that ignores decodings of pairs whose log-odds are already beyond ±50.
+
+    A policy that loops shows the same pairs hundreds of times in one rollout; past this
+    level (posterior within 1e-22 of 0 or 1) more decodings change nothing, and the evidence
+    memory's posterior would overflow a float.
+    """
+
+    LIMIT = 50.0
+
+    def __init__(self, memory) -> None:
+        self.memory = memory
+
+    def observe(self, state: int, action: int, p_error: float | None) -> float:
+        """Forward the decoding unless the pair is saturated; return its feature value."""
+        if abs(self.memory.log_odds_of(state, action)) > self.LIMIT:
+            return self.memory.value(state, action)
+        return self.memory.observe(state, action, p_error)
+
+    def table(self):
+        """The memory's planning table."""
+        return self.memory.table()
+
+    def value(self, state: int, action: int) -> float:
+        """The memory's value of one pair."""
+        return self.memory.value(state, action)
+
+    def is_accepted(self, state: int, action: int) -> bool:
+        """Whether the memory holds the pair confidently correct."""
+        return self.memory.is_accepted(state, action)
+
+
 def _errp_feature(config, cond, spec: WorldSpec):
     n_s, n_a = spec.world.n_states, spec.world.n_actions
     if config.task == "online" or config.errp_feature == "evidence":
         from agent.evidence import EvidenceMemory
 
         belief = config.belief or DecoderBelief(cond.sensitivity, cond.specificity)
-        return EvidenceMemory(n_s, n_a, belief)
+        return SaturatingFeature(EvidenceMemory(n_s, n_a, belief))
     if config.errp_feature == "mean":
         return ErrPMemory(n_s, n_a, prior=0.5)
     if config.errp_feature == "vote":

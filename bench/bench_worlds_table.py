@@ -1,0 +1,162 @@
+"""Benchmark: every world × IRL method × ErrP condition, the table of ``docs/agent.md``.
+
+Worlds: the report's 10 × 10 grid with trajectories 1, 3 and 3x, ``maze50``, ``open200`` and
+``reach``. Methods: ``projection-tabular`` (projection + value iteration),
+``projection-approx`` (projection + the linear fitted value iteration on RBFs, or
+``--approx-solver``), ``maxent-linear`` and ``non-linear`` (deep MaxEnt, MLP reward).
+ErrP conditions: none, 1.0, 0.8, 0.7 (simulated decoders); with a decoder, every method
+keeps the evidence memory (posterior per pair) as its ErrP feature (``simulate --task
+online``'s feature; the projection runs watch their whole rollout each iteration).
+
+Per cell it runs ``--runs`` runs (one process, one after the other) through
+:func:`agent.world_runs.run_world_one` and reports runs that do the task (the
+demonstration; its loop cut out for 3x; for the reach, correct moves to the target), mean
+IRL iterations and watched moves, and mean wall and CPU seconds per run (CPU: this
+process's own time, i.e. what one core would need; wall time on a shared machine is
+larger). Every run is appended to ``--out``/runs.jsonl as it finishes, so an interrupted
+bench keeps what it measured; ``--table-only`` rebuilds the table from that file.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_worlds_table.py --runs 3 --out runs/table``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import defaultdict
+from pathlib import Path
+
+#: (label, world, trajectory, max IRL iterations) of the table's rows.
+WORLDS = (
+    ("report T1", "report", 1, 200),
+    ("report T3", "report", 3, 200),
+    ("report 3x", "report", "3x", 200),
+    ("reach", "reach", 1, 100),
+    ("maze50", "maze50", 1, 60),
+    ("open200", "open200", 1, 30),
+)
+METHODS = ("projection-tabular", "projection-approx", "maxent-linear", "non-linear")
+CONDITIONS = ("none", "1.0", "0.8", "0.7")
+
+
+def _config(world: str, trajectory, method: str, max_iterations: int, approx: str, seed: int):
+    from agent.experiment import ExperimentConfig
+    from agent.world_runs import cached_world
+
+    algorithm, solver = {
+        "projection-tabular": ("projection", "value-iteration"),
+        "projection-approx": ("projection", approx),
+        "maxent-linear": ("maxent", "value-iteration"),
+        "non-linear": ("deep-maxent", "value-iteration"),
+    }[method]
+    return ExperimentConfig(
+        task="online",
+        world=world,
+        trajectory=trajectory,
+        algorithm=algorithm,
+        solver=solver,
+        errp_feature="evidence",
+        gamma=cached_world(world).gamma,
+        max_iterations=max_iterations,
+        seed=seed,
+        watched_budget=100000,
+    )
+
+
+def table(rows: list[dict], runs_note: str) -> str:
+    """Markdown table of the recorded runs."""
+    cells: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        cells[(r["row"], r["method"], r["errp"])].append(r)
+    lines = [
+        f"| world | method | ErrP | task done | iterations | watched moves | wall s | CPU s |"
+        f"  ({runs_note})",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, *_ in WORLDS:
+        for method in METHODS:
+            for cond in CONDITIONS:
+                rs = cells.get((label, method, cond))
+                if not rs:
+                    continue
+                n = len(rs)
+
+                def mean(key, rs=rs):
+                    return sum(r[key] for r in rs) / len(rs)
+
+                lines.append(
+                    f"| {label} | {method} | {cond} | {sum(r['done'] for r in rs)}/{n} | "
+                    f"{mean('iterations'):.0f} | {mean('watched_moves'):.0f} | "
+                    f"{mean('wall_s'):.1f} | {mean('cpu_s'):.1f} |"
+                )
+    return "\n".join(lines).replace("|  (", "| (") + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--worlds", nargs="+", default=[w[0] for w in WORLDS],
+                        help="row labels to run, e.g. 'report T3' maze50")
+    parser.add_argument("--methods", nargs="+", default=list(METHODS))
+    parser.add_argument("--errp", nargs="+", default=list(CONDITIONS))
+    parser.add_argument("--approx-solver", default="fitted-q",
+                        choices=("fitted-q", "lspi", "mlp-q"))
+    parser.add_argument("--max-iterations", type=int, default=None,
+                        help="override every world's iteration cap")
+    parser.add_argument("--out", default="runs/worlds-table")
+    parser.add_argument("--table-only", action="store_true")
+    args = parser.parse_args(argv)
+
+    from agent.errp_models import parse_decoder
+    from agent.world_runs import run_world_one
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = out / "runs.jsonl"
+    if not args.table_only:
+        for label, world, trajectory, cap in WORLDS:
+            if label not in args.worlds:
+                continue
+            for method in args.methods:
+                config = _config(world, trajectory, method, args.max_iterations or cap,
+                                 args.approx_solver, args.seed)
+                for cond_text in args.errp:
+                    cond = parse_decoder(cond_text)
+                    for run in range(args.runs):
+                        t0, c0 = time.perf_counter(), time.process_time()
+                        rec = run_world_one(config, cond, run)
+                        row = {
+                            "row": label,
+                            "method": method,
+                            "errp": cond_text,
+                            "run": run,
+                            "done": bool(rec["follows_reachable"]),
+                            "converged": bool(rec["converged"]),
+                            "iterations": rec["iterations"],
+                            "watched_moves": rec["watched_moves"],
+                            "demo_prefix": rec["demo_prefix"],
+                            "wall_s": time.perf_counter() - t0,
+                            "cpu_s": time.process_time() - c0,
+                        }
+                        with log.open("a", encoding="utf-8") as f:
+                            f.write(json.dumps(row) + "\n")
+                        print(json.dumps(row), flush=True)
+    rows = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines() if line]
+    counts = sorted({n for n in _cell_counts(rows)})
+    text = table(rows, f"runs per cell: {', '.join(map(str, counts))}")
+    (out / "table.md").write_text(text, encoding="utf-8")
+    print(text)
+    return 0
+
+
+def _cell_counts(rows: list[dict]) -> list[int]:
+    cells: dict[tuple, int] = defaultdict(int)
+    for r in rows:
+        cells[(r["row"], r["method"], r["errp"])] += 1
+    return list(cells.values())
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
