@@ -73,8 +73,26 @@ def rbf_basis(
         raise AgentInputError(f"RBF spacing {spacing} must be at least 1 cell")
     cx = np.arange(world.x_min, world.x_max + step, step)
     cy = np.arange(world.y_min, world.y_max + step, step)
-    centres = np.array([(x, y) for y in cy for x in cx], dtype=float)
-    return points_rbf_basis(world.all_coords().astype(float), centres, float(step), radius)
+    reach = int(math.floor(radius * step))
+    off = np.arange(-reach, reach + 1)
+    ox, oy = np.meshgrid(off, off)
+    inside = ox**2 + oy**2 <= (radius * step) ** 2
+    ox, oy = ox[inside], oy[inside]
+    vals_off = np.exp(-(ox**2 + oy**2) / (2.0 * step**2))
+    rows, cols, vals, names = [], [], [], []
+    # Each centre touches only the cells of its window: no distance to every cell.
+    for j, (x, y) in enumerate((x, y) for y in cy for x in cx):
+        px, py = x + ox, y + oy
+        ok = (px >= world.x_min) & (px <= world.x_max) & (py >= world.y_min) & (py <= world.y_max)
+        rows.append((py[ok] - world.y_min) * world.width + (px[ok] - world.x_min))
+        cols.append(np.full(int(ok.sum()), j))
+        vals.append(vals_off[ok])
+        names.append(f"rbf({x:g},{y:g})")
+    psi = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(world.n_states, len(names)),
+    )
+    return psi, tuple(names)
 
 
 def points_rbf_basis(

@@ -4,7 +4,8 @@ Open square worlds of side 10, 50 and 200 (10², 50², 200² states), start in o
 goal in the other; the reward of every solve is an IRL-like one, R = w · φ for unit-norm
 random weights over the report's feature construction (one-hot x, one-hot y, actions), the
 same for every solver of a size. Each solver solves it cold (a fresh solver, no warm start)
-``--repeats`` times; the median wall time of one solve is reported. Solvers:
+``--repeats`` times; the median CPU time of one solve (this process, one BLAS thread) is
+reported — on a shared machine wall time mostly measures the neighbours. Solvers:
 
 * ``value-iteration`` — tabular Q-value iteration (the default inner solver);
 * ``qlearning`` — tabular Q-learning with its default caps (2000 episodes of ≤ 100 steps:
@@ -97,12 +98,12 @@ def main(argv: list[str] | None = None) -> int:
             runs = []
             for rep in range(args.repeats):
                 rng = np.random.default_rng(rep)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 if name == "maxent-step":
                     _maxent_step(problem)
                 else:
                     solvers[name]().solve(problem, rng)
-                runs.append(time.perf_counter() - t0)
+                runs.append(time.process_time() - t0)
             times[name].append(float(np.median(runs)))
             print(f"{size:>4}x{size:<4} {name:<16} {times[name][-1] * 1e3:10.1f} ms", flush=True)
     print("\nslope of log(time) vs log(states) between the two largest sizes (1 = linear):")
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("states")
-    ax.set_ylabel("one inner solve, median wall time (s)")
+    ax.set_ylabel("one inner solve, median CPU time (s)")
     ax.set_title(f"Cost per IRL iteration vs world size (γ = {args.gamma})")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
