@@ -73,7 +73,7 @@ def rbf_basis(
         raise AgentInputError(f"RBF spacing {spacing} must be at least 1 cell")
     cx = np.arange(world.x_min, world.x_max + step, step)
     cy = np.arange(world.y_min, world.y_max + step, step)
-    reach = int(math.floor(radius * step))
+    reach = math.floor(radius * step)
     off = np.arange(-reach, reach + 1)
     ox, oy = np.meshgrid(off, off)
     inside = ox**2 + oy**2 <= (radius * step) ** 2

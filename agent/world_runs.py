@@ -20,6 +20,7 @@ can follow; the reaching task: every move correct, ``final`` at the target).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import zlib
@@ -139,7 +140,17 @@ def run_world_one(config, cond, run: int) -> dict:
     task, see the module docstring), ``demo_prefix`` (share of the target path the final
     rollout follows before it first leaves it), ``world`` and ``method``.
     """
+    if config.demo_corruption > 0 or config.intended_path is not None:
+        raise AgentInputError(
+            "--demo-corruption and --intended work with the report's projection/max-margin "
+            "runs on its own grid: drop them, or --world/--algorithm/--solver"
+        )
     spec = cached_world(config.world)
+    if config.trajectories_path is not None and spec.is_report:
+        from agent.demonstrations import load_demonstrations
+
+        demos = load_demonstrations(spec.world, config.trajectories_path)
+        spec = dataclasses.replace(spec, demonstrations=demos)
     world = spec.world
     demo = spec.demonstration(config.trajectory)
     target = loop_erased(demo, world) if spec.success is None else demo
@@ -202,6 +213,7 @@ def run_world_one(config, cond, run: int) -> dict:
             fmap=fmap,
         )
     record = drive(loop, source)
+    mlp = config.algorithm == "deep-maxent"
     final = list(_final_path(loop))
     want = list(target.pairs)
     prefix = next((k for k, (a, b) in enumerate(zip(final, want, strict=False)) if a != b),
@@ -212,7 +224,9 @@ def run_world_one(config, cond, run: int) -> dict:
         "iterations": record.iterations,
         "timesteps": record.env_steps,
         "watched_moves": record.watched_moves,
-        "reproduces_demo": tuple(final) == tuple(demo.pairs),
+        # A world with its own task (the reach) reproduces its demonstration by doing it.
+        "reproduces_demo": success if spec.success is not None
+        else tuple(final) == tuple(demo.pairs),
         "follows_intended": success,
         "follows_reachable": success,
         "demo_prefix": prefix / len(want),
@@ -220,8 +234,9 @@ def run_world_one(config, cond, run: int) -> dict:
         "method": config.algorithm if config.algorithm in MAXENT_ALGORITHMS
         else f"{config.algorithm}/{config.solver}",
         "t_history": [float(t) for t in record.t_history],
-        "weights": [float(w) for w in record.weights],
-        "feature_names": list(record.feature_names),
+        # An MLP reward has no weight per feature to rank.
+        "weights": [] if mlp else [float(w) for w in record.weights],
+        "feature_names": [] if mlp else list(record.feature_names),
     }
 
 

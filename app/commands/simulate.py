@@ -48,12 +48,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--runs", type=int, default=40, help="runs per condition (default 40)")
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    parser.add_argument("--algorithm", choices=("projection", "max-margin"), default="projection")
+    parser.add_argument(
+        "--world",
+        default="report",
+        metavar="NAME|FILE",
+        help="report (default: the report's 10x10 grid), maze50, open200, reach, or a world "
+        "TOML file (docs/agent.md, 'Worlds')",
+    )
+    parser.add_argument(
+        "--features",
+        choices=("report", "rbf", "tabular"),
+        default=None,
+        help="feature set instead of the world's (report: one-hot x, y, action; rbf: radial "
+        "basis functions over (x, y); tabular: one per cell); the ErrP feature is always added",
+    )
+    parser.add_argument(
+        "--algorithm",
+        choices=("projection", "max-margin", "maxent", "deep-maxent"),
+        default="projection",
+        help="IRL method: projection or max-margin (Abbeel & Ng, the report), maxent "
+        "(maximum causal entropy, linear reward) or deep-maxent (MLP reward)",
+    )
     parser.add_argument(
         "--solver",
-        choices=("qlearning", "value-iteration"),
+        choices=("qlearning", "value-iteration", "fitted-q", "lspi", "mlp-q"),
         default="qlearning",
-        help="inner RL solver of --task irl (default qlearning, as in the report)",
+        help="inner RL solver of the projection/max-margin methods (default qlearning, as in "
+        "the report): tabular qlearning or value-iteration, fitted-q or lspi (linear value "
+        "approximation on RBFs), mlp-q (neural, needs the deep extra)",
     )
     parser.add_argument(
         "--errp-feature",
@@ -100,7 +122,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the Q-learning inner solver stops after N episodes with an unchanged greedy "
         "rollout (default 20; 200 matches the report's no-ErrP row best)",
     )
-    parser.add_argument("--gamma", type=float, default=0.9, help="discount (default 0.9)")
+    parser.add_argument(
+        "--gamma",
+        type=float,
+        default=None,
+        help="discount (default: the world's; 0.9 on the report's grid)",
+    )
     parser.add_argument(
         "--epsilon", type=float, default=0.05, help="IRL stops when t <= epsilon (default 0.05)"
     )
@@ -192,8 +219,20 @@ def run(args: argparse.Namespace) -> int | dict:
         raise UserError(f"--max-iterations {args.max_iterations} must be at least 1")
     if args.jobs == 0:
         raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
+    from agent.world_runs import cached_world
+
+    spec = cached_world(args.world)  # a bad name or file fails here, in one line
+    if args.gamma is None:
+        args.gamma = spec.gamma
     if not 0 < args.gamma < 1:
         raise UserError(f"--gamma {args.gamma} must be in (0, 1)")
+    if args.task == "rl" and (args.world != "report" or args.algorithm not in ("projection",)):
+        raise UserError("--task rl is the report's plain Q-learning: use it without --world")
+    if args.solver == "mlp-q":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            raise UserError("--solver mlp-q needs PyTorch: pip install 'errp-irl[deep]'") from None
     if args.epsilon <= 0:
         raise UserError(f"--epsilon {args.epsilon} must be positive")
     if args.max_rollout_moves is not None and args.max_rollout_moves < 1:
@@ -224,8 +263,12 @@ def run(args: argparse.Namespace) -> int | dict:
         demo_corruption=args.demo_corruption,
         intended_path=args.intended,
         watched_budget=args.watched_budget,
+        world=args.world,
+        features=args.features,
     )
-    if args.task != "rl":
+    if args.world != "report":
+        spec.demonstration(args.trajectory)  # fail fast, one line
+    elif args.task != "rl":
         load_trajectory(args.trajectory, path=args.trajectories)  # fail fast, one line
         if args.intended is not None:
             load_trajectory(args.trajectory, path=args.intended)

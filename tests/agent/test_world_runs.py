@@ -35,7 +35,10 @@ def test_world_run_records(algorithm, solver, task):
     rec = run_one(config, DecoderSpec(1.0, 1.0), 0)
     assert rec["follows_reachable"] == rec["reproduces_demo"]  # no loop in trajectory 1
     assert rec["iterations"] <= 40 and rec["watched_moves"] > 0
-    assert rec["feature_names"][-1] == "ErrP"
+    if algorithm == "deep-maxent":
+        assert rec["feature_names"] == [] and rec["weights"] == []  # no weight per feature
+    else:
+        assert rec["feature_names"][-1] == "ErrP"
     again = run_one(config, DecoderSpec(1.0, 1.0), 0)
     assert again == rec  # seeded by the run's identity
 
