@@ -6,6 +6,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "bench"
 
 
@@ -32,3 +34,24 @@ def test_bench_simulate_main(tmp_path, capsys):
     assert bench.main([*argv, "--out", str(tmp_path)]) == 0
     assert "ratio qlearning/value-iteration" in capsys.readouterr().out
     assert (tmp_path / "bench_summaries.json").stat().st_size > 100
+
+
+@pytest.mark.slow
+def test_bench_solver_scaling_main(tmp_path, capsys):
+    bench = load("bench_solver_scaling")
+    png, js = tmp_path / "s.png", tmp_path / "s.json"
+    argv = ["--sizes", "4", "6", "--repeats", "1", "--mlp-sweeps", "2", "--png", str(png)]
+    assert bench.main([*argv, "--json", str(js)]) == 0
+    assert "slope of log(time)" in capsys.readouterr().out
+    data = json.loads(js.read_text())
+    assert data["states"] == [16, 36] and "value-iteration" in data["slopes"]
+    assert png.stat().st_size > 1000
+
+
+def test_bench_worlds_table_main(tmp_path, capsys):
+    bench = load("bench_worlds_table")
+    argv = ["--runs", "1", "--worlds", "report T1", "--methods", "non-linear", "--errp", "none",
+            "--max-iterations", "30", "--out", str(tmp_path)]
+    assert bench.main(argv) == 0
+    assert "| report T1 | non-linear | none | 1/1 |" in capsys.readouterr().out
+    assert (tmp_path / "table.md").read_text().count("\n") == 3
