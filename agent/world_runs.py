@@ -167,8 +167,8 @@ def run_world_one(config, cond, run: int) -> dict:
         )
     fmap = spec.feature_map(use_errp, config.features)
     feature = _errp_feature(config, cond, spec) if use_errp else None
-    cap = config.max_rollout_moves or len(demo.pairs) + 5
-    gamma = config.gamma
+    cap = config.irl.max_rollout_moves or len(demo.pairs) + 5
+    gamma = config.irl.gamma
     if config.algorithm in MAXENT_ALGORITHMS:
         from agent.maxent import MaxEntIRL
 
@@ -181,9 +181,9 @@ def run_world_one(config, cond, run: int) -> dict:
             errp_feature=feature,
             gamma=gamma,
             lr=MAXENT_LR[config.algorithm],
-            max_iterations=config.max_iterations,
+            max_iterations=config.irl.max_iterations,
             max_rollout_moves=cap,
-            watched_budget=config.watched_budget if config.task == "online" else None,
+            watched_budget=config.irl.watched_budget if config.task == "online" else None,
             is_success=lambda moves: spec.is_success(moves, target),
         )
     else:
@@ -206,8 +206,8 @@ def run_world_one(config, cond, run: int) -> dict:
             query=query,
             algorithm=config.algorithm,
             gamma=gamma,
-            epsilon=config.epsilon,
-            max_iterations=config.max_iterations,
+            epsilon=config.irl.epsilon,
+            max_iterations=config.irl.max_iterations,
             max_rollout_moves=cap,
             move_ids=ids,
             fmap=fmap,

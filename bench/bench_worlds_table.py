@@ -42,6 +42,7 @@ CONDITIONS = ("none", "1.0", "0.8", "0.7")
 
 def _config(world: str, trajectory, method: str, max_iterations: int, approx: str, seed: int):
     from agent.experiment import ExperimentConfig
+    from agent.settings import IRLSettings
     from agent.world_runs import cached_world
 
     algorithm, solver = {
@@ -50,17 +51,21 @@ def _config(world: str, trajectory, method: str, max_iterations: int, approx: st
         "maxent-linear": ("maxent", "value-iteration"),
         "non-linear": ("deep-maxent", "value-iteration"),
     }[method]
+    maxent = algorithm in ("maxent", "deep-maxent")
     return ExperimentConfig(
         task="online",
         world=world,
         trajectory=trajectory,
-        algorithm=algorithm,
+        method=algorithm if maxent else None,
         solver=solver,
         errp_feature="evidence",
-        gamma=cached_world(world).gamma,
-        max_iterations=max_iterations,
+        irl=IRLSettings(
+            algorithm="projection",
+            gamma=cached_world(world).gamma,
+            max_iterations=max_iterations,
+            watched_budget=100000,
+        ),
         seed=seed,
-        watched_budget=100000,
     )
 
 
