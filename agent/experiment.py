@@ -30,7 +30,7 @@ from agent.settings import IRLSettings
 from agent.value_iteration import ValueIterationSolver
 
 TASKS = ("irl", "rl", "online")
-SOLVERS = ("qlearning", "value-iteration")
+SOLVERS = ("qlearning", "value-iteration", "fitted-q", "lspi", "mlp-q")
 ERRP_FEATURES = ("naive", "mean", "vote", "evidence")
 #: ``irl`` task: moves of one evaluation rollout at most, unless the settings cap them.
 IRL_ROLLOUT_CAP = 50
@@ -72,6 +72,13 @@ class ExperimentConfig:
     intended_path : str, optional
         TOML file whose trajectory ``trajectory`` is what the person intends
         (``--intended``); the demonstration is then the (other) given one.
+    world : str
+        ``report`` (the report's grid and trajectories file), a packaged world (``maze50``,
+        ``open200``, ``reach``) or a world TOML file (:mod:`agent.worlds`).
+    features : str, optional
+        Feature set overriding the world's (:data:`agent.basis_features.FEATURE_KINDS`).
+    method : str, optional
+        ``maxent`` or ``deep-maxent`` (:mod:`agent.maxent`) instead of ``irl.algorithm``.
     """
 
     task: str = "irl"
@@ -87,6 +94,14 @@ class ExperimentConfig:
     belief: DecoderBelief | None = None
     demo_corruption: float = 0.0
     intended_path: str | None = None
+    world: str = "report"
+    features: str | None = None
+    method: str | None = None
+
+    @property
+    def algorithm(self) -> str:
+        """The IRL method: ``method`` when set, else the settings' algorithm."""
+        return self.method or self.irl.algorithm
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -94,6 +109,10 @@ class ExperimentConfig:
         if self.solver not in SOLVERS:
             raise AgentInputError(
                 f"solver {self.solver!r} is unknown: use one of {', '.join(SOLVERS)}"
+            )
+        if self.method not in (None, "maxent", "deep-maxent"):
+            raise AgentInputError(
+                f"method {self.method!r} is unknown: use maxent or deep-maxent (or none)"
             )
         if self.errp_feature not in ERRP_FEATURES:
             raise AgentInputError(
@@ -149,7 +168,10 @@ def run_one(config: ExperimentConfig, cond: DecoderSpec | None, run: int) -> dic
     ``feature_names``.
     """
     from agent.demonstrations import corrupt_demonstration, load_trajectory
+    from agent.world_runs import needs_world_runs, run_world_one
 
+    if config.task != "rl" and needs_world_runs(config):
+        return run_world_one(config, cond, run)
     world = GridWorld()
     agent_ss, source_ss = run_seeds(config, cond, run).spawn(2)
     rng = np.random.default_rng(agent_ss)
@@ -413,6 +435,10 @@ def summarize(
         "conditions": [asdict(c) for c in conds],
         "ttest": ttest,
     }
+    if config.world != "report" or config.features is not None or config.method is not None:
+        out["world"] = config.world
+        out["features"] = config.features
+        out["algorithm"] = config.algorithm
     for c in out["conditions"]:
         c.pop("extra", None)
     if elapsed_s is not None:
