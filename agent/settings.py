@@ -23,6 +23,7 @@ class StopReason(StrEnum):
     STALLED = "stalled"  # path and t unchanged, re-tests spent
     BUDGET = "budget"  # watched_budget watched moves
     ITERATIONS = "iterations"  # max_iterations evaluated policies
+    CHANCE = "chance"  # the session's own estimate: the decoder carries no evidence
 
 
 #: The IRL algorithms (Abbeel & Ng 2004), as :func:`agent.irl.make_updater` names them.

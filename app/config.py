@@ -106,7 +106,7 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    error_rate: float = 0.2  # share of scripted erroneous moves in calibration
+    calibration_errors: int = 25  # scripted erroneous moves of a calibration block (exactly)
 
 
 @dataclass(frozen=True)
@@ -129,6 +129,7 @@ class IRLConfig(IRLSettings):
     """
 
     budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
+    evidence: str = "scores"  # "scores" (the decoder's calibrated score) or "decisions" (hard)
 
     def settings(self, move_interval: float) -> IRLSettings:
         """The learner's settings, the watched budget cut to ``budget_minutes`` of moves."""
@@ -336,6 +337,10 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
     return validate(_apply(config, {**top, **nested}, "the command-line flags"))
 
 
+#: What a decoding is to the agent: a hard decision or the decoder's score.
+EVIDENCE = ("decisions", "scores")
+
+
 def _non_finite(obj: Any, where: str = "") -> str | None:
     """Dotted name of the first float of ``obj`` (a config dataclass) that is inf or NaN."""
     for f in fields(obj):
@@ -391,12 +396,20 @@ def validate(config: SessionConfig) -> SessionConfig:
     t = config.task
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
-    if not 0 <= t.error_rate < 1:
-        raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
+    if not 0 <= t.calibration_errors <= t.calibration_moves // 2:
+        raise UserError(
+            f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
+            f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "
+            f"{t.calibration_errors}"
+        )
     if config.irl.budget_minutes < 0:
         raise UserError("irl.budget_minutes must be >= 0 (0: no time budget)")
+    if config.irl.evidence not in EVIDENCE:
+        raise UserError(
+            f"irl.evidence {config.irl.evidence!r} is not one of {', '.join(EVIDENCE)}"
+        )
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
     d = config.decoder

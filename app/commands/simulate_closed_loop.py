@@ -24,6 +24,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("--task closed-loop")
     add_synthetic_arguments(group, several_snrs=True)
     group.add_argument(
+        "--calibration-errors",
+        type=int,
+        default=None,
+        help="scripted wrong moves of the calibration block (25; at most half its moves)",
+    )
+    group.add_argument(
+        "--evidence",
+        choices=("decisions", "scores"),
+        default=None,
+        help="what a decoding is to the agent: its score or its hard decision (irl.evidence; "
+        "default scores)",
+    )
+    group.add_argument(
         "--permutations",
         type=int,
         default=None,
@@ -66,8 +79,10 @@ def sweep(args: argparse.Namespace) -> Sweep:
         seed=args.seed,
         task_trajectory=args.trajectory,
         task_calibration_moves=args.calibration_moves,
+        task_calibration_errors=args.calibration_errors,
         task_trajectories_file=args.trajectories,
         decoder_permutations=args.permutations,
+        irl_evidence=args.evidence,
     )
     config = replace(config, irl=replace(config.irl, **vars(irl_settings(args))))
     return Sweep(config, snrs, runs, channels)

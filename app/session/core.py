@@ -74,19 +74,32 @@ class Pacing:
 
     @classmethod
     def from_config(cls, config: SessionConfig, model: Any | None) -> Pacing:
-        """The config's pacing with the model's epoch window (no model: the config's)."""
+        """The config's pacing with the model's epoch window (no model: the config's); the
+        lead-in is at least the model's filter warm-up + :data:`LEAD_IN_MARGIN`."""
         if model is not None:
             window_end = float(model.epochs.tmax)
         else:  # the window a calibration on this block will cut
             window_end = config.decoder.calibration_settings()["epoch_settings"].tmax
+        lead_in = config.pacing.lead_in
+        if model is not None:
+            # The first move's epoch window must start after the decoder's filter warm-up,
+            # or that move is undecodable.
+            from decoder.preprocessing import warmup_seconds
+
+            warm = warmup_seconds(model.filter) - float(model.epochs.tmin)
+            lead_in = max(lead_in, warm + LEAD_IN_MARGIN)
         return cls(
             move_interval=config.pacing.move_interval,
             window_end=window_end,
             decision_timeout=config.decoder.decision_timeout,
             iteration_pause=config.pacing.iteration_pause,
-            lead_in=config.pacing.lead_in,
+            lead_in=lead_in,
             expect_decisions=model is not None,
         )
+
+
+#: Seconds the online lead-in keeps beyond the decoder's filter warm-up.
+LEAD_IN_MARGIN = 0.5
 
 
 @dataclass
@@ -495,7 +508,9 @@ class SessionCore:
         if t is not None:
             self.irl_t.append(float(t))
         self._log(record)
-        self.message = f"IRL iteration {len(self.iterations)}: t = {t}"
+        sens, spec = record.get("sensitivity"), record.get("specificity")
+        belief = "" if sens is None else f"; decoder estimate {sens:.2f}/{spec:.2f} (sens/spec)"
+        self.message = f"IRL iteration {len(self.iterations)}: t = {t}{belief}"
 
     def _finish_message(self) -> str:
         if self.mode == Mode.CALIBRATION:

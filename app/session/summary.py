@@ -37,6 +37,19 @@ def decoder_scores(
     return auc, bacc, len(scored)
 
 
+def decoder_rates(
+    records: list[MoveRecord], threshold: float = DEFAULT_THRESHOLD
+) -> tuple[float | None, float | None]:
+    """Sensitivity and specificity of decided moves at ``threshold`` against the ground
+    truth (``None`` for a class never seen, or without truth)."""
+    scored = [(r.truth, r.p_error >= threshold) for r in records if r.p_error is not None]
+    errors = [alarm for truth, alarm in scored if truth is True]
+    corrects = [not alarm for truth, alarm in scored if truth is False]
+    sens = float(np.mean(errors)) if errors else None
+    spec = float(np.mean(corrects)) if corrects else None
+    return sens, spec
+
+
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
@@ -66,13 +79,17 @@ class SessionSummary:
     scored_moves: int = 0
     online_auc: float | None = None
     online_balanced_accuracy: float | None = None
+    online_sensitivity: float | None = None  # the decoder's true rates (synthetic subject)
+    online_specificity: float | None = None
     threshold: float = DEFAULT_THRESHOLD
     irl_converged: bool | None = None
     irl_iterations: int = 0
     irl_t: list[float] = field(default_factory=list)
     irl_stop_reason: str | None = None
     irl_watched_moves: int | None = None
-    irl_belief: str | None = None
+    irl_belief: str | None = None  # the agent's estimate of its decoder at the end
+    irl_belief_told: dict[str, Any] | None = None  # what it started from
+    irl_belief_estimates: list[dict[str, Any]] = field(default_factory=list)  # per iteration
     irl_pairs: list[dict[str, Any]] = field(default_factory=list)
     latency_ms_p50: float | None = None
     latency_ms_p99: float | None = None
@@ -124,6 +141,7 @@ def build_summary(
     records = core.records()
     threshold = core.threshold
     auc, bacc, n_scored = decoder_scores(records, threshold)
+    sens, spec = decoder_rates(records, threshold)
     lat = [r.latency_ms for r in records if r.latency_ms is not None]
     reasons: dict[str, int] = {}
     for r in records:
@@ -154,6 +172,8 @@ def build_summary(
         scored_moves=n_scored,
         online_auc=auc,
         online_balanced_accuracy=bacc,
+        online_sensitivity=sens,
+        online_specificity=spec,
         threshold=threshold,
         irl_converged=bool(core.planner.converged) if online else None,
         irl_iterations=len(core.iterations),
