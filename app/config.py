@@ -99,6 +99,9 @@ class DecoderConfig:
         }
 
 
+CALIBRATION_ERRORS = 25  # enough error epochs for a cross-validated decoder (docs/session.md)
+
+
 @dataclass(frozen=True)
 class TaskConfig:
     """What the agent must learn and how the calibration block is scripted."""
@@ -106,7 +109,17 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    calibration_errors: int = 25  # scripted erroneous moves of a calibration block (exactly)
+    # Scripted erroneous moves of a calibration block (exactly); None = CALIBRATION_ERRORS, or
+    # half the block when the block is too short for that many (a wrong move needs a right one
+    # after it).
+    calibration_errors: int | None = None
+
+    @property
+    def scripted_errors(self) -> int:
+        """The number of wrong moves the calibration block scripts."""
+        if self.calibration_errors is None:
+            return min(CALIBRATION_ERRORS, self.calibration_moves // 2)
+        return self.calibration_errors
 
 
 @dataclass(frozen=True)
@@ -297,6 +310,7 @@ _OPTIONAL = {
     "h_freq": float,
     "tmin": float,
     "tmax": float,
+    "calibration_errors": int,
 }
 _ZERO_IS_UNSET = frozenset({"max_rollout_moves"})
 
@@ -398,7 +412,9 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
-    if not 0 <= t.calibration_errors <= t.calibration_moves // 2:
+    if t.calibration_errors is not None and not 0 <= t.calibration_errors <= (
+        t.calibration_moves // 2
+    ):
         raise UserError(
             f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
             f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "

@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--calibration-errors",
         type=int,
         default=None,
-        help="calibration: number of scripted wrong moves (default 25)",
+        help="calibration: number of scripted wrong moves (default 25, at most half the moves)",
     )
     parser.add_argument("--interval", type=float, default=None, help="seconds between moves")
     parser.add_argument("--speed", type=float, default=None, help="timeline speed (synth only)")

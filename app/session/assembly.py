@@ -116,7 +116,7 @@ def make_planner(
             world,
             list(demo.pairs),
             config.task.calibration_moves,
-            config.task.calibration_errors,
+            config.task.scripted_errors,
             rng,
         )
     from agent.online import OnlineIRL
