@@ -30,7 +30,7 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "algorithm": ("irl", "online", "closed-loop"),
     "world": ("irl", "online"),
     "features": ("irl", "online"),
-    "solver": ("irl", "online"),
+    "solver": ("irl",),
     "errp_feature": ("irl", "online"),
     "errp_belief": ("online",),
     "demo_corruption": ("irl", "online"),
@@ -121,8 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help=f"inner RL solver of projection/max-margin (default {exp.solver}, as in the "
         "report): tabular qlearning or value-iteration, fitted-q or lspi (linear value "
-        "approximation on RBFs), mlp-q (neural, needs the deep extra); any world but the "
-        "report's own runs with --task irl and online",
+        "approximation on RBFs), mlp-q (neural, needs the deep extra)",
     )
     parser.add_argument(
         "--errp-feature",
@@ -248,11 +247,6 @@ def experiment_config(args: argparse.Namespace):
         settings_args.gamma = spec.gamma
     if args.task == "rl" and (args.world is not None or method is not None):
         raise UserError("--task rl is the report's plain Q-learning: drop --world/--algorithm")
-    if args.task == "online" and args.solver in ("qlearning", "value-iteration"):
-        raise UserError(
-            f"--solver {args.solver} does not apply to --task online (it plans with value "
-            "iteration): use --task irl, or an approximate solver (fitted-q, lspi, mlp-q)"
-        )
     if args.solver == "mlp-q":
         try:
             import torch  # noqa: F401

@@ -159,6 +159,8 @@ SAMPLE_FLAGS = {
     "runs": ["--runs", "3"],
     "seed": ["--seed", "5"],
     "algorithm": ["--algorithm", "max-margin"],
+    "world": ["--world", "reach"],
+    "features": ["--features", "rbf"],
     "solver": ["--solver", "value-iteration"],
     "errp_feature": ["--errp-feature", "vote"],
     "errp_belief": ["--errp-belief", "0.9"],
