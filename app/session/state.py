@@ -34,6 +34,7 @@ class Ending(StrEnum):
     NOT_CONVERGED = "not-converged"  # the iteration budget ran out first
     STALLED = "stalled"  # the agent stopped learning
     BUDGET = "budget"  # the agent's watched-moves budget ran out
+    DECODER_AT_CHANCE = "decoder-at-chance"  # the agent's own estimate: no evidence in it
     CALIBRATION_DONE = "calibration-done"  # the scripted block is complete
     STOPPED = "stopped"  # the user (Stop, window closed) or --max-moves
     TIME_LIMIT = "time-limit"  # the session's timeline limit
@@ -50,6 +51,7 @@ IRL_ENDINGS = {
     StopReason.STALLED: Ending.STALLED,
     StopReason.BUDGET: Ending.BUDGET,
     StopReason.ITERATIONS: Ending.NOT_CONVERGED,
+    StopReason.CHANCE: Ending.DECODER_AT_CHANCE,
 }
 
 

@@ -55,3 +55,29 @@ def test_bench_worlds_table_main(tmp_path, capsys):
     assert bench.main(argv) == 0
     assert "| report T1 | non-linear | none | 1/1 |" in capsys.readouterr().out
     assert (tmp_path / "table.md").read_text().count("\n") == 3
+
+
+@pytest.mark.slow  # eight learner runs on weak decoders, ~20 s of CPU
+def test_bench_weak_decoders_main(capsys):
+    bench = load("bench_weak_decoders")
+    assert bench.main(["--runs", "1", "--part", "scores"]) == 0
+    out = capsys.readouterr().out
+    assert "| 3 | 0.70 |" in out and "scores / decisions" in out
+
+
+def test_plot_belief_main(tmp_path, capsys):
+    run = tmp_path / "run-000"
+    run.mkdir()
+    summary = {
+        "irl_belief_told": {"sensitivity": 0.7, "specificity": 0.8},
+        "irl_belief_estimates": [
+            {"iteration": 1, "watched": 10, "sensitivity": 0.75, "specificity": 0.78},
+            {"iteration": 2, "watched": 14, "sensitivity": 0.77, "specificity": 0.77},
+        ],
+        "online_sensitivity": 0.8,
+        "online_specificity": 0.76,
+    }
+    (run / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+    out = tmp_path / "belief.png"
+    assert load("plot_belief").main([str(run), "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and "1 runs" in capsys.readouterr().out

@@ -45,6 +45,8 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path, offline_config)
     assert s["unaccounted_moves"] == []
     assert s["decoded_moves"] + s["undecoded_moves"] == s["moves"] == s["truth_moves"] > 0
     assert sum(s["undecoded_reasons"].values()) == s["undecoded_moves"]
+    # The lead-in covers the decoder's filter warm-up: the first online move is decoded too.
+    assert "warm-up" not in s["undecoded_reasons"]
     # A decision reaches the agent as soon as the sample that completes its window exists.
     assert s["latency_ms_min"] >= 0.0 and s["latency_ms_max"] <= 2 * 1000 / 512
     # Simulated time: the shape of time is real, the wall clock plays no part.
@@ -59,6 +61,38 @@ def test_closed_loop_learns_trajectory_1_offline(tmp_path: Path, offline_config)
     ]
     assert sum(e["event"] == "move" for e in events) == s["moves"]
     assert sum(e["event"] == "decision" for e in events) == s["moves"]
+    # What the agent was told about its decoder, its estimate per iteration, the truth.
+    told, est = s["irl_belief_told"], s["irl_belief_estimates"]
+    assert told["n_error"] >= 10 and 0.5 < told["sensitivity"] <= 1
+    # (free iterations, evaluated on what the memory knows, are the learner's own)
+    assert len(est) >= s["irl_iterations"] and est[-1]["watched"] == s["irl_watched_moves"]
+    assert 0.5 < s["online_sensitivity"] <= 1 and 0.5 < s["online_specificity"] <= 1
+
+
+HOOK = """
+[[trajectory]]
+id = 1
+name = "hook"
+cells = [[0, 0], [1, 0], [1, 1], [1, 2], [1, 3], [1, 4], [1, 5], [1, 6], [1, 7], [1, 8],
+         [1, 9], [0, 9]]
+"""
+
+
+def test_the_subject_intends_the_trajectory_of_the_file_it_is_given(
+    tmp_path: Path, offline_config
+) -> None:
+    path = tmp_path / "hook.toml"
+    path.write_text(HOOK, encoding="utf-8")
+    config = offline_config(1, irl={"max_iterations": 1}, task={"trajectories_file": str(path)})
+    s = simulate_run(config, snr=2.0, n_channels=16, out=tmp_path / "run")
+    events = [
+        json.loads(line)
+        for line in (tmp_path / "run" / "calibration_log.jsonl").read_text().splitlines()
+    ]
+    scripted = sum(bool(e.get("scripted_error")) for e in events if e["event"] == "move")
+    # The subject perceives exactly the script's wrong moves as errors (not every move off
+    # the packaged trajectory 1).
+    assert 0 < scripted == s["calibration"]["truth_errors"] < s["calibration"]["moves"] // 2
 
 
 def test_same_seed_same_result_to_the_bit(offline_config) -> None:
@@ -125,7 +159,7 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path, offline_c
 def test_a_block_too_short_to_calibrate_is_a_counted_outcome(
     tmp_path: Path, offline_config
 ) -> None:
-    config = offline_config(0, task={"calibration_moves": 20})
+    config = offline_config(0, task={"calibration_moves": 20, "calibration_errors": 5})
     s = run_sweep(config, snrs=[2.0], runs=1, n_channels=16, out=tmp_path)
     (run,) = s["runs"]
     assert run["ending"] == "calibration-failed" and run["irl_converged"] is False
