@@ -1,0 +1,190 @@
+"""Cross-validated vs held-out AUC on the real P300 recordings: ours against two peers.
+
+Run by hand (not a test)::
+
+    python bench/bench_heldout.py            # the held-out table (calibrate on some files,
+                                             # evaluate on others), ours and the peers
+    python bench/bench_heldout.py --next     # the "usable" promise: file k -> file k + 1
+
+Peers run on exactly the epochs our chain cuts for the calibration and held-out files (the
+model's filter, reference and window), with the same cross-validation folds:
+
+- xDAWN(4) covariances + tangent space + logistic regression (pyRiemann, defaults);
+- shrinkage LDA (scikit-learn, ``lsqr`` + Ledoit-Wolf) on 50 ms bin means, 0.2-0.6 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2] / "shared" / "data" / "eeg-notebooks-p300"
+
+#: (name, calibration files, held-out files) relative to ROOT; ``[a:b]`` slices a folder.
+SPLITS = (
+    ("s1 files 1-3 -> 4-6", "subject1-session1[0:3]", "subject1-session1[3:6]"),
+    ("s1 files 4-6 -> 1-3", "subject1-session1[3:6]", "subject1-session1[0:3]"),
+    ("s2 ses1 files 1-3 -> 4-5", "subject2/session1[0:3]", "subject2/session1[3:5]"),
+    ("s2 ses2 files 1-2 -> 3", "subject2/session2[0:2]", "subject2/session2[2:3]"),
+)
+
+#: Across sessions of subject 2, whose P300 difference wave changes sign between sessions
+#: (docs/decoder.md): no cross-validation inside one session can predict that, so these are
+#: reported apart from the CV -> held-out drop.
+CROSS_SESSION = (
+    ("s2 session 1 -> 2", "subject2/session1", "subject2/session2"),
+    ("s2 session 2 -> 1", "subject2/session2", "subject2/session1"),
+)
+
+
+def files(spec: str) -> list[Path]:
+    """Files of ``folder`` or ``folder[a:b]`` under :data:`ROOT`, in time order."""
+    folder, _, part = spec.partition("[")
+    found = sorted((ROOT / folder).glob("*.csv"))
+    if part:
+        a, b = (int(v) for v in part.rstrip("]").split(":"))
+        found = found[a:b]
+    return found
+
+
+def bin_means(X: np.ndarray, times: np.ndarray, start=0.2, stop=0.6, width=0.05) -> np.ndarray:
+    """Mean of each channel in consecutive ``width`` bins from ``start`` to ``stop``."""
+    edges = np.arange(start, stop + 1e-9, width)
+    cols = []
+    for a, b in itertools.pairwise(edges):
+        sel = (times >= a) & (times < b)
+        cols.append(X[:, :, sel].mean(axis=2))
+    return np.stack(cols, axis=2).reshape(len(X), -1)
+
+
+def peers() -> dict:
+    """The two peer pipelines, fresh, each taking ``(X, times)``."""
+    from pyriemann.estimation import XdawnCovariances
+    from pyriemann.tangentspace import TangentSpace
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+
+    return {
+        "xDAWN(4)+TS+LR": lambda: make_pipeline(
+            XdawnCovariances(nfilter=4, estimator="lwf", xdawn_estimator="lwf"),
+            TangentSpace(metric="riemann"),
+            LogisticRegression(max_iter=1000),
+        ),
+        "sLDA 50 ms bins 0.2-0.6 s": lambda: LinearDiscriminantAnalysis(
+            solver="lsqr", shrinkage="auto"
+        ),
+    }
+
+
+def _features(name: str, X: np.ndarray, times: np.ndarray) -> np.ndarray:
+    return bin_means(X, times) if name.startswith("sLDA") else X
+
+
+def peer_scores(es_tr, es_te) -> dict:
+    """CV AUC (same folds as calibration) and held-out AUC of each peer."""
+    from decoder.calibration import _splitter
+    from decoder.metrics import auc_delong
+
+    out = {}
+    for name, make in peers().items():
+        Xtr, Xte = _features(name, es_tr.X, es_tr.times), _features(name, es_te.X, es_te.times)
+        splitter, groups = _splitter(es_tr.y, es_tr.groups)
+        p = np.full(len(es_tr.y), np.nan)
+        for tr, te in splitter.split(Xtr, es_tr.y, groups):
+            p[te] = make().fit(Xtr[tr], es_tr.y[tr]).predict_proba(Xtr[te])[:, 1]
+        ok = np.isfinite(p)
+        cv = auc_delong(es_tr.y[ok], p[ok])[0]
+        held = auc_delong(es_te.y, make().fit(Xtr, es_tr.y).predict_proba(Xte)[:, 1])[0]
+        out[name] = (cv, held)
+    return out
+
+
+def heldout_table(splits=SPLITS, **calibrate_kwargs) -> list[dict]:
+    """One row per split: ours (CV, held-out, status) and the peers (CV, held-out)."""
+    from decoder.calibration import calibrate, evaluate, read_all
+    from decoder.dataset import extract_epochs
+
+    rows = []
+    for label, cal, held in splits:
+        train, test = read_all(files(cal)), read_all(files(held))
+        t0 = time.perf_counter()
+        model, rep = calibrate(train, "2", "1", **calibrate_kwargs)
+        seconds = time.perf_counter() - t0
+        res = evaluate(model, test)
+        chain = (model.filter, model.epochs, "2", "1", model.ch_names)
+        es_tr, es_te = extract_epochs(train, *chain), extract_epochs(test, *chain)
+        row = {
+            "split": label,
+            "ours": (rep["auc"], res["auc"]),
+            "chose": rep["classifier"],
+            "status": rep["status"],
+            "seconds": seconds,
+            **peer_scores(es_tr, es_te),
+        }
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+def print_table(rows: list[dict]) -> None:
+    """Markdown table: mean CV and held-out AUC per decoder, and the drop."""
+    names = ["ours", *list(peers())]
+    print("| | " + " | ".join(r["split"] for r in rows) + " | mean CV | mean held-out | drop |")
+    print("|---" * (len(rows) + 4) + "|")
+    for n in names:
+        cv = np.array([r[n][0] for r in rows])
+        held = np.array([r[n][1] for r in rows])
+        cells = [f"{c:.3f} / {h:.3f}" for c, h in zip(cv, held, strict=True)]
+        print(f"| {n} | " + " | ".join(cells) + f" | {cv.mean():.3f} | {held.mean():.3f} | "
+              f"{cv.mean() - held.mean():+.3f} |")  # fmt: skip
+    print("ours chose: " + ", ".join(f"{r['chose']} ({r['status']})" for r in rows))
+
+
+def next_file_pairs() -> list[tuple[str, str, str]]:
+    """Every file k -> file k + 1 within a folder, and the last of a session -> next session."""
+    out = []
+    for folder in ("subject1-session1", "subject2/session1", "subject2/session2"):
+        n = len(files(folder))
+        for k in range(n - 1):
+            out.append((f"{folder} {k + 1}->{k + 2}", f"{folder}[{k}:{k + 1}]",
+                        f"{folder}[{k + 1}:{k + 2}]"))  # fmt: skip
+    return out
+
+
+def promise_study(**calibrate_kwargs) -> dict:
+    """How often a "usable" calibration keeps AUC >= 0.65 on the next file."""
+    from decoder.calibration import calibrate, evaluate, read_all
+
+    kept, usable, rows = 0, 0, []
+    for label, cal, held in next_file_pairs():
+        model, rep = calibrate(read_all(files(cal)), "2", "1", **calibrate_kwargs)
+        auc = evaluate(model, read_all(files(held)))["auc"]
+        rows.append((label, rep["status"], rep["auc"], auc))
+        print(f"  {label}: {rep['status']} (CV {rep['auc']:.3f}), next {auc:.3f}", flush=True)
+        if rep["usable"]:
+            usable += 1
+            kept += auc >= 0.65
+    print(f"usable {usable}/{len(rows)}; of them kept AUC >= 0.65: {kept}/{usable}")
+    return {"usable": usable, "kept": kept, "rows": rows}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--next", action="store_true", help="file k -> k + 1 promise study")
+    parser.add_argument("--cross-session", action="store_true", help="subject 2 across sessions")
+    parser.add_argument("--permutations", type=int, default=None)
+    args = parser.parse_args(argv)
+    kwargs = {} if args.permutations is None else {"n_permutations": args.permutations}
+    if args.next:
+        promise_study(**kwargs)
+        return
+    print_table(heldout_table(CROSS_SESSION if args.cross_session else SPLITS, **kwargs))
+
+
+if __name__ == "__main__":
+    main()
