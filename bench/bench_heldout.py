@@ -87,15 +87,16 @@ def _features(name: str, X: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 def peer_scores(es_tr, es_te) -> dict:
     """CV AUC (same folds as calibration) and held-out AUC of each peer."""
-    from decoder.calibration import _splitter
     from decoder.metrics import auc_delong
+    from decoder.selection import make_folds
 
     out = {}
     for name, make in peers().items():
         Xtr, Xte = _features(name, es_tr.X, es_tr.times), _features(name, es_te.X, es_te.times)
-        splitter, groups = _splitter(es_tr.y, es_tr.groups)
+        fold = make_folds(es_tr.groups, es_tr.samples, es_tr.y).of(es_tr.groups, es_tr.samples)
         p = np.full(len(es_tr.y), np.nan)
-        for tr, te in splitter.split(Xtr, es_tr.y, groups):
+        for f in np.unique(fold):
+            tr, te = fold != f, fold == f
             p[te] = make().fit(Xtr[tr], es_tr.y[tr]).predict_proba(Xtr[te])[:, 1]
         ok = np.isfinite(p)
         cv = auc_delong(es_tr.y[ok], p[ok])[0]
@@ -123,6 +124,10 @@ def heldout_table(splits=SPLITS, **calibrate_kwargs) -> list[dict]:
             "ours": (rep["auc"], res["auc"]),
             "chose": rep["classifier"],
             "status": rep["status"],
+            "p": rep["p_value"],
+            "ba_lo": rep["balanced_accuracy_lo95"],
+            "selection_cv": rep["selection_cv_auc"],
+            "candidates": {c["classifier"]: round(c["cv_auc"], 3) for c in rep["candidates"]},
             "seconds": seconds,
             **peer_scores(es_tr, es_te),
         }

@@ -21,23 +21,25 @@ from pathlib import Path
 
 import mne
 import numpy as np
-from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, StratifiedKFold
 
 from decoder.channels import infer_types
-from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, p_error
+from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, BinMeans
 from decoder.dataset import EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, platt_fit, rates
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
 from decoder.readers import read_recording
+from decoder.selection import best_of, make_folds, nested_cv, oof_p, score_candidates
+from decoder.selection import fit as fit_candidate
 from decoder.significance import (
-    null_p,
+    USABLE_BALANCED_ACCURACY,
+    balanced_accuracy_lower,
+    linear_rotation_test,
     operating_point,
     permutation_p,
-    rotate_labels,
     status,
     threshold_drift,
 )
@@ -52,32 +54,18 @@ AUTO_BANDS = ((0.1, 25.0), (1.0, 12.0))
 MIN_PER_CLASS = 10
 
 
-def _splitter(y: np.ndarray, groups: np.ndarray):
-    n_groups = len(np.unique(groups))
-    if n_groups >= 2:
-        # Every recording must hold both classes in training folds; LOGO does that for
-        # few recordings, GroupKFold bounds the fit count for many.
-        return (LeaveOneGroupOut() if n_groups <= 8 else GroupKFold(5)), groups
-    n_splits = int(min(5, np.bincount(y).min()))
-    return StratifiedKFold(n_splits=n_splits, shuffle=False), None
-
-
 def cross_validated_p(name: str, es: EpochSet, y: np.ndarray | None = None) -> np.ndarray:
     """Out-of-fold P(error) of classifier ``name`` on ``es`` (labels ``y``, default ``es.y``)."""
     y = es.y if y is None else y
-    splitter, groups = _splitter(y, es.groups)
-    p = np.full(len(y), np.nan)
-    for train, test in splitter.split(es.X, y, groups):
-        if len(np.unique(y[train])) < 2:
-            continue
-        clf = make_classifier(name, es.X.shape[1]).fit(es.X[train], y[train])
-        p[test] = p_error(clf, es.X[test])
-    return p
+    folds = make_folds(es.groups, es.samples, y)
+    if folds is None:
+        return np.full(len(y), np.nan)
+    return oof_p(name, es, np.arange(len(y)), y, folds)
 
 
-#: Permutations of the significance test at calibration: p can reach 1/21 < 0.05; each one
-#: redoes the whole cross-validated selection, so this multiplies calibration time by 21.
-N_PERMUTATIONS = 20
+#: Label rotations of the significance test at calibration: p can reach 1/1001. Each costs
+#: two matrix products (:func:`decoder.significance.linear_rotation_test`), not a refit.
+N_PERMUTATIONS = 1000
 
 #: Reference candidates of ``reference="auto"``: common average, or the recording's own.
 REFERENCES = {"car": True, "none": False}
@@ -318,44 +306,47 @@ def calibrate(
             settings[(band, ref)] = fs
             sets[(band, ref)] = es
 
-    def select(labels_of) -> list[dict]:
-        out = []
-        for key, es in sets.items():
-            y = labels_of(es)
-            for family in families:
-                p = cross_validated_p(family, es, y)
-                ok = np.isfinite(p)
-                auc = auc_delong(y[ok], p[ok])[0]
-                out.append({"key": key, "classifier": family, "cv_auc": auc, "_p": p, "_ok": ok})
-        return out
-
-    candidates = select(lambda es: es.y)
+    candidates = score_candidates(sets, families)
     for c in candidates:
         logger.info("candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"])
-    best = max(candidates, key=lambda c: -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"])
+    best = best_of(candidates)
     key = best["key"]
     es, fs = sets[key], settings[key]
-    p, ok = best["_p"], best["_ok"]
-    auc, lo, hi = auc_delong(es.y[ok], p[ok])
+    p = np.full(len(es.y), np.nan)
+    p[best["_idx"]] = best["_p"]
+    ok = np.isfinite(p)
     threshold = choose_threshold(es.y[ok], p[ok], target_specificity)
-    scores = rates(es.y[ok], p[ok], threshold)
-    point = operating_point(scores["confusion"], threshold)
-    pipeline = make_classifier(best["classifier"], es.X.shape[1]).fit(es.X, es.y)
+    pipeline = fit_candidate(best["classifier"], es, es.X, es.y)
+    platt = platt_fit(es.y[ok], p[ok])
 
+    # The figures reported are the nested ones: candidate and threshold chosen again inside
+    # every outer fold, so they predict a new recording instead of flattering the choice.
+    nested = nested_cv(sets, families, target_specificity)
+    if nested is not None:
+        auc, (lo, hi) = nested["auc"], nested["auc_ci95"]
+        scores = {k: nested[k] for k in ("balanced_accuracy", "sensitivity", "specificity",
+                                         "confusion")}  # fmt: skip
+    else:
+        auc, lo, hi = auc_delong(es.y[ok], p[ok])
+        scores = rates(es.y[ok], p[ok], threshold)
+    point = operating_point(scores["confusion"], threshold)
+    ba_lo = balanced_accuracy_lower(scores["confusion"])
+
+    base = sets[next(iter(sets))]  # the user's band and reference: chosen without labels
     if n_permutations > 0:
-        seed = int(np.sum(es.y * np.arange(es.y.size)) % (2**32))
+        seed = int(np.sum(base.y * np.arange(base.y.size)) % (2**32))
         rng = rng if rng is not None else np.random.default_rng(seed)
-        p_value = _selection_p_value(sets, families, n_permutations, rng, best["cv_auc"])
-        test = f"{n_permutations} within-recording label rotations of the whole selection"
+        p_value = _rotation_p_value(base, n_permutations, rng)
+        test = (
+            f"{n_permutations} within-recording label rotations of a cross-validated "
+            "time-domain discriminant"
+        )
     else:
         p_value = float("nan") if not np.isfinite(lo) else (0.0 if lo > 0.5 else 1.0)
         test = "none (DeLong interval only; anti-conservative)"
-    verdict = status(p_value, scores["balanced_accuracy"])
-    n_cal = len(raws)
+    verdict = status(p_value, ba_lo)
     metrics = {
-        "cv": "leave-one-recording-out"
-        if 2 <= n_cal <= 8
-        else ("grouped 5-fold" if n_cal > 8 else "5 contiguous folds"),
+        "cv": ("nested " + nested["folds"]) if nested is not None else "none",
         "auc": auc,
         "auc_ci95": [lo, hi],
         "p_value": p_value,
@@ -364,7 +355,10 @@ def calibrate(
         "usable": verdict == "usable",
         "threshold": threshold,
         **scores,
+        "balanced_accuracy_lo95": ba_lo,
+        "selection_cv_auc": best["cv_auc"],
         "operating_point": point,
+        "platt": platt,
         "called_error_rate": float(np.mean(p[ok] >= threshold)),
         "reference": "car" if fs.car else "none",
     }
@@ -432,7 +426,8 @@ def calibrate(
     elif verdict == "weak":
         report["warning"] = (
             f"the classifier is weak: better than chance (p = {p_value:.3f}) but its balanced "
-            f"accuracy {bal:.2f} is below the 0.70 a closed loop needs; record more data"
+            f"accuracy {bal:.2f} (95% lower bound {ba_lo:.2f}) is not surely above "
+            f"{USABLE_BALANCED_ACCURACY:.2f}; record more calibration data"
         )
     return model, report
 
@@ -473,28 +468,15 @@ def erp_epochs(
     return {"X": X, "y": es.y, "times": es.times, "baseline": baseline}
 
 
-def _selection_p_value(
-    sets: dict[tuple, EpochSet],
-    families: list[str],
-    n_permutations: int,
-    rng: np.random.Generator,
-    observed: float,
-) -> float:
-    """Permutation p of the best CV AUC, redoing the whole candidate selection each time."""
-    null = np.empty(n_permutations)
-    for i in range(n_permutations):
-        # One rotation per recording, the same for every candidate's epochs (their sets may
-        # differ by a few rejected epochs, so each set draws from the same seed).
-        seed = int(rng.integers(2**32))
-        aucs = []
-        for es in sets.values():
-            y = rotate_labels(es.y, es.groups, np.random.default_rng(seed))
-            for family in families:
-                p = cross_validated_p(family, es, y)
-                ok = np.isfinite(p)
-                aucs.append(auc_delong(y[ok], p[ok])[0])
-        null[i] = np.nanmax(aucs) if np.isfinite(aucs).any() else -np.inf
-    return null_p(observed, null)
+def _rotation_p_value(es: EpochSet, n_permutations: int, rng: np.random.Generator) -> float:
+    """Label-rotation p of :func:`decoder.significance.linear_rotation_test` on ``es``."""
+    folds = make_folds(es.groups, es.samples, es.y)
+    if folds is None:
+        return float("nan")
+    sfreq = 1.0 / float(es.times[1] - es.times[0]) if len(es.times) > 1 else 1.0
+    F = BinMeans(tmin=float(es.times[0]), sfreq=sfreq).fit_transform(es.X)
+    fold = folds.of(es.groups, es.samples)
+    return linear_rotation_test(F, es.y, es.groups, fold, n_permutations, rng)[0]
 
 
 #: Label rotations of the significance test in :func:`evaluate` (no refitting: cheap).
@@ -567,7 +549,8 @@ def evaluate(
         "auc": auc,
         "auc_ci95": [lo, hi],
         "p_value": p_value,
-        "status": status(p_value, scores["balanced_accuracy"]),
+        "status": status(p_value, balanced_accuracy_lower(scores["confusion"])),
+        "balanced_accuracy_lo95": balanced_accuracy_lower(scores["confusion"]),
         **scores,
         "threshold": model.threshold,
         "operating_point": point,

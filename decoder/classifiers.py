@@ -1,12 +1,17 @@
 """Classifier pipelines from epochs ``(n_epochs, n_channels, n_times)`` to P(error | epoch).
 
-Two families, both scikit-learn pipelines ending in a probabilistic classifier whose class
-``1`` is "error":
+All are scikit-learn pipelines ending in a probabilistic classifier whose class ``1`` is
+"error":
 
 - ``"lda"``: shrinkage LDA (Ledoit-Wolf) on the decimated epochs flattened to vectors;
+- ``"bins_lda"``: shrinkage LDA on the mean of each channel in 50 ms bins over the ErrP window
+  (:data:`ERRP_WINDOW`, clipped to the epoch): a few dozen features where ``"lda"`` has
+  hundreds, the classic time-domain ErrP decoder;
 - ``"xdawn2_ts"``, ``"xdawn4_ts"``: xDAWN-filtered covariances (pyRiemann) with 2 or 4
   spatial filters per class, tangent-space mapping and an L2-regularised logistic regression.
-  Two filters suit few trials or few channels, four suit richer data; calibration tries both.
+  Two filters suit few trials or few channels, four suit richer data;
+- ``"stack"``: the mean log-odds of ``"xdawn4_ts"`` and ``"bins_lda"`` (a spatial-covariance
+  and a time-domain view of the same epochs, whose errors are only partly shared).
 """
 
 from __future__ import annotations
@@ -21,13 +26,19 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from decoder.errors import DecoderInputError
 
 #: Names accepted by :func:`make_classifier`.
-CLASSIFIERS = ("lda", "xdawn2_ts", "xdawn4_ts")
+CLASSIFIERS = ("lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack")
 
-#: Candidates of ``classifier="auto"``. LDA on the flattened epochs is left out: with a few
-#: hundred features it needs more epochs than a calibration block gives, lost to xDAWN on every
-#: data set measured (docs/notes/issue-4.md), and letting the selection pick it by a noisy CV
-#: margin cost AUC on held-out recordings. ``"all"`` includes it.
-AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts")
+#: Candidates of ``classifier="auto"``, chosen by nested cross-validation. LDA on the
+#: flattened epochs is left out: with a few hundred features it needs more epochs than a
+#: calibration block gives and lost to xDAWN on every data set measured. ``"all"`` includes it.
+AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda", "stack")
+
+#: Window (seconds after the marker) of the time-domain candidate's bins, clipped to the
+#: epoch: the error negativity and positivity of feedback and response ErrPs lie in it.
+ERRP_WINDOW = (0.15, 0.8)
+
+#: Width of the time-domain candidate's bins (seconds).
+BIN_SECONDS = 0.05
 
 
 class EpochVectorizer(TransformerMixin, BaseEstimator):
@@ -82,6 +93,165 @@ class EpochVectorizer(TransformerMixin, BaseEstimator):
         if len(shape) > 1:
             X = np.asarray(X, dtype=np.float64).reshape(len(X), -1)
         return validate_data(self, X, reset=reset, dtype=np.float64)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        return tags
+
+
+class BinMeans(TransformerMixin, BaseEstimator):
+    """Mean of each channel in consecutive time bins: ``(n, n_ch, n_times) -> (n, n_ch * n_bins)``.
+
+    Parameters
+    ----------
+    tmin : float
+        Time of the epochs' first sample (seconds after the marker).
+    sfreq : float
+        Rate of the epochs (after decimation).
+    start, stop : float
+        Span the bins cover, clipped to the epochs; when less than two bins fit, the whole
+        epoch is used.
+    width : float
+        Bin width in seconds.
+
+    Attributes
+    ----------
+    edges_ : ndarray of int, shape (n_bins + 1,)
+        Sample index of each bin edge.
+    n_features_in_ : int
+    """
+
+    def __init__(
+        self,
+        tmin: float = 0.0,
+        sfreq: float = 64.0,
+        start: float = ERRP_WINDOW[0],
+        stop: float = ERRP_WINDOW[1],
+        width: float = BIN_SECONDS,
+    ) -> None:
+        self.tmin = tmin
+        self.sfreq = sfreq
+        self.start = start
+        self.stop = stop
+        self.width = width
+
+    def fit(self, X, y=None):
+        """Fix the bin edges for epochs of ``X``'s length.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times)
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 3:
+            raise ValueError(f"BinMeans needs epochs (n, channels, times), got shape {X.shape}")
+        n_times = X.shape[2]
+        step = max(1, round(self.width * self.sfreq))
+        first = max(0, round((self.start - self.tmin) * self.sfreq))
+        last = min(n_times, round((self.stop - self.tmin) * self.sfreq))
+        if last - first < 2 * step:
+            first, last, step = 0, n_times, min(step, n_times)
+        n_bins = max(1, (last - first) // step)
+        self.edges_ = first + step * np.arange(n_bins + 1)
+        self.n_features_in_ = X.shape[1] * n_times
+        self.input_shape_ = X.shape[1:]
+        return self
+
+    def transform(self, X):
+        """Bin means, channel-major.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times)
+
+        Returns
+        -------
+        features : ndarray, shape (n_epochs, n_channels * n_bins)
+        """
+        check_is_fitted(self, "edges_")
+        X = np.asarray(X, dtype=np.float64)
+        if X.shape[1:] != tuple(self.input_shape_):
+            raise ValueError(f"epochs of shape {X.shape[1:]}, fitted on {self.input_shape_}")
+        sums = np.add.reduceat(X[:, :, self.edges_[0] : self.edges_[-1]],
+                               self.edges_[:-1] - self.edges_[0], axis=2)  # fmt: skip
+        return (sums / np.diff(self.edges_)).reshape(len(X), -1)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        return tags
+
+
+class MeanLogOdds(ClassifierMixin, BaseEstimator):
+    """Average of several fitted classifiers' log-odds of class ``1`` (a soft vote).
+
+    Parameters
+    ----------
+    estimators : list of (str, estimator)
+        Unfitted probabilistic classifiers, cloned at :meth:`fit`.
+
+    Attributes
+    ----------
+    estimators_ : list of estimator
+    classes_ : ndarray
+    """
+
+    def __init__(self, estimators=None) -> None:
+        self.estimators = estimators
+
+    def fit(self, X, y):
+        """Fit a clone of every member on ``(X, y)``.
+
+        Returns
+        -------
+        self
+        """
+        from sklearn.base import clone
+
+        self.estimators_ = [clone(e).fit(X, y) for _, e in self.estimators]
+        self.classes_ = self.estimators_[0].classes_
+        return self
+
+    def decision_function(self, X):
+        """Mean log-odds of ``classes_[1]`` over the members.
+
+        Returns
+        -------
+        scores : ndarray, shape (n_samples,)
+        """
+        from scipy.special import logit
+
+        check_is_fitted(self, "estimators_")
+        eps = 1e-6
+        logits = [logit(np.clip(e.predict_proba(X)[:, 1], eps, 1 - eps)) for e in self.estimators_]
+        return np.mean(logits, axis=0)
+
+    def predict_proba(self, X):
+        """Probabilities from the mean log-odds.
+
+        Returns
+        -------
+        proba : ndarray, shape (n_samples, 2)
+        """
+        from scipy.special import expit
+
+        p1 = expit(self.decision_function(X))
+        return np.column_stack([1 - p1, p1])
+
+    def predict(self, X):
+        """Most probable class.
+
+        Returns
+        -------
+        labels : ndarray, shape (n_samples,)
+        """
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -185,15 +355,19 @@ class ShrinkageLDA(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
 
-def make_classifier(name: str, n_channels: int) -> Pipeline:
+def make_classifier(
+    name: str, n_channels: int, tmin: float = 0.0, sfreq: float = 64.0
+) -> Pipeline | MeanLogOdds:
     """Build an unfitted classifier pipeline.
 
     Parameters
     ----------
-    name : {"lda", "xdawn2_ts", "xdawn4_ts"}
+    name : {"lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack"}
         Pipeline family.
     n_channels : int
         Channels per epoch (bounds the number of xDAWN filters).
+    tmin, sfreq : float
+        Time of the epochs' first sample and their rate (place the time-domain bins).
 
     Returns
     -------
@@ -209,6 +383,19 @@ def make_classifier(name: str, n_channels: int) -> Pipeline:
             [
                 ("vectorize", EpochVectorizer()),
                 ("lda", CalibratedClassifierCV(lda, method="sigmoid", cv=3)),
+            ]
+        )
+    if name == "bins_lda":
+        # A few dozen features: LDA's probabilities keep their scale between folds and the
+        # final fit, so no Platt step is needed (unlike "lda").
+        return Pipeline(
+            [("bins", BinMeans(tmin=float(tmin), sfreq=float(sfreq))), ("lda", ShrinkageLDA())]
+        )
+    if name == "stack":
+        return MeanLogOdds(
+            [
+                ("xdawn4_ts", make_classifier("xdawn4_ts", n_channels, tmin, sfreq)),
+                ("bins_lda", make_classifier("bins_lda", n_channels, tmin, sfreq)),
             ]
         )
     if name in ("xdawn2_ts", "xdawn4_ts"):

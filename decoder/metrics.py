@@ -137,3 +137,31 @@ def rates(y: np.ndarray, p: np.ndarray, threshold: float) -> dict:
         "specificity": float(spec),
         "confusion": [[tn, fp], [fn, tp]],
     }
+
+
+def platt_fit(y: np.ndarray, p: np.ndarray) -> dict:
+    """Platt scaling of out-of-fold P(error): ``expit(a * logit(p) + b)`` fitted to ``y``.
+
+    Returns
+    -------
+    platt : dict
+        ``a`` and ``b`` (``a = 1, b = 0`` leaves ``p`` as it is; returned when ``y`` holds
+        one class).
+    """
+    from scipy.special import logit
+    from sklearn.linear_model import LogisticRegression
+
+    y = np.asarray(y).astype(int)
+    if len(np.unique(y)) < 2:
+        return {"a": 1.0, "b": 0.0}
+    z = logit(np.clip(np.asarray(p, dtype=np.float64), 1e-6, 1 - 1e-6))[:, None]
+    lr = LogisticRegression(C=1e4, max_iter=1000).fit(z, y)
+    return {"a": float(lr.coef_[0, 0]), "b": float(lr.intercept_[0])}
+
+
+def platt_apply(platt: dict, p: np.ndarray) -> np.ndarray:
+    """Calibrated P(error) from raw P(error) with :func:`platt_fit`'s parameters."""
+    from scipy.special import expit, logit
+
+    z = logit(np.clip(np.asarray(p, dtype=np.float64), 1e-6, 1 - 1e-6))
+    return expit(platt["a"] * z + platt["b"])

@@ -26,7 +26,9 @@ FORMAT_VERSION = 2  # 2: chain channels = good EEG only, anti-alias, units, oper
 #: Types a model's pipeline may contain beyond skops' defaults (numpy, builtins, and the
 #: scikit-learn types skops trusts by default).
 ALLOWED_TYPES = (
+    "decoder.classifiers.BinMeans",
     "decoder.classifiers.EpochVectorizer",
+    "decoder.classifiers.MeanLogOdds",
     "decoder.classifiers.ShrinkageLDA",
     "decoder.covariance.ledoit_wolf_covariance",
     "sklearn.pipeline.Pipeline",

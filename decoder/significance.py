@@ -25,7 +25,7 @@ from scipy import stats
 ALPHA = 0.05
 
 #: Balanced accuracy at the threshold from which a significant decoder is ``"usable"``.
-USABLE_BALANCED_ACCURACY = 0.70
+USABLE_BALANCED_ACCURACY = 0.60
 
 
 def rotate_labels(y: np.ndarray, groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -80,6 +80,75 @@ def permutation_p(
     return null_p(observed, null), observed, null
 
 
+def _auc_columns(scores: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """ROC-AUC of each column of ``scores`` against the same column of 0/1 labels ``Y``."""
+    from scipy.stats import rankdata
+
+    ranks = rankdata(scores, axis=0)
+    n1 = Y.sum(axis=0)
+    n0 = Y.shape[0] - n1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ((ranks * Y).sum(axis=0) - n1 * (n1 + 1) / 2) / (n1 * n0)
+
+
+def linear_rotation_test(
+    F: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray,
+    fold: np.ndarray,
+    n_permutations: int,
+    rng: np.random.Generator,
+) -> tuple[float, float, np.ndarray]:
+    """Label-rotation p of the cross-validated AUC of a shrinkage linear discriminant.
+
+    The statistic: in each fold, the training epochs' class-mean difference projected through
+    the inverse of their shrunk *total* covariance (for two classes the same direction as
+    LDA's within-class one), applied to the test epochs; the ROC-AUC of the pooled
+    out-of-fold scores. The covariance, its inverse and the projected test epochs do not
+    depend on the labels, so they are computed once per fold; a rotation costs two matrix
+    products, and thousands of rotations cost less than one refit of the candidates.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, d)
+        Label-free features of each epoch (bin means).
+    y, groups : ndarray, shape (n,)
+    fold : ndarray of int, shape (n,)
+        Outer fold of each epoch (``-1``: never tested).
+    n_permutations : int
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    p : float
+    observed : float
+    null : ndarray, shape (n_permutations,)
+    """
+    from sklearn.covariance import ledoit_wolf
+
+    Y = np.column_stack(
+        [y] + [rotate_labels(y, groups, rng) for _ in range(n_permutations)]
+    ).astype(np.float64)
+    scores = np.full(Y.shape, np.nan)
+    for f in np.unique(fold[fold >= 0]):
+        test, train = fold == f, fold != f
+        Ft = F[train]
+        mu, sd = Ft.mean(axis=0), Ft.std(axis=0)
+        sd[sd == 0] = 1.0
+        Z = (Ft - mu) / sd
+        cov = ledoit_wolf(Z, assume_centered=True)[0]
+        A = np.linalg.solve(cov, ((F[test] - mu) / sd).T).T  # test epochs through S^-1
+        Yt = Y[train]
+        n1 = Yt.sum(axis=0)
+        n0 = len(Yt) - n1
+        with np.errstate(invalid="ignore", divide="ignore"):
+            diff = Z.T @ (Yt / n1 - (1 - Yt) / n0)  # class-mean difference per column
+        scores[test] = A @ diff
+    tested = np.isfinite(scores).all(axis=1)
+    auc = _auc_columns(scores[tested], Y[tested])
+    return null_p(float(auc[0]), auc[1:]), float(auc[0]), auc[1:]
+
+
 def null_p(observed: float, null: np.ndarray) -> float:
     """``(1 + #{null >= observed}) / (1 + n)``; non-finite null values count as below."""
     null = np.asarray(null, dtype=np.float64)
@@ -126,11 +195,33 @@ def operating_point(confusion: list[list[int]], threshold: float) -> dict:
     }
 
 
-def status(p_value: float, balanced_accuracy: float) -> str:
-    """``"usable"``, ``"weak"`` or ``"unusable"`` (see the module docstring)."""
+def balanced_accuracy_lower(confusion: list[list[int]], level: float = 0.95) -> float:
+    """One-sided lower confidence bound of the balanced accuracy of a confusion matrix.
+
+    Normal approximation: ``BA - z * sqrt(se(1-se)/n_error + sp(1-sp)/n_correct) / 2`` with
+    each rate's Wilson-centred estimate, so that a rate of 0 or 1 still has a spread.
+    """
+    (tn, fp), (fn, tp) = confusion
+    n1, n0 = int(tp + fn), int(tn + fp)
+    if n1 == 0 or n0 == 0:
+        return float("nan")
+    z = float(stats.norm.ppf(level))
+    se = (tp + z**2 / 2) / (n1 + z**2)
+    sp = (tn + z**2 / 2) / (n0 + z**2)
+    ba = (tp / n1 + tn / n0) / 2
+    half = z * np.sqrt(se * (1 - se) / n1 + sp * (1 - sp) / n0) / 2
+    return float(ba - half)
+
+
+def status(p_value: float, balanced_accuracy_lo: float) -> str:
+    """``"usable"``, ``"weak"`` or ``"unusable"`` (see the module docstring).
+
+    ``balanced_accuracy_lo`` is the lower 95 % bound of the balanced accuracy
+    (:func:`balanced_accuracy_lower` of honest, out-of-sample counts).
+    """
     if not (np.isfinite(p_value) and p_value < ALPHA):
         return "unusable"
-    if np.isfinite(balanced_accuracy) and balanced_accuracy >= USABLE_BALANCED_ACCURACY:
+    if np.isfinite(balanced_accuracy_lo) and balanced_accuracy_lo >= USABLE_BALANCED_ACCURACY:
         return "usable"
     return "weak"
 

@@ -1,0 +1,212 @@
+"""Candidate selection by cross-validation, and nested cross-validation that reports it honestly.
+
+A calibration tries several candidates (classifier family × band × reference) and keeps the
+one with the best cross-validated ROC-AUC. The best of several scores on the same folds that
+chose it is optimistic, and so is a threshold chosen on those folds. :func:`nested_cv` repeats
+the whole choice — candidate and threshold — inside each outer training fold and scores the
+outer test fold it never saw: its AUC, sensitivity and specificity are what a new recording
+of the same kind can expect.
+
+Folds never shuffle epochs: with several recordings they leave whole recordings out (epochs of
+one recording are correlated in time), with one they are contiguous blocks in time. Every
+candidate's epoch set (sets differ by a few rejected epochs) is split by the same rule, from
+each epoch's recording and marker sample, so that a fold means the same stretch of recording
+for all of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from decoder.classifiers import make_classifier, p_error
+from decoder.dataset import EpochSet
+from decoder.metrics import auc_delong, choose_threshold, rates
+
+#: Most folds of a cross-validation (more recordings are grouped into this many folds).
+MAX_FOLDS = 5
+
+#: Leave-one-recording-out up to this many recordings, grouped folds beyond.
+MAX_LOGO = 8
+
+
+@dataclass(frozen=True)
+class Folds:
+    """Fold of each epoch from its recording and marker sample.
+
+    Attributes
+    ----------
+    fold_of_group : dict or None
+        Recording index -> fold, when there are several recordings.
+    edges : ndarray or None
+        Marker samples at which a new contiguous block starts (one recording).
+    """
+
+    fold_of_group: dict | None
+    edges: np.ndarray | None
+
+    def of(self, groups: np.ndarray, samples: np.ndarray) -> np.ndarray:
+        """Fold index of each epoch."""
+        if self.fold_of_group is not None:
+            return np.array([self.fold_of_group.get(int(g), -1) for g in groups], dtype=int)
+        return np.searchsorted(self.edges, samples, side="right").astype(int)
+
+    @property
+    def n_folds(self) -> int:
+        """Number of folds."""
+        if self.fold_of_group is not None:
+            return len(set(self.fold_of_group.values()))
+        return len(self.edges) + 1
+
+    def describe(self) -> str:
+        """How the folds split the data, for the report."""
+        if self.fold_of_group is None:
+            return f"{self.n_folds} contiguous folds"
+        n = len(self.fold_of_group)
+        return "leave-one-recording-out" if n <= MAX_LOGO else f"grouped {self.n_folds}-fold"
+
+
+def make_folds(groups: np.ndarray, samples: np.ndarray, y: np.ndarray) -> Folds | None:
+    """Folds for these epochs; ``None`` when fewer than two folds can hold both classes."""
+    recordings = np.unique(groups)
+    if len(recordings) >= 2:
+        if len(recordings) <= MAX_LOGO:
+            return Folds({int(g): i for i, g in enumerate(recordings)}, None)
+        return Folds({int(g): i % MAX_FOLDS for i, g in enumerate(recordings)}, None)
+    k = int(min(MAX_FOLDS, np.bincount(y, minlength=2).min()))
+    if k < 2:
+        return None
+    # Blocks of equal error counts (the rare class), cut half-way between error epochs.
+    err = np.sort(samples[y == 1])
+    cuts = [round(i * len(err) / k) for i in range(1, k)]
+    edges = np.array([(err[c - 1] + err[c]) // 2 for c in cuts])
+    return Folds(None, edges)
+
+
+def oof_p(family: str, es: EpochSet, idx: np.ndarray, y: np.ndarray, folds: Folds) -> np.ndarray:
+    """Out-of-fold P(error) of ``family`` on the epochs ``idx`` of ``es`` (labels ``y[idx]``).
+
+    Returns an array over ``idx``; ``nan`` where a training fold lacked a class.
+    """
+    fold = folds.of(es.groups[idx], es.samples[idx])
+    X, yy = es.X[idx], y[idx]
+    p = np.full(len(idx), np.nan)
+    for f in np.unique(fold):
+        test = fold == f
+        train = ~test
+        if len(np.unique(yy[train])) < 2 or not test.any():
+            continue
+        clf = fit(family, es, X[train], yy[train])
+        p[test] = p_error(clf, X[test])
+    return p
+
+
+def fit(family: str, es: EpochSet, X: np.ndarray, y: np.ndarray):
+    """A fitted ``family`` pipeline for epochs shaped like ``es``'s."""
+    sfreq = 1.0 / float(es.times[1] - es.times[0]) if len(es.times) > 1 else 1.0
+    return make_classifier(family, X.shape[1], float(es.times[0]), sfreq).fit(X, y)
+
+
+def score_candidates(
+    sets: dict, families: list[str], masks: dict | None = None, y_of=None
+) -> list[dict]:
+    """Cross-validated AUC of every (set, family) on the masked epochs of each set.
+
+    Parameters
+    ----------
+    sets : dict
+        Key -> :class:`~decoder.dataset.EpochSet`.
+    families : list of str
+    masks : dict or None
+        Key -> boolean mask of the epochs to use (default all).
+    y_of : callable or None
+        ``y_of(es) -> labels`` (default ``es.y``).
+
+    Returns
+    -------
+    candidates : list of dict
+        ``key``, ``classifier``, ``cv_auc``, ``_idx`` (epochs used), ``_p`` (out-of-fold).
+    """
+    first_key = next(iter(sets))
+    out = []
+    folds = None
+    for key, es in sets.items():
+        y = es.y if y_of is None else y_of(es)
+        idx = np.flatnonzero(masks[key]) if masks is not None else np.arange(len(y))
+        if folds is None:
+            # One rule for every set: from the first set's epochs (their samples set the
+            # block edges of a single recording).
+            es0 = sets[first_key]
+            i0 = np.flatnonzero(masks[first_key]) if masks is not None else np.arange(len(es0.y))
+            y0 = es0.y if y_of is None else y_of(es0)
+            folds = make_folds(es0.groups[i0], es0.samples[i0], y0[i0])
+        for family in families:
+            p = np.full(len(idx), np.nan) if folds is None else oof_p(family, es, idx, y, folds)
+            ok = np.isfinite(p)
+            auc = auc_delong(y[idx][ok], p[ok])[0] if ok.any() else float("nan")
+            out.append({"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p})
+    return out
+
+
+def best_of(candidates: list[dict]) -> dict:
+    """The candidate with the highest CV AUC (first on ties; ``nan`` ranks last)."""
+    return max(candidates, key=lambda c: -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"])
+
+
+def nested_cv(
+    sets: dict, families: list[str], target_specificity: float | None = None
+) -> dict | None:
+    """Candidate choice and threshold redone inside each outer fold; the outer folds scored.
+
+    Returns
+    -------
+    result : dict or None
+        ``y``, ``p`` (outer out-of-fold P(error), pooled over folds), ``called`` (the outer
+        epoch called an error at its fold's own threshold), ``auc`` and ``auc_ci95``,
+        ``confusion`` and the rates at the per-fold thresholds, ``chosen`` (per fold), ``folds``
+        (description); ``None`` when the data cannot be split twice.
+    """
+    first_key = next(iter(sets))
+    es0 = sets[first_key]
+    outer = make_folds(es0.groups, es0.samples, es0.y)
+    if outer is None:
+        return None
+    ys, ps, called, chosen = [], [], [], []
+    fold_of = {key: outer.of(es.groups, es.samples) for key, es in sets.items()}
+    for f in range(outer.n_folds):
+        masks = {key: fold_of[key] != f for key in sets}
+        cands = score_candidates(sets, families, masks)
+        best = best_of(cands)
+        if np.isnan(best["cv_auc"]):
+            continue
+        es = sets[best["key"]]
+        inner_ok = np.isfinite(best["_p"])
+        y_inner = es.y[best["_idx"]][inner_ok]
+        threshold = choose_threshold(y_inner, best["_p"][inner_ok], target_specificity)
+        train, test = masks[best["key"]], fold_of[best["key"]] == f
+        if not test.any() or len(np.unique(es.y[train])) < 2:
+            continue
+        clf = fit(best["classifier"], es, es.X[train], es.y[train])
+        p = p_error(clf, es.X[test])
+        ys.append(es.y[test])
+        ps.append(p)
+        called.append(p >= threshold)
+        chosen.append(f"{best['classifier']} {best['key']}")
+    if not ys:
+        return None
+    y, p, c = np.concatenate(ys), np.concatenate(ps), np.concatenate(called)
+    auc, lo, hi = auc_delong(y, p)
+    # rates() at a threshold of 0.5 on 0/1 "called" gives the confusion at each fold's own
+    # threshold.
+    scores = rates(y, c.astype(float), 0.5)
+    return {
+        "y": y,
+        "p": p,
+        "called": c,
+        "auc": auc,
+        "auc_ci95": [lo, hi],
+        **scores,
+        "chosen": chosen,
+        "folds": outer.describe(),
+    }
