@@ -31,7 +31,7 @@ from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, platt_f
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
-from decoder.readers import read_recording
+from decoder.readers import check_window, read_recording
 from decoder.selection import best_of, make_folds, nested_cv, oof_p, score_candidates
 from decoder.selection import fit as fit_candidate
 from decoder.significance import (
@@ -245,6 +245,7 @@ def calibrate(
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
     base_filter = filter_settings or FilterSettings()
     epoch_settings = epoch_settings or EpochSettings()
+    check_window(raws, names, epoch_settings.tmin, epoch_settings.tmax)
     channels, bad, ignored, quality = choose_channels(
         raws, names, base_filter.notch if isinstance(base_filter.notch, float) else None
     )
@@ -514,6 +515,7 @@ def evaluate(
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
     for raw, name in zip(raws, names, strict=True):
         model.check_raw(raw, name)
+    check_window(raws, names, model.epochs.tmin, model.epochs.tmax)
     es = extract_epochs(
         raws, model.filter, model.epochs, model.error_marker, model.correct_marker,
         list(model.ch_names),

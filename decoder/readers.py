@@ -2,9 +2,16 @@
 
 Supported: XDF (LabRecorder, via pyxdf), FIF, EDF/BDF/GDF, BrainVision, EEGLAB (via
 ``mne.io.read_raw``) and the muselsl / eeg-notebooks CSV
-(``timestamps, TP9, AF7, AF8, TP10, Right AUX, Marker``). Every reader returns a preloaded
-``Raw`` in volts whose annotations hold the markers; descriptions are the marker strings
-(numbers become ``"1"``, ``"2"``...), so calibration can select classes by marker text.
+(``timestamps, TP9, AF7, AF8, TP10, Right AUX, Marker``), and epochs: MNE ``-epo.fif`` and
+epoched EEGLAB ``.set``. Every reader returns a preloaded ``Raw`` in volts whose annotations
+hold the markers; descriptions are the marker strings (numbers become ``"1"``, ``"2"``...),
+so calibration can select classes by marker text.
+
+Epochs become a continuous ``Raw`` (:func:`epochs_to_raw`): the epochs back to back, each
+marked at its time zero with its event name, a ``BAD_gap`` where one epoch ends and the next
+begins (no window may span two epochs), and the first epochs played backwards in front as
+the causal filter's warm-up. :func:`epochs_span` gives the span of each epoch, so that an
+epoch window outside it is refused with the flag to change.
 """
 
 from __future__ import annotations
@@ -35,6 +42,16 @@ GAP_ANNOTATION = "BAD_gap"
 #: A step between timestamps above this many sample periods is a gap (as online).
 GAP_FACTOR = 2.5
 
+#: Suffixes of MNE epochs files.
+EPOCHS_SUFFIXES = ("-epo.fif", "_epo.fif", "-epo.fif.gz", "_epo.fif.gz")
+
+#: Seconds of epochs, played backwards, put before the first epoch of an epochs file: the
+#: causal filter's warm-up (decoder.preprocessing.warmup_seconds) falls on them.
+EPOCHS_LEAD_SECONDS = 10.0
+
+#: Start of ``info["description"]`` of a ``Raw`` made from epochs; the span follows.
+EPOCHS_TAG = "errp-irl epochs"
+
 
 def read_recording(
     path: str | Path,
@@ -49,7 +66,7 @@ def read_recording(
     ----------
     path : str or Path
         An ``.xdf``, ``.csv`` (muselsl / eeg-notebooks), ``.fif``, ``.edf``, ``.bdf``,
-        ``.gdf``, ``.vhdr`` or ``.set`` file.
+        ``.gdf``, ``.vhdr`` or ``.set`` file; epochs (``-epo.fif``, epoched ``.set``) too.
     eeg_stream : str or None
         XDF only: name of the EEG stream when the file holds several.
     marker_stream : str or None
@@ -83,6 +100,8 @@ def read_recording(
         )
     if name.endswith(".csv"):
         return _read_muse_csv(path)
+    if name.endswith(EPOCHS_SUFFIXES):
+        return _read_epochs(path)
     if name.endswith(MNE_EXTENSIONS):
         return _read_mne(path)
     raise DecoderInputError(
@@ -181,10 +200,161 @@ def _set_meas_date(raw: mne.io.BaseRaw, unix_time: float) -> None:
 # --------------------------------------------------------------------------- MNE formats
 
 
+def _read_epochs(path: Path) -> mne.io.BaseRaw:
+    try:
+        if path.name.lower().endswith(".set"):
+            epochs = mne.read_epochs_eeglab(path, verbose="error")
+        else:
+            epochs = mne.read_epochs(path, preload=True, verbose="error")
+    except Exception as exc:  # MNE raises many types for a bad file; the user needs one line
+        raise DecoderInputError(f"cannot read {path.name}: {_first_line(exc)}") from exc
+    if path.name.lower().endswith(".set"):
+        names = _eeglab_time_locking_events(path)
+        if names is not None and len(names) == len(epochs):
+            # MNE names an epoch holding several events by all of them ("correct/error");
+            # the marker is the one at the epoch's time zero.
+            ids = {n: i + 1 for i, n in enumerate(dict.fromkeys(names))}
+            epochs.events[:, 2] = [ids[n] for n in names]
+            epochs.event_id = ids
+    return epochs_to_raw(epochs, path.name)
+
+
+def _eeglab_time_locking_events(path: Path) -> list[str] | None:
+    """Per epoch of an epoched EEGLAB file, the type of its event at latency 0 (or ``None``).
+
+    ``None`` when the file cannot be read this way (MATLAB v7.3 files need HDF5) or an epoch
+    lacks the fields; MNE's names are kept then.
+    """
+    from scipy.io import loadmat
+
+    try:
+        mat = loadmat(path, squeeze_me=True, struct_as_record=False)
+        epochs = mat["epoch"] if "epoch" in mat else mat["EEG"].epoch
+        out = []
+        for ep in np.atleast_1d(epochs):
+            types = np.atleast_1d(ep.eventtype)
+            lat = np.atleast_1d(ep.eventlatency).astype(float)
+            out.append(str(types[int(np.argmin(np.abs(lat)))]))
+        return out
+    except Exception:  # any layout we do not know: MNE's own names stand
+        return None
+
+
+def _looks_epoched(exc: BaseException) -> bool:
+    """MNE's raw readers refusing a file because it holds epochs."""
+    text = str(exc).lower()
+    return "no raw data" in text or "read_epochs" in text or "number of trials" in text
+
+
+def epochs_to_raw(epochs: mne.BaseEpochs, name: str = "epochs") -> mne.io.RawArray:
+    """Epochs as one continuous ``Raw`` the causal chain can run through.
+
+    Parameters
+    ----------
+    epochs : mne.Epochs
+        Any epochs; their event names become the marker texts.
+    name : str
+        For messages.
+
+    Returns
+    -------
+    raw : mne.io.RawArray
+        The epochs back to back after :data:`EPOCHS_LEAD_SECONDS` of the first epochs in
+        reverse order (no markers there); an annotation with the event name at each epoch's
+        time zero, ``BAD_gap`` at each epoch's first sample; ``info["description"]`` records
+        the span (:func:`epochs_span`).
+
+    Raises
+    ------
+    DecoderInputError
+        No epochs, or epochs whose time zero lies outside them.
+    """
+    data = epochs.get_data(copy=True)
+    if len(data) == 0:
+        raise DecoderInputError(f"{name} holds no epochs")
+    sfreq = float(epochs.info["sfreq"])
+    times = epochs.times
+    zero = int(np.argmin(np.abs(times)))
+    if abs(times[zero]) > 0.5 / sfreq:
+        raise DecoderInputError(
+            f"{name}: the epochs ({times[0]:g} to {times[-1]:g} s) do not contain their event "
+            "(time 0): cannot place the markers"
+        )
+    n_t = data.shape[2]
+    lead_epochs = min(len(data), int(np.ceil(EPOCHS_LEAD_SECONDS * sfreq / n_t)))
+    lead = data[:lead_epochs][::-1, :, ::-1]  # played backwards: continuous with epoch 0
+    reps = int(np.ceil(EPOCHS_LEAD_SECONDS * sfreq / (lead_epochs * n_t)))
+    lead = np.concatenate([lead] * reps)
+    names = {code: label for label, code in epochs.event_id.items()}
+    first = len(lead) * n_t
+    starts = first + n_t * np.arange(len(data))
+    onsets = (starts + zero) / sfreq
+    desc = [names.get(int(code), str(int(code))) for code in epochs.events[:, 2]]
+    gap_onsets = starts[1:] / sfreq
+    info = epochs.info.copy()
+    with info._unlock():
+        info["description"] = f"{EPOCHS_TAG} {float(times[0])!r} {float(times[-1])!r}"
+    continuous = np.concatenate([*lead, *data], axis=1)
+    raw = mne.io.RawArray(continuous, info, verbose="error")
+    ann = mne.Annotations(
+        np.concatenate([onsets, gap_onsets]),
+        np.zeros(len(onsets) + len(gap_onsets)),
+        desc + ["BAD_gap"] * len(gap_onsets),
+        orig_time=None,
+    )
+    raw.set_annotations(ann)
+    stated = raw.get_channel_types()
+    types = infer_types(raw.ch_names, stated)
+    changed = {n: t for n, t, s in zip(raw.ch_names, types, stated, strict=True) if t != s}
+    if changed:
+        raw.set_channel_types(changed, on_unit_change="ignore", verbose="error")
+    return raw
+
+
+def epochs_span(raw: mne.io.BaseRaw) -> tuple[float, float] | None:
+    """``(first, last)`` sample time of each epoch of a ``Raw`` made by :func:`epochs_to_raw`.
+
+    ``None`` for a continuous recording.
+    """
+    text = raw.info.get("description") or ""
+    if not text.startswith(EPOCHS_TAG):
+        return None
+    parts = text[len(EPOCHS_TAG) :].split()
+    return float(parts[0]), float(parts[1])
+
+
+def check_window(raws, names, tmin: float, tmax: float) -> None:
+    """Refuse an epoch window that runs outside the span of epochs read from an epochs file.
+
+    Raises
+    ------
+    DecoderInputError
+        Naming the recording, both spans and the flag to change (``--tmin``/``--tmax``).
+    """
+    for raw, name in zip(raws, names, strict=True):
+        span = epochs_span(raw)
+        if span is None:
+            continue
+        half = 0.5 / raw.info["sfreq"]
+        last = span[1] + 1.0 / raw.info["sfreq"]  # the window [tmin, tmax) ends after a sample
+        problems = []
+        if tmin < span[0] - half:
+            problems.append(f"--tmin {np.ceil(span[0] * 100) / 100:g}")
+        if tmax > last + half:
+            problems.append(f"--tmax {np.floor(span[1] * 100) / 100:g}")
+        if problems:
+            raise DecoderInputError(
+                f"{name}: the epoch window {tmin:g} to {tmax:g} s runs past the epochs in the "
+                f"file ({span[0]:.3f} to {span[1]:.3f} s): pass {' and '.join(problems)}"
+            )
+
+
 def _read_mne(path: Path) -> mne.io.BaseRaw:
     try:
         raw = mne.io.read_raw(path, preload=True, verbose="error")
     except Exception as exc:  # MNE raises many types for a bad file; the user needs one line
+        if _looks_epoched(exc):
+            return _read_epochs(path)
         raise DecoderInputError(f"cannot read {path.name}: {_first_line(exc)}") from exc
     # EDF/BDF/GDF without type information bring EOG, ECG, trigger channels in as EEG.
     stated = raw.get_channel_types()
