@@ -347,7 +347,8 @@ def calibrate(
         test = "none (DeLong interval only; anti-conservative)"
     verdict = status(p_value, ba_lo)
     metrics = {
-        "cv": ("nested " + nested["folds"]) if nested is not None else "none",
+        "cv": nested["folds"] if nested is not None else "none",
+        "nested_cv": nested is not None,
         "auc": auc,
         "auc_ci95": [lo, hi],
         "p_value": p_value,

@@ -33,6 +33,9 @@ CLASSIFIERS = ("lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack")
 #: calibration block gives and lost to xDAWN on every data set measured. ``"all"`` includes it.
 AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda", "stack")
 
+#: Members of ``"stack"``.
+STACK_MEMBERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda")
+
 #: Window (seconds after the marker) of the time-domain candidate's bins, clipped to the
 #: epoch: the error negativity and positivity of feedback and response ErrPs lie in it.
 ERRP_WINDOW = (0.15, 0.8)
@@ -393,10 +396,7 @@ def make_classifier(
         )
     if name == "stack":
         return MeanLogOdds(
-            [
-                ("xdawn4_ts", make_classifier("xdawn4_ts", n_channels, tmin, sfreq)),
-                ("bins_lda", make_classifier("bins_lda", n_channels, tmin, sfreq)),
-            ]
+            [(m, make_classifier(m, n_channels, tmin, sfreq)) for m in STACK_MEMBERS]
         )
     if name in ("xdawn2_ts", "xdawn4_ts"):
         from pyriemann.estimation import XdawnCovariances

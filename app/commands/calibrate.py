@@ -183,8 +183,10 @@ def run(args: argparse.Namespace) -> int | dict:
         )
     print(
         f"{report['classifier']} {report['filter']['l_freq']}-{report['filter']['h_freq']} Hz, "
-        f"{report['cv']} CV: AUC {report['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], "
-        f"balanced accuracy {report['balanced_accuracy']:.3f}, sensitivity "
+        f"{'nested ' if report.get('nested_cv') else ''}{report['cv']} CV: AUC "
+        f"{report['auc']:.3f} [95% CI {lo:.3f}, {hi:.3f}], "
+        f"balanced accuracy {report['balanced_accuracy']:.3f} "
+        f"(95% lower bound {report['balanced_accuracy_lo95']:.3f}), sensitivity "
         f"{report['sensitivity']:.3f}, specificity {report['specificity']:.3f} "
         f"at threshold {report['threshold']:.3f}; {report['reference']} reference"
     )

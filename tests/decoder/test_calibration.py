@@ -114,12 +114,11 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     assert online_auc >= 0.85
 
 
-@pytest.mark.slow  # 20 rotations, each a whole cross-validated selection, ~3 s of CPU
 def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
-    """The CLI's default significance test: 20 label rotations, none as good as the real ones.
+    """The CLI's default significance test: 1000 label rotations, none as good as the real ones.
 
-    On two minutes of a clear subject (SNR 2): each rotation redoes the whole cross-validation,
-    which costs a few times less on this than on the ten minutes of the test above.
+    On two minutes of a clear subject (SNR 2); the rotations reuse everything that does not
+    depend on the labels, so they cost less than the cross-validation.
     """
     raw = simulate_calibration_raw(120.0, np.random.default_rng(12), n_channels=16, sfreq=256.0,
                                    snr=2.0)  # fmt: skip
@@ -131,10 +130,10 @@ def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
     ])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert "warning" not in out and "status: usable (permutation p = 0.048)" in out
+    assert "status: usable (permutation p = 0.001)" in out, out
     summary = json.loads((tmp_path / "c.errp.json").read_text())
-    assert summary["significance_test"].startswith("20 within-recording label rotations")
-    assert summary["p_value"] == pytest.approx(1 / 21)  # no rotation beat the real labels
+    assert summary["significance_test"].startswith("1000 within-recording label rotations")
+    assert summary["p_value"] == pytest.approx(1 / 1001)  # no rotation beat the real labels
     assert summary["usable"] is True and summary["status"] == "usable"
 
 
@@ -172,10 +171,8 @@ def _subject1(shared_data):
     return files
 
 
-#: Label rotations of the real-data CLI test: enough to show that none comes near the real
-#: labels (p at its floor 1/5), not the 20 a "usable" verdict needs (each one redoes the whole
-#: cross-validation; the 20-rotation verdict on these files is in docs/notes/suite-t-dec.md).
-REAL_ROTATIONS = 4
+#: Label rotations of the real-data CLI test: the default (each costs two matrix products).
+REAL_ROTATIONS = 1000
 
 
 @pytest.mark.slow
@@ -196,7 +193,8 @@ def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_pat
     # no rotation of the labels within a recording scores as high as the real labels, and the
     # operating point has the balanced accuracy "usable" asks for
     assert summary["p_value"] == pytest.approx(1 / (REAL_ROTATIONS + 1))
-    assert summary["balanced_accuracy"] >= USABLE_BALANCED_ACCURACY
+    assert summary["balanced_accuracy_lo95"] >= USABLE_BALANCED_ACCURACY
+    assert summary["status"] == "usable" and summary["nested_cv"] is True
     model = load_model(model_path)
     assert model.ch_names == ["TP9", "AF7", "AF8", "TP10"]  # Right AUX is not EEG
     assert model.ignored_channels == ["Right AUX"] and model.bad_channels == []

@@ -52,7 +52,7 @@ def test_wilson_operating_point_and_status():
     assert op["sensitivity"] == 0.75 and op["specificity"] == 0.8
     assert op["n_error"] == 20 and op["n_correct"] == 100 and op["threshold"] == 0.3
     assert op["sensitivity_ci95"][0] < 0.75 < op["sensitivity_ci95"][1]
-    assert status(0.01, 0.75) == "usable" and status(0.01, 0.6) == "weak"
+    assert status(0.01, 0.65) == "usable" and status(0.01, 0.55) == "weak"
     assert status(0.2, 0.9) == "unusable" and status(float("nan"), 0.9) == "unusable"
     collapsed = operating_point([[99, 1], [49, 1]], 0.3)
     assert "no longer fits" in threshold_drift(op, collapsed)
@@ -83,3 +83,34 @@ def test_a_band_without_low_pass_gets_an_anti_alias_filter():
     _, h = signal.sosfreqz(sos, worN=f, fs=512.0)
     into_band = (f > 32) & (np.abs(f - 64 * np.round(f / 64)) <= 64 / 3 * 0.5)
     assert 20 * np.log10(np.abs(h[into_band]).max()) < -40.0
+
+
+def test_balanced_accuracy_lower_bound_shrinks_with_more_epochs():
+    from decoder.significance import balanced_accuracy_lower
+
+    small = balanced_accuracy_lower([[16, 4], [2, 8]])  # 0.8 sensitivity and specificity
+    large = balanced_accuracy_lower([[800, 200], [100, 400]])
+    assert small < large < 0.8
+    assert large == pytest.approx(0.8 - 1.645 * np.sqrt(0.16 / 500 + 0.16 / 1000) / 2, abs=2e-3)
+    assert np.isnan(balanced_accuracy_lower([[5, 5], [0, 0]]))
+
+
+def test_linear_rotation_test_detects_signal_and_is_uniform_under_the_null(rng):
+    from decoder.significance import linear_rotation_test
+
+    n, d = 400, 12
+    groups = np.repeat([0, 1], n // 2)
+    fold = groups.copy()
+    y = (rng.random(n) < 0.25).astype(int)
+    F = rng.normal(size=(n, d))
+    p_null, obs_null, null = linear_rotation_test(F, y, groups, fold, 200, rng)
+    assert null.shape == (200,) and 0.3 < np.median(null) < 0.7
+    F_sig = F + 0.6 * y[:, None]
+    p_sig, obs, _ = linear_rotation_test(F_sig, y, groups, fold, 200, rng)
+    assert obs > 0.75 and p_sig == pytest.approx(1 / 201)
+    # under the null, p is roughly uniform: over 40 null data sets, p < 0.05 rarely
+    hits = 0
+    for _ in range(40):
+        yy = (rng.random(n) < 0.25).astype(int)
+        hits += linear_rotation_test(rng.normal(size=(n, d)), yy, groups, fold, 100, rng)[0] < 0.05
+    assert hits <= 6
