@@ -76,9 +76,7 @@ def test_uv_mv_v_streams_give_the_same_p_error(live_model_and_test, source_id):
         assert not [e for e in ev if e["event"] == "warning"]
 
 
-def test_stream_stating_the_wrong_unit_is_warned_at_session_start(
-    live_model_and_test, source_id
-):
+def test_stream_stating_the_wrong_unit_is_warned_at_session_start(live_model_and_test, source_id):
     model, test = live_model_and_test
     # volts on the wire, but the description says microvolts: a real amplifier misconfigured
     _, events = _decode_over_lsl(model, test, "microvolts", 1e-6, f"{source_id}-wrong")

@@ -103,7 +103,7 @@ def test_linear_rotation_test_detects_signal_and_is_uniform_under_the_null(rng):
     fold = groups.copy()
     y = (rng.random(n) < 0.25).astype(int)
     F = rng.normal(size=(n, d))
-    p_null, obs_null, null = linear_rotation_test(F, y, groups, fold, 200, rng)
+    _, _, null = linear_rotation_test(F, y, groups, fold, 200, rng)
     assert null.shape == (200,) and 0.3 < np.median(null) < 0.7
     F_sig = F + 0.6 * y[:, None]
     p_sig, obs, _ = linear_rotation_test(F_sig, y, groups, fold, 200, rng)
