@@ -24,7 +24,7 @@ import numpy as np
 
 from decoder.channels import infer_types
 from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, BinMeans
-from decoder.dataset import EpochSet, extract_epochs
+from decoder.dataset import COUNTERS, EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
 from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, platt_fit, rates
@@ -134,6 +134,38 @@ def choose_channels(
 EOG_WARN_R = 0.3
 
 
+#: RMS range (µV, after a 1 Hz high-pass) of a channel that can be an EOG electrode.
+EOG_RMS_UV = (1.0, 2000.0)
+
+#: Fewest distinct values of an EOG channel (a trigger column holds a handful).
+EOG_MIN_LEVELS = 32
+
+
+def implausible_eog(raws: Sequence[mne.io.BaseRaw], name: str) -> str | None:
+    """Why channel ``name`` typed EOG is not an EOG signal (``None`` when it may be one).
+
+    A trigger or status column typed EOG holds a few levels; a disconnected input is flat; a
+    channel in the wrong unit is far outside the range of eye movements.
+    """
+    from decoder.quality import assess_channels
+
+    for raw in raws:
+        x = raw.get_data(picks=[name])[0] * 1e6
+        x = x[np.isfinite(x)]
+        if x.size < 16:
+            return "no finite samples"
+        levels = len(np.unique(x[:100_000]))
+        if levels < EOG_MIN_LEVELS:
+            return f"only {levels} distinct values (a trigger or status column?)"
+        rms = float(assess_channels(x[None, :], raw.info["sfreq"], [name]).rms_uv[0])
+        if not EOG_RMS_UV[0] <= rms <= EOG_RMS_UV[1]:
+            return (
+                f"RMS {rms:.3g} µV outside the {EOG_RMS_UV[0]:g}-{EOG_RMS_UV[1]:g} µV of eye "
+                "movements (flat, or another unit)"
+            )
+    return None
+
+
 def eog_control(
     raws: Sequence[mne.io.BaseRaw], es: EpochSet, p: np.ndarray, fs: FilterSettings, n_samples: int
 ) -> dict | None:
@@ -152,8 +184,10 @@ def eog_control(
         n for n, t in zip(raws[0].ch_names, raws[0].get_channel_types(), strict=True)
         if t == "eog" and all(n in r.ch_names for r in raws)
     ]  # fmt: skip
+    skipped = {n: why for n in eog if (why := implausible_eog(raws, n)) is not None}
+    eog = [n for n in eog if n not in skipped]
     if not eog:
-        return None
+        return {"skipped": skipped} if skipped else None
     amp = np.full(len(es.y), np.nan)
     settings = replace(fs, car=False)
     for g, raw in enumerate(raws):
@@ -165,14 +199,46 @@ def eog_control(
                 amp[i] = float(np.ptp(w, axis=1).max())
     ok = np.isfinite(amp) & np.isfinite(p)
     if ok.sum() < 10:
-        return None
+        return {"skipped": skipped} if skipped else None
     r = float(stats.spearmanr(p[ok], amp[ok]).statistic)
     return {
+        "skipped": skipped,
         "channels": eog,
         "spearman_r": r,
         "eog_auc": auc_delong(es.y[ok], amp[ok])[0],
         "n": int(ok.sum()),
     }
+
+
+def too_few_epochs(es: EpochSet, error_marker: str, correct_marker: str) -> str | None:
+    """Why calibration cannot go on with these epochs (``None`` when it can).
+
+    Names the real cause: too few markers of a class in the recordings, or markers enough but
+    too many of their epochs not used (and which reason took most).
+    """
+    parts, fixes = [], set()
+    for label, marker in (("error", error_marker), ("correct", correct_marker)):
+        c = es.counts[label]
+        if c["used"] >= MIN_PER_CLASS:
+            continue
+        if c["markers"] < MIN_PER_CLASS:
+            parts.append(f"only {c['markers']} {label} markers ({marker!r}) in the recordings")
+            fixes.add("record more (or check --error-marker/--correct-marker)")
+            continue
+        lost = {k: c[k] for k in COUNTERS if c[k]}
+        why = ", ".join(f"{v} {COUNTERS[k]}" for k, v in lost.items())
+        parts.append(f"only {c['used']} of {c['markers']} {label} epochs usable ({why})")
+        worst = max(lost, key=lost.get) if lost else None
+        fixes.add(
+            {
+                "rejected": "relax --reject or clean the artefacts",
+                "outside": "shorten the window (--tmin/--tmax) or record past the last marker",
+                "warm_up": "start the markers later in the recording",
+            }.get(worst, "check the recording (gaps, non-finite or flat samples)")
+        )
+    if not parts:
+        return None
+    return f"{'; '.join(parts)} (need {MIN_PER_CLASS} of each): {'; '.join(sorted(fixes))}"
 
 
 def detected_line_freq(quality: dict) -> float | None:
@@ -258,6 +324,9 @@ def calibrate(
     sfreq = float(raws[0].info["sfreq"])
     if notch_hz is not None and notch_hz + 1.0 >= sfreq / 2:
         notch_hz = None
+    lowpassed = min(float(r.info["lowpass"] or np.inf) for r in raws)
+    if notch == "auto" and notch_hz is not None and lowpassed < notch_hz:
+        notch_hz = None  # the recording was low-passed below the mains already
     if classifier == "auto":
         families = list(AUTO_CLASSIFIERS)
     elif classifier == "all":
@@ -298,12 +367,9 @@ def calibrate(
                 antialias=antialias_cutoff(sfreq, decim, band[1]),
             )
             es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
-            counts = np.bincount(es.y, minlength=2)
-            if counts.min() < MIN_PER_CLASS:
-                raise DecoderInputError(
-                    f"only {counts[1]} error and {counts[0]} correct epochs survived (need "
-                    f"{MIN_PER_CLASS} of each): record more or relax --reject"
-                )
+            too_few = too_few_epochs(es, error_marker, correct_marker)
+            if too_few is not None:
+                raise DecoderInputError(too_few)
             settings[(band, ref)] = fs
             sets[(band, ref)] = es
 
@@ -411,8 +477,12 @@ def calibrate(
     }
     n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
     eog = eog_control(raws, es, p, fs, n_win)
+    if eog is not None and eog["skipped"]:
+        report["eog_skipped"] = eog["skipped"]
+    if eog is not None and "spearman_r" not in eog:
+        eog = None
     if eog is not None:
-        report["eog_control"] = eog
+        report["eog_control"] = {k: v for k, v in eog.items() if k != "skipped"}
     bal = scores["balanced_accuracy"]
     if eog is not None and abs(eog["spearman_r"]) > EOG_WARN_R:
         report["eog_warning"] = (

@@ -1,7 +1,8 @@
 """Channel types: only scalp EEG enters the common average and the classifier.
 
 A channel's type comes, in this order, from its name when the name says what it is (``EOG*``,
-``HEOG``, ``ECG``/``EKG``, ``EMG*``, ``TRG``/``TRIGGER``/``STI*``/``STATUS``, ``sample_index``,
+``HEOG``, ``ECG``/``EKG``, ``EMG*``, ``TRG``, ``STI*``, and ``trig``/``marker``/``event``/
+``status``/``stim`` anywhere in the name (``FeedBackEvent``), ``sample_index``,
 ``counter``, ``AUX``, accelerometer axes...), then from the type the file or stream states, then
 from MNE's own inference for EDF-style names (``"EOG Fp1"``). Names win over stated types because
 drivers routinely type every channel of a device "EEG" (DSI-7's ``TRG``, an EDF's ``ECG``).
@@ -41,7 +42,9 @@ _NAME_RULES = (
     (r"(h|v)?eog.*|.*\beog\b.*|e\d?eog|lo\d?|ro\d?|io\d?", "eog"),
     (r"(ecg|ekg).*|.*\b(ecg|ekg)\b.*", "ecg"),
     (r"emg.*|.*\bemg\b.*", "emg"),
-    (r"trg\d*|trig(ger)?\d*|sti\d*|sti\s?\d+|status|marker\d*|stim.*|event.*|digital.*", "stim"),
+    # A trigger column may be called "FeedBackEvent", "DIN_marker", "TriggerIn": these words
+    # anywhere in a name mean it is not a scalp electrode.
+    (r"trg\d*|sti\d*|sti\s?\d+|.*(trig|marker|event|status|stim).*|digital.*", "stim"),
     (
         r"sample_?index|sample_?counter|counter|packet.*|timestamp.*|.*aux.*|acc.*|gyro.*"
         r"|(x|y|z)_?dir|battery|valid.*|.*_?quality",

@@ -150,6 +150,24 @@ def _line_ratio(data: np.ndarray, sfreq: float, freq: float) -> np.ndarray:
         return np.where(total > 0, pxx[:, line].sum(axis=1) / total, 0.0)
 
 
+#: A mains frequency counts as present when the median channel's power density within 1 Hz of
+#: it is at least this many times the density 2-6 Hz to either side (a peak, not a slope).
+LINE_PEAK_RATIO = 3.0
+
+
+def line_peak(data: np.ndarray, sfreq: float, freq: float) -> float:
+    """Median over channels of the power density at ``freq`` ±1 Hz over that 2-6 Hz away."""
+    nper = int(min(data.shape[1], max(8, round(2 * sfreq))))
+    f, pxx = signal.welch(data, fs=sfreq, nperseg=nper, axis=1)
+    at = np.abs(f - freq) <= 1.0
+    side = (np.abs(f - freq) >= 2.0) & (np.abs(f - freq) <= 6.0)
+    if not at.any() or not side.any():
+        return float("nan")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = pxx[:, at].mean(axis=1) / np.median(pxx[:, side], axis=1)
+    return float(np.nanmedian(r)) if np.isfinite(r).any() else float("nan")
+
+
 def assess_channels(
     data_uv: np.ndarray,
     sfreq: float,
@@ -167,7 +185,9 @@ def assess_channels(
     ch_names : list of str
         Channel names, same order as the rows.
     line_freq : float or None
-        Mains frequency (50 or 60 Hz); ``None`` chooses the one with more power in the data.
+        Mains frequency (50 or 60 Hz); ``None`` chooses the one with more power in the data,
+        and reports it as ``line_freq`` only when it is a peak (:data:`LINE_PEAK_RATIO`):
+        data without mains, or already low-passed below it, report ``None``.
 
     Returns
     -------
@@ -208,6 +228,8 @@ def assess_channels(
         ratios = [_line_ratio(hp, sfreq, f) for f in candidates]
         k = int(np.argmax([np.median(r) for r in ratios]))
         ratio, chosen = ratios[k], candidates[k]
+        if line_freq is None and not line_peak(hp, sfreq, chosen) >= LINE_PEAK_RATIO:
+            chosen = None
 
     with np.errstate(divide="ignore"):
         log_rms = np.log10(np.maximum(rms, 1e-12))

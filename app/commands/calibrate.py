@@ -201,6 +201,8 @@ def run(args: argparse.Namespace) -> int | dict:
             f"EOG control ({', '.join(eog['channels'])}): P(error) vs EOG amplitude Spearman r "
             f"{eog['spearman_r']:.2f}; EOG amplitude alone AUC {eog['eog_auc']:.2f}"
         )
+    for name, why in report.get("eog_skipped", {}).items():
+        print(f"EOG channel {name} not used as EOG: {why}")
     for key in ("warning", "eog_warning"):
         if key in report:
             print(f"warning: {report[key]}")

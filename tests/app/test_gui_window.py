@@ -21,6 +21,7 @@ def _snapshot(rng: np.random.Generator) -> SessionSnapshot:
     # Walk up x=0 with a detour to the right at y=3 (an error the subject noticed).
     path = [(0, y, 2) for y in range(3)] + [(0, 3, 1), (1, 3, 0)] + [(0, y, 2) for y in range(3, 9)]
     path.append((0, 9, 4))
+
     def move(i: int, x: int, y: int, a: int, **kw) -> MoveRecord:
         t = 1.5 * i
         return MoveRecord(i, 1, 0, a, 0, x, y, t, t + 0.8, t + 1.8, "online", **kw)
