@@ -330,7 +330,7 @@ def calibrate(
     if classifier == "auto":
         families = list(AUTO_CLASSIFIERS)
     elif classifier == "all":
-        families = list(CLASSIFIERS)
+        families = [*AUTO_CLASSIFIERS, *(c for c in CLASSIFIERS if c not in AUTO_CLASSIFIERS)]
     elif classifier in CLASSIFIERS:
         families = [classifier]
     else:

@@ -28,10 +28,11 @@ from decoder.errors import DecoderInputError
 #: Names accepted by :func:`make_classifier`.
 CLASSIFIERS = ("lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack")
 
-#: Candidates of ``classifier="auto"``, chosen by nested cross-validation. LDA on the
-#: flattened epochs is left out: with a few hundred features it needs more epochs than a
+#: Candidates of ``classifier="auto"``, chosen by nested cross-validation; the first is
+#: preferred unless another beats it clearly (``decoder.selection.SELECTION_MARGIN``). LDA on
+#: the flattened epochs is left out: with a few hundred features it needs more epochs than a
 #: calibration block gives and lost to xDAWN on every data set measured. ``"all"`` includes it.
-AUTO_CLASSIFIERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda", "stack")
+AUTO_CLASSIFIERS = ("stack", "xdawn2_ts", "xdawn4_ts", "bins_lda")
 
 #: Members of ``"stack"``.
 STACK_MEMBERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda")

@@ -149,9 +149,27 @@ def score_candidates(
     return out
 
 
-def best_of(candidates: list[dict]) -> dict:
-    """The candidate with the highest CV AUC (first on ties; ``nan`` ranks last)."""
-    return max(candidates, key=lambda c: -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"])
+#: CV AUC by which a candidate must beat the first (the preferred one) to replace it. CV AUCs
+#: of a calibration block carry a standard error of a few hundredths, so the best of several
+#: is mostly the luckiest; a margin keeps the choice to real differences (measured on the
+#: P300 recordings: a plain maximum over four candidates lost 0.02 held-out AUC to the stack).
+SELECTION_MARGIN = 0.02
+
+
+def best_of(candidates: list[dict], margin: float = SELECTION_MARGIN) -> dict:
+    """The first candidate, unless another's CV AUC exceeds it by more than ``margin``.
+
+    Among those that do, the highest wins (first on ties); ``nan`` ranks last.
+    """
+
+    def auc(c):
+        return -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"]
+
+    first = candidates[0]
+    best = max(candidates, key=auc)
+    if np.isnan(first["cv_auc"]) or auc(best) > auc(first) + margin:
+        return best
+    return first
 
 
 def nested_cv(

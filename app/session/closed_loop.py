@@ -43,6 +43,7 @@ def simulate_run(
     n_channels: int = 32,
     out: Path | None = None,
     online_eeg: Callable[[SimulatedEEG], Any] | None = None,
+    person: Any = None,
 ) -> dict[str, Any]:
     """One closed-loop run (calibration block, calibration, online session); its summary.
 
@@ -61,18 +62,24 @@ def simulate_run(
         ``online_eeg(subject)`` returns the EEG source the online session's decoder reads
         instead of the subject itself: a wrapper that injects a fault (a NaN sample, a
         dropout) into what the decoder receives, while the subject still watches the moves.
+    person : app.synth.recorded.RecordedSubject, optional
+        The subject instead of a synthetic one (``snr`` and ``n_channels`` are then unused):
+        real recorded epochs, its calibration pool in the calibration block and its online
+        pool in the online session.
     """
     from app.synth.person import SimulatedSubject
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(config.seed)
     seeds = rng.integers(2**31, size=3)
-    person = SimulatedSubject(
-        np.random.default_rng(seeds[0]),
-        n_channels=n_channels,
-        trajectory=config.task.trajectory,
-        snr=snr,
-    )
+    recorded = person is not None
+    if person is None:
+        person = SimulatedSubject(
+            np.random.default_rng(seeds[0]),
+            n_channels=n_channels,
+            trajectory=config.task.trajectory,
+            snr=snr,
+        )
     subject = SimulatedEEG(person)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -110,15 +117,15 @@ def simulate_run(
         # block on a weak subject, counted as such.
         summary = _failed_calibration(config, block, str(exc), t_end, wall0, cpu0)
         if report is not None:  # trained, but too weak to use: its figures still count
-            summary["calibration"] = calibration_summary(
-                block, report, time.perf_counter() - t_cal
-            )
-        summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+            summary["calibration"] = calibration_summary(block, report, time.perf_counter() - t_cal)
+        summary.update(_subject_summary(person, recorded, n_channels, snr))
         if out is not None:
             write_summary(out / "summary.json", summary)
         return summary
     calibration_seconds = time.perf_counter() - t_cal
 
+    if recorded:
+        person.use_pool("online")
     log = log_for("online")
     online = make_core(
         config,
@@ -130,9 +137,7 @@ def simulate_run(
     )
     eeg = subject if online_eeg is None else online_eeg(subject)
     decisions = make_decisions(config, model, eeg, log)
-    loop = SessionLoop(
-        online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see]
-    )
+    loop = SessionLoop(online, eeg=eeg, decisions=decisions, truth=subject, watchers=[subject.see])
     t_done = run_offline(loop, start=t_end)
     log.close()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
@@ -144,7 +149,7 @@ def simulate_run(
         extra={"trajectory": config.task.trajectory, "seed": config.seed},
     )
     summary["calibration"] = calibration_summary(block, report, calibration_seconds)
-    summary["synthetic_subject"] = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    summary.update(_subject_summary(person, recorded, n_channels, snr))
     # Timeline of the whole run (calibration block, calibration, online session) per wall
     # second, and per CPU second of this process (what one core does on a shared machine).
     summary["run_timeline_seconds"] = t_done
@@ -154,6 +159,19 @@ def simulate_run(
     if out is not None:
         write_summary(out / "summary.json", summary)
     return summary
+
+
+def _subject_summary(person, recorded: bool, n_channels: int, snr: float) -> dict[str, Any]:
+    """What the subject was: the synthetic one's settings, or the recorded one's pools."""
+    if recorded:
+        return {
+            "recorded_subject": {
+                "channels": len(person.ch_names),
+                "sfreq": person.sfreq,
+                "pools": person.pool_summary(),
+            }
+        }
+    return {"synthetic_subject": {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}}
 
 
 def _failed_calibration(
