@@ -36,7 +36,7 @@ def test_pools_share_no_epoch_and_keep_a_guard(recordings):
 
 
 def test_missing_marker_is_one_line(recordings):
-    with pytest.raises(UserError, match="no error epoch .*--error-marker"):
+    with pytest.raises(UserError, match=r"no error epoch .*--error-marker"):
         split_pools(recordings, "nope", "correct")
 
 
