@@ -138,6 +138,10 @@ def design_sos(settings: FilterSettings, sfreq: float) -> np.ndarray:
     return np.vstack(sections)
 
 
+#: Chunks up to this many samples are filtered as one matrix product (CausalFilter._chunk_maps).
+SMALL_CHUNK = 64
+
+
 class CausalFilter:
     """Chunk-wise causal band-pass + notch + anti-alias + common average reference.
 
@@ -170,6 +174,8 @@ class CausalFilter:
         self._car = settings.car and self._car_idx.size > 1
         self._age = 0  # samples since the last (re)start
         self._after_bad = False  # the last sample seen was not finite
+        self._maps: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._z: np.ndarray | None = None  # the state in the small-chunk layout
         self.restarts = 0  # filter restarts after non-finite samples
         self.non_finite = 0  # samples that were not finite
 
@@ -180,12 +186,12 @@ class CausalFilter:
 
     def reset(self) -> None:
         """Forget the filter state (the next chunk starts a new recording)."""
-        self._zi = None
+        self._zi = self._z = None
         self._age = 0
         self._after_bad = False
 
     def _restart(self) -> None:
-        self._zi = None
+        self._zi = self._z = None
         self._age = 0
         self.restarts += 1
 
@@ -223,14 +229,9 @@ class CausalFilter:
         if n == 0:
             return x.copy(), np.full(0, -1, dtype=np.int64)
         age = np.empty(n, dtype=np.int64)
-        # Three reading passes, no temporary of the chunk's size: a NaN or inf makes the
-        # column sums non-finite, and the extremes catch finite values beyond float32.
-        with np.errstate(invalid="ignore", over="ignore"):
-            clean = (
-                bool(np.isfinite(x.sum(axis=0)).all())
-                and x.max() <= FLOAT32_MAX
-                and x.min() >= -FLOAT32_MAX
-            )
+        # Two reading passes, no temporary of the chunk's size: NaN propagates through max,
+        # and the extremes catch inf and finite values beyond float32.
+        clean = bool(x.max() <= FLOAT32_MAX) and bool(x.min() >= -FLOAT32_MAX)
         if clean:
             bad = np.zeros(n, dtype=bool)
         else:
@@ -252,13 +253,47 @@ class CausalFilter:
         self._after_bad = bool(bad[-1])
         return y, age
 
+    def _chunk_maps(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The chain over ``n`` samples as two matrices (cached per ``n``).
+
+        The sections are linear in (input, state), so for a chunk of ``n`` samples
+        ``[y | z'] = x @ M[:n] + z @ M[n:]``, where ``z`` is sosfilt's state flattened per
+        channel: one BLAS product instead of a Python-level filter call, which dominates the
+        cost of small chunks.
+        """
+        maps = self._maps.get(n)
+        if maps is None:
+            n_state = self.sos.shape[0] * 2
+            eye = np.eye(n + n_state)
+            zi = eye[:, n:].reshape(-1, self.sos.shape[0], 2).transpose(1, 0, 2)
+            y, zf = signal.sosfilt(self.sos, eye[:, :n], axis=1, zi=np.ascontiguousarray(zi))
+            full = np.hstack([y, zf.transpose(1, 0, 2).reshape(len(eye), n_state)])
+            maps = (np.ascontiguousarray(full[:n]), np.ascontiguousarray(full[n:]))
+            if len(self._maps) < 64:
+                self._maps[n] = maps
+        return maps
+
     def _run(self, x: np.ndarray, age: np.ndarray, start: int, stop: int) -> np.ndarray:
-        age[start:stop] = self._age + np.arange(stop - start)
-        self._age += stop - start
+        n = stop - start
+        age[start:stop] = self._age + np.arange(n)
+        self._age += n
         if self._zi_unit is not None:
-            if self._zi is None:
+            if self._zi is None and self._z is None:
                 self._zi = self._zi_unit[:, None, :] * x[None, :, 0, None]
-            y, self._zi = signal.sosfilt(self.sos, x, axis=1, zi=self._zi)
+            if n <= SMALL_CHUNK:
+                # state kept per channel, (n_channels, 2 * n_sections), between small chunks
+                if self._z is None:
+                    self._z = self._zi.transpose(1, 0, 2).reshape(x.shape[0], -1)
+                from_x, from_z = self._chunk_maps(n)
+                out = x @ from_x
+                out += self._z @ from_z
+                y = out[:, :n]
+                self._z = out[:, n:]
+            else:
+                if self._z is not None:
+                    self._zi = self._z.reshape(x.shape[0], -1, 2).transpose(1, 0, 2)
+                    self._z = None
+                y, self._zi = signal.sosfilt(self.sos, x, axis=1, zi=self._zi)
         else:
             y = x.copy()
         if self._car:

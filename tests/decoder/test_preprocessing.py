@@ -38,7 +38,9 @@ def test_output_does_not_depend_on_chunking(cuts, notch):
     chunked_filter = CausalFilter(fs, SFREQ, MASK)
     edges = [0, *sorted(cuts), _X.shape[1]]
     parts = [chunked_filter.process(_X[:, a:b]) for a, b in itertools.pairwise(edges)]
-    np.testing.assert_allclose(np.concatenate(parts, axis=1), whole, rtol=1e-10, atol=1e-9)
+    # Small chunks are one matrix product, large ones scipy's recursion: the same linear map,
+    # rounded differently; 1e-7 µV on inputs with offsets of 6000 µV (relative 2e-11).
+    np.testing.assert_allclose(np.concatenate(parts, axis=1), whole, rtol=1e-10, atol=1e-7)
 
 
 @pytest.mark.parametrize("freq", [0.02, 0.3, 2.0, 5.0, 12.0, 20.0, 30.0, 45.0])
