@@ -5,6 +5,8 @@ Run by hand (not a test)::
     python bench/bench_heldout.py            # the held-out table (calibrate on some files,
                                              # evaluate on others), ours and the peers
     python bench/bench_heldout.py --next     # the "usable" promise: file k -> file k + 1
+    python bench/bench_heldout.py --null 'subject1-session1[0:2]' --rotations 20
+                                             # false "usable" on label-rotated recordings
 
 Peers run on exactly the epochs our chain cuts for the calibration and held-out files (the
 model's filter, reference and window), with the same cross-validation folds:
@@ -151,13 +153,15 @@ def print_table(rows: list[dict]) -> None:
 
 
 def next_file_pairs() -> list[tuple[str, str, str]]:
-    """Every file k -> file k + 1 within a folder, and the last of a session -> next session."""
+    """Every file k -> file k + 1 within a folder, and subject 2's session 1 -> session 2."""
     out = []
     for folder in ("subject1-session1", "subject2/session1", "subject2/session2"):
         n = len(files(folder))
         for k in range(n - 1):
             out.append((f"{folder} {k + 1}->{k + 2}", f"{folder}[{k}:{k + 1}]",
                         f"{folder}[{k + 1}:{k + 2}]"))  # fmt: skip
+    # the one real next session: subject 2's second, whose response changed sign
+    out.append(("subject2 session 1->2", "subject2/session1", "subject2/session2"))
     return out
 
 
@@ -178,15 +182,59 @@ def promise_study(**calibrate_kwargs) -> dict:
     return {"usable": usable, "kept": kept, "rows": rows}
 
 
+def rotated(raw, error_marker: str, correct_marker: str, rng: np.random.Generator):
+    """A copy of ``raw`` whose error/correct labels are rotated along its markers."""
+    from decoder.dataset import marker_matches
+    from decoder.significance import rotate_labels
+
+    out = raw.copy()
+    desc = np.array(out.annotations.description, dtype=object)
+    idx = np.flatnonzero([marker_matches(str(d), error_marker) or
+                          marker_matches(str(d), correct_marker) for d in desc])  # fmt: skip
+    order = idx[np.argsort(out.annotations.onset[idx], kind="stable")]
+    y = np.array([marker_matches(str(d), error_marker) for d in desc[order]], dtype=int)
+    y_rot = rotate_labels(y, np.zeros(len(y), int), rng)
+    desc[order] = np.where(y_rot == 1, error_marker, correct_marker)
+    out.set_annotations(
+        type(out.annotations)(out.annotations.onset, out.annotations.duration, list(desc),
+                              orig_time=out.annotations.orig_time)
+    )  # fmt: skip
+    return out
+
+
+def null_usable(spec: str, n: int, seed: int = 0, **calibrate_kwargs) -> dict:
+    """How often ``calibrate`` (defaults) calls label-rotated recordings usable (or weak)."""
+    from decoder.calibration import calibrate, read_all
+
+    raws = read_all(files(spec))
+    rng = np.random.default_rng(seed)
+    verdicts = []
+    for i in range(n):
+        null = [rotated(r, "2", "1", rng) for r in raws]
+        _, rep = calibrate(null, "2", "1", **calibrate_kwargs)
+        verdicts.append(rep["status"])
+        print(f"  rotation {i}: {rep['status']} (AUC {rep['auc']:.3f}, p {rep['p_value']:.3f})",
+              flush=True)  # fmt: skip
+    out = {s: verdicts.count(s) for s in ("usable", "weak", "unusable")}
+    print(f"{spec}: {out} of {n} label-rotated calibrations", flush=True)
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--next", action="store_true", help="file k -> k + 1 promise study")
     parser.add_argument("--cross-session", action="store_true", help="subject 2 across sessions")
     parser.add_argument("--permutations", type=int, default=None)
+    parser.add_argument("--null", metavar="FILES", help="null study on FILES (e.g. "
+                        "'subject1-session1[0:2]')")  # fmt: skip
+    parser.add_argument("--rotations", type=int, default=20, help="null study: data sets")
     args = parser.parse_args(argv)
     kwargs = {} if args.permutations is None else {"n_permutations": args.permutations}
     if args.next:
         promise_study(**kwargs)
+        return
+    if args.null:
+        null_usable(args.null, args.rotations, **kwargs)
         return
     print_table(heldout_table(CROSS_SESSION if args.cross_session else SPLITS, **kwargs))
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from decoder.classifiers import make_classifier, p_error
+from decoder.classifiers import STACK_MEMBERS, make_classifier, p_error
 from decoder.dataset import EpochSet
 from decoder.metrics import auc_delong, choose_threshold, rates
 
@@ -141,8 +141,25 @@ def score_candidates(
             i0 = np.flatnonzero(masks[first_key]) if masks is not None else np.arange(len(es0.y))
             y0 = es0.y if y_of is None else y_of(es0)
             folds = make_folds(es0.groups[i0], es0.samples[i0], y0[i0])
+        done: dict[str, np.ndarray] = {}
+        # The stack's fold fits are its members' fold fits, so its out-of-fold log-odds are
+        # their mean: computed from the members' predictions, not refitted.
+        order = sorted(families, key=lambda f: f == "stack")
+        for family in order:
+            if folds is None:
+                p = np.full(len(idx), np.nan)
+            elif family == "stack" and all(m in done for m in STACK_MEMBERS):
+                p = stack_p([done[m] for m in STACK_MEMBERS])
+            elif family == "stack":
+                for m in STACK_MEMBERS:
+                    if m not in done:
+                        done[m] = oof_p(m, es, idx, y, folds)
+                p = stack_p([done[m] for m in STACK_MEMBERS])
+            else:
+                p = oof_p(family, es, idx, y, folds)
+            done[family] = p
         for family in families:
-            p = np.full(len(idx), np.nan) if folds is None else oof_p(family, es, idx, y, folds)
+            p = done[family]
             ok = np.isfinite(p)
             auc = auc_delong(y[idx][ok], p[ok])[0] if ok.any() else float("nan")
             out.append({"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p})
@@ -154,6 +171,14 @@ def score_candidates(
 #: is mostly the luckiest; a margin keeps the choice to real differences (measured on the
 #: P300 recordings: a plain maximum over four candidates lost 0.02 held-out AUC to the stack).
 SELECTION_MARGIN = 0.02
+
+
+def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
+    """P(error) of :class:`~decoder.classifiers.MeanLogOdds` from its members' P(error)."""
+    from scipy.special import expit, logit
+
+    eps = 1e-6
+    return expit(np.mean([logit(np.clip(p, eps, 1 - eps)) for p in member_p], axis=0))
 
 
 def best_of(candidates: list[dict], margin: float = SELECTION_MARGIN) -> dict:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import mne
 import numpy as np
@@ -235,3 +236,22 @@ def test_real_p300_beats_plain_lda(shared_data):
     _, report = calibrate(raws, "2", "1", n_permutations=0)
     assert report["auc"] > auc_delong(es.y, p_peer)[0] + 0.03
     assert isinstance(raws[0], mne.io.BaseRaw)
+
+
+@pytest.mark.slow  # twelve default calibrations on real recordings, a few minutes
+@pytest.mark.realdata
+def test_usable_promise_on_real_next_recordings(shared_data):
+    """A "usable" calibration keeps AUC >= 0.65 on the next recording in >= 90 % of cases.
+
+    Every file k -> k + 1 of the P300 sets, and subject 2's session 1 -> 2 (docs/decoder.md).
+    """
+    import importlib.util
+
+    bench = Path(__file__).resolve().parents[2] / "bench" / "bench_heldout.py"
+    spec = importlib.util.spec_from_file_location("bench_heldout", bench)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.ROOT = shared_data / "eeg-notebooks-p300"
+    res = module.promise_study()
+    assert res["usable"] >= 2  # the rule is not vacuous here
+    assert res["kept"] >= 0.9 * res["usable"]
