@@ -27,6 +27,9 @@ from decoder.metrics import auc_delong, choose_threshold, rates
 #: Most folds of a cross-validation (more recordings are grouped into this many folds).
 MAX_FOLDS = 5
 
+#: Contiguous blocks of the inner cross-validation of :func:`nested_cv` (one recording).
+INNER_FOLDS = 3
+
 #: Leave-one-recording-out up to this many recordings, grouped folds beyond.
 MAX_LOGO = 8
 
@@ -67,14 +70,19 @@ class Folds:
         return "leave-one-recording-out" if n <= MAX_LOGO else f"grouped {self.n_folds}-fold"
 
 
-def make_folds(groups: np.ndarray, samples: np.ndarray, y: np.ndarray) -> Folds | None:
-    """Folds for these epochs; ``None`` when fewer than two folds can hold both classes."""
+def make_folds(
+    groups: np.ndarray, samples: np.ndarray, y: np.ndarray, max_folds: int = MAX_FOLDS
+) -> Folds | None:
+    """Folds for these epochs; ``None`` when fewer than two folds can hold both classes.
+
+    ``max_folds`` bounds the contiguous blocks of a single recording.
+    """
     recordings = np.unique(groups)
     if len(recordings) >= 2:
         if len(recordings) <= MAX_LOGO:
             return Folds({int(g): i for i, g in enumerate(recordings)}, None)
         return Folds({int(g): i % MAX_FOLDS for i, g in enumerate(recordings)}, None)
-    k = int(min(MAX_FOLDS, np.bincount(y, minlength=2).min()))
+    k = int(min(max_folds, np.bincount(y, minlength=2).min()))
     if k < 2:
         return None
     # Blocks of equal error counts (the rare class), cut half-way between error epochs.
@@ -109,7 +117,11 @@ def fit(family: str, es: EpochSet, X: np.ndarray, y: np.ndarray):
 
 
 def score_candidates(
-    sets: dict, families: list[str], masks: dict | None = None, y_of=None
+    sets: dict,
+    families: list[str],
+    masks: dict | None = None,
+    y_of=None,
+    max_folds: int = MAX_FOLDS,
 ) -> list[dict]:
     """Cross-validated AUC of every (set, family) on the masked epochs of each set.
 
@@ -140,7 +152,7 @@ def score_candidates(
             es0 = sets[first_key]
             i0 = np.flatnonzero(masks[first_key]) if masks is not None else np.arange(len(es0.y))
             y0 = es0.y if y_of is None else y_of(es0)
-            folds = make_folds(es0.groups[i0], es0.samples[i0], y0[i0])
+            folds = make_folds(es0.groups[i0], es0.samples[i0], y0[i0], max_folds)
         done: dict[str, np.ndarray] = {}
         # The stack's fold fits are its members' fold fits, so its out-of-fold log-odds are
         # their mean: computed from the members' predictions, not refitted.
@@ -219,7 +231,7 @@ def nested_cv(
     fold_of = {key: outer.of(es.groups, es.samples) for key, es in sets.items()}
     for f in range(outer.n_folds):
         masks = {key: fold_of[key] != f for key in sets}
-        cands = score_candidates(sets, families, masks)
+        cands = score_candidates(sets, families, masks, max_folds=INNER_FOLDS)
         best = best_of(cands)
         if np.isnan(best["cv_auc"]):
             continue

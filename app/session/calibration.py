@@ -56,7 +56,6 @@ def calibrate_block(
     return path, report
 
 
-
 def calibrate_raw(
     raw: Any,
     source: str,
@@ -85,4 +84,3 @@ def calibrate_raw(
     report.pop("_erp", None)
     report["calibrated_on"] = source
     return model, report
-

@@ -36,7 +36,19 @@ from app.session.summary import build_summary, write_summary
 from decoder.errors import DecoderInputError
 
 
-def simulate_run(
+def simulate_run(*args: Any, **kwargs: Any) -> dict[str, Any]:
+    """:func:`_simulate_run` with one BLAS thread.
+
+    The run's linear algebra is on small matrices, where a second BLAS thread only spins and
+    doubles the CPU time a run costs; sweeps run several runs in parallel instead.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _simulate_run(*args, **kwargs)
+
+
+def _simulate_run(
     config: SessionConfig,
     *,
     snr: float,

@@ -315,9 +315,7 @@ def run_session(
         # The streams are there: from here on the folder is this session's.
         folder.create()
         if checked is not None:
-            (out / "check.json").write_text(
-                json.dumps(checked.to_dict(), indent=2, default=str)
-            )
+            (out / "check.json").write_text(json.dumps(checked.to_dict(), indent=2, default=str))
         (out / "config.json").write_text(json.dumps({**config.to_dict(), "mode": mode}, indent=2))
         log.open(out / "agent_log.jsonl")
         if recording is not None:
@@ -337,9 +335,7 @@ def run_session(
             if config.decoder.remote and model is not None:
                 remote.append(config.streams.errp())
             try:
-                recorder = _start_recorder(
-                    recording, local, remote, config.streams.resolve_timeout
-                )
+                recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
             except UserError:
                 setup_ending = "recording-failed"
                 raise
@@ -406,9 +402,7 @@ def run_session(
                 extra["display"] = link.summary()
             cost = getattr(runner.loop, "decisions", None)
             if cost is not None and getattr(cost, "decision_cost_ms", None):
-                extra["decision_compute_ms_p50"] = float(
-                    np.percentile(cost.decision_cost_ms, 50)
-                )
+                extra["decision_compute_ms_p50"] = float(np.percentile(cost.decision_cost_ms, 50))
             summary = build_summary(
                 core,
                 threshold=core.threshold,

@@ -157,7 +157,6 @@ def write_summary(path: Path, summary: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-
 def plot_session(core: SessionCore, path: Path, threshold: float = 0.5) -> list[str]:
     """The session's figure, one panel per thing it has (no empty panels).
 
