@@ -63,7 +63,7 @@ class DecoderConfig:
     remote: bool = False  # decisions from another process's ErrP stream ({prefix}-errp)
     # label rotations of the significance test when a session calibrates on its block (as
     # `errp-irl calibrate --permutations`; decoder.calibration.N_PERMUTATIONS); 0 skips it
-    permutations: int = 20
+    permutations: int = 1000
 
 
 @dataclass(frozen=True)
