@@ -149,3 +149,37 @@ def test_bad_trajectory_file(tmp_path, capsys):
     f.write_text("[[trajectory]]\nid = 1\ncells = [[0, 0], [0, 1], [5, 1]]\n")
     assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path)]) == 2
     assert "skips cells" in capsys.readouterr().err
+
+
+def test_closed_loop_recorded_subject_flags_are_one_line_errors(tmp_path, capsys):
+    base = ["simulate", "--task", "closed-loop", "--out", str(tmp_path / "r")]
+    assert main([*base, "--subject-recordings", str(tmp_path / "none.fif"),
+                 "--error-marker", "2", "--correct-marker", "1"]) == 2  # fmt: skip
+    assert "recording not found" in capsys.readouterr().err
+    assert main([*base, "--subject-recordings", str(tmp_path / "none.fif")]) == 2
+    assert "needs --error-marker M and --correct-marker M" in capsys.readouterr().err
+    assert main([*base, "--error-marker", "2"]) == 2
+    assert "go with --subject-recordings" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # a calibration block and an online session on real epochs
+def test_closed_loop_on_a_recorded_epochs_file(tmp_path, capsys):
+    import mne
+    import numpy as np
+
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(300.0, np.random.default_rng(8), n_channels=16, sfreq=256.0,
+                                   snr=2.0)  # fmt: skip
+    events, ids = mne.events_from_annotations(raw, {"error": 1, "correct": 2}, verbose="error")
+    epochs = mne.Epochs(raw, events, ids, tmin=-0.2, tmax=0.9, baseline=None, preload=True,
+                        verbose="error")  # fmt: skip
+    epochs.save(tmp_path / "s-epo.fif", verbose="error")
+    rc = main(["simulate", "--task", "closed-loop", "--out", str(tmp_path / "r"),
+               "--subject-recordings", str(tmp_path / "s-epo.fif"), "--error-marker", "error",
+               "--correct-marker", "correct", "--calibration-moves", "120"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    run = json.loads((tmp_path / "r" / "summary.json").read_text())["runs"][0]
+    assert run["online_auc"] > 0.75 and "recorded_subject" in run
+    assert "watched moves" in out

@@ -30,11 +30,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--calibration-moves", type=int, default=80, help="moves of the calibration block (80)"
     )
     group.add_argument(
+        "--subject-recordings",
+        nargs="+",
+        metavar="FILE",
+        default=None,
+        help="the recorded subject: labelled recordings (continuous with markers, or epochs "
+        "files) whose real epochs play the subject's responses instead of the synthetic ones",
+    )
+    group.add_argument("--error-marker", default=None, help="with --subject-recordings")
+    group.add_argument("--correct-marker", default=None, help="with --subject-recordings")
+    group.add_argument(
         "--permutations",
         type=int,
         default=None,
         metavar="N",
-        help="label rotations of the block calibration's significance test (default 20, as "
+        help="label rotations of the block calibration's significance test (default 1000, as "
         "`errp-irl calibrate`; 0 skips it: a sweep's convergence and AUC do not read it)",
     )
 
@@ -67,6 +77,10 @@ def run_command(args: argparse.Namespace) -> int:
         decoder_permutations=args.permutations,
     )
     out = Path(args.out)
+    if args.subject_recordings:
+        return _run_recorded(args, config, out)
+    if args.error_marker is not None or args.correct_marker is not None:
+        raise UserError("--error-marker and --correct-marker go with --subject-recordings FILE...")
     _register_backend(args.backend)
     with _dask_client(args.backend):
         summary = run_sweep(
@@ -83,6 +97,47 @@ def run_command(args: argparse.Namespace) -> int:
         f"{len(summary['runs'])} closed-loop runs in {summary['wall_seconds']:.1f} s wall; "
         f"wrote {out / 'summary.json'}"
     )
+    return 0
+
+
+def _run_recorded(args: argparse.Namespace, config, out: Path) -> int:
+    """``--subject-recordings``: closed-loop runs on the recorded subject; their table."""
+    import json
+    from dataclasses import replace
+
+    import numpy as np
+
+    from app.session.closed_loop import simulate_run
+    from app.synth.recorded import RecordedSubject
+    from decoder.calibration import read_all
+
+    if args.error_marker is None or args.correct_marker is None:
+        raise UserError(
+            "--subject-recordings needs --error-marker M and --correct-marker M (the two "
+            "classes' marker texts in the recordings)"
+        )
+    raws = read_all(args.subject_recordings)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for run in range(args.runs):
+        cfg = replace(config, seed=config.seed + run)
+        subject = RecordedSubject(
+            raws, args.error_marker, args.correct_marker, np.random.default_rng(cfg.seed),
+            trajectory=cfg.task.trajectory,
+        )  # fmt: skip
+        s = simulate_run(cfg, snr=0.0, person=subject, out=out / f"run{run}")
+        rows.append(s)
+        cal = s.get("calibration", {})
+        auc = s.get("online_auc")
+        print(
+            f"run {run}: calibration CV AUC "
+            f"{cal.get('cv_auc') if cal.get('cv_auc') is None else round(cal['cv_auc'], 3)}, "
+            f"online-pool AUC {auc if auc is None else round(auc, 3)}, "
+            f"converged {s.get('irl_converged')}, watched moves {s.get('moves')} "
+            f"({s.get('ending')})"
+        )
+    (out / "summary.json").write_text(json.dumps({"runs": rows}, indent=2, default=str))
+    print(f"{len(rows)} closed-loop runs on the recorded subject; wrote {out / 'summary.json'}")
     return 0
 
 

@@ -8,8 +8,8 @@ back, :func:`decoder.readers.epochs_to_raw`) — its markers are split in time i
 guard of one epoch window apart so that no sample of an online epoch is in a calibration epoch.
 For every move the subject perceives as an error (or as correct), it plays an unused real epoch
 of that class from the current pool: the playhead jumps so that the epoch's marker falls on the
-move's timestamp, half a second early when it can (real pre-stimulus EEG), with a 50 ms
-cross-fade. Between moves it plays on from where it is: real background EEG of the same
+move's timestamp, half a second early when it can (real pre-stimulus EEG; from an epochs file
+no earlier than the epoch's own start), with a 50 ms cross-fade. Between moves it plays on from where it is: real background EEG of the same
 recording. When a pool runs out of a class, its epochs are played again, least-recently first,
 and counted (``reused``).
 
@@ -151,6 +151,7 @@ class RecordedSubject:
         calibration_fraction: float = CALIBRATION_FRACTION,
     ) -> None:
         from decoder.channels import infer_types
+        from decoder.readers import epochs_span
 
         raws = list(raws)
         if not raws:
@@ -183,6 +184,14 @@ class RecordedSubject:
         self._rec, self._pos = self.pools["calibration"].epochs[False][0][0], 0
         self._jumps: list[tuple[int, int, int]] = []  # (output sample, recording, source)
         self._fade = max(1, round(FADE_SECONDS * self.sfreq))
+        # From epochs files, the lead stays inside the epoch's own pre-stimulus part (before
+        # it lies the previous epoch, not continuous EEG).
+        lead = LEAD_SECONDS
+        for raw in raws:
+            span = epochs_span(raw)
+            if span is not None:
+                lead = min(lead, max(0.0, -span[0]))
+        self._lead = round(lead * self.sfreq)
 
     def use_pool(self, name: str) -> None:
         """Play epochs from ``"calibration"`` or ``"online"`` from now on."""
@@ -200,7 +209,7 @@ class RecordedSubject:
         """Play a real epoch of the class so that its marker falls on ``timestamp``."""
         rec, marker = self.pools[self.phase].take(bool(error))
         at = round((timestamp - self.t0) * self.sfreq)
-        jump = max(self.n_generated, at - round(LEAD_SECONDS * self.sfreq))
+        jump = max(self.n_generated, at - self._lead)
         self._jumps.append((jump, rec, marker - (at - jump)))
         self._jumps.sort()
         event = TruthEvent(float(timestamp), bool(error), move_id)
