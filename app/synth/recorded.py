@@ -6,12 +6,12 @@ recordings — continuous with error/correct markers, or epochs files (read as e
 back, :func:`decoder.readers.epochs_to_raw`) — its markers are split in time into a
 **calibration pool** (the first part of every recording) and an **online pool** (the rest), a
 guard of one epoch window apart so that no sample of an online epoch is in a calibration epoch.
-For every move the subject perceives as an error (or as correct), it plays an unused real epoch
-of that class from the current pool: the playhead jumps so that the epoch's marker falls on the
-move's timestamp, half a second early when it can (real pre-stimulus EEG; from an epochs
-file no earlier than the epoch's own start), with a 50 ms cross-fade. Between moves it plays
-on from where it is: real background EEG of the same recording. When a pool runs out of a class, its epochs are played again, least-recently first,
-and counted (``reused``).
+For every move the subject perceives as an error (or as correct), it plays an unused real
+epoch of that class from the current pool: the playhead jumps so that the epoch's marker falls
+on the move's timestamp, half a second early when it can (real pre-stimulus EEG; from an
+epochs file no earlier than the epoch's own start), with a 50 ms cross-fade. Between moves it
+plays on from where it is: real background EEG of the same recording. When a pool runs out of
+a class, its epochs are played again, least-recently first, and counted (``reused``).
 
 The decoder, the calibration and the session loop are the same as with the synthetic subject:
 only the EEG source differs.
