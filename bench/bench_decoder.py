@@ -107,6 +107,23 @@ REAL = {
 }
 
 
+def chain_table(block, best_of: int = 5) -> None:
+    """Throughput of the chain in chunks against scipy and MNE, interleaved, best of N."""
+    rows = {c: 0.0 for c in (1, 16, 32, 512, block.n_times)}
+    peer = iir = 0.0
+    for _ in range(best_of):
+        for c in rows:
+            rows[c] = max(rows[c], bench_throughput(block, c))
+        peer = max(peer, bench_scipy_chain(block))
+        params = dict(order=4, ftype="butter", output="sos")
+        iir = max(iir, bench_mne_filter(block, method="iir", phase="forward", iir_params=params))
+    for c, x in rows.items():
+        name = "one block" if c == block.n_times else f"chunks of {c:4d} samples"
+        print(f"causal chain, {name:<22}: {x:8.1f} x real time  (/ scipy block {x / peer:.2f})")
+    print(f"scipy sosfilt + CAR, same sections, one block: {peer:8.1f} x real time")
+    print(f"MNE Raw.filter IIR sos forward (no CAR), one block: {iir:8.1f} x real time")
+
+
 def realdata() -> None:
     """Leave-one-recording-out AUC per subject: our calibration vs plain shrinkage LDA."""
     from pathlib import Path
@@ -482,7 +499,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--shuffles", type=int, default=50)
     parser.add_argument("--studies", action="store_true", help="issue-10 figures")
     parser.add_argument("--cross-session", action="store_true", help="session transfer table")
+    parser.add_argument(
+        "--chain", action="store_true",
+        help="only the chain's throughput (chunks, scipy, MNE) on 60 s of 64 ch x 512 Hz",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.chain:
+        chain_table(simulate_calibration_raw(60.0, np.random.default_rng(2026), n_channels=N_CH,
+                                             sfreq=SFREQ))  # fmt: skip
+        return
     if args.cross_session:
         from pathlib import Path
 
