@@ -44,7 +44,8 @@ def test_each_fault_gets_its_flag():
     q = assess_channels(x, SFREQ, names)
     assert q.flags == ["ok", "flat", "railed", "noisy", "noisy", "flat", "ok", "ok"]
     assert q.bad_channels == ["E1", "E2", "E3", "E4", "E5"]
-    assert q.line_freq == 50.0
+    # mains on one electrode only (flagged noisy): the cap as a whole shows no mains peak
+    assert q.line_freq is None
     assert q.line_noise_ratio[4] > 0.8 > q.line_noise_ratio[0]
     assert q.rms_uv[1] < FLAT_UV
     d = q.to_dict()
