@@ -21,8 +21,8 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import nnls
 
+from agent.basis_features import StateActionFeatures
 from agent.demonstrations import Demonstration
 from agent.errors import AgentInputError
 from agent.errp_feature import ErrPFeature, NaiveErrPFeature
@@ -30,9 +30,8 @@ from agent.errp_source import ErrPSource, Move
 from agent.features import FeatureMap
 from agent.gridworld import GridWorld
 from agent.planning import PlanningProblem, Solver
+from agent.settings import ALGORITHMS
 from agent.value_iteration import ValueIterationSolver
-
-ALGORITHMS = ("projection", "max-margin")
 
 
 def expert_feature_expectations(
@@ -88,6 +87,9 @@ class MaxMarginUpdater:
 
     def add(self, mu: np.ndarray) -> tuple[float, np.ndarray]:
         """Add μ of the newest policy; return (t, next weights)."""
+        # scipy.optimize takes ~2 s to import on a loaded machine: paid by max-margin only.
+        from scipy.optimize import nnls
+
         self.mus.append(np.asarray(mu, dtype=float))
         m = np.stack(self.mus, axis=1)
         rho = self.equality_weight * max(1.0, float(np.abs(m).max()))
@@ -143,6 +145,9 @@ class IterationResult:
         ``retest`` or ``free`` (nothing shown), see :mod:`agent.online`.
     start_state : int or None
         Cell the display places the agent on before the first watched move (not a move).
+    sensitivity, specificity : float or None
+        The online learner's estimate of its decoder after this iteration (``None``
+        elsewhere).
     """
 
     iteration: int
@@ -155,6 +160,8 @@ class IterationResult:
     watched: int = 0
     kind: str = "policy"
     start_state: int | None = None
+    sensitivity: float | None = None
+    specificity: float | None = None
 
 
 class IRLLoop:
@@ -185,6 +192,8 @@ class IRLLoop:
         Length cap of a rollout (a policy that never takes ``final``).
     move_ids : iterator of int, optional
         Source of move ids (shared with a model-free solver's queries); ``count(1)`` default.
+    fmap : FeatureMap or StateActionFeatures, optional
+        Feature map (its ``use_errp`` must match); the report's :class:`FeatureMap` default.
     """
 
     def __init__(
@@ -203,6 +212,7 @@ class IRLLoop:
         max_iterations: int = 1000,
         max_rollout_moves: int = 50,
         move_ids: Iterator[int] | None = None,
+        fmap: FeatureMap | StateActionFeatures | None = None,
     ) -> None:
         if not 0.0 < gamma < 1.0:
             raise AgentInputError(f"gamma {gamma} is not in (0, 1)")
@@ -219,7 +229,7 @@ class IRLLoop:
             else tuple(demonstrations)
         )
         self.rng = rng
-        self.fmap = FeatureMap(world, use_errp=use_errp)
+        self.fmap = fmap if fmap is not None else FeatureMap(world, use_errp=use_errp)
         self.errp_feature = (
             (errp_feature or NaiveErrPFeature(world.n_states, world.n_actions))
             if use_errp
@@ -272,7 +282,7 @@ class IRLLoop:
         nb = self.fmap.n_base
         problem = PlanningProblem(
             world=self.world,
-            base_reward=self.fmap.base @ w[:nb],
+            base_reward=self.fmap.base_reward(w[:nb]),
             gamma=self.gamma,
             errp_weight=float(w[nb]) if self.fmap.use_errp else 0.0,
             errp=self.errp_feature,
@@ -343,7 +353,6 @@ class IRLLoop:
             self.weights = normalized(w_next)
             self._plan()
         return result
-
 
     def _record(
         self,

@@ -27,7 +27,14 @@ from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, BinMeans
 from decoder.dataset import COUNTERS, EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, platt_fit, rates
+from decoder.metrics import (
+    auc_delong,
+    auc_of_labels,
+    choose_threshold,
+    platt_fit,
+    rates,
+    score_model,
+)
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
@@ -427,6 +434,7 @@ def calibrate(
         "selection_cv_auc": best["cv_auc"],
         "operating_point": point,
         "platt": platt,
+        "score_model": score_model(es.y[ok], p[ok]),
         "called_error_rate": float(np.mean(p[ok] >= threshold)),
         "reference": "car" if fs.car else "none",
     }

@@ -8,23 +8,30 @@ session core never knows which kind it drives.
 from __future__ import annotations
 
 from dataclasses import asdict, is_dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from agent.gridworld import ACTIONS, DELTAS, FINAL, GridWorld
+from agent.settings import StopReason
+from app.session.state import IRL_ENDINGS, Ending
 
-#: The online learner's stop reasons as session endings (:data:`app.session.core.ENDINGS`).
-IRL_ENDINGS = {
-    "converged": "converged",
-    "stalled": "stalled",
-    "budget": "budget",
-    "iterations": "not-converged",
+if TYPE_CHECKING:
+    from agent.online import OnlineIRL
+
+#: What a planner without a learner reports (the keys every summary carries).
+NO_LEARNER: dict[str, Any] = {
+    "irl_stop_reason": None,
+    "irl_watched_moves": None,
+    "irl_belief": None,
+    "irl_belief_told": None,
+    "irl_belief_estimates": [],
+    "irl_pairs": [],
 }
 
-
 class Planner(Protocol):
-    """Source of the moves a session executes."""
+    """Source of the moves a session executes; every member is required (the core never
+    probes for one)."""
 
     def next_rollout(self) -> list[tuple[int, int]] | None:
         """The next rollout's ``(state, action)`` pairs, or ``None`` when the session is done."""
@@ -43,14 +50,40 @@ class Planner(Protocol):
         """Whether the learner has converged (always ``False`` for scripted moves)."""
         ...
 
+    @property
+    def stop_reason(self) -> Ending | None:
+        """How the session ends once :meth:`next_rollout` says ``None``."""
+        ...
+
+    @property
+    def start_state(self) -> int | None:
+        """Cell the display places the agent on before the next rollout (``None``: where the
+        last move left it)."""
+        ...
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
+        """Whether a move is a scripted error (``None``: moves are not scripted)."""
+        ...
+
+    def posteriors(self) -> dict[tuple[int, int, int], float]:
+        """Posterior P(error) per visited ``(x, y, action)``, for the display."""
+        ...
+
+    def report(self) -> dict[str, Any]:
+        """The planner's figures for ``summary.json`` (the same keys from every planner)."""
+        ...
+
 
 class CalibrationPlanner:
-    """Scripted moves along the demonstrated trajectory with a set share of erroneous moves.
+    """Scripted moves along the demonstrated trajectory with a set number of erroneous moves.
 
-    Each rollout walks the demonstration from the start. With probability ``error_rate`` a
-    step is replaced by a wrong move (another direction that actually moves the agent); the
-    agent is then put back on the demonstrated cell, so the next move continues the
-    trajectory and exactly the scripted moves are errors under the trajectory ErrP model.
+    Each rollout walks the demonstration from the start. Before ``n_errors`` of the block's
+    demonstrated steps, drawn at random without replacement, a wrong move is inserted
+    (another direction that actually moves the agent); the agent is then put back on the
+    demonstrated cell, so the next move continues the trajectory and exactly the scripted
+    moves are errors under the trajectory ErrP model. The block has exactly ``n_moves``
+    moves, ``n_errors`` of them errors: a decoder is calibrated on a known number of error
+    epochs, not on a draw.
 
     Parameters
     ----------
@@ -60,8 +93,9 @@ class CalibrationPlanner:
         The demonstrated pairs, ending with ``final`` at the goal.
     n_moves : int
         Total number of moves of the block.
-    error_rate : float
-        Share of erroneous moves, in ``[0, 1)``.
+    n_errors : int
+        Erroneous moves among them, ``0 <= n_errors <= n_moves // 2`` (every wrong move is
+        followed by a demonstrated one).
     rng : numpy.random.Generator
         Randomness of the script.
     """
@@ -71,18 +105,24 @@ class CalibrationPlanner:
         world: GridWorld,
         demonstration: list[tuple[int, int]],
         n_moves: int,
-        error_rate: float,
+        n_errors: int,
         rng: np.random.Generator,
     ) -> None:
-        if not 0 <= error_rate < 1:
-            raise ValueError(f"error_rate must be in [0, 1), got {error_rate}")
+        if not 0 <= n_errors <= n_moves // 2:
+            raise ValueError(
+                f"n_errors must be between 0 and n_moves // 2 = {n_moves // 2}, got {n_errors}"
+            )
         self.world = world
         self.demonstration = list(demonstration)
         self.n_moves = int(n_moves)
-        self.error_rate = float(error_rate)
+        self.n_errors = int(n_errors)
         self.rng = rng
         self.planned = 0
-        self.scripted_errors: dict[tuple[int, int], int] = {}
+        self._steps = 0  # demonstrated steps planned so far
+        n_steps = self.n_moves - self.n_errors
+        self._wrong_before = frozenset(
+            int(i) for i in rng.choice(n_steps, size=self.n_errors, replace=False)
+        )
         self._iteration = 0
 
     @property
@@ -105,19 +145,32 @@ class CalibrationPlanner:
         for state, action in self.demonstration:
             if self.planned >= self.n_moves:
                 break
-            if self.rng.random() < self.error_rate:
+            if self._steps in self._wrong_before:
                 rollout.append((state, self._wrong_action(state, action)))
                 self.planned += 1
-                if self.planned >= self.n_moves:
-                    break
             rollout.append((state, action))
             self.planned += 1
+            self._steps += 1
         self._iteration += 1
         return rollout
 
-    def is_scripted_error(self, state: int, action: int) -> bool:
+    @property
+    def stop_reason(self) -> Ending | None:
+        return Ending.CALIBRATION_DONE if self.planned >= self.n_moves else None
+
+    @property
+    def start_state(self) -> int | None:
+        return None
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
         """Whether a move is an erroneous one of the script (not a demonstrated pair)."""
         return (state, action) not in set(self.demonstration)
+
+    def posteriors(self) -> dict[tuple[int, int, int], float]:
+        return {}
+
+    def report(self) -> dict[str, Any]:
+        return dict(NO_LEARNER)
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:
         # Scripted moves do not depend on the decoder; the session logs every decision.
@@ -133,13 +186,12 @@ class OnlineIRLPlanner:
     Parameters
     ----------
     irl : agent.online.OnlineIRL
-        Step-wise IRL: ``plan_rollout()``, ``observe(state, action, p_error)``,
-        ``end_iteration()``, ``converged``.
+        The online learner.
     max_iterations : int
         Stop after this many IRL iterations even when not converged.
     """
 
-    def __init__(self, irl: Any, max_iterations: int) -> None:
+    def __init__(self, irl: OnlineIRL, max_iterations: int) -> None:
         self.irl = irl
         self.max_iterations = int(max_iterations)
         self.iterations = 0
@@ -150,22 +202,23 @@ class OnlineIRLPlanner:
         return bool(self.irl.converged)
 
     @property
-    def stop_reason(self) -> str | None:
+    def stop_reason(self) -> Ending | None:
         """Why the learner stopped, as a session ending (``None`` while it runs)."""
-        reason = getattr(self.irl, "stop_reason", None)
-        if reason is None and self.iterations >= self.max_iterations:
-            return "not-converged"
-        return IRL_ENDINGS.get(reason) if reason is not None else None
+        reason = self.irl.stop_reason
+        if reason is None:
+            return Ending.NOT_CONVERGED if self.iterations >= self.max_iterations else None
+        return IRL_ENDINGS[StopReason(reason)]
 
     @property
     def start_state(self) -> int | None:
         """Cell the display places the agent on before the next rollout (not a move)."""
-        return getattr(self.irl, "start_state", None)
+        return self.irl.start_state
+
+    def scripted_error(self, state: int, action: int) -> bool | None:
+        return None
 
     def next_rollout(self) -> list[tuple[int, int]] | None:
-        if self.converged or self.iterations >= self.max_iterations:
-            return None
-        if getattr(self.irl, "done", False):
+        if self.converged or self.iterations >= self.max_iterations or self.irl.done:
             return None
         moves = [(int(s), int(a)) for s, a in self.irl.plan_rollout()]
         # An empty rollout: the learner stopped while evaluating what it already knew.
@@ -173,20 +226,23 @@ class OnlineIRLPlanner:
 
     def posteriors(self) -> dict[tuple[int, int, int], float]:
         """Posterior P(error) per visited (x, y, action), for the display."""
-        report = getattr(self.irl, "pair_report", None)
-        if report is None:
-            return {}
-        return {(r["x"], r["y"], ACTIONS.index(r["action"])): r["posterior"] for r in report()}
+        return {
+            (r["x"], r["y"], ACTIONS.index(r["action"])): r["posterior"]
+            for r in self.irl.pair_report()
+        }
 
     def report(self) -> dict[str, Any]:
         """The learner's figures for ``summary.json``."""
         irl = self.irl
-        belief = getattr(irl, "belief", None)
+        beliefs = irl.belief_report()
         return {
-            "irl_stop_reason": getattr(irl, "stop_reason", None),
-            "irl_watched_moves": getattr(irl, "watched_moves", None),
-            "irl_belief": None if belief is None else belief.label,
-            "irl_pairs": irl.pair_report() if hasattr(irl, "pair_report") else [],
+            "irl_stop_reason": irl.stop_reason,
+            "irl_watched_moves": irl.watched_moves,
+            "irl_belief": irl.belief.label,
+            # What the agent was told about its decoder and its estimate per iteration.
+            "irl_belief_told": beliefs["told"],
+            "irl_belief_estimates": beliefs["estimates"],
+            "irl_pairs": irl.pair_report(),
         }
 
     def observe(self, state: int, action: int, p_error: float | None) -> None:

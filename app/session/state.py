@@ -7,11 +7,52 @@ session's lock, so drawing never blocks acquisition or decoding.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
-#: Session status values, in the order a session usually goes through them.
-STATUSES = ("idle", "running", "paused", "stream-lost", "finished", "failed")
+from agent.gridworld import GridWorld
+from agent.settings import DEFAULT_THRESHOLD, StopReason
+from app.config import Mode
+
+
+class Status(StrEnum):
+    """A session's status, in the order a session usually goes through them."""
+
+    IDLE = "idle"
+    RUNNING = "running"
+    PAUSED = "paused"
+    STREAM_LOST = "stream-lost"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+class Ending(StrEnum):
+    """How a session ended (``summary.json``'s ``ending``); set once, by the session core."""
+
+    CONVERGED = "converged"  # the IRL agent converged
+    NOT_CONVERGED = "not-converged"  # the iteration budget ran out first
+    STALLED = "stalled"  # the agent stopped learning
+    BUDGET = "budget"  # the agent's watched-moves budget ran out
+    DECODER_AT_CHANCE = "decoder-at-chance"  # the agent's own estimate: no evidence in it
+    CALIBRATION_DONE = "calibration-done"  # the scripted block is complete
+    STOPPED = "stopped"  # the user (Stop, window closed) or --max-moves
+    TIME_LIMIT = "time-limit"  # the session's timeline limit
+    INTERRUPTED = "interrupted"  # Ctrl-C / SIGTERM
+    FAILED = "failed"  # an error in the session or one of its workers
+    RECORDING_FAILED = "recording-failed"  # the recorder failed (disk full...)
+    CALIBRATION_FAILED = "calibration-failed"  # the block could not train a usable decoder
+    REPLAYED = "replayed"  # a replay went through its recording
+
+
+#: The online learner's stop reasons as endings.
+IRL_ENDINGS = {
+    StopReason.CONVERGED: Ending.CONVERGED,
+    StopReason.STALLED: Ending.STALLED,
+    StopReason.BUDGET: Ending.BUDGET,
+    StopReason.ITERATIONS: Ending.NOT_CONVERGED,
+    StopReason.CHANCE: Ending.DECODER_AT_CHANCE,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,12 +69,17 @@ class GridGeometry:
         ``(x, y)`` of the start and goal cells.
     """
 
-    x_min: int = -4
-    y_min: int = 0
-    width: int = 10
-    height: int = 10
-    start: tuple[int, int] = (0, 0)
-    goal: tuple[int, int] = (0, 9)
+    x_min: int = GridWorld.x_min
+    y_min: int = GridWorld.y_min
+    width: int = GridWorld.width
+    height: int = GridWorld.height
+    start: tuple[int, int] = GridWorld.start
+    goal: tuple[int, int] = GridWorld.goal
+
+    @classmethod
+    def of(cls, world: GridWorld) -> GridGeometry:
+        """The geometry of ``world``."""
+        return cls(world.x_min, world.y_min, world.width, world.height, world.start, world.goal)
 
 
 @dataclass(slots=True)
@@ -95,10 +141,8 @@ class SessionSnapshot:
 
     Parameters
     ----------
-    mode : str
-        ``"calibration"`` or ``"online"``.
-    status : str
-        One of :data:`STATUSES`.
+    mode : Mode
+    status : Status
     message : str
         Last human-readable event (``"EEG stream lost: agent paused"``...).
     time : float
@@ -134,8 +178,8 @@ class SessionSnapshot:
         (empty for scripted moves).
     """
 
-    mode: str = "online"
-    status: str = "idle"
+    mode: Mode = Mode.ONLINE
+    status: Status = Status.IDLE
     message: str = ""
     time: float = 0.0
     grid: GridGeometry = field(default_factory=GridGeometry)
@@ -149,7 +193,7 @@ class SessionSnapshot:
     eeg_labels: list[str] = field(default_factory=list)
     health: StreamHealth = field(default_factory=StreamHealth)
     decision_latency_ms: list[float] = field(default_factory=list)
-    threshold: float = 0.5
+    threshold: float = DEFAULT_THRESHOLD
     montage_check: str = ""
     pair_posteriors: dict = field(default_factory=dict)
 
