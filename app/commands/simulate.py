@@ -49,6 +49,11 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "channels": ("closed-loop",),
     "calibration_moves": ("closed-loop",),
     "permutations": ("closed-loop",),
+    "calibration_errors": ("closed-loop",),
+    "evidence": ("closed-loop",),
+    "subject_recordings": ("closed-loop",),
+    "error_marker": ("closed-loop",),
+    "correct_marker": ("closed-loop",),
 }
 
 

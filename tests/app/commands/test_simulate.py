@@ -212,10 +212,17 @@ SAMPLE_FLAGS = {
     "channels": ["--channels", "16"],
     "calibration_moves": ["--calibration-moves", "40"],
     "permutations": ["--permutations", "0"],
+    "calibration_errors": ["--calibration-errors", "10"],
+    "evidence": ["--evidence", "decisions"],
+    "subject_recordings": ["--subject-recordings", "a.csv"],
+    "error_marker": ["--error-marker", "2"],
+    "correct_marker": ["--correct-marker", "1"],
 }
 
 #: Flags the runner reads itself (workers, backend, output folder, progress bar), not a config.
 RUNNER_FLAGS = {"jobs", "backend", "out", "no_progress"}
+#: The recorded subject's flags choose the subject, not the sweep's config.
+RUNNER_FLAGS |= {"subject_recordings", "error_marker", "correct_marker"}
 
 
 def _simulate_args(argv: list[str]):

@@ -167,7 +167,7 @@ def test_a_block_too_short_to_calibrate_is_a_counted_outcome(
     assert row["calibration_failed"] == 1 and row["converged_share"] == 0.0
     assert row["watched_moves_mean"] is None
     detail = json.loads((tmp_path / "snr-2" / "run-000" / "summary.json").read_text())
-    assert "epochs survived" in detail["calibration"]["error"]
+    assert "error markers" in detail["calibration"]["error"]
 
 
 def test_permutations_knob_keeps_the_decoders_default() -> None:
