@@ -177,7 +177,8 @@ def test_closed_loop_on_a_recorded_epochs_file(tmp_path, capsys):
     epochs.save(tmp_path / "s-epo.fif", verbose="error")
     rc = main(["simulate", "--task", "closed-loop", "--out", str(tmp_path / "r"),
                "--subject-recordings", str(tmp_path / "s-epo.fif"), "--error-marker", "error",
-               "--correct-marker", "correct", "--calibration-moves", "120"])  # fmt: skip
+               "--correct-marker", "correct", "--calibration-moves", "120",
+               "--runs", "1"])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0, out
     run = json.loads((tmp_path / "r" / "summary.json").read_text())["runs"][0]
