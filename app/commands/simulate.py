@@ -51,6 +51,9 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "permutations": ("closed-loop",),
     "calibration_errors": ("closed-loop",),
     "evidence": ("closed-loop",),
+    "subject_recordings": ("closed-loop",),
+    "error_marker": ("closed-loop",),
+    "correct_marker": ("closed-loop",),
 }
 
 

@@ -37,6 +37,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "default scores)",
     )
     group.add_argument(
+        "--subject-recordings",
+        nargs="+",
+        metavar="FILE",
+        default=None,
+        help="the recorded subject: labelled recordings (continuous with markers, or epochs "
+        "files) whose real epochs play the subject's responses instead of the synthetic ones",
+    )
+    group.add_argument("--error-marker", default=None, help="with --subject-recordings")
+    group.add_argument("--correct-marker", default=None, help="with --subject-recordings")
+    group.add_argument(
         "--permutations",
         type=int,
         default=None,
@@ -94,6 +104,10 @@ def run_command(args: argparse.Namespace) -> int:
 
     plan = sweep(args)
     out = Path(args.out)
+    if args.subject_recordings:
+        return _run_recorded(args, plan, out)
+    if args.error_marker is not None or args.correct_marker is not None:
+        raise UserError("--error-marker and --correct-marker go with --subject-recordings FILE...")
     with _dask_client(args.backend):
         summary = run_sweep(
             plan.config,
@@ -109,6 +123,44 @@ def run_command(args: argparse.Namespace) -> int:
         f"{len(summary['runs'])} closed-loop runs in {summary['wall_seconds']:.1f} s wall; "
         f"wrote {out / 'summary.json'}"
     )
+    return 0
+
+
+def _run_recorded(args: argparse.Namespace, plan: Sweep, out: Path) -> int:
+    """``--subject-recordings``: closed-loop runs on the recorded subject; one line per run."""
+    import json
+
+    import numpy as np
+
+    from app.session.closed_loop import simulate_run
+    from app.synth.recorded import RecordedSubject
+    from decoder.calibration import read_all
+
+    if args.error_marker is None or args.correct_marker is None:
+        raise UserError(
+            "--subject-recordings needs --error-marker M and --correct-marker M (the two "
+            "classes' marker texts in the recordings)"
+        )
+    raws = read_all(args.subject_recordings)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for run in range(plan.runs):
+        cfg = replace(plan.config, seed=plan.config.seed + run)
+        subject = RecordedSubject(
+            raws, args.error_marker, args.correct_marker, np.random.default_rng(cfg.seed),
+            trajectory=cfg.task.trajectory,
+        )  # fmt: skip
+        s = simulate_run(cfg, snr=0.0, person=subject, out=out / f"run{run}")
+        rows.append(s)
+        cv = (s.get("calibration") or {}).get("cv_auc")
+        auc = s.get("online_auc")
+        print(
+            f"run {run}: calibration CV AUC {'-' if cv is None else f'{cv:.3f}'}, online-pool "
+            f"AUC {'-' if auc is None else f'{auc:.3f}'}, converged {s.get('irl_converged')}, "
+            f"watched moves {s.get('moves')} ({s.get('ending')})"
+        )
+    (out / "summary.json").write_text(json.dumps({"runs": rows}, indent=2, default=str))
+    print(f"{len(rows)} closed-loop runs on the recorded subject; wrote {out / 'summary.json'}")
     return 0
 
 

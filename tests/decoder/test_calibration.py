@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import mne
 import numpy as np
@@ -117,12 +118,11 @@ def test_cli_calibrate_then_evaluate_synthetic(synthetic_files, capsys):
     assert online_auc >= 0.85
 
 
-@pytest.mark.slow  # 20 rotations, each a whole cross-validated selection, ~3 s of CPU
 def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
-    """The CLI's default significance test: 20 label rotations, none as good as the real ones.
+    """The CLI's default significance test: 1000 label rotations, none as good as the real ones.
 
-    On two minutes of a clear subject (SNR 2): each rotation redoes the whole cross-validation,
-    which costs a few times less on this than on the ten minutes of the test above.
+    On two minutes of a clear subject (SNR 2); the rotations reuse everything that does not
+    depend on the labels, so they cost less than the cross-validation.
     """
     raw = simulate_calibration_raw(120.0, np.random.default_rng(12), n_channels=16, sfreq=256.0,
                                    snr=2.0)  # fmt: skip
@@ -134,10 +134,10 @@ def test_cli_default_rotations_call_a_clear_subject_usable(tmp_path, capsys):
     ])  # fmt: skip
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert "warning" not in out and "status: usable (permutation p = 0.048)" in out
+    assert "status: usable (permutation p = 0.001)" in out, out
     summary = json.loads((tmp_path / "c.errp.json").read_text())
-    assert summary["significance_test"].startswith("20 within-recording label rotations")
-    assert summary["p_value"] == pytest.approx(1 / 21)  # no rotation beat the real labels
+    assert summary["significance_test"].startswith("1000 within-recording label rotations")
+    assert summary["p_value"] == pytest.approx(1 / 1001)  # no rotation beat the real labels
     assert summary["usable"] is True and summary["status"] == "usable"
 
 
@@ -175,10 +175,8 @@ def _subject1(shared_data):
     return files
 
 
-#: Label rotations of the real-data CLI test: enough to show that none comes near the real
-#: labels (p at its floor 1/5), not the 20 a "usable" verdict needs (each one redoes the whole
-#: cross-validation; with 20 rotations these four files are "usable", p = 1/21).
-REAL_ROTATIONS = 4
+#: Label rotations of the real-data CLI test: the default (each costs two matrix products).
+REAL_ROTATIONS = 1000
 
 
 @pytest.mark.slow
@@ -199,7 +197,8 @@ def test_real_p300_calibrate_and_evaluate_across_recordings(shared_data, tmp_pat
     # no rotation of the labels within a recording scores as high as the real labels, and the
     # operating point has the balanced accuracy "usable" asks for
     assert summary["p_value"] == pytest.approx(1 / (REAL_ROTATIONS + 1))
-    assert summary["balanced_accuracy"] >= USABLE_BALANCED_ACCURACY
+    assert summary["balanced_accuracy_lo95"] >= USABLE_BALANCED_ACCURACY
+    assert summary["status"] == "usable" and summary["nested_cv"] is True
     model = load_model(model_path)
     assert model.ch_names == ["TP9", "AF7", "AF8", "TP10"]  # Right AUX is not EEG
     assert model.ignored_channels == ["Right AUX"] and model.bad_channels == []
@@ -240,6 +239,25 @@ def test_real_p300_beats_plain_lda(shared_data):
     _, report = calibrate(raws, "2", "1", n_permutations=0)
     assert report["auc"] > auc_delong(es.y, p_peer)[0] + 0.03
     assert isinstance(raws[0], mne.io.BaseRaw)
+
+
+@pytest.mark.slow  # twelve default calibrations on real recordings, a few minutes
+@pytest.mark.realdata
+def test_usable_promise_on_real_next_recordings(shared_data):
+    """A "usable" calibration keeps AUC >= 0.65 on the next recording in >= 90 % of cases.
+
+    Every file k -> k + 1 of the P300 sets, and subject 2's session 1 -> 2 (docs/decoder.md).
+    """
+    import importlib.util
+
+    bench = Path(__file__).resolve().parents[2] / "bench" / "bench_heldout.py"
+    spec = importlib.util.spec_from_file_location("bench_heldout", bench)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.ROOT = shared_data / "eeg-notebooks-p300"
+    res = module.promise_study()
+    assert res["usable"] >= 2  # the rule is not vacuous here
+    assert res["kept"] >= 0.9 * res["usable"]
 
 
 def test_score_model_is_the_per_class_log_odds_normal_model():
