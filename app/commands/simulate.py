@@ -48,6 +48,8 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "snr": ("closed-loop",),
     "channels": ("closed-loop",),
     "calibration_moves": ("closed-loop",),
+    "calibration_errors": ("closed-loop",),
+    "evidence": ("closed-loop",),
     "permutations": ("closed-loop",),
 }
 

@@ -179,6 +179,8 @@ SAMPLE_FLAGS = {
     "snr": ["--snr", "1.5"],
     "channels": ["--channels", "16"],
     "calibration_moves": ["--calibration-moves", "40"],
+    "calibration_errors": ["--calibration-errors", "10"],
+    "evidence": ["--evidence", "decisions"],
     "permutations": ["--permutations", "0"],
 }
 
