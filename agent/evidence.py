@@ -72,7 +72,9 @@ def logit(p: float) -> float:
 
 
 def _expit(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
+    # exp of -|x| only: a pair decoded hundreds of times has log-odds far beyond exp's range.
+    z = np.exp(-np.abs(x))
+    return np.where(x >= 0, 1.0 / (1.0 + z), z / (1.0 + z))
 
 
 def _clip_rate(v: float) -> float:
@@ -299,11 +301,11 @@ class EvidenceMemory:
 
     def posterior(self) -> np.ndarray:
         """P(error | decodings) per pair, shape (n_states, n_actions)."""
-        return 1.0 / (1.0 + np.exp(-self._log_odds))
+        return _expit(self._log_odds)
 
     def posterior_of(self, state: int, action: int) -> float:
         """P(error | decodings) of one pair."""
-        return 1.0 / (1.0 + math.exp(-float(self._log_odds[state, action])))
+        return float(_expit(np.asarray(self._log_odds[state, action], dtype=float)))
 
     def _rule(self, p: np.ndarray | float):
         return np.where(p < self.accept, 0.0, np.where(p > self.reject, 1.0, p))

@@ -208,3 +208,16 @@ def test_without_the_estimate_the_told_rates_stay():
     for i, p in decodings:
         mem.observe(i, 0, p)
     assert not mem.refresh_belief() and mem.effective_belief.sensitivity == 0.8
+
+
+def test_posterior_of_a_pair_decoded_hundreds_of_times_stays_in_range():
+    # A looping rollout can decode one pair far past exp's range (log-odds beyond ±709).
+    memory = EvidenceMemory(
+        2, 5, DecoderBelief(sensitivity=0.95, specificity=0.95), estimate_accuracy=False
+    )
+    for _ in range(400):
+        memory.observe(0, 1, 0.0)
+        memory.observe(1, 2, 1.0)
+    assert memory.log_odds_of(0, 1) < -709 < 709 < memory.log_odds_of(1, 2)
+    assert memory.posterior_of(0, 1) == 0.0 and memory.posterior_of(1, 2) == 1.0
+    assert np.all(np.isfinite(memory.posterior()))
