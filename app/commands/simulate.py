@@ -51,8 +51,6 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "calibration_errors": ("closed-loop",),
     "evidence": ("closed-loop",),
     "permutations": ("closed-loop",),
-    "calibration_errors": ("closed-loop",),
-    "evidence": ("closed-loop",),
     "subject_recordings": ("closed-loop",),
     "error_marker": ("closed-loop",),
     "correct_marker": ("closed-loop",),

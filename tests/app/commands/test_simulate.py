@@ -217,8 +217,6 @@ SAMPLE_FLAGS = {
     "calibration_errors": ["--calibration-errors", "10"],
     "evidence": ["--evidence", "decisions"],
     "permutations": ["--permutations", "0"],
-    "calibration_errors": ["--calibration-errors", "10"],
-    "evidence": ["--evidence", "decisions"],
     "subject_recordings": ["--subject-recordings", "a.csv"],
     "error_marker": ["--error-marker", "2"],
     "correct_marker": ["--correct-marker", "1"],
