@@ -21,7 +21,9 @@ import psutil
 import pylsl
 from harness import SHARED_DATA, SIGINT, SIGTERM, Context, Fault, Outcome
 
-CSV = "{data}/eeg-notebooks-p300/subject1-session1/data_2017-02-04-15_45_13.csv"
+#: A synthetic calibration recording the row's setup writes (:func:`calibration_fif`): the
+#: rows are about the commands' failure paths, not about real data.
+CAL = "cal_raw.fif"
 ONE_LINE = r"^errp-irl \S+: error: .*"
 
 
@@ -67,6 +69,17 @@ def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
         w.write_numeric(1, np.zeros((100, 4), np.float32), t, "float32")
         w.flush()
     w.close()
+
+
+def calibration_fif(ctx: Context) -> None:
+    """Setup: 150 s of 16-channel 128 Hz synthetic EEG with "error"/"correct" annotations,
+    written as FIF (:data:`CAL`), so no row needs the real recordings beside the checkout."""
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(
+        150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
+    )
+    raw.save(ctx.tmp / CAL, verbose="error")
 
 
 def no_folder(name: str):
@@ -621,11 +634,11 @@ CONFIG = [
         what="calibrate --l-freq nan",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--l-freq",
@@ -693,7 +706,8 @@ FILES = [
     Fault(
         id="file-evaluate-junk-model",
         what="evaluate with a model file of junk",
-        argv=("evaluate", "m.skops", CSV, "--out", "e.json"),
+        argv=("evaluate", "m.skops", CAL, "--out", "e.json"),
+        setup=calibration_fif,
         files={"m.skops": b"PK\x03\x04" + bytes(200)},
         exit=2,
         line=ONE_LINE,
@@ -750,20 +764,21 @@ DISK = [
         what="calibrate with a 20 kB file-size limit",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--classifier",
             "lda",
             "--picks",
-            "TP9,AF7,AF8,TP10",
+            "Fz,FCz,Cz,C3",
             "--permutations",
             "0",  # the significance test (20 more selections) would only delay the write
         ),
+        setup=calibration_fif,
         fsize=20_000,
         exit=2,
         line=ONE_LINE + r"File too large",
@@ -839,17 +854,18 @@ SIGNALS = [
         what="SIGTERM to calibrate while it cross-validates",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--classifier",
             "all",
         ),
         signal=SIGTERM,
+        setup=calibration_fif,
         ready=r"candidate \S+ .*CV AUC",  # the first of several candidates, then 20 permutations
         after=0.3,
         exit=143,

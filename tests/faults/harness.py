@@ -98,6 +98,7 @@ class Fault:
     timeout: float = 60.0
     slow: bool = False
     lsl: bool = False
+    realdata: bool = False  # needs ``{data}`` (skipped where the real recordings are absent)
 
 
 @dataclass

@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import pytest
 from cases import CASES
-from harness import run_fault
+from harness import SHARED_DATA, run_fault
 
 
 def _param(case):
     marks = [pytest.mark.slow] if case.slow else []
     if case.lsl:
         marks.append(pytest.mark.lsl)
+    if case.realdata:
+        marks.append(
+            pytest.mark.skipif(not SHARED_DATA.is_dir(), reason=f"no real data at {SHARED_DATA}")
+        )
     return pytest.param(case, id=case.id, marks=marks)
 
 
