@@ -17,6 +17,7 @@ import numpy as np
 
 from decoder.channels import infer_types
 from decoder.errors import DecoderInputError
+from decoder.session_streams import own_streams
 from decoder.units import scale_to_uv
 
 logger = logging.getLogger(__name__)
@@ -257,13 +258,14 @@ def _load_xdf_quietly(path: Path) -> tuple[list, list[logging.LogRecord]]:
         # GAP_FACTOR sample periods, the online decoder's gap rule, so a gap survives
         # dejittering (by default pyxdf breaks only above 1 s or 500 samples and smooths
         # shorter gaps away).
-        streams, _header = pyxdf.load_xdf(
+        streams, header = pyxdf.load_xdf(
             str(path),
             synchronize_clocks=True,
             dejitter_timestamps=True,
             jitter_break_threshold_seconds=0.0,
             jitter_break_threshold_samples=GAP_FACTOR,
         )
+        streams = own_streams(streams, header)  # a session file: its own streams only
     except Exception as exc:  # pyxdf raises many types for a corrupt file
         raise DecoderInputError(f"cannot read {path.name} as XDF: {_first_line(exc)}") from exc
     finally:

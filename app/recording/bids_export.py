@@ -109,13 +109,14 @@ def xdf_p_errors(path: Path) -> dict[int, float]:
     import pyxdf
 
     from app.streams.markers import ERRP_TYPE
+    from decoder.session_streams import own_streams
 
     try:
-        streams, _ = pyxdf.load_xdf(str(path), select_streams=[{"type": ERRP_TYPE}])
+        streams, header = pyxdf.load_xdf(str(path), select_streams=[{"type": ERRP_TYPE}])
     except Exception:  # no ErrP stream: pyxdf raises rather than returning nothing
         return {}
     out: dict[int, float] = {}
-    for s in streams:
+    for s in own_streams(streams, header):  # a session file: its own ErrP stream only
         for move_id, p in np.asarray(s["time_series"], dtype=float).reshape(-1, 2):
             out[round(move_id)] = float(p)
     return out

@@ -94,6 +94,15 @@ class Recorder:
         Exact source ids to record.
     types : iterable of str, optional
         Restrict to these stream types (with any of the above).
+    streams : iterable of pylsl.StreamInfo, optional
+        Streams resolved elsewhere (a session's EEG source, a truth stream): recorded by
+        identity only (the same outlet, or the same source id, name, host and type when it
+        comes back after a loss), never another stream of the same name. With ``session_id``
+        and no names, pattern or ids, nothing else is recorded.
+    session_id : str, optional
+        The session the file belongs to: the header then lists every recorded stream (the
+        ``streams`` and this process's :meth:`add_local` ones, see
+        :mod:`decoder.session_streams`), so offline tools read only those.
     flush_interval : float
         Seconds between writes to disk (at most this much is lost on SIGKILL).
     clock_offset_interval : float
@@ -110,6 +119,8 @@ class Recorder:
         pattern: str | None = None,
         source_ids: Iterable[str] | None = None,
         types: Iterable[str] | None = None,
+        streams: Iterable[pylsl.StreamInfo] | None = None,
+        session_id: str | None = None,
         flush_interval: float = 0.5,
         clock_offset_interval: float = 5.0,
         discover_interval: float = 0.25,
@@ -126,7 +137,10 @@ class Recorder:
             self.pattern = re.compile(pattern) if pattern else None
         except re.error as exc:
             raise UserError(f"invalid stream name pattern {pattern!r}: {exc}") from None
-        if not (self.names or self.source_ids or self.pattern or self.types):
+        self.bound = [_Identity.of(i) for i in streams or ()]
+        self.session_id = session_id
+        chosen = self.names or self.source_ids or self.pattern or self.types or self.bound
+        if not chosen and session_id is None:
             raise UserError("say what to record: stream names, a name pattern, ids or types")
         self.flush_interval = flush_interval
         self.clock_offset_interval = clock_offset_interval
@@ -144,10 +158,15 @@ class Recorder:
         self._resolver: pylsl.ContinuousResolver | None = None
         self._to_add: list[pylsl.StreamInfo] = []
         self._local: set[tuple[str, str]] = set()  # (source_id, name) written directly
+        self._local_infos: list[pylsl.StreamInfo] = []
 
     # -- selection ---------------------------------------------------------------------
     def wants(self, info: pylsl.StreamInfo) -> bool:
         """Whether a stream is one this recorder records."""
+        if any(b.matches(info) for b in self.bound):
+            return True
+        if self.session_id is not None and not (self.names or self.source_ids or self.pattern):
+            return False  # a session records what it bound, nothing found by name
         if self.types and info.type() not in self.types:
             return False
         chosen = bool(self.names or self.source_ids or self.pattern)
@@ -161,7 +180,21 @@ class Recorder:
 
     @staticmethod
     def _key(info: pylsl.StreamInfo) -> str:
-        return f"{info.source_id()}|{info.name()}|{info.hostname()}|{info.type()}"
+        # Without a source id nothing tells a comeback from another stream of the same
+        # name: such a stream is known by its outlet alone.
+        sid = info.source_id() or f"uid:{info.uid()}"
+        return f"{sid}|{info.name()}|{info.hostname()}|{info.type()}"
+
+    def _header(self) -> str:
+        """The file header's list of the session's streams (empty without a session id)."""
+        if self.session_id is None:
+            return ""
+        from decoder.session_streams import header_xml
+
+        with self._lock:
+            local = list(self._local_infos)
+        listed = [b.as_dict() for b in self.bound] + [_Identity.of(i).as_dict() for i in local]
+        return header_xml(self.session_id, listed)
 
     # -- life cycle --------------------------------------------------------------------
     def start(self) -> Recorder:
@@ -169,7 +202,7 @@ class Recorder:
         if self._thread is not None:
             raise RuntimeError("the recorder is already running")
         try:
-            self._writer = XdfWriter(self.path)
+            self._writer = XdfWriter(self.path, header_extra=self._header())
         except OSError as exc:
             raise UserError(
                 f"cannot write {self.path}: {exc.strerror}: free disk space or record elsewhere"
@@ -240,6 +273,7 @@ class Recorder:
         key = self._key(info)
         with self._lock:
             self._local.add((info.source_id(), info.name()))
+            self._local_infos.append(info)
             self._active.add(key)
         self._opened.put((key, local))
         return local
@@ -412,6 +446,31 @@ class Recorder:
             rec.first_timestamp = float(ts[0])
         rec.last_timestamp = float(ts[-1])
         rec.n_samples += len(ts)
+
+
+@dataclass(frozen=True)
+class _Identity:
+    """Who a bound stream is: its outlet (uid) and its source."""
+
+    name: str
+    type: str
+    source_id: str
+    hostname: str
+    uid: str
+
+    @classmethod
+    def of(cls, info: pylsl.StreamInfo) -> _Identity:
+        return cls(info.name(), info.type(), info.source_id(), info.hostname(), info.uid())
+
+    def matches(self, info: pylsl.StreamInfo) -> bool:
+        """The same outlet, or (with a source id) the same source back after a loss."""
+        if info.uid() == self.uid:
+            return True
+        same = (info.name(), info.type(), info.hostname()) == (self.name, self.type, self.hostname)
+        return bool(self.source_id) and same and info.source_id() == self.source_id
+
+    def as_dict(self) -> dict[str, str]:
+        return {"name": self.name, "type": self.type, "source_id": self.source_id, "uid": self.uid}
 
 
 def _same_shape(rec: RecordedStream, inlet: Inlet) -> bool:

@@ -19,6 +19,7 @@ import numpy as np
 
 from app.errors import UserError
 from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move
+from decoder.session_streams import own_streams
 
 _FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
 
@@ -92,9 +93,10 @@ def read_xdf_streams(
     log = logging.getLogger("pyxdf.pyxdf")
     was_disabled, log.disabled = log.disabled, True
     try:
-        raw_streams, _ = pyxdf.load_xdf(
+        raw_streams, header = pyxdf.load_xdf(
             str(path), synchronize_clocks=synchronize, dejitter_timestamps=dejitter
         )
+        raw_streams = own_streams(raw_streams, header)  # a session file: its own streams
     except Exception as exc:  # pyxdf raises many types on damaged files
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise UserError(f"cannot read {path.name} as XDF: {first}") from None

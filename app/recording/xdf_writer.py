@@ -97,9 +97,14 @@ class XdfWriter:
         File to create (overwritten), mode :data:`FILE_MODE` (``0o640``).
     boundary_interval : float
         Seconds between boundary chunks.
+    header_extra : str
+        XML elements added to the file header's ``<info>`` (a session's list of its streams,
+        :mod:`decoder.session_streams`).
     """
 
-    def __init__(self, path: str | Path, boundary_interval: float = 5.0) -> None:
+    def __init__(
+        self, path: str | Path, boundary_interval: float = 5.0, header_extra: str = ""
+    ) -> None:
         self.path = Path(path)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
         if stat.S_ISREG(os.fstat(self._fd).st_mode):  # never a device (/dev/full...)
@@ -112,7 +117,7 @@ class XdfWriter:
         header = (
             '<?xml version="1.0"?><info><version>1.0</version>'
             f"<datetime>{time.strftime('%Y-%m-%dT%H:%M:%S%z')}</datetime>"
-            "<writer>errp-irl</writer></info>"
+            f"<writer>errp-irl</writer>{header_extra}</info>"
         )
         self._pending += MAGIC + chunk(TAG_FILE_HEADER, header.encode())
         self.flush()

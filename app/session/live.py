@@ -195,17 +195,21 @@ def open_receiver(config: SessionConfig, clock: StreamClock):
     return ReceiverSource(receiver, clock)
 
 
-def _start_recorder(path: Path, local: list[Any], remote: list[str], timeout: float):
+def _start_recorder(
+    path: Path, local: list[Any], remote: list[Any], timeout: float, session_id: str
+):
     """Record to ``path`` (XDF): this process's ``local`` outlets by direct writes (taps),
-    the ``remote`` streams of other processes through inlets. Every one must be in the file
-    before the first move."""
+    the ``remote`` streams of other processes (the resolved ``pylsl.StreamInfo`` of each
+    inlet the session opened) through inlets bound to exactly those streams: another
+    stream of the same name is never recorded. The file header lists them all
+    (:mod:`decoder.session_streams`). Every one must be in the file before the first move."""
     from app.recording.recorder import Recorder
 
-    names = [o.name for o in local] + remote
-    recorder = Recorder(path, names=names)
+    recorder = Recorder(path, streams=remote, session_id=session_id)
     for outlet in local:
         outlet.tap(recorder)
     recorder.start()
+    names = [o.name for o in local] + [i.name() for i in remote]
     if not recorder.wait_for_streams(len(names), timeout):
         recorded = sorted(r.name for r in recorder.streams.values())
         _untap(local)
@@ -215,6 +219,15 @@ def _start_recorder(path: Path, local: list[Any], remote: list[str], timeout: fl
             "check that every stream is running"
         )
     return recorder
+
+
+def _resolved(port: Any) -> Any:
+    """The ``pylsl.StreamInfo`` of the stream an inlet-backed port opened."""
+    inlet = getattr(port, "inlet", None) or getattr(getattr(port, "receiver", None), "inlet", None)
+    info = getattr(inlet, "stream_info", None)
+    if info is None:
+        raise UserError(f"the session's stream {getattr(port, 'name', port)!r} is not open")
+    return info
 
 
 def _untap(outlets: list[Any]) -> None:
@@ -331,14 +344,14 @@ def run_session(
             if subject is not None and subject.publisher is not None:
                 local += [subject.publisher.eeg, subject.publisher.truth]
             else:
-                remote.append(eeg.name)
-                if truth_stream:
-                    remote.append(truth_stream)
+                remote.append(_resolved(eeg))
+                if truth is not None:
+                    remote.append(_resolved(truth))
             if config.decoder.remote and model is not None:
-                remote.append(config.streams.errp())
+                remote.append(_resolved(decisions))
             try:
                 recorder = _start_recorder(
-                    recording, local, remote, config.streams.resolve_timeout
+                    recording, local, remote, config.streams.resolve_timeout, outlets.session_id
                 )
             except UserError:
                 setup_ending = "recording-failed"

@@ -193,6 +193,7 @@ class SessionOutlets:
         source_id: str = "errp-irl",
     ) -> None:
         self.moves_name = moves
+        self.session_id = source_id  # names the session in its recording's header
         self._moves = Outlet(marker_info(moves, f"{source_id}-moves"))
         self._agent = self._labels = self._errp = None
         if agent is not None:

@@ -48,9 +48,14 @@ def read_online_session(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise UserError(f"recording not found: {path}")
     try:
-        streams, _ = pyxdf.load_xdf(str(path), synchronize_clocks=True, dejitter_timestamps=False)
+        streams, header = pyxdf.load_xdf(
+            str(path), synchronize_clocks=True, dejitter_timestamps=False
+        )
     except Exception as exc:  # pyxdf raises many types for a corrupt file
         raise UserError(f"cannot read {path.name} as XDF: {exc}") from None
+    from decoder.session_streams import own_streams
+
+    streams = own_streams(streams, header)  # a session file: its own streams only
     moves: dict[int, tuple[float, int, int]] = {}
     labels: dict[str, list[tuple[float, bool]]] = {k: [] for k in _LABEL_SETS}
     for values, stamps in _marker_streams(streams):

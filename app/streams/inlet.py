@@ -105,6 +105,7 @@ class Inlet:
         self.reconnect = reconnect
         self.on_event = on_event
         self.info_xml = ""
+        self.stream_info: pylsl.StreamInfo | None = None  # the full description, once open
         self.status = "disconnected"
         self.description: StreamDescription | None = None
         self.offset = 0.0
@@ -209,6 +210,7 @@ class Inlet:
         self.offset = offset
         self.description = new
         self.info_xml = full.as_xml()
+        self.stream_info = full
         self._uid = full.uid()
         back = self.status == "lost"
         self.status = "connected"

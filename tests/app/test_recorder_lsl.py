@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pylsl
@@ -152,3 +153,41 @@ def test_recording_survives_a_lost_stream(tmp_path, source_id):
     assert rec.streams[1].n_losses == 2  # the second subject also ended before the recorder
     assert len(eeg["clock_times"]) >= 2  # an offset per connection at least
     assert np.all(np.diff(eeg["time_stamps"]) > 0)
+
+
+def test_session_recorder_records_only_what_it_bound(tmp_path, source_id):
+    """Another process's stream with the session's own names (a second session with the
+    same prefix, a spoofer) is never recorded, and readers keep the header's streams."""
+    from app.streams.info import marker_info
+    from app.streams.outlet import Outlet
+    from decoder.session_streams import listed_streams, own_streams
+
+    name = f"bind-{source_id[-8:]}"
+    own = Outlet(marker_info(f"{name}-labels", f"{source_id}-labels"))
+    src = pylsl.StreamOutlet(pylsl.StreamInfo(f"{name}-eeg", "EEG", 2, 100.0, "float32", source_id))
+    twins = [
+        pylsl.StreamOutlet(pylsl.StreamInfo(f"{name}-labels", "Markers", 1, 0, "string", "x")),
+        pylsl.StreamOutlet(pylsl.StreamInfo(f"{name}-eeg", "EEG", 2, 100.0, "float32", "y")),
+    ]
+    (eeg,) = pylsl.resolve_byprop("source_id", source_id, timeout=10)
+    out = tmp_path / "s.xdf"
+    rec = Recorder(out, streams=[eeg], session_id=f"{source_id}-session", flush_interval=0.1)
+    own.tap(rec)
+    with rec:
+        assert rec.wait_for_streams(2, timeout=10.0)
+        for _ in range(10):
+            own.push_sample(["error"], pylsl.local_clock())
+            twins[0].push_sample(["error"])
+            src.push_chunk(np.ones((10, 2), np.float32))
+            twins[1].push_chunk(np.full((10, 2), 7, np.float32))
+            time.sleep(0.05)  # pacing the pushes
+        time.sleep(1.0)  # discovery (every 0.25 s) has seen the twins by now
+    streams, header = pyxdf.load_xdf(str(out))
+    assert sorted(s["info"]["source_id"][0] for s in streams) == sorted(
+        [source_id, f"{source_id}-labels"]
+    )
+    assert len(listed_streams(header)) == 2 and len(own_streams(streams, header)) == 2
+    (labels,) = [s for s in streams if s["info"]["type"][0] == "Markers"]
+    assert len(labels["time_stamps"]) == 10
+    recording = read_recording(out)  # the decoder's reader: the session's own markers only
+    assert list(recording.annotations.description).count("error") == 10
