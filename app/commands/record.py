@@ -36,8 +36,11 @@ def run(args: argparse.Namespace) -> int:
     from app.recording.recorder import Recorder
 
     out = Path(args.output)
-    if out.exists() and not args.overwrite:
+    if (out.exists() or out.is_symlink()) and not args.overwrite:
         raise UserError(f"{out} exists: choose another name or pass --overwrite")
+    if out.is_symlink():
+        # --overwrite replaces the link itself; what it points at is never written
+        out.unlink()
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
     if not args.wait > 0:

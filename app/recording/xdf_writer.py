@@ -106,7 +106,10 @@ class XdfWriter:
         self, path: str | Path, boundary_interval: float = 5.0, header_extra: str = ""
     ) -> None:
         self.path = Path(path)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
+        # O_NOFOLLOW: a symbolic link in the file's place is refused (ELOOP), never written
+        # through into whatever it points at.
+        flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
+        self._fd = os.open(self.path, flags, FILE_MODE)
         if stat.S_ISREG(os.fstat(self._fd).st_mode):  # never a device (/dev/full...)
             os.fchmod(self._fd, FILE_MODE)  # also when the file existed, whatever the umask
         self._pending = bytearray()
