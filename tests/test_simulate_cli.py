@@ -147,5 +147,19 @@ def test_bad_input_one_line(tmp_path, capsys, extra, message):
 def test_bad_trajectory_file(tmp_path, capsys):
     f = tmp_path / "t.toml"
     f.write_text("[[trajectory]]\nid = 1\ncells = [[0, 0], [0, 1], [5, 1]]\n")
-    assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path)]) == 2
+    assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path / "out")]) == 2
     assert "skips cells" in capsys.readouterr().err
+
+
+def test_simulate_refuses_a_folder_that_holds_results(tmp_path, capsys):
+    out = tmp_path / "sim"
+    (out / "snr-1").mkdir(parents=True)
+    (out / "summary.json").write_text("{}\n")
+    argv = ["simulate", "--runs", "1", "--jobs", "1", "--max-iterations", "2", "--no-progress"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds files" in err and "--overwrite" in err
+    assert (out / "summary.json").read_text() == "{}\n"
+    assert main([*argv, "--out", str(out), "--overwrite"]) == 0
+    assert not (out / "snr-1").exists()  # nothing stale left mixed in
+    assert (out / "summary.json").read_text() != "{}\n"

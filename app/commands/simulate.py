@@ -126,6 +126,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="joblib backend: loky (default), threading, multiprocessing, dask, ray",
     )
     parser.add_argument("--out", default="runs/simulate", help="output folder")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace a --out folder that holds files"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     from app.commands.simulate_closed_loop import add_arguments as closed_loop_arguments
 
@@ -161,7 +164,6 @@ def run(args: argparse.Namespace) -> int | dict:
     """Run every (condition, run), then write the summary, table and figure."""
     import json
     import time
-    from pathlib import Path
 
     from joblib import Parallel, delayed, parallel_config
     from tqdm import tqdm
@@ -179,7 +181,10 @@ def run(args: argparse.Namespace) -> int | dict:
     )
     from app.errors import UserError
     from app.outputs import staged
+    from app.session.folder import SessionFolder
 
+    # An earlier run's results are never replaced by accident (as demo and session refuse).
+    folder = SessionFolder(args.out, overwrite=args.overwrite, kind="simulation")
     if args.task == "closed-loop":
         from app.commands.simulate_closed_loop import run_command
 
@@ -229,11 +234,7 @@ def run(args: argparse.Namespace) -> int | dict:
         load_trajectory(args.trajectory, path=args.trajectories)  # fail fast, one line
         if args.intended is not None:
             load_trajectory(args.trajectory, path=args.intended)
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create --out {out}: {exc.strerror}") from None
+    out = folder.create()
 
     tasks = [(c, r) for c in conditions for r in range(args.runs)]
     _register_backend(args.backend)

@@ -10,7 +10,6 @@ import argparse
 import contextlib
 import os
 from collections.abc import Iterator
-from pathlib import Path
 
 from app.errors import UserError
 
@@ -66,8 +65,10 @@ def run_command(args: argparse.Namespace) -> int:
         pacing_iteration_pause=0.75,
         decoder_permutations=args.permutations,
     )
-    out = Path(args.out)
+    from app.session.folder import SessionFolder
+
     _register_backend(args.backend)
+    out = SessionFolder(args.out, overwrite=args.overwrite, kind="simulation").create()
     with _dask_client(args.backend):
         summary = run_sweep(
             config,

@@ -32,11 +32,16 @@ class SessionFolder:
         The folder (``{time}`` is expanded).
     overwrite : bool
         Allow a folder that already holds files: its content is removed at :meth:`create`.
+    kind : str
+        What the folder holds, for the messages (``"simulation"``: ``errp-irl simulate``).
     """
 
-    def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
+    def __init__(
+        self, path: str | Path, *, overwrite: bool = False, kind: str = "session"
+    ) -> None:
         self.path = expand(path)
         self.overwrite = overwrite
+        self.kind = kind
         self.created = False
         self._existed = self.path.exists()
         self.check()
@@ -45,10 +50,10 @@ class SessionFolder:
         """Refuse a file, or a folder with files in it (without ``overwrite``)."""
         p = self.path
         if p.exists() and not p.is_dir():
-            raise UserError(f"session folder {p} is a file: choose a folder name (--out)")
+            raise UserError(f"{self.kind} folder {p} is a file: choose a folder name (--out)")
         if p.is_dir() and any(p.iterdir()) and not self.overwrite:
             raise UserError(
-                f"session folder {p} already holds files (an earlier session?): choose "
+                f"{self.kind} folder {p} already holds files (an earlier {self.kind}?): choose "
                 "another --out, or pass --overwrite to replace it"
             )
 
@@ -64,7 +69,9 @@ class SessionFolder:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise UserError(f"cannot create session folder {self.path}: {exc.strerror}") from None
+            raise UserError(
+                f"cannot create {self.kind} folder {self.path}: {exc.strerror}"
+            ) from None
         self.created = True
         return self.path
 
