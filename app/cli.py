@@ -22,6 +22,7 @@ from pathlib import Path
 
 from app import lsl_config, signals
 from app.errors import USER_ERRORS, UserError
+from app.outputs import private_files
 
 #: Sub-commands in the order ``--help`` lists them.
 COMMANDS = (
@@ -190,7 +191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     configure_logging(args.verbose, args.quiet)
     prog = f"errp-irl {args.command}"
-    with signals.policy(prog):
+    with signals.policy(prog), private_files():
         try:
             check_finite_flags(args)
             configure_lsl(args)

@@ -42,6 +42,24 @@ def staged(*finals: str | Path) -> Iterator[list[Path]]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: Bits the umask always clears while a command runs: whatever the caller's umask, what a
+#: command writes (a participant's session folder, summary, figures, model, BIDS export) is
+#: owner-only, folders 0700 and files 0600; recordings are then made 0640 on purpose
+#: (:data:`app.recording.xdf_writer.FILE_MODE`).
+PRIVATE_UMASK = 0o077
+
+
+@contextlib.contextmanager
+def private_files() -> Iterator[None]:
+    """Create files owner-only inside the block (the process umask, restored after it)."""
+    old = os.umask(0)
+    os.umask(old | PRIVATE_UMASK)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
 def write_whole(fd: int, data: bytes, size: int) -> None:
     """Append ``data`` to the file ``fd`` whose good content is ``size`` bytes long.
 

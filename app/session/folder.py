@@ -68,6 +68,7 @@ class SessionFolder:
                     child.unlink()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
+            self.path.chmod(0o700)  # one participant's data: the owner's alone, whatever umask
         except OSError as exc:
             raise UserError(
                 f"cannot create {self.kind} folder {self.path}: {exc.strerror}"
