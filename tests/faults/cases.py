@@ -8,6 +8,7 @@ user error (one line), 128 + signal for a stop by signal.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -514,6 +515,77 @@ def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
     if not m:
         return "no move count"
     return None if int(m.group(1)) == 2 else f"{m.group(1)} of 2 good moves"
+
+
+def rogue_streams(ctx: Context) -> None:
+    """Setup: the closed-loop subject, and once the session runs, another process's streams
+    with the session's names: ``-labels`` and ``-errp`` (all "error"), ``-moves``, and an EEG
+    stream of the session's EEG name (another rig, a second session with the same prefix)."""
+    closed_loop_synth(ctx)
+    stop = threading.Event()
+    ctx.notes["stop"] = stop
+    uid = ctx.uid
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while not log.exists() and time.monotonic() < deadline and not stop.is_set():
+            time.sleep(0.05)
+
+        def info(name, kind, n, rate, fmt):
+            return pylsl.StreamInfo(f"{uid}-{name}", kind, n, rate, fmt, f"rogue-{uid}-{name}")
+
+        outlets = {
+            "labels": pylsl.StreamOutlet(info("labels", "Markers", 1, 0, "string")),
+            "moves": pylsl.StreamOutlet(info("moves", "Markers", 1, 0, "string")),
+            "errp": pylsl.StreamOutlet(info("errp", "ErrP", 2, 0, "double64")),
+            "eeg": pylsl.StreamOutlet(info("eeg", "EEG", 32, 512.0, "float32")),
+        }
+        k = 0
+        while not stop.is_set() and time.monotonic() < deadline:
+            outlets["labels"].push_sample(["error"])
+            move = {"move": 1000 + k, "state": 4, "x": 0, "y": 0, "action": "up"}
+            outlets["moves"].push_sample([json.dumps(move)])
+            outlets["errp"].push_sample([float(k), 0.99])
+            outlets["eeg"].push_chunk(np.zeros((51, 32), np.float32))
+            k += 1
+            time.sleep(0.1)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def only_own_streams_private(ctx: Context, out: Outcome) -> str | None:
+    """The recording holds none of the rogue streams, its labels are the session's own, and
+    under umask 000 the folder is 0700, its files 0600 (the recording 0640)."""
+    streams = read_xdf(ctx.tmp / "out" / "recording.xdf")
+    rogue = [s["info"]["name"][0] for s in streams if "rogue" in s["info"]["source_id"][0]]
+    if rogue:
+        return f"recorded another process's {', '.join(sorted(rogue))}"
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    (labels,) = [s for s in streams if s["info"]["name"][0].endswith("-labels")]
+    if len(labels["time_stamps"]) != summary["moves"]:
+        return f"{len(labels['time_stamps'])} labels for {summary['moves']} moves"
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (ctx.tmp / "out").iterdir()}
+    want = {n: 0o640 if n.endswith(".xdf") else 0o600 for n in modes}
+    folder = (ctx.tmp / "out").stat().st_mode & 0o777
+    wrong = [f"{n} {oct(m)}" for n, m in modes.items() if m != want[n]]
+    if folder != 0o700:
+        wrong.insert(0, f"out/ {oct(folder)}")
+    return f"under umask 000: {', '.join(wrong)}" if wrong else None
+
+
+def link_target_untouched(ctx: Context, out: Outcome) -> str | None:
+    target = ctx.tmp / "target.txt"
+    if target.read_text() != "someone else's file\n":
+        return "wrote through the symbolic link into its target"
+    return None
+
+
+def simulate_results_untouched(ctx: Context, out: Outcome) -> str | None:
+    summary = ctx.tmp / "out" / "summary.json"
+    return None if summary.read_text() == '{"earlier": true}\n' else "earlier results replaced"
 
 
 # -- the table -----------------------------------------------------------------------------
@@ -1063,8 +1135,46 @@ SESSIONS += [
     ),
 ]
 
+SECURITY = [
+    Fault(
+        id="sec-rogue-streams-umask-000",
+        what="another process publishes -labels/-errp/-moves/EEG of the session's names "
+        "mid-session, under umask 000",
+        argv=(*SESSION_OUT, "--headless", "--moves", "4", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=rogue_streams,
+        umask=0,
+        exit=0,
+        check=only_own_streams_private,
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="sec-record-overwrite-symlink",
+        what="record --overwrite r.xdf where r.xdf is a symbolic link to another file",
+        argv=("record", "r.xdf", "--match", "^{uid}-none$", "--wait", "0.5", "--overwrite"),
+        setup=lambda ctx: (
+            (ctx.tmp / "target.txt").write_text("someone else's file\n"),
+            (ctx.tmp / "r.xdf").symlink_to(ctx.tmp / "target.txt"),
+        ),
+        exit=2,
+        line=ONE_LINE + r"no matching LSL stream",
+        check=link_target_untouched,
+    ),
+    Fault(
+        id="sim-out-holds-results",
+        what="simulate --out a folder with an earlier run's results (no --overwrite)",
+        argv=("simulate", "--runs", "1", "--jobs", "1", "--out", "{tmp}/out", "--no-progress"),
+        files={"out/summary.json": '{{"earlier": true}}\n'},
+        exit=2,
+        line=ONE_LINE + r"already holds files.*--overwrite",
+        check=simulate_results_untouched,
+    ),
+]
+
 #: Every case, in the order of the table in docs/notes/issue-11.md.
-CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY
 
 assert len({c.id for c in CASES}) == len(CASES)
 assert SHARED_DATA.name == "data"

@@ -95,6 +95,7 @@ class Fault:
     after: float = 0.0
     stop_within: float = 2.0
     fsize: int | None = None  # RLIMIT_FSIZE of the command, bytes
+    umask: int | None = None  # the command's umask (0: everything world-writable)
     timeout: float = 60.0
     slow: bool = False
     lsl: bool = False
@@ -187,11 +188,13 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
 
 def _run(case: Fault, ctx: Context) -> Outcome:
     argv = [a.format(**ctx.values()) for a in case.argv]
-    limit = case.fsize
+    limit, umask = case.fsize, case.umask
 
     def preexec() -> None:
         if limit is not None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+        if umask is not None:
+            os.umask(umask)
 
     t0 = time.monotonic()
     proc = subprocess.Popen(
