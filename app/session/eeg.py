@@ -47,11 +47,14 @@ class ReceiverSource:
         self.sfreq = float(receiver.sfreq)
         self._read = int(receiver.n_samples)
         self.rate = RateMonitor(self.name, self.sfreq) if self.sfreq > 0 else None
+        self._last_stamp: float | None = None
         self._refused: UserError | None = None
 
     def read(self, now: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Samples since the previous call (µV, channels as rows) and their timestamps."""
         data, ts, self._read = self.receiver.get_since(self._read)
+        if ts.size:
+            self._last_stamp = float(ts[-1])
         self._judge_rate(self.clock.now() if now is None else now)
         return data, ts
 
@@ -61,7 +64,7 @@ class ReceiverSource:
         if not self.flowing:
             self.rate.restart()  # a lost or stalled stretch says nothing about the rate
             return
-        verdict = self.rate.update(now, int(self.receiver.n_samples))
+        verdict = self.rate.update(now, self._read, self._last_stamp)
         if verdict is None or verdict.level == "ok":
             return
         if verdict.level == "warning":

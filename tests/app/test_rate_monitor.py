@@ -66,3 +66,35 @@ def test_messages_say_what_to_fix() -> None:
     v = RateVerdict("amp", 512.0, 256.0)
     assert v.level == "refused" and "delivers 256.0 Hz but declares 512 Hz" in v.message
     assert "session refused" in v.message
+
+
+def _stamped(monitor, rate, *, stamp_rate=None, pause_at=None, pause=0.0, rng):
+    """Chunks of 16 samples stamped by the source (at ``stamp_rate`` per sample period when
+    it stamps by its nominal rate), read by a process that may stop for ``pause`` s."""
+    n, t, wall, ts = 0, 10.0, 0.0, 10.0
+    while True:
+        n += 16
+        step = 16 / rate
+        t += step + rng.normal(0, 0.002)
+        wall += step
+        ts += 16 / stamp_rate if stamp_rate else step
+        got = t
+        if pause_at is not None and wall > pause_at:
+            # this process was stopped: it reads the backlog in one go, late
+            got, wall, t, pause_at = t + pause, wall + pause, t + pause, None
+            n += int(pause * rate)
+            ts += pause
+        verdict = monitor.update(got, n, ts, wall=wall)
+        if verdict is not None:
+            return verdict
+
+
+def test_a_pause_of_this_process_is_not_the_source_s_fault(rng) -> None:
+    for pause_at in (1.5, 3.0, 5.5):
+        verdict = _stamped(RateMonitor("amp", 512.0), 512.0, pause_at=pause_at, pause=5.0, rng=rng)
+        assert verdict.level == "ok", (pause_at, verdict.measured)
+
+
+def test_a_source_stamping_by_its_nominal_rate_is_judged_on_arrival(rng) -> None:
+    verdict = _stamped(RateMonitor("amp", 512.0), 256.0, stamp_rate=512.0, rng=rng)
+    assert verdict.level == "refused" and verdict.measured == pytest.approx(256.0, rel=0.02)

@@ -491,6 +491,43 @@ def paused_for_the_stall(ctx: Context, out: Outcome) -> str | None:
     return f"{len(during)} moves shown during the stall" if during else None
 
 
+def stall_session(ctx: Context) -> None:
+    """Setup: the closed-loop subject; the session itself is SIGSTOPped for 5 s once it has
+    shown its first move (within the first seconds its rate monitor judges)."""
+    closed_loop_synth(ctx)
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if log.exists() and '"event":"move"' in log.read_text():
+                break
+            time.sleep(0.05)
+        if ctx.proc is None or ctx.proc.poll() is not None:
+            return
+        os.kill(ctx.proc.pid, signal.SIGSTOP)
+        time.sleep(5.0)
+        os.kill(ctx.proc.pid, signal.SIGCONT)
+        ctx.notes["paused"] = True
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def session_went_on(ending: str):
+    def check(ctx: Context, out: Outcome) -> str | None:
+        ctx.notes["thread"].join(20)
+        if not ctx.notes.get("paused"):
+            return "the session was never paused (the row proved nothing)"
+        summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+        if summary.get("ending") != ending:
+            return f"summary ending {summary.get('ending')!r}"
+        return None
+
+    return check
+
+
 def folder_untouched(ctx: Context, out: Outcome) -> str | None:
     rec = ctx.tmp / "out" / "recording.xdf"
     return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
@@ -1135,6 +1172,21 @@ SESSIONS += [
     ),
 ]
 
+LOST = [
+    Fault(
+        id="session-itself-stopped",
+        what="the session process is SIGSTOPped for 5 s while its rate monitor measures",
+        argv=(*SESSION_OUT, "--headless", "--moves", "6", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=stall_session,
+        exit=0,
+        check=session_went_on("calibration-done"),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
 SECURITY = [
     Fault(
         id="sec-rogue-streams-umask-000",
@@ -1174,7 +1226,7 @@ SECURITY = [
 ]
 
 #: Every case, in the order of the table in docs/notes/issue-11.md.
-CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY + LOST
 
 assert len({c.id for c in CASES}) == len(CASES)
 assert SHARED_DATA.name == "data"
