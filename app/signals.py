@@ -1,10 +1,11 @@
-"""One signal policy for every command: SIGINT and SIGTERM stop it cleanly, within 2 s.
+"""One signal policy for every command: SIGINT, SIGTERM and SIGHUP stop it cleanly, within 2 s.
 
 :func:`policy` (entered once by the command line) makes both signals raise
 :class:`Interrupted` in the main thread, so every command's ``finally`` blocks run: recorders
 write their stream footers, players and subjects close their outlets, sessions write their
-summary. The exit status is ``128 + signum`` (130 for Ctrl-C, 143 for SIGTERM), as a shell
-reports a signalled process.
+summary. The exit status is ``128 + signum`` (130 for Ctrl-C, 143 for SIGTERM, 129 for
+SIGHUP: the terminal closed), as a shell reports a signalled process. A SIGHUP the command
+was started to ignore (``nohup``) stays ignored.
 
 Three rules keep that promise:
 
@@ -42,7 +43,7 @@ from typing import Any
 #: Seconds from the first signal until the process ends, cleaned up or not.
 STOP_GRACE = 1.8
 #: Signals handled by the policy.
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -96,7 +97,12 @@ def policy(prog: str = "errp-irl", grace: float | None = STOP_GRACE) -> Iterator
     _state.grace = grace
     _state.requested = None
     _state.requested_at = None
-    previous = {sig: signal.signal(sig, _handler) for sig in SIGNALS}
+    previous = {
+        sig: signal.signal(sig, _handler)
+        for sig in SIGNALS
+        # nohup: the user asked for the command to outlive its terminal
+        if not (sig == signal.SIGHUP and signal.getsignal(sig) == signal.SIG_IGN)
+    }
     try:
         yield
     finally:

@@ -20,7 +20,9 @@ def _kill_soon(sig: int, delay: float = 0.1) -> threading.Timer:
     return timer
 
 
-@pytest.mark.parametrize(("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize(
+    ("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)]
+)
 def test_a_signal_raises_interrupted_with_its_exit_status(sig: int, status: int) -> None:
     with signals.policy("test", grace=None), pytest.raises(signals.Interrupted) as exc:
         _kill_soon(sig)
@@ -91,3 +93,15 @@ def test_ctrl_c_reaches_an_idle_qt_event_loop() -> None:
     assert elapsed < 1.0 and guard.isActive()
     guard.stop()
     assert app is not None
+
+
+def test_a_sighup_ignored_by_nohup_stays_ignored() -> None:
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        with signals.policy("test", grace=None):
+            assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGHUP)
+            time.sleep(0.1)  # nothing raised
+        assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, previous)

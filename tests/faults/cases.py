@@ -910,7 +910,7 @@ SIGNALS = [
         lsl=True,
         slow=True,
     )
-    for sig in (SIGINT, SIGTERM)
+    for sig in (SIGINT, SIGTERM, signal.SIGHUP)
 ] + [
     Fault(
         id="sig-synth-SIGTERM",
@@ -1074,7 +1074,13 @@ SESSIONS = [
         lsl=True,
         slow=True,
     )
-    for sig, gui in ((SIGINT, False), (SIGTERM, False), (SIGINT, True), (SIGTERM, True))
+    for sig, gui in (
+        (SIGINT, False),
+        (SIGTERM, False),
+        (signal.SIGHUP, False),
+        (SIGINT, True),
+        (SIGTERM, True),
+    )
 ] + [
     Fault(
         id=f"sig-demo{'-gui' if gui else ''}-SIGINT",
