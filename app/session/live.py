@@ -396,7 +396,9 @@ def run_session(
         gc.unfreeze()
         outlets.next_move_id = core.next_move_id
         _untap(taps)
-        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
+        recording_error, acquisition_error = _close_all(
+            recorder, eeg if own_eeg else None, truth, decisions, log
+        )
         core.release()  # the loop and its outlets go with their last reference, not at a GC
         if runner is None:
             # The start failed (a stream missing, the recorder could not find them): no
@@ -410,7 +412,11 @@ def run_session(
                 recording_error = runner.recording_error
             if recording_error and ending not in ("failed", "interrupted"):
                 ending = "recording-failed"
+            if acquisition_error is not None and ending != "interrupted":
+                ending = "failed"  # the EEG stream failed (came back with another shape...)
             extra: dict[str, Any] = {"trajectory": config.task.trajectory, "ending": ending}
+            if acquisition_error is not None:
+                extra["error"] = str(acquisition_error)
             if recording_error:
                 extra["recording_error"] = recording_error
                 extra["recording_failed_at_move"] = runner.failed_at_move
@@ -430,6 +436,8 @@ def run_session(
                 extra=extra,
             )
             write_summary(out / "summary.json", summary)
+        if acquisition_error is not None:  # after the summary that says how it ended
+            raise acquisition_error
     if recording_error and runner is not None:  # the session went well; its recording not
         raise RecordingFailed(f"{recording_error}: the recording so far stays readable")
     plot_session(core, out / "session.png", core.threshold)
@@ -486,8 +494,9 @@ def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, 
 
 def _close_all(
     recorder: Any, receiver: Any, truth: Any, decisions: Any, log: EventLog
-) -> str | None:
-    """Stop what the session started; return the recorder's error (the file stays readable)."""
+) -> tuple[str | None, BaseException | None]:
+    """Stop what the session started; return the recorder's error (the file stays readable)
+    and the acquisition's (raised once the summary is written)."""
     error = None
     if recorder is not None:
         try:
@@ -498,9 +507,13 @@ def _close_all(
         if isinstance(port, TruthInlet | ErrPStreamDecisions):
             port.close()
     log.close()
+    acquisition = None
     if receiver is not None:
-        receiver.receiver.disconnect()  # re-raises an acquisition error
-    return error
+        try:
+            receiver.receiver.disconnect()  # re-raises an acquisition error
+        except Exception as exc:
+            acquisition = exc
+    return error, acquisition
 
 
 def calibration_events(core: SessionCore) -> list[tuple[float, str]]:

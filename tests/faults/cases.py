@@ -528,6 +528,31 @@ def session_went_on(ending: str):
     return check
 
 
+def eeg_comes_back_smaller(ctx: Context) -> None:
+    """Setup: the closed-loop subject (32 channels); after the session's first move it is
+    replaced by one with the same name and source id but 16 channels."""
+    name = f"{ctx.uid}-eeg"
+    argv = ("synth", "--name", name, "--source-id", f"{name}-src", "--moves-stream")
+    first = ctx.errp_irl(*argv, f"{ctx.uid}-moves")
+    wait_for(ctx, first, name)
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if log.exists() and '"event":"move"' in log.read_text():
+                break
+            time.sleep(0.05)
+        first.terminate()
+        first.wait(10)
+        ctx.errp_irl(*argv, f"{ctx.uid}-moves", "--channels", "16")
+        ctx.notes["replaced"] = True
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
 def folder_untouched(ctx: Context, out: Outcome) -> str | None:
     rec = ctx.tmp / "out" / "recording.xdf"
     return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
@@ -1187,6 +1212,22 @@ LOST = [
         setup=stall_session,
         exit=0,
         check=session_went_on("calibration-done"),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="session-eeg-shape-change",
+        what="the session's EEG source comes back with 16 instead of 32 channels",
+        argv=(*SESSION_OUT, "--headless", "--moves", "40"),
+        files={"c.toml": LIVE_SESSION},
+        setup=eeg_comes_back_smaller,
+        exit=2,
+        line=ONE_LINE + r"came back with another shape",
+        check=session_left_a_readable_folder("out", ("failed",), footers=False),
         timeout=90,
         lsl=True,
         slow=True,
