@@ -129,6 +129,7 @@ def judge(
     nominal_rate: float,
     lost_samples: int = 0,
     line_freq: float | None = None,
+    short: str | None = None,
 ) -> SignalCheck:
     """Judge recorded data (the part of :func:`check_stream` that needs no stream).
 
@@ -140,6 +141,8 @@ def judge(
         Timestamps (seconds).
     ch_names, units, types : list of str
         Per channel, from the stream description.
+    short : str, optional
+        Why fewer samples than asked were judged (the check then fails).
     """
     if data.shape[1] < 2 or not times[-1] > times[0]:
         raise UserError(f"stream {stream!r} delivered no data to check: is it streaming?")
@@ -187,6 +190,16 @@ def judge(
         logger.warning("check: %s", rate_verdict.message)
     if lost_samples:
         problems.append(f"{lost_samples} samples lost in {times[-1] - times[0]:.1f} s")
+    if short:
+        problems.append(short)
+    invalid = ~np.isfinite(data[eeg].astype(np.float64))
+    if invalid.any():
+        worst = invalid.sum(axis=1)
+        names = [f"{ch_names[eeg[k]]} ({n / rate:.2f} s)" for k, n in enumerate(worst) if n]
+        problems.append(
+            f"NaN or infinite samples on {', '.join(names)}: the amplifier marks them invalid "
+            "(a lost electrode, a saturated input)"
+        )
     return SignalCheck(
         stream=stream,
         seconds=float(times[-1] - times[0]),
@@ -201,6 +214,10 @@ def judge(
     )
 
 
+#: Seconds without a new sample after which a check stops waiting for the rest.
+_SILENT_FOR = 2.0
+
+
 def check_receiver(receiver, seconds: float, line_freq: float | None = None) -> SignalCheck:
     """Judge the next ``seconds`` of a connected :class:`~app.streams.receivers.StreamReceiver`.
 
@@ -209,12 +226,25 @@ def check_receiver(receiver, seconds: float, line_freq: float | None = None) -> 
     if not seconds >= 2:
         raise UserError(f"check seconds must be at least 2 (line noise needs it), got {seconds:g}")
     rate = receiver.sfreq or 1000.0
-    want = receiver.n_samples + int(seconds * rate)
+    start = receiver.n_samples
+    want = start + int(seconds * rate)
     end = time.monotonic() + seconds * 3 + receiver.timeout
+    last_n, last_new = start, time.monotonic()
     while receiver.n_samples < want and time.monotonic() < end:
         receiver.check()
+        if receiver.n_samples != last_n:
+            last_n, last_new = receiver.n_samples, time.monotonic()
+        elif time.monotonic() - last_new > _SILENT_FOR:
+            break  # the source stopped (it exited, or the stream was lost)
         time.sleep(0.05)
+    got = receiver.n_samples - start
     data, times = receiver.get_data(seconds)
+    short = None
+    if got < want - start:
+        short = (
+            f"the stream delivered {got / rate:.1f} s of the {seconds:g} s asked "
+            f"({receiver.status}): is its source still running?"
+        )
     return judge(
         receiver.info.name if receiver.info is not None else "?",
         data,
@@ -225,6 +255,7 @@ def check_receiver(receiver, seconds: float, line_freq: float | None = None) -> 
         receiver.sfreq,
         receiver.n_missing,
         line_freq,
+        short=short,
     )
 
 

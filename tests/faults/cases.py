@@ -553,6 +553,54 @@ def eeg_comes_back_smaller(ctx: Context) -> None:
     ctx.notes["thread"] = th
 
 
+def nan_source(ctx: Context) -> None:
+    """Setup: an 8-channel 256 Hz EEG outlet (10 µV noise) with 0.5 s of NaN on Cz, 1.5 s in."""
+    name = f"{ctx.uid}-eeg"
+    stop = threading.Event()
+    ctx.notes["stop"] = stop
+    labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+    info = pylsl.StreamInfo(name, "EEG", len(labels), 256.0, "float32", name)
+    chans = info.desc().append_child("channels")
+    for label in labels:
+        ch = chans.append_child("channel")
+        ch.append_child_value("label", label)
+        ch.append_child_value("unit", "microvolts")
+        ch.append_child_value("type", "EEG")
+    outlet = pylsl.StreamOutlet(info)
+    rng = np.random.default_rng(0)
+
+    def run() -> None:
+        outlet.wait_for_consumers(30)
+        t0, sent = time.monotonic(), 0
+        while not stop.is_set() and time.monotonic() - t0 < 30:
+            due = int((time.monotonic() - t0) * 256) - sent
+            if due > 0:
+                x = rng.normal(0, 10, (due, len(labels))).astype(np.float32)
+                k = np.arange(sent, sent + due)
+                x[(k >= 384) & (k < 512), 2] = np.nan
+                outlet.push_chunk(x)
+                sent += due
+            time.sleep(0.02)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+    if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+        raise RuntimeError("NaN source did not appear")
+
+
+def check_said(pattern: str, within: float):
+    """The check failed for the reason it should, and did not wait long to say so."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        if out.seconds > within:
+            return f"took {out.seconds:.0f} s"
+        said = re.search(pattern, out.stderr + ctx.notes.get("stdout", ""))
+        return None if said else f"did not say {pattern!r}: {out.stderr[-160:]!r}"
+
+    return check
+
+
 def folder_untouched(ctx: Context, out: Outcome) -> str | None:
     rec = ctx.tmp / "out" / "recording.xdf"
     return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
@@ -1229,6 +1277,29 @@ LOST += [
         line=ONE_LINE + r"came back with another shape",
         check=session_left_a_readable_folder("out", ("failed",), footers=False),
         timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="check-source-exits",
+        what="check --seconds 20 of a source that ends a few seconds into it",
+        argv=("check", "--eeg-stream", "{uid}-eeg", "--seconds", "20", "--json"),  # table: stderr
+        setup=synth_source("--duration", "10"),
+        exit=1,
+        check=check_said(r"delivered \d+\.\d s of the 20 s", 35.0),
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="check-nan-half-second",
+        what="check of a stream with 0.5 s of NaN on one channel",
+        argv=("check", "--eeg-stream", "{uid}-eeg", "--seconds", "4", "--json"),  # table: stderr
+        setup=nan_source,
+        exit=1,
+        check=check_said(r"NaN .* on Cz \(0\.50 s\)", 25.0),
         lsl=True,
         slow=True,
     ),
