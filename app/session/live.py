@@ -159,15 +159,22 @@ def make_core(
 
 
 def make_decisions(
-    config: SessionConfig, model: Any | None, eeg: Any, log: Callable[[dict], None] | None
+    config: SessionConfig,
+    model: Any | None,
+    eeg: Any,
+    log: Callable[[dict], None] | None,
+    own_errp: str | None = None,
 ):
-    """The decision port: the in-process decoder, another process's ErrP stream, or none."""
+    """The decision port: the in-process decoder, another process's ErrP stream (never the
+    session's own outlet, source id ``own_errp``), or none."""
     from app.session.decoding import InProcessDecoder
 
     if model is None:
         return NoDecisions()
     if config.decoder.remote:
-        return ErrPStreamDecisions(config.streams.errp(), config.streams.resolve_timeout)
+        return ErrPStreamDecisions(
+            config.streams.errp(), config.streams.resolve_timeout, own_source_id=own_errp
+        )
     return InProcessDecoder(
         model,
         eeg.ch_names,
@@ -318,7 +325,7 @@ def run_session(
             if checked is not None:
                 core.montage_check = checked.verdict()  # the console shows it
         workers.append(("acquisition", eeg))
-        decisions = make_decisions(config, model, eeg, log)
+        decisions = make_decisions(config, model, eeg, log, f"{outlets.session_id}-errp")
         if subject is not None:
             truth = subject
         elif truth_stream:

@@ -26,8 +26,9 @@ from typing import Any, Protocol
 import numpy as np
 import pylsl
 
+from app.errors import UserError
 from app.session.state import StreamHealth
-from app.streams.info import marker_info, stream_info
+from app.streams.info import marker_info, resolve, stream_info
 from app.streams.inlet import Inlet
 from app.streams.markers import (
     ERRP_CHANNELS,
@@ -127,9 +128,20 @@ class ErrPStreamDecisions:
     ``"undecodable"`` here, at the edge.
     """
 
-    def __init__(self, name: str, timeout: float = 10.0) -> None:
-        self.inlet = Inlet(name=name, stype=ERRP_TYPE, timeout=timeout, fixed_offset=True)
+    def __init__(self, name: str, timeout: float = 10.0, own_source_id: str | None = None) -> None:
+        # Never the session's own ErrP outlet of the same name (``own_source_id``): a session
+        # does not read back what it publishes, and a decoder that is not running must be
+        # said, not waited for with no decisions at all.
+        info = resolve(name=name, stype=ERRP_TYPE, timeout=timeout, not_source_id=own_source_id)
+        self.inlet = Inlet(info=info, timeout=timeout, fixed_offset=True)
         self.inlet.open()
+        d = self.inlet.description
+        if d is not None and d.n_channels != len(ERRP_CHANNELS):
+            self.inlet.close()
+            raise UserError(
+                f"ErrP stream {name!r} has {d.n_channels} channels, not {len(ERRP_CHANNELS)} "
+                f"({', '.join(ERRP_CHANNELS)}): is it an errp-irl decoder's output?"
+            )
 
     def show(self, move_id: int, timestamp: float) -> None:
         return None

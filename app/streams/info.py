@@ -251,8 +251,11 @@ def resolve(
     stype: str | None = None,
     source_id: str | None = None,
     timeout: float = 5.0,
+    not_source_id: str | None = None,
 ) -> pylsl.StreamInfo:
     """Find one stream by any combination of name, type and source_id.
+
+    ``not_source_id`` leaves out a stream of this process (its own outlet of the name).
 
     Raises
     ------
@@ -261,6 +264,8 @@ def resolve(
         several streams match (say which, and how to pick one).
     """
     pred = predicate(name, stype, source_id)
+    if not_source_id is not None:
+        pred = f"({pred}) and source_id!='{not_source_id}'"
     wanted = query_text(name, stype, source_id)
     found = pylsl.resolve_bypred(pred, minimum=1, timeout=timeout)
     if not found:

@@ -83,6 +83,30 @@ def calibration_fif(ctx: Context) -> None:
     raw.save(ctx.tmp / CAL, verbose="error")
 
 
+def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
+    """Setup: ``m.skops``, an LDA model calibrated on synthetic 16-channel EEG at ``sfreq``
+    (the channels and rate of ``synth --channels 16``)."""
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(
+        120.0, np.random.default_rng(6), n_channels=16, sfreq=sfreq, error_rate=0.3
+    )
+    raw.save(ctx.tmp / "model_raw.fif", verbose="error")
+    argv = ["calibrate", "model_raw.fif", "--error-marker", "error", "--correct-marker"]
+    argv += ["correct", "--out", "m.skops", "--classifier", "lda", "--permutations", "0"]
+    done = subprocess.run(
+        [sys.executable, "-m", "app.cli", *argv],
+        env=ctx.env,
+        cwd=ctx.tmp,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"calibrating the row's model failed: {done.stderr[-300:]}")
+
+
 def no_folder(name: str):
     def check(ctx: Context, out: Outcome) -> str | None:
         path = ctx.tmp / name
@@ -1300,6 +1324,33 @@ LOST += [
         setup=nan_source,
         exit=1,
         check=check_said(r"NaN .* on Cz \(0\.50 s\)", 25.0),
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="session-remote-no-errp",
+        what="online session with [decoder] remote = true and no ErrP stream anywhere",
+        argv=(
+            "session",
+            "--config",
+            "{tmp}/c.toml",
+            "--headless",
+            "--mode",
+            "online",
+            "--model",
+            "m.skops",
+            "--out",
+            "{tmp}/out",
+        ),
+        files={"c.toml": LIVE_SESSION + "[decoder]\nremote = true\n"},
+        setup=lambda ctx: (quick_model(ctx), synth_source("--channels", "16")(ctx)),
+        exit=2,
+        line=ONE_LINE + r"no LSL stream .*errp",
+        check=no_folder("out"),
+        timeout=90,
         lsl=True,
         slow=True,
     ),
