@@ -293,6 +293,43 @@ def _marker_streams(streams: list, eeg: dict, path: Path, marker_stream: str | N
     return typed or candidates
 
 
+#: Deviation of the timestamps' rate from the declared one that is said (a warning) and that
+#: refuses the file: the live session's rule (app.streams.rate), so a block the session
+#: would refuse live is not calibrated on offline either.
+RATE_WARN_SHARE, RATE_REFUSE_SHARE = 0.02, 0.10
+
+
+def _check_time_base(name: str, stream: str, ts: np.ndarray, sfreq: float) -> None:
+    """Refuse EEG timestamps that jump back or run at another rate than the declared one.
+
+    A backward jump (a clock reset) would place every later marker on the wrong samples; a
+    stream declaring 512 Hz stamped at 256 Hz would be filtered and epoched on the wrong
+    time base. The rate is taken from the median step (robust to gaps).
+    """
+    steps = np.diff(ts)
+    back = np.flatnonzero(steps < -GAP_FACTOR / sfreq)
+    if back.size:
+        k = int(back[0])
+        raise DecoderInputError(
+            f"{name}: the timestamps of {stream!r} jump back by {-steps[k]:.3g} s at sample "
+            f"{k + 1} (a clock reset?): markers after it cannot be placed; cut the recording "
+            "there or record again"
+        )
+    positive = steps[steps > 0]
+    if not positive.size:
+        return
+    stamped = 1.0 / float(np.median(positive))
+    off = abs(stamped - sfreq) / sfreq
+    what = f"{name}: {stream!r} declares {sfreq:g} Hz but its timestamps run at {stamped:.1f} Hz"
+    if off > RATE_REFUSE_SHARE:
+        raise DecoderInputError(
+            f"{what} ({100 * off:.0f} % off): its time base is wrong; fix the amplifier's rate "
+            "setting and record again"
+        )
+    if off > RATE_WARN_SHARE:
+        logger.warning("%s (%.1f %% off): epochs may be misplaced", what, 100 * off)
+
+
 def _read_xdf(
     path: Path, eeg_stream: str | None, marker_stream: str | None, allow_truncated: bool
 ) -> mne.io.RawArray:
@@ -347,6 +384,7 @@ def _read_xdf(
             raise DecoderInputError(f"{what}: pass --allow-truncated to use them")
         logger.warning("%s; using them (--allow-truncated)", what)
     sfreq = float(_info_field(eeg["info"], "nominal_srate"))
+    _check_time_base(path.name, stream_name, ts, sfreq)
     n_ch = series.shape[1]
 
     ch_names, stated, units = [], [], []

@@ -107,6 +107,29 @@ def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
         raise RuntimeError(f"calibrating the row's model failed: {done.stderr[-300:]}")
 
 
+def eeg_xdf(name: str, stamps, sfreq: float = 512.0):
+    """Setup: an XDF of 8-channel EEG declaring ``sfreq`` with timestamps ``stamps(n)`` for
+    its ``n`` samples, and "error"/"correct" markers every 1.5 s."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+
+        n = int(40 * sfreq)
+        ts = np.asarray(stamps(n), dtype=np.float64)
+        w = XdfWriter(ctx.tmp / name)
+        labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+        w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", labels, sfreq, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+        data = np.random.default_rng(0).normal(0, 10, (n, len(labels))).astype(np.float32)
+        w.write_numeric(1, data, ts, "float32")
+        marks = np.arange(1.0, 39.0, 1.5)
+        texts = [["error" if k % 4 == 0 else "correct"] for k in range(marks.size)]
+        w.write_strings(2, texts, list(ts[(marks * sfreq).astype(int)]))
+        w.close()
+
+    return setup
+
+
 def no_folder(name: str):
     def check(ctx: Context, out: Outcome) -> str | None:
         path = ctx.tmp / name
@@ -1353,6 +1376,66 @@ LOST += [
         timeout=90,
         lsl=True,
         slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-calibrate-stamped-at-half-rate",
+        what="calibrate an XDF whose EEG declares 512 Hz but is stamped at 256 Hz",
+        argv=(
+            "calibrate",
+            "half.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=eeg_xdf("half.xdf", lambda n: 1000.0 + np.arange(n) / 256.0),
+        exit=2,
+        line=ONE_LINE + r"declares 512 Hz but its timestamps run at 256\.0 Hz",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="file-calibrate-time-jumps-back",
+        what="calibrate an XDF whose EEG timestamps jump back 30 s midway",
+        argv=(
+            "calibrate",
+            "back.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=eeg_xdf(
+            "back.xdf", lambda n: 1000.0 + np.arange(n) / 512.0 - 30.0 * (np.arange(n) >= n // 2)
+        ),
+        exit=2,
+        line=ONE_LINE + r"(jump back by 30|timestamps run at)",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="file-calibrate-same-file-twice",
+        what="calibrate FILE FILE (its epochs would count twice)",
+        argv=(
+            "calibrate",
+            CAL,
+            CAL,
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=calibration_fif,
+        exit=2,
+        line=ONE_LINE + r"given twice",
+        check=no_folder("m.skops"),
     ),
 ]
 
