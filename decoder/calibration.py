@@ -588,8 +588,37 @@ def evaluate(
 
 
 def read_all(paths: Sequence[str | Path], **kwargs) -> list[mne.io.BaseRaw]:
-    """Read recordings with :func:`~decoder.readers.read_recording` (same keywords)."""
+    """Read recordings with :func:`~decoder.readers.read_recording` (same keywords).
+
+    The same recording twice (the same file, or a copy of it) is refused: its epochs would
+    count twice and cross-validation would test on copies of its training data.
+    """
+    _refuse_repeats([Path(p) for p in paths])
     return [read_recording(p, **kwargs) for p in paths]
+
+
+def _refuse_repeats(paths: list[Path]) -> None:
+    import hashlib
+
+    files = [p for p in paths if p.is_file()]  # the reader says what is missing
+    sizes = [p.stat().st_size for p in files]
+    seen: dict[tuple[int, str], Path] = {}
+    for path, size in zip(files, sizes, strict=True):
+        if sizes.count(size) < 2:
+            continue  # only files of equal size can be copies: hash those alone
+        digest = hashlib.blake2b()
+        with path.open("rb") as f:
+            for block in iter(lambda f=f: f.read(1 << 20), b""):
+                digest.update(block)
+        key = (size, digest.hexdigest())
+        if key in seen:
+            first = seen[key]
+            same = "is given twice" if first.resolve() == path.resolve() else f"repeats {first}"
+            raise DecoderInputError(
+                f"recording {path} {same}: give each recording once (its epochs would count "
+                "twice and be cross-validated on their own copies)"
+            )
+        seen[key] = path
 
 
 def calibrate_files(
