@@ -210,6 +210,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except signals.Interrupted as exc:
             signals.reap_children()
             print(f"{prog}: stopped by {exc.name}", file=sys.stderr)
+            signals.quick_shutdown()
             return exc.exit_status
         except KeyboardInterrupt:  # raised by code outside the policy (a library's handler)
             signals.reap_children()

@@ -178,6 +178,16 @@ def _force_exit(signum: int, why: str) -> None:
     os._exit(128 + signum)
 
 
+def quick_shutdown() -> None:
+    """Let the interpreter end promptly after a stop by signal: its last garbage collection
+    skips every object alive now (``gc.freeze``). On a loaded machine the final collection
+    of a calibration's objects took more than 5 s, after the watchdog (a daemon thread,
+    frozen at shutdown) could no longer end the process."""
+    import gc
+
+    gc.freeze()
+
+
 def reap_children(timeout: float = 0.5) -> int:
     """Terminate (then kill) every child process of this one; return how many there were."""
     import psutil
