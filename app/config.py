@@ -15,6 +15,9 @@ from typing import Any
 from app import lsl_config
 from app.errors import UserError
 
+#: Shortest time between moves (timeline seconds): below it no one can watch a move, and
+#: the session would flood its streams (--interval 1e-6).
+MIN_MOVE_INTERVAL = 0.1
 
 @dataclass(frozen=True)
 class StreamsConfig:
@@ -296,8 +299,11 @@ def validate(config: SessionConfig) -> SessionConfig:
             raise UserError(f"streams.{key} must not be empty")
     lsl_config.check(config.lsl.scope, config.lsl.session_id)
     p = config.pacing
-    if not p.move_interval > 0:
-        raise UserError(f"pacing.move_interval must be > 0 s, got {p.move_interval}")
+    if not p.move_interval >= MIN_MOVE_INTERVAL:
+        raise UserError(
+            f"pacing.move_interval must be at least {MIN_MOVE_INTERVAL:g} s (a move a person "
+            f"can watch), got {p.move_interval:g}"
+        )
     if p.iteration_pause < 0 or p.lead_in < 0:
         raise UserError("pacing.iteration_pause and pacing.lead_in must be >= 0 s")
     if not p.speed > 0:

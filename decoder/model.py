@@ -84,6 +84,17 @@ class ErrPModel:
     units: str = "microvolts"
 
     def __post_init__(self) -> None:
+        twice = sorted({c for c in self.ch_names if self.ch_names.count(c) > 1})
+        if twice:
+            raise DecoderInputError(
+                f"the model lists channel {', '.join(twice)} more than once: it is damaged, "
+                "recalibrate"
+            )
+        if not (np.isfinite(self.sfreq) and self.sfreq > 0):
+            raise DecoderInputError(
+                f"the model's sampling rate {self.sfreq!r} Hz is not a rate: it is damaged, "
+                "recalibrate"
+            )
         t = self.threshold
         if not (isinstance(t, int | float) and np.isfinite(t) and 0.0 <= t <= 1.0):
             raise DecoderInputError(

@@ -17,6 +17,8 @@ import json
 import zipfile
 from pathlib import Path
 
+import numpy as np
+
 from decoder.errors import DecoderInputError
 from decoder.model import ErrPModel
 
@@ -140,8 +142,31 @@ def load_model(path: str | Path) -> ErrPModel:
     try:
         pipeline = sio.loads(inner, trusted=sorted(untrusted))
         meta = json.loads(meta_json)
-        return ErrPModel.from_metadata(pipeline, meta)
+        model = ErrPModel.from_metadata(pipeline, meta)
     except DecoderInputError:
         raise
     except Exception as exc:
         raise DecoderInputError(f"{refuse} (unreadable content: {type(exc).__name__})") from exc
+    _check_pipeline(model, path.name)
+    return model
+
+
+def _check_pipeline(model: ErrPModel, name: str) -> None:
+    """Refuse a pipeline that cannot score epochs of the model's own channels and window
+    (another model's pipeline, an unfitted estimator): found now, not at the first move."""
+    import warnings
+
+    try:
+        epocher = model.make_epocher()
+        x = np.random.default_rng(0).normal(0.0, 10.0, (2, len(epocher.picks), epocher.n_times))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a probe, not the user's data
+            p = np.asarray(model.p_error(x), dtype=np.float64)
+        ok = p.shape == (2,) and bool(np.all((p >= 0) & (p <= 1)))
+    except Exception as exc:
+        raise DecoderInputError(
+            f"{name}: its classifier cannot score epochs of its own channels and window "
+            f"({type(exc).__name__}: another model's pipeline, or an unfitted one): recalibrate"
+        ) from None
+    if not ok:
+        raise DecoderInputError(f"{name}: its classifier returns no probabilities: recalibrate")

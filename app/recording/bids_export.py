@@ -62,6 +62,9 @@ _COLUMNS = {
 }
 
 
+#: Highest mains frequency accepted (50 or 60 Hz in practice; 400 Hz on aircraft power).
+MAX_LINE_FREQ = 400.0
+
 def normalise_marker(text: str) -> tuple[str, int | None]:
     """``(trial_type, move_id)`` of one marker text."""
     move = parse_move(text)
@@ -243,6 +246,13 @@ def export_bids(
     from decoder.errors import DecoderInputError
     from decoder.readers import read_recording
 
+    if not 0 < line_freq <= MAX_LINE_FREQ:
+        raise UserError(
+            f"--line-freq {line_freq:g} is not a mains frequency: give 50 or 60 (Hz, > 0 and at "
+            f"most {MAX_LINE_FREQ:g})"
+        )
+    if run is not None and run < 1:
+        raise UserError(f"--run {run} must be a positive run number (1, 2, ...)")
     for key, value in (("subject", subject), ("session", session), ("task", task)):
         if value is not None and not _LABEL.match(value):
             raise UserError(f"BIDS {key} {value!r} may only hold letters and digits")

@@ -35,7 +35,7 @@ def test_flags_override_the_file(tmp_path: Path) -> None:
         ("[pacing]\nmove_interval = 'fast'\n", "move_interval in [pacing]"),
         ("[nope]\nx = 1\n", "unknown key 'nope'"),
         ("mode = 'dream'\n", "mode 'dream' is not one of"),
-        ("[pacing]\nmove_interval = 0\n", "pacing.move_interval must be > 0 s"),
+        ("[pacing]\nmove_interval = 0\n", "pacing.move_interval must be at least 0.1 s"),
         ("mode = \n", "is not valid TOML"),
     ],
 )

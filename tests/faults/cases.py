@@ -130,6 +130,38 @@ def eeg_xdf(name: str, stamps, sfreq: float = 512.0):
     return setup
 
 
+def tampered_model(kind: str):
+    """Setup: :func:`quick_model`, then its bundle rewritten with a recomputed checksum (as a
+    careless tool or an attacker could): ``"twice"`` lists FCz twice, ``"unfitted"`` holds an
+    unfitted SVC, ``"foreign"`` a classifier fitted on 5 features (another model's)."""
+
+    def setup(ctx: Context) -> None:
+        import skops.io as sio
+        from sklearn.linear_model import LogisticRegression
+        from sklearn.svm import SVC
+
+        from decoder import persistence
+
+        quick_model(ctx)
+        path = ctx.tmp / "m.skops"
+        bundle = sio.load(path, trusted=[])
+        meta, inner = json.loads(bundle["metadata"]), bundle["pipeline"]
+        if kind == "twice":
+            meta["ch_names"][1] = "FCz"
+            meta["ch_names"][2] = "FCz"
+        elif kind == "unfitted":
+            inner = sio.dumps(SVC(probability=True))
+        else:
+            rng = np.random.default_rng(0)
+            clf = LogisticRegression().fit(rng.normal(size=(20, 5)), np.arange(20) % 2)
+            inner = sio.dumps(clf)
+        text = json.dumps(meta, sort_keys=True, allow_nan=True)
+        bundle.update(metadata=text, pipeline=inner, sha256=persistence._digest(text, inner))
+        sio.dump(bundle, path)
+
+    return setup
+
+
 def no_folder(name: str):
     def check(ctx: Context, out: Outcome) -> str | None:
         path = ctx.tmp / name
@@ -1436,6 +1468,81 @@ LOST += [
         exit=2,
         line=ONE_LINE + r"given twice",
         check=no_folder("m.skops"),
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-evaluate-model-twice",
+        what="evaluate with a model listing FCz twice (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("twice"),
+        exit=2,
+        line=ONE_LINE + r"FCz more than once",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-evaluate-model-unfitted",
+        what="evaluate with a model holding an unfitted SVC (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("unfitted"),
+        exit=2,
+        line=ONE_LINE + r"cannot score epochs",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-evaluate-model-foreign",
+        what="evaluate with a model holding another model's classifier (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("foreign"),
+        exit=2,
+        line=ONE_LINE + r"cannot score epochs",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="flag-session-interval-tiny",
+        what="session --interval 1e-6",
+        argv=(*SESSION_OUT, "--interval", "1e-6"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"move_interval must be at least 0\.1 s",
+        check=no_folder("out"),
+    ),
+    *[
+        Fault(
+            id=f"flag-export-bids-line-freq-{value}",
+            what=f"export-bids --line-freq {value}",
+            argv=(
+                "export-bids",
+                "small.xdf",
+                "--bids-root",
+                "bids",
+                "--subject",
+                "01",
+                "--line-freq",
+                value,
+            ),
+            setup=small_xdf,
+            exit=2,
+            line=ONE_LINE + r"line-freq .* not a mains frequency",
+            check=no_folder("bids"),
+        )
+        for value in ("0", "-50", "1e308")
+    ],
+    Fault(
+        id="flag-export-bids-run-negative",
+        what="export-bids --run -1",
+        argv=("export-bids", "small.xdf", "--bids-root", "bids", "--subject", "01", "--run", "-1"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"--run -1 must be a positive",
+        check=no_folder("bids"),
     ),
 ]
 
