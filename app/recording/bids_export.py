@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import re
 import shutil
 import tempfile
-from datetime import datetime
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,7 @@ _COLUMNS = {
 #: Highest mains frequency accepted (50 or 60 Hz in practice; 400 Hz on aircraft power).
 MAX_LINE_FREQ = 400.0
 
+
 def normalise_marker(text: str) -> tuple[str, int | None]:
     """``(trial_type, move_id)`` of one marker text."""
     move = parse_move(text)
@@ -75,7 +77,7 @@ def normalise_marker(text: str) -> tuple[str, int | None]:
         return label, None
     try:
         doc = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # junk, or nested deeper than the parser goes
         return "other", None
     if isinstance(doc, dict):
         if "placement" in doc:
@@ -111,7 +113,7 @@ def xdf_p_errors(path: Path) -> dict[int, float]:
     """``move_id -> P(error)`` from the file's ``ErrP`` stream(s) (empty when none)."""
     import pyxdf
 
-    from app.streams.markers import ERRP_TYPE
+    from app.streams.markers import ERRP_TYPE, read_errp_samples
     from decoder.session_streams import own_streams
 
     try:
@@ -120,8 +122,11 @@ def xdf_p_errors(path: Path) -> dict[int, float]:
         return {}
     out: dict[int, float] = {}
     for s in own_streams(streams, header):  # a session file: its own ErrP stream only
-        for move_id, p in np.asarray(s["time_series"], dtype=float).reshape(-1, 2):
-            out[round(move_id)] = float(p)
+        try:
+            found = read_errp_samples(s["time_series"], s["info"]["name"][0])
+        except ValueError as exc:
+            raise UserError(f"{path.name}: {exc}") from None
+        out.update({k: math.nan if p is None else p for k, p in found.items()})
     return out
 
 
@@ -266,7 +271,8 @@ def export_bids(
     if is_xdf:
         when = xdf_datetime(recording)
         if when is not None:
-            raw.set_meas_date(when)
+            # the header holds local time with its offset; MNE takes UTC only
+            raw.set_meas_date(when.astimezone(UTC))
     dropped = _whole_records(raw)
     if dropped:
         logger.info("EDF stores whole 1-s records: dropped the last %.3f s of EEG", dropped)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import UserError
-from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move
+from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move, read_errp_samples
 from decoder.session_streams import own_streams
 
 _FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
@@ -141,6 +141,15 @@ def read_xdf_streams(
     return out, empty
 
 
+def _decoder_start(text: str, known: float | None) -> float | None:
+    """The first EEG timestamp a ``decoder-start`` event names (``known`` if unusable)."""
+    try:
+        first = float(json.loads(text)["first_sample"])
+    except (ValueError, TypeError, KeyError, RecursionError):
+        return known
+    return first if math.isfinite(first) else known
+
+
 def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> dict[str, Any]:
     """The streams of a session recording a replay needs.
 
@@ -189,12 +198,14 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
         if s is eeg:
             continue
         if s.type == ERRP_TYPE:
-            for move_id, p in np.asarray(s.data, dtype=np.float64).reshape(-1, 2):
-                online[round(move_id)] = None if math.isnan(p) else float(p)
+            try:
+                online.update(read_errp_samples(s.data, s.name))
+            except ValueError as exc:
+                raise UserError(f"{path.name}: {exc}") from None
         elif s.channel_format == "string":
             for text, *_ in s.data:
                 if text.startswith("{") and '"decoder-start"' in text:
-                    decoder_start = float(json.loads(text)["first_sample"])
+                    decoder_start = _decoder_start(text, decoder_start)
     return {
         "eeg": {
             "data": np.asarray(eeg.data, dtype=np.float64).T,

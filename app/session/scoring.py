@@ -15,13 +15,21 @@ made online (nothing is decoded again).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from app.errors import UserError
-from app.streams.markers import CORRECT_LABEL, ERROR_LABEL, ERRP_TYPE, MARKER_TYPE, parse_move
+from app.streams.markers import (
+    CORRECT_LABEL,
+    ERROR_LABEL,
+    ERRP_TYPE,
+    MARKER_TYPE,
+    parse_move,
+    read_errp_samples,
+)
 
 _LABEL_SETS = {
     "truth": {ERROR_LABEL: True, CORRECT_LABEL: False},
@@ -70,8 +78,11 @@ def read_online_session(path: str | Path) -> dict[str, Any]:
     decisions: dict[int, float] = {}
     for s in streams:
         if s["info"]["type"][0] == ERRP_TYPE:
-            for move_id, p in np.asarray(s["time_series"], dtype=float).reshape(-1, 2):
-                decisions[round(move_id)] = float(p)
+            try:
+                found = read_errp_samples(s["time_series"], s["info"]["name"][0])
+            except ValueError as exc:
+                raise UserError(f"{path.name}: {exc}") from None
+            decisions.update({k: math.nan if p is None else p for k, p in found.items()})
     if not moves:
         raise UserError(f"{path.name} holds no move markers: is it a session recording?")
     return {"moves": moves, "decisions": decisions, "labels": labels}

@@ -159,3 +159,30 @@ def format_placement(state: int, x: int, y: int) -> str:
 def format_break(paused: bool) -> str:
     """A break starts (``{"event": "pause"}``) or ends (``{"event": "resume"}``)."""
     return json.dumps({"event": "pause" if paused else "resume"}, separators=(",", ":"))
+
+
+def read_errp_samples(values: object, name: str = "ErrP") -> dict[int, float | None]:
+    """``move_id -> P(error)`` (``None``: undecodable) of an ``ErrP`` stream's samples.
+
+    Samples whose move id is not a non-negative integer (NaN, inf, 3.5) are skipped: they name
+    no move. A stream without exactly the two channels of :data:`ERRP_CHANNELS` is no
+    errp-irl decoder output: a :class:`ValueError` saying so (the callers make it a user
+    error).
+    """
+    import numpy as np
+
+    x = np.asarray(values, dtype=np.float64)
+    if x.size == 0:
+        return {}
+    if x.ndim != 2 or x.shape[1] != len(ERRP_CHANNELS):
+        n = x.shape[1] if x.ndim == 2 else 1
+        raise ValueError(
+            f"ErrP stream {name!r} has {n} channels, not {len(ERRP_CHANNELS)} "
+            f"({', '.join(ERRP_CHANNELS)}): it is no errp-irl decoder output"
+        )
+    out: dict[int, float | None] = {}
+    for move_id, p in x:
+        if not (np.isfinite(move_id) and move_id >= 0 and float(move_id).is_integer()):
+            continue
+        out[int(move_id)] = float(p) if np.isfinite(p) else None
+    return out

@@ -162,6 +162,51 @@ def tampered_model(kind: str):
     return setup
 
 
+def session_xdf(name: str, errp_channels: int = 2, nan_id: bool = False, tz: str = ""):
+    """Setup: a session-like XDF (16-channel 512 Hz synthetic-subject EEG, 8 moves on a
+    ``-moves`` stream, their decisions on an ``ErrP`` stream of ``errp_channels`` channels,
+    one with a NaN move id when ``nan_id``); ``tz`` rewrites the header's UTC offset (a file
+    recorded with another ``TZ``)."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+        from app.streams.markers import MoveMarker, format_move
+        from app.synth.signal import channel_names
+
+        labels = channel_names(16)
+        n = 20 * 512
+        ts = 1000.0 + np.arange(n) / 512.0
+        w = XdfWriter(ctx.tmp / name)
+        w.add_stream(1, description_xml(f"{ctx.uid}-eeg", "EEG", labels, 512.0, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-moves", "Markers", ["m"], 0.0, "string"))
+        chans = [f"c{k}" for k in range(errp_channels)]
+        w.add_stream(3, description_xml(f"{ctx.uid}-errp", "ErrP", chans, 0.0, "double64"))
+        data = np.random.default_rng(0).normal(0, 10, (n, 16)).astype(np.float32)
+        w.write_numeric(1, data, ts, "float32")
+        times = 1002.0 + 2.0 * np.arange(8)
+        moves = [[format_move(MoveMarker(k, 4 + k, 0, 0, k))] for k in range(8)]
+        w.write_strings(2, moves, list(times))
+        rows = np.zeros((8, errp_channels))
+        rows[:, 0] = np.arange(8)
+        rows[:, 1:] = 0.3
+        if nan_id:
+            rows[3, 0] = np.nan
+        w.write_numeric(3, rows, times + 0.9, "double64")
+        w.close()
+        if tz:
+            raw = (ctx.tmp / name).read_bytes()
+            stamp = re.search(rb"<datetime>[^<]*([+-]\d{4})</datetime>", raw)
+            assert stamp is not None and len(tz) == 5
+            (ctx.tmp / name).write_bytes(raw.replace(stamp.group(1), tz.encode(), 1))
+
+    return setup
+
+
+def bids_written(ctx: Context, out: Outcome) -> str | None:
+    found = list((ctx.tmp / "bids").rglob("*_eeg.edf"))
+    return None if found else "no EEG file in the BIDS folder"
+
+
 def no_folder(name: str):
     def check(ctx: Context, out: Outcome) -> str | None:
         path = ctx.tmp / name
@@ -1543,6 +1588,62 @@ LOST += [
         exit=2,
         line=ONE_LINE + r"--run -1 must be a positive",
         check=no_folder("bids"),
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-export-bids-non-utc-tz",
+        what="export-bids of a recording made with TZ=America/New_York (header -0500)",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", tz="-0500"),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-nan-move-id",
+        what="export-bids of a session file whose ErrP stream has a NaN move id",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", nan_id=True),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-errp-3-channels",
+        what="export-bids of a session file with a 3-channel ErrP stream",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", errp_channels=3),
+        exit=2,
+        line=ONE_LINE + r"ErrP stream .* has 3 channels, not 2",
+        check=no_folder("bids"),
+    ),
+    Fault(
+        id="file-evaluate-online-errp-3-channels",
+        what="evaluate --online of a session file with a 3-channel ErrP stream",
+        argv=("evaluate", "m.skops", "s.xdf", "--online", "auto", "--out", "e.json"),
+        setup=lambda ctx: (quick_model(ctx), session_xdf("s.xdf", errp_channels=3)(ctx)),
+        exit=2,
+        line=ONE_LINE + r"ErrP stream .* has 3 channels, not 2",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-session-replay-errp-nan-id",
+        what="session --mode replay of a session file whose ErrP stream has a NaN move id",
+        argv=(
+            "session",
+            "--mode",
+            "replay",
+            "--recording",
+            "s.xdf",
+            "--model",
+            "m.skops",
+            "--out",
+            "out",
+        ),
+        setup=lambda ctx: (quick_model(ctx), session_xdf("s.xdf", nan_id=True)(ctx)),
+        exit=0,
+        slow=True,
     ),
 ]
 
