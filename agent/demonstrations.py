@@ -49,6 +49,9 @@ class Demonstration:
         return len(self.pairs) - 1
 
 
+#: Largest trajectory file read (bytes).
+MAX_TRAJECTORY_BYTES = 1_000_000
+
 def demonstration_from_cells(
     cells: Sequence[Sequence[int]], world: GridWorld, *, id: int | str = 0, name: str = ""
 ) -> Demonstration:
@@ -125,9 +128,20 @@ def load_demonstrations(
     world = world or GridWorld()
     file = Path(path) if path is not None else default_trajectories_path()
     try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
+        with file.open("rb") as f:
+            # A trajectory file is a few hundred bytes: read a bounded amount, so a device
+            # (/dev/zero) or a huge file given by mistake is refused, not read into memory.
+            raw = f.read(MAX_TRAJECTORY_BYTES + 1)
+        if len(raw) > MAX_TRAJECTORY_BYTES:
+            raise AgentInputError(
+                f"{file} is larger than {MAX_TRAJECTORY_BYTES // 1000} kB: it is no trajectory "
+                "file"
+            )
+        data = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise AgentInputError(f"trajectory file not found: {file}") from None
+    except IsADirectoryError:
+        raise AgentInputError(f"{file} is a folder: give a trajectory file (*.toml)") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise AgentInputError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
     entries = data.get("trajectory")

@@ -269,6 +269,26 @@ def _non_finite(obj: Any, where: str = "") -> str | None:
     return None
 
 
+def _with_nul(obj: Any, where: str = "") -> str | None:
+    """Dotted name of the first text of ``obj`` that holds a NUL character (no path, stream
+    name or label may: the OS and liblsl cut or refuse them)."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{where}{f.name}"
+        if hasattr(value, "__dataclass_fields__"):
+            bad = _with_nul(value, f"{name}.")
+            if bad:
+                return bad
+        texts = value if isinstance(value, tuple | list) else [value]
+        if any(isinstance(t, str) and "\0" in t for t in texts):
+            return name
+    return None
+
+
+#: Longest montage check (seconds): a check is a look at the signal, not a recording.
+MAX_CHECK_SECONDS = 600.0
+
+
 def validate(config: SessionConfig) -> SessionConfig:
     """Refuse values that are well-typed but meaningless (before anything is started).
 
@@ -278,6 +298,9 @@ def validate(config: SessionConfig) -> SessionConfig:
     bad = _non_finite(config)
     if bad:
         raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
+    bad = _with_nul(config)
+    if bad:
+        raise UserError(f"{bad} holds a NUL character (\\0): remove it")
     if config.mode not in MODES:
         raise UserError(f"mode {config.mode!r} is not one of {', '.join(MODES)}")
     if config.on_recording_failure not in ("stop", "pause"):
@@ -338,8 +361,11 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError("decoder.permutations must be >= 0 (0 skips the significance test)")
     if config.display.graphics not in ("auto", "opengl", "software"):
         raise UserError("display.graphics must be auto, opengl or software")
-    if config.check.seconds != 0 and not config.check.seconds >= 2:
-        raise UserError("check.seconds must be 0 (no check) or at least 2 s")
+    if config.check.seconds != 0 and not 2 <= config.check.seconds <= MAX_CHECK_SECONDS:
+        raise UserError(
+            f"check.seconds must be 0 (no check) or 2 to {MAX_CHECK_SECONDS:g} s, got "
+            f"{config.check.seconds:g}"
+        )
     if abs(config.display.offset_ms) > 200:
         raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
     return config

@@ -99,6 +99,9 @@ def run(args: argparse.Namespace) -> int | dict:
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
         raise UserError(f"--speed must be > 0, got {speed}")
+    from app.streams.clock import StreamClock
+
+    StreamClock(speed)  # refuses a speed out of range before anything starts
     if not 16 <= args.channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
     if not args.headless:

@@ -99,9 +99,9 @@ def run_demo(
     view = view or Headless()
     wall0 = time.perf_counter()
     folder = SessionFolder(out, overwrite=overwrite)  # an earlier demo is never overwritten
+    clock = StreamClock(speed)  # refuses an unusable speed before the folder exists
     out = folder.create()
     rng = np.random.default_rng(config.seed)
-    clock = StreamClock(speed)
     eeg_name = f"{config.streams.prefix}-synth"
     config = replace(config, streams=replace(config.streams, eeg=eeg_name))
     outlets = SessionOutlets.from_config(config.streams)

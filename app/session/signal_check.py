@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.config import MAX_CHECK_SECONDS
 from app.errors import UserError
 from app.streams.rate import RateVerdict
 from decoder.quality import FLAT_UV, ChannelQuality, assess_channels
@@ -223,8 +224,11 @@ def check_receiver(receiver, seconds: float, line_freq: float | None = None) -> 
 
     The samples stay in the receiver's buffer (a session goes on with the same inlet).
     """
-    if not seconds >= 2:
-        raise UserError(f"check seconds must be at least 2 (line noise needs it), got {seconds:g}")
+    if not 2 <= seconds <= MAX_CHECK_SECONDS:
+        raise UserError(
+            f"check seconds must be 2 (line noise needs it) to {MAX_CHECK_SECONDS:g}, got "
+            f"{seconds:g}"
+        )
     rate = receiver.sfreq or 1000.0
     start = receiver.n_samples
     want = start + int(seconds * rate)
@@ -271,8 +275,10 @@ def check_stream(
     """Record ``seconds`` of the EEG stream ``name`` and judge it (``errp-irl check``)."""
     from app.streams.receivers import StreamReceiver
 
-    if not seconds >= 2:
-        raise UserError(f"--seconds must be at least 2 (line noise needs it), got {seconds:g}")
+    if not 2 <= seconds <= MAX_CHECK_SECONDS:
+        raise UserError(
+            f"--seconds must be 2 (line noise needs it) to {MAX_CHECK_SECONDS:g}, got {seconds:g}"
+        )
     receiver = StreamReceiver(
         name=name,
         stype=stype,

@@ -16,6 +16,9 @@ import time
 
 import pylsl
 
+#: Slowest and fastest timelines: below, a session or replay would wait for ages (1e-300
+#: never ends); above, a step would cover more than a move's window.
+MIN_SPEED, MAX_SPEED = 0.01, 100.0
 
 class StreamClock:
     """A (possibly accelerated) timeline in seconds.
@@ -29,8 +32,13 @@ class StreamClock:
     """
 
     def __init__(self, speed: float = 1.0, origin: float | None = None) -> None:
-        if not speed > 0:
-            raise ValueError(f"clock speed must be > 0, got {speed}")
+        if not MIN_SPEED <= speed <= MAX_SPEED:
+            from app.errors import UserError
+
+            raise UserError(
+                f"a speed of {speed:g} is out of range: use {MIN_SPEED:g} to {MAX_SPEED:g} "
+                "(1: real time)"
+            )
         self.speed = float(speed)
         self.origin = pylsl.local_clock() if origin is None else float(origin)
 

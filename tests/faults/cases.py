@@ -1647,6 +1647,64 @@ LOST += [
     ),
 ]
 
+TRACEBACKS = [
+    *[
+        config_case(f"cfg-nul-in-{key}", section, key, value, key)
+        for section, key, value in (
+            ("streams", "prefix", '"rig\\u0000a"'),
+            ("task", "trajectories_file", '"t\\u0000.toml"'),
+            ("", "out", '"runs/a\\u0000b"'),
+        )
+    ],
+    config_case("cfg-check-seconds-1e308", "check", "seconds", "1e308", "check.seconds"),
+    config_case(
+        "cfg-trajectories-dev-zero", "task", "trajectories_file", '"/dev/zero"', "larger than"
+    ),
+    Fault(
+        id="flag-demo-speed-1e308",
+        what="demo --speed 1e308",
+        argv=("demo", "--headless", "--speed", "1e308", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed of 1e\+308 is out of range",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-demo-speed-1e-300",
+        what="demo --speed 1e-300",
+        argv=("demo", "--headless", "--speed", "1e-300", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed of 1e-300 is out of range",
+        check=no_folder("out"),
+        timeout=30,
+    ),
+    Fault(
+        id="flag-session-speed-1e308",
+        what="session --speed 1e308",
+        argv=(*SESSION_OUT, "--speed", "1e308", "--clock-origin", "1"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-replay-speed-1e-300",
+        what="replay --speed 1e-300",
+        argv=("replay", "small.xdf", "--speed", "1e-300", "--name", "{uid}"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"speed of 1e-300 is out of range",
+        timeout=30,
+    ),
+    Fault(
+        id="file-export-bids-deep-marker",
+        what="export-bids of an XDF with a marker of 100,000 '['",
+        argv=("export-bids", "deep.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=lambda ctx: small_xdf(ctx, "deep.xdf", marker="[" * 100_000),
+        exit=0,
+        check=bids_written,
+    ),
+]
+
 SECURITY = [
     Fault(
         id="sec-rogue-streams-umask-000",
@@ -1686,7 +1744,7 @@ SECURITY = [
 ]
 
 #: Every case, in the order of the table in docs/notes/issue-11.md.
-CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY + LOST
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY + LOST + TRACEBACKS
 
 assert len({c.id for c in CASES}) == len(CASES)
 assert SHARED_DATA.name == "data"
