@@ -135,6 +135,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     closed_loop_arguments(parser)
 
 
+#: joblib backends that run on this machine (their workers share its cores).
+LOCAL_BACKENDS = ("loky", "threading", "multiprocessing", "sequential")
+
+
+def worker_count(jobs: int, n_tasks: int, backend: str) -> int:
+    """Workers to start: ``--jobs`` (negative: all cores but ``-jobs - 1``), never more than
+    there are runs, nor (on a local backend) more than this machine has cores: ``--jobs 1000``
+    started 966 processes."""
+    import os
+
+    cores = os.cpu_count() or 1
+    wanted = jobs if jobs > 0 else max(1, cores + 1 + jobs)
+    cap = min(n_tasks, cores) if backend in LOCAL_BACKENDS else n_tasks
+    return max(1, min(wanted, cap))
+
+
 def _register_backend(name: str) -> None:
     """Make cluster backends known to joblib (they register themselves on import)."""
     from app.errors import UserError
@@ -239,7 +255,8 @@ def run(args: argparse.Namespace) -> int | dict:
     tasks = [(c, r) for c in conditions for r in range(args.runs)]
     _register_backend(args.backend)
     t0 = time.perf_counter()
-    with parallel_config(backend=args.backend, n_jobs=args.jobs):
+    jobs = worker_count(args.jobs, len(tasks), args.backend)
+    with parallel_config(backend=args.backend, n_jobs=jobs):
         gen = Parallel(return_as="generator")(delayed(run_one)(config, c, r) for c, r in tasks)
         results = list(
             tqdm(gen, total=len(tasks), desc="runs", unit="run", disable=args.no_progress)

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
-    from app.commands.simulate import _register_backend
+    from app.commands.simulate import _register_backend, worker_count
     from app.config import SessionConfig, override
     from app.session.closed_loop import markdown_table, run_sweep
 
@@ -76,7 +76,7 @@ def run_command(args: argparse.Namespace) -> int:
             runs=args.runs,
             n_channels=args.channels,
             out=out,
-            jobs=args.jobs,
+            jobs=worker_count(args.jobs, len(snrs) * args.runs, args.backend),
             backend=args.backend,
         )
     print(markdown_table(summary), end="")

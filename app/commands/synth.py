@@ -61,8 +61,14 @@ def run(args: argparse.Namespace) -> int:
 
     from app.errors import UserError
     from app.streams.clock import StreamClock
+    from app.synth.signal import MAX_SFREQ
     from app.synth.subject import SyntheticSubject
 
+    if not 100.0 < args.srate <= MAX_SFREQ:
+        raise UserError(
+            f"--srate must be above 100 Hz (twice the line noise) and at most {MAX_SFREQ:g} Hz, "
+            f"got {args.srate:g}"
+        )
     if not args.clock_speed > 0:
         raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
     if args.duration is not None and not args.duration > 0:

@@ -62,6 +62,10 @@ _PINK_B = np.array([0.049922035, -0.095993537, 0.050612699, -0.004408786])
 _PINK_A = np.array([1.0, -2.494956002, 2.017265875, -0.522189400])
 
 
+#: Highest rate the synthetic subject streams (Hz): an amplifier's range; at 1e7 Hz it could
+#: not keep up and never stopped.
+MAX_SFREQ = 8192.0
+
 def channel_names(n_channels: int = 32) -> list[str]:
     """Names of the synthetic cap's first ``n_channels`` electrodes.
 
@@ -175,8 +179,8 @@ class EEGGenerator:
         eog: bool = False,
         **overrides: float,
     ) -> None:
-        if not sfreq > 0:
-            raise ValueError(f"sampling rate must be > 0, got {sfreq}")
+        if not 0 < sfreq <= MAX_SFREQ:
+            raise ValueError(f"sampling rate must be > 0 and at most {MAX_SFREQ:g} Hz, got {sfreq}")
         self.params = replace(params or SignalParams(), **overrides)
         if sfreq <= 2 * self.params.line_freq:
             raise ValueError(
