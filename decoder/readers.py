@@ -297,6 +297,9 @@ def _marker_streams(streams: list, eeg: dict, path: Path, marker_stream: str | N
 #: refuses the file: the live session's rule (app.streams.rate), so a block the session
 #: would refuse live is not calibrated on offline either.
 RATE_WARN_SHARE, RATE_REFUSE_SHARE = 0.02, 0.10
+#: Seconds the EEG timestamps may step back before the reader calls it a clock reset (less
+#: is the jitter of chunked delivery where two dejittered segments meet).
+BACKWARD_JUMP = 1.0
 
 
 def _check_time_base(name: str, stream: str, ts: np.ndarray, sfreq: float) -> None:
@@ -307,7 +310,7 @@ def _check_time_base(name: str, stream: str, ts: np.ndarray, sfreq: float) -> No
     time base. The rate is taken from the median step (robust to gaps).
     """
     steps = np.diff(ts)
-    back = np.flatnonzero(steps < -GAP_FACTOR / sfreq)
+    back = np.flatnonzero(steps < -BACKWARD_JUMP)
     if back.size:
         k = int(back[0])
         raise DecoderInputError(

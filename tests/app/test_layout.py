@@ -52,7 +52,8 @@ def test_session_code_never_reads_back_its_own_streams() -> None:
             continue  # the remote-decoder and truth ports listen to OTHER processes
         assert "app.streams.inlet" not in names, module
     source = (ROOT / "app" / "session" / "ports.py").read_text()
-    assert "Inlet(name=name, stype=ERRP_TYPE" in source  # only the remote ErrP port
+    # only the remote ErrP port, and never the session's own ErrP outlet of that name
+    assert "resolve(name=name, stype=ERRP_TYPE, timeout=timeout, not_source_id=own" in source
     assert "stype=MARKER_TYPE" in source  # and another process's truth stream
 
 

@@ -180,7 +180,7 @@ def test_session_recorder_records_only_what_it_bound(tmp_path, source_id):
             twins[0].push_sample(["error"])
             src.push_chunk(np.ones((10, 2), np.float32))
             twins[1].push_chunk(np.full((10, 2), 7, np.float32))
-            time.sleep(0.05)  # pacing the pushes
+            time.sleep(0.1)  # 10 samples per 0.1 s: the declared 100 Hz
         time.sleep(1.0)  # discovery (every 0.25 s) has seen the twins by now
     streams, header = pyxdf.load_xdf(str(out))
     assert sorted(s["info"]["source_id"][0] for s in streams) == sorted(
