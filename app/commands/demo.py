@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import shared
+
 HELP = (
     "Closed-loop demo on the synthetic subject: scripted calibration block, decoder "
     "calibration, then online IRL on trajectory 1 (GUI, or --headless)."
 )
+
+
+#: Stream name prefix of a demo run without ``--config``.
+DEMO_PREFIX = "errp-irl-demo"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,42 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=None, help="TOML config (docs/session.example.toml)")
     parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
     parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
+    shared.add_synthetic_arguments(parser, several_snrs=False)
     parser.add_argument(
-        "--calibration-moves", type=int, default=None, help="moves of the calibration block (80)"
+        "--prefix", default=None, help=f"stream name prefix (default {DEMO_PREFIX})"
     )
-    parser.add_argument("--channels", type=int, default=32, help="synthetic cap size (16-64)")
-    parser.add_argument(
-        "--snr",
-        type=float,
-        default=2.0,
-        help="synthetic ErrP strength (default 2: an easy subject; 1 = the synth's typical one)",
-    )
-    parser.add_argument("--prefix", default=None, help="stream name prefix (default errp-irl-demo)")
     parser.add_argument(
         "--screenshot",
         default=None,
         help="save the console as PNG at the end (the participant's window: NAME-participant.png)",
     )
-    from app.commands.session import add_participant_arguments
-
-    add_participant_arguments(parser)
-
-
-def check_display() -> None:
-    """Refuse to open a window where there is no display (instead of Qt aborting)."""
-    import os
-    import sys
-
-    from app.errors import UserError
-
-    if os.environ.get("QT_QPA_PLATFORM"):
-        return
-    if sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    ):
-        raise UserError(
-            "no display for the session window: add --headless, or set QT_QPA_PLATFORM=offscreen"
-        )
+    shared.add_participant_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int | dict:
@@ -72,7 +52,7 @@ def run(args: argparse.Namespace) -> int | dict:
     import time
     from pathlib import Path
 
-    from app.config import load_config, override
+    from app.config import SYNTHETIC, load_config, override, synthetic_defaults
     from app.errors import UserError
     from app.session.demo import FAST_SPEED, run_demo
     from app.session.folder import SessionFolder, expand
@@ -80,13 +60,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     config = load_config(args.config)
     if args.config is None:
-        # A short block and short pauses between rollouts keep --fast under two minutes.
-        config = override(
-            config,
-            task_calibration_moves=80,
-            pacing_iteration_pause=0.75,
-            streams_prefix="errp-irl-demo",
-        )
+        config = override(synthetic_defaults(config), streams_prefix=DEMO_PREFIX)
     config = override(
         config,
         seed=args.seed,
@@ -96,36 +70,40 @@ def run(args: argparse.Namespace) -> int | dict:
         display_screen=args.participant_screen,
         display_participant=args.participant,
     )
-    speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
+    speed = args.speed
+    if speed is None:
+        speed = FAST_SPEED if args.fast else config.pacing.speed
     if not speed > 0:
         raise UserError(f"--speed must be > 0, got {speed}")
     from app.streams.clock import StreamClock
 
     StreamClock(speed)  # refuses a speed out of range before anything starts
-    if not 16 <= args.channels <= 64:
-        raise UserError(f"--channels must be between 16 and 64, got {args.channels}")
+    channels = SYNTHETIC.channels if args.channels is None else args.channels
+    if not 16 <= channels <= 64:
+        raise UserError(f"--channels must be between 16 and 64, got {channels}")
     if not args.headless:
-        check_display()
+        shared.check_display()
     t0 = time.perf_counter()
     out = expand(args.out)
     SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
     view = None
     if not args.headless:
-        from app.commands.session import open_participant_window
         from app.gui.qt_loop import DemoWindow
 
         view = DemoWindow(
-            Path(args.screenshot) if args.screenshot else None, open_participant_window(config)
+            Path(args.screenshot) if args.screenshot else None,
+            shared.open_participant_window(config),
         )
     summary = run_demo(
         config,
         out=out,
         speed=speed,
         view=view,
-        n_channels=args.channels,
-        snr=args.snr,
+        n_channels=channels,
+        snr=SYNTHETIC.snr if args.snr is None else args.snr,
         overwrite=args.overwrite,
     )
+    summary = summary.to_dict()
     cal = summary["calibration"]
     print(
         f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "

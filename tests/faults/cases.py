@@ -1658,7 +1658,7 @@ TRACEBACKS = [
     ],
     config_case("cfg-check-seconds-1e308", "check", "seconds", "1e308", "check.seconds"),
     config_case(
-        "cfg-trajectories-dev-zero", "task", "trajectories_file", '"/dev/zero"', "larger than"
+        "cfg-trajectories-dev-zero", "task", "trajectories_file", '"/dev/zero"', "not a regular file"
     ),
     Fault(
         id="flag-demo-speed-1e308",
@@ -1769,7 +1769,7 @@ SECURITY = [
     ),
 ]
 
-#: Every case, in the order of the table in docs/notes/issue-11.md.
+#: Every case, in the order ``tests/faults/table.py`` prints them.
 CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY + LOST + TRACEBACKS
 
 assert len({c.id for c in CASES}) == len(CASES)
