@@ -1658,7 +1658,11 @@ TRACEBACKS = [
     ],
     config_case("cfg-check-seconds-1e308", "check", "seconds", "1e308", "check.seconds"),
     config_case(
-        "cfg-trajectories-dev-zero", "task", "trajectories_file", '"/dev/zero"', "not a regular file"
+        "cfg-trajectories-dev-zero",
+        "task",
+        "trajectories_file",
+        '"/dev/zero"',
+        "not a regular file",
     ),
     Fault(
         id="flag-demo-speed-1e308",

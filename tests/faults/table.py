@@ -22,14 +22,17 @@ from harness import TREE, run_fault
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--tree", type=Path, default=TREE, help="checkout to test")
-    parser.add_argument("-k", default="", help="only cases whose id contains this")
+    parser.add_argument(
+        "-k", default="", help="only cases whose id contains this (several: comma-separated)"
+    )
     parser.add_argument("--fast", action="store_true", help="skip slow cases")
     args = parser.parse_args(argv)
     sys.path.insert(1, str(TREE))
     from app import lsl_config
 
     lsl_config.apply()  # as tests/conftest.py: TTL-0 multicast, not liblsl's machine scope
-    cases = [c for c in CASES if args.k in c.id and not (args.fast and c.slow)]
+    wanted = args.k.split(",")
+    cases = [c for c in CASES if any(w in c.id for w in wanted) and not (args.fast and c.slow)]
     print("| case | fault | expected | outcome | exit | s | cpu s |")
     print("|---|---|---|---|---|---|---|")
     bad = 0
