@@ -375,6 +375,8 @@ def _read_xdf(
     ts = np.asarray(eeg["time_stamps"], dtype=np.float64)
     series = np.asarray(eeg["time_series"], dtype=np.float64)
     stream_name = _info_field(eeg["info"], "name")
+    if series.ndim != 2 or series.shape[1] == 0:
+        raise DecoderInputError(f"{path.name}: EEG stream {stream_name!r} has no channels")
     if ts.size < 2:
         raise DecoderInputError(f"{path.name}: EEG stream {stream_name!r} holds no samples")
     if damaged:

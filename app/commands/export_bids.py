@@ -19,6 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--line-freq", type=float, default=50.0, help="mains Hz (default 50)")
     parser.add_argument("--overwrite", action="store_true", help="replace existing files")
     parser.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="export what is readable of a truncated or damaged XDF",
+    )
+    parser.add_argument(
         "--config", default=None, help="session TOML: [bids] name and authors of the dataset"
     )
 
@@ -38,6 +43,7 @@ def run(args: argparse.Namespace) -> int | dict:
         task=args.task,
         run=args.run,
         eeg_stream=args.eeg_stream,
+        allow_truncated=args.allow_truncated,
         line_freq=args.line_freq,
         overwrite=args.overwrite,
         dataset_name=bids.name,

@@ -218,6 +218,7 @@ def export_bids(
     overwrite: bool = False,
     dataset_name: str = "",
     authors: tuple[str, ...] = (),
+    allow_truncated: bool = False,
 ):
     """Write one recording into a BIDS dataset.
 
@@ -237,6 +238,8 @@ def export_bids(
         Mains frequency written to the sidecar (BIDS requires it).
     overwrite : bool
         Replace files of the same entities.
+    allow_truncated : bool
+        Export what is readable of a truncated or damaged XDF (else refused).
     dataset_name, authors : str, tuple of str
         ``dataset_description.json`` (from the config's ``[bids]`` section).
 
@@ -263,7 +266,7 @@ def export_bids(
             raise UserError(f"BIDS {key} {value!r} may only hold letters and digits")
     recording = Path(recording)
     try:
-        raw = read_recording(recording, eeg_stream=eeg_stream)
+        raw = read_recording(recording, eeg_stream=eeg_stream, allow_truncated=allow_truncated)
     except DecoderInputError as exc:
         raise UserError(str(exc)) from None
     raw.info["line_freq"] = line_freq

@@ -62,6 +62,17 @@ def _field(d: dict, key: str, default: str = "") -> str:
     return default
 
 
+#: Highest nominal rate a stream of a recording may declare (Hz).
+MAX_NOMINAL_RATE = 1e6
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
 def _xdf_channels(info: dict, n: int, stype: str) -> tuple[list[str], list[str], list[str]]:
     labels, units, types = [], [], []
     try:
@@ -114,6 +125,12 @@ def read_xdf_streams(
         if fmt not in _FORMATS:
             raise UserError(f"{path.name}: stream {name!r} has unknown channel format {fmt!r}")
         stype = _field(info, "type")
+        sfreq = _number(_field(info, "nominal_srate", "0"))
+        if not (math.isfinite(sfreq) and 0 <= sfreq <= MAX_NOMINAL_RATE):
+            raise UserError(
+                f"{path.name}: stream {name!r} declares {_field(info, 'nominal_srate')} Hz, not a "
+                f"sampling rate (0 for irregular, up to {MAX_NOMINAL_RATE:g} Hz)"
+            )
         n_ch = int(_field(info, "channel_count", "1"))
         labels, units, types = _xdf_channels(info, n_ch, stype)
         if fmt == "string":
@@ -129,7 +146,7 @@ def read_xdf_streams(
                 ch_names=labels,
                 units=units,
                 ch_types=types,
-                sfreq=float(_field(info, "nominal_srate", "0")),
+                sfreq=sfreq,
                 channel_format=fmt,
                 source_id=_field(info, "source_id"),
                 timestamps=ts,

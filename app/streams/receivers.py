@@ -300,6 +300,8 @@ class StreamReceiver(_InletWorker):
     def _setup(self, info: StreamDescription) -> None:
         if info.channel_format == "string":
             raise UserError(f"{info.name!r} is a string stream: use MarkerReceiver for markers")
+        if info.n_channels == 0:
+            raise UserError(f"{info.name!r} has no channels: is it the amplifier's EEG stream?")
         self.ch_names = list(info.ch_names)
         self.units = list(info.units)
         self.ch_types = list(info.ch_types)

@@ -202,6 +202,33 @@ def session_xdf(name: str, errp_channels: int = 2, nan_id: bool = False, tz: str
     return setup
 
 
+def odd_xdf(name: str, rate: float, n_channels: int):
+    """Setup: an XDF whose EEG stream declares ``rate`` Hz and has ``n_channels`` channels."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+
+        w = XdfWriter(ctx.tmp / name)
+        labels = list("ABCD")[:n_channels]
+        w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", labels, rate, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+        w.write_strings(2, [["error"]], [1001.0])
+        t = np.arange(1024) / 512.0 + 1000.0
+        w.write_numeric(1, np.zeros((1024, n_channels), np.float32), t, "float32")
+        w.close()
+
+    return setup
+
+
+def zero_channel_source(ctx: Context) -> None:
+    """Setup: an EEG outlet with no channels, under the session's EEG name."""
+    name = f"{ctx.uid}-eeg"
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EEG", 0, 512.0, "float32", name))
+    ctx.notes["outlet"] = outlet
+    if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+        raise RuntimeError("0-channel source did not appear")
+
+
 def bids_written(ctx: Context, out: Outcome) -> str | None:
     found = list((ctx.tmp / "bids").rglob("*_eeg.edf"))
     return None if found else "no EEG file in the BIDS folder"
@@ -1724,6 +1751,75 @@ TRACEBACKS = [
         ),
         exit=0,
         timeout=90,
+    ),
+    Fault(
+        id="file-replay-nominal-rate-negative",
+        what="replay an XDF whose EEG declares -512 Hz",
+        argv=("replay", "neg.xdf", "--name", "{uid}"),
+        setup=odd_xdf("neg.xdf", -512.0, 4),
+        exit=2,
+        line=ONE_LINE + r"declares -512(\.0)? Hz, not a sampling rate",
+    ),
+    Fault(
+        id="file-replay-nominal-rate-1e308",
+        what="replay an XDF whose EEG declares 1e308 Hz",
+        argv=("replay", "huge.xdf", "--name", "{uid}"),
+        setup=odd_xdf("huge.xdf", 1e308, 4),
+        exit=2,
+        line=ONE_LINE + r"not a sampling rate",
+    ),
+    Fault(
+        id="file-calibrate-eeg-0-channels",
+        what="calibrate an XDF whose EEG stream has no channels",
+        argv=(
+            "calibrate",
+            "zero.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=odd_xdf("zero.xdf", 512.0, 0),
+        exit=2,
+        line=ONE_LINE + r"has no channels",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="stream-session-eeg-0-channels",
+        what="session whose EEG stream has no channels",
+        argv=SESSION_OUT,
+        files={"c.toml": LIVE_SESSION},
+        setup=zero_channel_source,
+        exit=2,
+        line=ONE_LINE + r"has no channels",
+        check=no_folder("out"),
+        lsl=True,
+    ),
+    Fault(
+        id="file-export-bids-truncated",
+        what="export-bids --allow-truncated of an XDF cut in the middle of a chunk",
+        argv=(
+            "export-bids",
+            "cut.xdf",
+            "--bids-root",
+            "bids",
+            "--subject",
+            "01",
+            "--allow-truncated",
+        ),
+        setup=lambda ctx: (session_xdf("whole.xdf")(ctx), _truncate(ctx, "whole.xdf", "cut.xdf")),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-ascii-terminal",
+        what="export-bids into a non-ASCII folder with PYTHONIOENCODING=ascii",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids-\u00fc", "--subject", "01"),
+        setup=session_xdf("s.xdf"),
+        env={"PYTHONIOENCODING": "ascii"},
+        exit=0,
     ),
     Fault(
         id="file-export-bids-deep-marker",

@@ -96,6 +96,7 @@ class Fault:
     stop_within: float = 2.0
     fsize: int | None = None  # RLIMIT_FSIZE of the command, bytes
     umask: int | None = None  # the command's umask (0: everything world-writable)
+    env: Mapping[str, str] = field(default_factory=dict)  # more environment for the command
     timeout: float = 60.0
     slow: bool = False
     lsl: bool = False
@@ -199,7 +200,7 @@ def _run(case: Fault, ctx: Context) -> Outcome:
     t0 = time.monotonic()
     proc = subprocess.Popen(
         [sys.executable, "-m", "app.cli", *argv],
-        env=ctx.env,
+        env={**ctx.env, **case.env},
         cwd=ctx.tmp,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
