@@ -181,6 +181,22 @@ def _os_error_line(exc: OSError) -> str:
     return f"{exc.strerror or exc}{where}"
 
 
+@contextlib.contextmanager
+def _one_line_warnings(prog: str):
+    """A library's warning reaches the console as one line (``errp-irl X: warning: ...``),
+    without the file, line number and source line Python prints by default."""
+    import warnings
+
+    def one_line(message, category, filename, lineno, line=None) -> str:
+        return f"{prog}: warning: {message}\n"
+
+    previous, warnings.formatwarning = warnings.formatwarning, one_line
+    try:
+        yield
+    finally:
+        warnings.formatwarning = previous
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
@@ -197,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     configure_logging(args.verbose, args.quiet)
     prog = f"errp-irl {args.command}"
-    with signals.policy(prog), private_files():
+    with signals.policy(prog), private_files(), _one_line_warnings(prog):
         try:
             check_finite_flags(args)
             configure_lsl(args)

@@ -260,15 +260,21 @@ def calibrate(
     channels, bad, ignored, quality = choose_channels(
         raws, names, base_filter.notch if isinstance(base_filter.notch, float) else None
     )
+    detected = False
     if notch == "auto":
         notch_hz = base_filter.notch if base_filter.notch is not None else None
         if notch_hz is None:
-            notch_hz = detected_line_freq(quality)
+            notch_hz, detected = detected_line_freq(quality), True
     else:
         notch_hz = None if notch is None else float(notch)
     sfreq = float(raws[0].info["sfreq"])
     if notch_hz is not None and notch_hz + 1.0 >= sfreq / 2:
-        notch_hz = None
+        if not detected:  # asked for: said, as --h-freq above Nyquist is
+            raise DecoderInputError(
+                f"--notch {notch_hz:g} Hz must be more than 1 Hz below Nyquist "
+                f"({sfreq / 2:g} Hz): give the mains frequency (50 or 60) or --notch none"
+            )
+        notch_hz = None  # a line frequency the recording's rate cannot carry anyway
     if classifier == "auto":
         families = list(AUTO_CLASSIFIERS)
     elif classifier == "all":

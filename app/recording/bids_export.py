@@ -308,6 +308,14 @@ def export_bids(
         except (ValueError, RuntimeError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise UserError(f"cannot export {recording.name} to BIDS: {first}") from None
+        except OSError as exc:
+            # numpy's tofile says only "N requested and M written" when the disk fills up
+            detail = exc.strerror or str(exc)
+            raise UserError(
+                f"writing the BIDS files of {recording.name} failed ({detail}): the disk is full "
+                f"or a file-size limit was reached; free some disk space and export again "
+                f"({root} is unchanged)"
+            ) from None
         if types:
             tsv = staged.copy().update(suffix="events", extension=".tsv")
             _add_columns(tsv.fpath, types, rows)

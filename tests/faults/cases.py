@@ -1822,6 +1822,44 @@ TRACEBACKS = [
         exit=0,
     ),
     Fault(
+        id="disk-export-bids-fsize",
+        what="export-bids with a 100 kB file-size limit",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf"),
+        fsize=100_000,
+        exit=2,
+        line=ONE_LINE + r"disk is full",
+        check=lambda ctx, out: (
+            "a partial EEG file in the dataset"
+            if list((ctx.tmp / "bids").rglob("*_eeg.edf"))
+            else None
+        ),
+    ),
+    Fault(
+        id="flag-calibrate-notch-1e6",
+        what="calibrate --notch 1e6 (as --h-freq 1e6 is refused)",
+        argv=(
+            "calibrate",
+            CAL,
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "lda",
+            "--permutations",
+            "0",
+            "--notch",
+            "1e6",
+        ),
+        setup=calibration_fif,
+        exit=2,
+        line=ONE_LINE + r"--notch 1e\+06 Hz must be more than 1 Hz below Nyquist",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
         id="file-export-bids-deep-marker",
         what="export-bids of an XDF with a marker of 100,000 '['",
         argv=("export-bids", "deep.xdf", "--bids-root", "bids", "--subject", "01"),
