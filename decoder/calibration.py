@@ -479,6 +479,10 @@ def erp_epochs(
     return {"X": X, "y": es.y, "times": es.times, "baseline": baseline}
 
 
+#: Seconds between progress lines of a long step (the permutation test).
+PROGRESS_SECONDS = 10.0
+
+
 def _selection_p_value(
     sets: dict[tuple, EpochSet],
     families: list[str],
@@ -488,7 +492,19 @@ def _selection_p_value(
 ) -> float:
     """Permutation p of the best CV AUC, redoing the whole candidate selection each time."""
     null = np.empty(n_permutations)
+    logger.info(
+        "significance: redoing the selection on %d label rotations (a line every %g s)…",
+        n_permutations,
+        PROGRESS_SECONDS,
+    )
+    t0 = last = time.monotonic()
     for i in range(n_permutations):
+        if time.monotonic() - last >= PROGRESS_SECONDS:
+            last = time.monotonic()
+            left = (last - t0) / i * (n_permutations - i)
+            logger.info(
+                "significance: %d of %d rotations, about %.0f s left", i, n_permutations, left
+            )
         # One rotation per recording, the same for every candidate's epochs (their sets may
         # differ by a few rejected epochs, so each set draws from the same seed).
         seed = int(rng.integers(2**32))
