@@ -333,6 +333,28 @@ def _check_time_base(name: str, stream: str, ts: np.ndarray, sfreq: float) -> No
         logger.warning("%s (%.1f %% off): epochs may be misplaced", what, 100 * off)
 
 
+#: Seconds beyond either end of the EEG within which a marker is expected to fall (a
+#: session's opening and closing events, a label stamped at the end of its move's window).
+EDGE_SECONDS = 1.0
+
+
+def _say_outside(name: str, outside: list[float]) -> None:
+    """Say how many markers fell outside the EEG, and how far: a handful at the very ends
+    (a session's closing events) is information, others a warning (they name moves whose
+    EEG is not in the file)."""
+    far = max(outside)
+    n = len(outside)
+    what = (
+        f"{name}: {n} marker{'s' if n != 1 else ''} outside the EEG stream "
+        f"({'up to ' if n > 1 else ''}{far:.2f} s beyond its ends) "
+        f"{'were' if n != 1 else 'was'} left out"
+    )
+    if far <= EDGE_SECONDS:
+        logger.info("%s: the recording's edges", what)
+    else:
+        logger.warning("%s: their EEG is not in the file", what)
+
+
 def _read_xdf(
     path: Path, eeg_stream: str | None, marker_stream: str | None, allow_truncated: bool
 ) -> mne.io.RawArray:
@@ -417,21 +439,21 @@ def _read_xdf(
     with np.errstate(over="ignore", invalid="ignore"):
         raw = mne.io.RawArray((series * scale).T, info, verbose=False)
 
-    onsets, descs, dropped = [], [], 0
+    onsets, descs, outside = [], [], []
     sample_index = np.arange(ts.size, dtype=np.float64)
     for s in _marker_streams(streams, eeg, path, marker_stream):
         mts = np.asarray(s["time_stamps"], dtype=np.float64)
         for t, value in zip(mts, s["time_series"], strict=True):
             if t < ts[0] or t > ts[-1]:
-                dropped += 1
+                outside.append(ts[0] - t if t < ts[0] else t - ts[-1])
                 continue
             # Map through the EEG timestamps, not t - t0, so a gap in the EEG stream does
             # not shift every later marker.
             onsets.append(np.interp(t, ts, sample_index) / sfreq)
             v = value[0] if len(value) else ""
             descs.append(v if isinstance(v, str) else _marker_text(float(v)))
-    if dropped:
-        logger.warning("%s: %d markers outside the EEG stream were dropped", path.name, dropped)
+    if outside:
+        _say_outside(path.name, outside)
     gaps = np.flatnonzero(np.diff(ts) > GAP_FACTOR / sfreq) + 1
     onsets += list(gaps / sfreq)
     descs += [GAP_ANNOTATION] * gaps.size
