@@ -276,9 +276,15 @@ def export_bids(
         if when is not None:
             # the header holds local time with its offset; MNE takes UTC only
             raw.set_meas_date(when.astimezone(UTC))
+    n_markers = len(raw.annotations)
     dropped = _whole_records(raw)
     if dropped:
-        logger.info("EDF stores whole 1-s records: dropped the last %.3f s of EEG", dropped)
+        cut = n_markers - len(raw.annotations)  # cropping takes their markers too
+        logger.warning(
+            "EDF stores whole 1-s records: the last %.3f s of EEG%s are not in the export",
+            dropped,
+            f" and the {cut} marker{'s' if cut != 1 else ''} in it" if cut else "",
+        )
     types, rows = _events(raw, xdf_p_errors(recording) if is_xdf else {})
     onsets = np.sort(np.asarray(raw.annotations.onset))
     raw.set_annotations(
