@@ -7,8 +7,9 @@ A channel is
 
 - ``"flat"``: RMS below :data:`FLAT_UV` (a disconnected input, a constant trigger channel typed
   EEG, a counter that steps once in a while);
-- ``"railed"``: at least :data:`RAILED_FRACTION` of its samples sit on its own extreme value
-  (the amplifier saturated);
+- ``"railed"``: at least :data:`RAILED_FRACTION` of its samples sit on its own extreme value,
+  or it holds one level of at least :data:`RAIL_DC_UV` without signal (the amplifier
+  saturated: said with its level, "railed at 20 mV");
 - ``"noisy"``: RMS above :data:`NOISY_UV`, a robust z-score of log-RMS above :data:`Z_LIMIT`,
   or a robust z-score of the line-noise ratio above :data:`Z_LIMIT` while mains makes up more
   than :data:`LINE_DOMINANT` of the channel's power (poor contact; mains alone on every
@@ -44,6 +45,9 @@ LINE_DOMINANT = 0.8
 #: (flat, railed, RMS above NOISY_UV) apply.
 MIN_CHANNELS_FOR_Z = 8
 
+#: Mean level (µV) from which a channel without signal is railed (an amplifier saturated at
+#: a rail), not flat (a disconnected input near 0 µV).
+RAIL_DC_UV = 1000.0
 #: Fraction of samples on the channel's own minimum or maximum that marks it railed.
 RAILED_FRACTION = 0.05
 
@@ -85,6 +89,7 @@ class ChannelQuality:
     z_line_noise: np.ndarray
     flags: list[str]
     line_freq: float | None
+    dc_uv: np.ndarray | None = None  # mean level per channel (a railed channel's rail)
 
     @property
     def bad_channels(self) -> list[str]:
@@ -93,9 +98,12 @@ class ChannelQuality:
 
     def describe_bad(self) -> str:
         """``"C3 (flat, 0.02 µV), T8 (noisy, 160 µV)"`` for messages; ``""`` when none."""
+        dc = self.dc_uv if self.dc_uv is not None else np.full(len(self.ch_names), np.nan)
         parts = [
-            f"{n} ({f}, {r:.3g} µV)"
-            for n, f, r in zip(self.ch_names, self.flags, self.rms_uv, strict=True)
+            f"{n} (railed at {d / 1000:.3g} mV)"
+            if f == "railed" and np.isfinite(d)
+            else f"{n} ({f}, {r:.3g} µV)"
+            for n, f, r, d in zip(self.ch_names, self.flags, self.rms_uv, dc, strict=True)
             if f != "ok"
         ]
         return ", ".join(parts)
@@ -220,7 +228,9 @@ def assess_channels(
         xi = x[i]
         lo, hi = xi.min(), xi.max()
         on_rail = max(np.mean(xi == lo), np.mean(xi == hi)) if hi > lo else 1.0
-        if rms[i] < FLAT_UV:
+        if rms[i] < FLAT_UV and abs(float(np.mean(xi))) >= RAIL_DC_UV:
+            flags.append("railed")  # stuck at a level no scalp signal holds: saturated
+        elif rms[i] < FLAT_UV:
             flags.append("flat")
         elif on_rail >= RAILED_FRACTION:
             flags.append("railed")
@@ -240,4 +250,5 @@ def assess_channels(
         z_line_noise=z_line,
         flags=flags,
         line_freq=chosen,
+        dc_uv=x.mean(axis=1),
     )

@@ -70,3 +70,12 @@ def test_robust_z_resists_one_outlier():
 def test_shape_mismatch_is_an_error():
     with pytest.raises(ValueError, match="channel names"):
         assess_channels(np.zeros((3, 100)), SFREQ, ["a", "b"])
+
+
+def test_a_channel_stuck_at_20_mV_is_railed_with_its_level(rng) -> None:
+    data = rng.normal(0, 10, (8, 2560))
+    data[3] = 20_000.0  # saturated at the amplifier's rail
+    data[5] = 0.0  # disconnected
+    q = assess_channels(data, 256.0, [f"c{k}" for k in range(8)], line_freq=50.0)
+    assert q.flags[3] == "railed" and q.flags[5] == "flat"
+    assert "c3 (railed at 20 mV)" in q.describe_bad()
