@@ -192,7 +192,7 @@ def run(args: argparse.Namespace) -> int | dict:
         print(f"status: {report['status']} (permutation p = {report['p_value']:.3f})")
     else:  # no rotations: the p the status rests on is the DeLong interval's, not a test's
         print(f"status: {report['status']} (no permutation test: {report['significance_test']})")
-    print(f"wrote {out}, {out.name}.json, {png.name}")
+    print(f"wrote {out}, {out.parent / (out.name + '.json')}, {png}")
     if "eog_control" in report:
         eog = report["eog_control"]
         print(

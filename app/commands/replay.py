@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "replay a recording (XDF, FIF, EDF/BDF/GDF, BrainVision, EEGLAB, muse CSV) over LSL"
+HELP = (
+    "replay a recording (XDF, FIF, EDF/BDF/GDF, BrainVision, EEGLAB, muselsl/eeg-notebooks "
+    "CSV) over LSL"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

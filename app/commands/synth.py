@@ -10,7 +10,9 @@ HELP = "stream a synthetic EEG subject (with ErrPs) over LSL"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--name", default="errp-irl-synth", help="EEG stream name")
+    parser.add_argument(
+        "--name", default="errp-irl-synth", help="EEG stream name (default errp-irl-synth)"
+    )
     parser.add_argument("--source-id", default=None, help="LSL source_id (default NAME-eeg)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     parser.add_argument("--channels", type=int, default=32, help="16 to 64 (default 32)")
