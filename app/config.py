@@ -102,6 +102,9 @@ class DecoderConfig:
         }
 
 
+CALIBRATION_ERRORS = 25  # enough error epochs for a cross-validated decoder (docs/session.md)
+
+
 @dataclass(frozen=True)
 class TaskConfig:
     """What the agent must learn and how the calibration block is scripted."""
@@ -109,7 +112,17 @@ class TaskConfig:
     trajectory: int = 1
     trajectories_file: str = ""  # "" = the packaged agent/data/trajectories.toml
     calibration_moves: int = 120
-    error_rate: float = 0.2  # share of scripted erroneous moves in calibration
+    # Scripted erroneous moves of a calibration block (exactly); None = CALIBRATION_ERRORS, or
+    # half the block when the block is too short for that many (a wrong move needs a right one
+    # after it).
+    calibration_errors: int | None = None
+
+    @property
+    def scripted_errors(self) -> int:
+        """The number of wrong moves the calibration block scripts."""
+        if self.calibration_errors is None:
+            return min(CALIBRATION_ERRORS, self.calibration_moves // 2)
+        return self.calibration_errors
 
 
 @dataclass(frozen=True)
@@ -132,6 +145,7 @@ class IRLConfig(IRLSettings):
     """
 
     budget_minutes: float = 0.0  # > 0: also at most this many minutes of watched moves
+    evidence: str = "scores"  # "scores" (the decoder's calibrated score) or "decisions" (hard)
 
     def settings(self, move_interval: float) -> IRLSettings:
         """The learner's settings, the watched budget cut to ``budget_minutes`` of moves."""
@@ -299,6 +313,7 @@ _OPTIONAL = {
     "h_freq": float,
     "tmin": float,
     "tmax": float,
+    "calibration_errors": int,
 }
 _ZERO_IS_UNSET = frozenset({"max_rollout_moves"})
 
@@ -337,6 +352,10 @@ def override(config: SessionConfig, **flags: Any) -> SessionConfig:
         else:
             top[key] = value
     return validate(_apply(config, {**top, **nested}, "the command-line flags"))
+
+
+#: What a decoding is to the agent: a hard decision or the decoder's score.
+EVIDENCE = ("decisions", "scores")
 
 
 def _non_finite(obj: Any, where: str = "") -> str | None:
@@ -439,12 +458,22 @@ def validate(config: SessionConfig) -> SessionConfig:
         _check_trajectories_file(Path(t.trajectories_file))
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
-    if not 0 <= t.error_rate < 1:
-        raise UserError(f"task.error_rate must be in [0, 1), got {t.error_rate}")
     if t.calibration_moves < 1:
         raise UserError("task.calibration_moves must be at least 1")
+    if t.calibration_errors is not None and not 0 <= t.calibration_errors <= (
+        t.calibration_moves // 2
+    ):
+        raise UserError(
+            f"task.calibration_errors must be between 0 and task.calibration_moves // 2 = "
+            f"{t.calibration_moves // 2} (each wrong move is followed by a right one), got "
+            f"{t.calibration_errors}"
+        )
     if config.irl.budget_minutes < 0:
         raise UserError("irl.budget_minutes must be >= 0 (0: no time budget)")
+    if config.irl.evidence not in EVIDENCE:
+        raise UserError(
+            f"irl.evidence {config.irl.evidence!r} is not one of {', '.join(EVIDENCE)}"
+        )
     if not config.decoder.decision_timeout > 0:
         raise UserError("decoder.decision_timeout must be > 0 s")
     d = config.decoder

@@ -28,6 +28,8 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "runs": TASKS,
     "seed": TASKS,
     "algorithm": ("irl", "online", "closed-loop"),
+    "world": ("irl", "online"),
+    "features": ("irl", "online"),
     "solver": ("irl",),
     "errp_feature": ("irl", "online"),
     "errp_belief": ("online",),
@@ -53,8 +55,11 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the command's options (a flag not given is ``None``: the task's default)."""
-    from agent.experiment import IRL_ROLLOUT_CAP, ExperimentConfig
+    from agent.basis_features import FEATURE_KINDS
+    from agent.experiment import IRL_ROLLOUT_CAP, SOLVERS, ExperimentConfig
     from agent.settings import ALGORITHMS, DEFAULTS
+    from agent.world_runs import MAXENT_ALGORITHMS
+    from agent.worlds import PACKAGED_WORLDS
 
     exp = ExperimentConfig
     parser.add_argument(
@@ -90,13 +95,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=None, help=f"base seed (default {exp.seed})")
     parser.add_argument(
-        "--algorithm", choices=ALGORITHMS, default=None, help=f"default {DEFAULTS.algorithm}"
+        "--world",
+        default=None,
+        metavar="NAME|FILE",
+        help=f"{', '.join(PACKAGED_WORLDS)} or a world TOML file (default report: the "
+        "report's 10x10 grid; docs/agent.md, 'Worlds')",
+    )
+    parser.add_argument(
+        "--features",
+        choices=FEATURE_KINDS,
+        default=None,
+        help="feature set instead of the world's (report: one-hot x, y, action; rbf: radial "
+        "basis functions over (x, y); tabular: one per cell); the ErrP feature is always added",
+    )
+    parser.add_argument(
+        "--algorithm",
+        choices=(*ALGORITHMS, *MAXENT_ALGORITHMS),
+        default=None,
+        help=f"IRL method (default {DEFAULTS.algorithm}): projection or max-margin (Abbeel & "
+        "Ng, the report), maxent (maximum causal entropy, linear reward) or deep-maxent "
+        "(MLP reward)",
     )
     parser.add_argument(
         "--solver",
-        choices=("qlearning", "value-iteration"),
+        choices=SOLVERS,
         default=None,
-        help=f"inner RL solver of --task irl (default {exp.solver}, as in the report)",
+        help=f"inner RL solver of projection/max-margin (default {exp.solver}, as in the "
+        "report): tabular qlearning or value-iteration, fitted-q or lspi (linear value "
+        "approximation on RBFs), mlp-q (neural, needs the deep extra)",
     )
     parser.add_argument(
         "--errp-feature",
@@ -145,7 +171,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"rollout (default {exp.qlearning_patience}; 200 matches the report's no-ErrP row best)",
     )
     parser.add_argument(
-        "--gamma", type=float, default=None, help=f"discount (default {DEFAULTS.gamma})"
+        "--gamma",
+        type=float,
+        default=None,
+        help=f"discount (default: the world's; {DEFAULTS.gamma} on the report's grid)",
     )
     parser.add_argument(
         "--epsilon",
@@ -209,9 +238,24 @@ def experiment_config(args: argparse.Namespace):
     from agent.decoder_belief import parse_belief
     from agent.errp_models import parse_decoder
     from agent.experiment import ExperimentConfig, condition_label
+    from agent.world_runs import MAXENT_ALGORITHMS, cached_world
     from app.commands.shared import irl_settings
     from app.errors import UserError
 
+    spec = cached_world(args.world or "report")  # a bad name or file fails here, in one line
+    method = args.algorithm if args.algorithm in MAXENT_ALGORITHMS else None
+    settings_args = argparse.Namespace(**vars(args))
+    if method is not None:
+        settings_args.algorithm = None  # the settings name Abbeel & Ng's algorithms only
+    if args.gamma is None and not spec.is_report:
+        settings_args.gamma = spec.gamma
+    if args.task == "rl" and (args.world is not None or method is not None):
+        raise UserError("--task rl is the report's plain Q-learning: drop --world/--algorithm")
+    if args.solver == "mlp-q":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            raise UserError("--solver mlp-q needs PyTorch: pip install 'errp-irl[deep]'") from None
     conditions = tuple(parse_decoder(e) for e in (args.errp or ["none", "1.0"]))
     labels = [condition_label(c) for c in conditions]
     if len(set(labels)) != len(labels):
@@ -238,7 +282,10 @@ def experiment_config(args: argparse.Namespace):
         task=args.task,
         conditions=conditions,
         errp_feature=feature,
-        irl=irl_settings(args),
+        irl=irl_settings(settings_args),
+        world=args.world or "report",
+        features=args.features,
+        method=method,
         belief=parse_belief(args.errp_belief) if args.errp_belief is not None else None,
         **{k: v for k, v in given.items() if v is not None},
     )
@@ -301,6 +348,7 @@ def run(args: argparse.Namespace) -> int | dict:
         run_one,
         summarize,
     )
+    from agent.world_runs import cached_world
     from app.errors import UserError
     from app.outputs import staged
     from app.session.folder import SessionFolder
@@ -318,7 +366,9 @@ def run(args: argparse.Namespace) -> int | dict:
     config = experiment_config(args)
     conditions = config.conditions
     labels = [condition_label(c) for c in conditions]
-    if args.task != "rl":
+    if config.world != "report":
+        cached_world(config.world).demonstration(config.trajectory)  # fail fast, one line
+    elif args.task != "rl":
         load_trajectory(config.trajectory, path=args.trajectories)  # fail fast, one line
         if args.intended is not None:
             load_trajectory(config.trajectory, path=args.intended)

@@ -31,6 +31,7 @@ from agent.demonstrations import Demonstration, load_trajectory
 from agent.gridworld import GridWorld
 from agent.settings import DEFAULT_THRESHOLD
 from app.config import SessionConfig
+from app.errors import UserError
 from app.session.core import Pacing, SessionCore
 from app.session.eeg import BlockCapture
 from app.session.loop import SessionLoop
@@ -73,22 +74,31 @@ def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration
     return load_trajectory(config.task.trajectory, world, path)
 
 
-def decoder_belief(model: Any | None):
-    """What the online agent is told about its decoder.
+def decoder_belief(model: Any | None, scores: bool = False):
+    """What the online agent is told about its decoder: the prior of its session estimate.
 
-    The model file's operating point (``metrics["operating_point"]``, lower ends of its 95 %
-    intervals, :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); a model
-    without one gets the agent's default belief at the model's threshold. A decoder whose
-    conservative operating point is no better than chance is refused (it carries no evidence).
+    The model file's out-of-fold operating point weighted by its epoch counts
+    (``metrics["operating_point"]``,
+    :meth:`agent.decoder_belief.DecoderBelief.from_operating_point`); with ``scores``, also
+    its score model (``metrics["score_model"]``), so decoded probabilities are the evidence.
+    A model without an operating point gets the agent's default belief at its threshold.
+    Whether the decoder is at chance is the session's own estimate's verdict, not this one's.
     """
     from agent.decoder_belief import DecoderBelief
     from agent.online import DEFAULT_BELIEF
 
     if model is None:
         return DEFAULT_BELIEF
-    op = (model.metrics or {}).get("operating_point")
+    metrics = model.metrics or {}
+    op = metrics.get("operating_point")
     if op:
-        return DecoderBelief.from_operating_point(op)
+        score_model = metrics.get("score_model") if scores else None
+        if scores and not score_model:
+            raise UserError(
+                "irl.evidence = scores needs a model with a score model: recalibrate with "
+                "this version, or use irl.evidence = decisions"
+            )
+        return DecoderBelief.from_operating_point(op, score_model=score_model)
     return replace(DEFAULT_BELIEF, threshold=float(model.threshold))
 
 
@@ -103,12 +113,17 @@ def make_planner(
     """Calibration script or online IRL agent, as configured."""
     if mode == Mode.CALIBRATION:
         return CalibrationPlanner(
-            world, list(demo.pairs), config.task.calibration_moves, config.task.error_rate, rng
+            world,
+            list(demo.pairs),
+            config.task.calibration_moves,
+            config.task.scripted_errors,
+            rng,
         )
     from agent.online import OnlineIRL
 
     settings = config.irl.settings(config.pacing.move_interval)
-    irl = OnlineIRL.from_settings(world, [demo], settings, belief=decoder_belief(model), rng=rng)
+    belief = decoder_belief(model, scores=config.irl.evidence == "scores")
+    irl = OnlineIRL.from_settings(world, [demo], settings, belief=belief, rng=rng)
     return OnlineIRLPlanner(irl, settings.max_iterations)
 
 
@@ -302,7 +317,7 @@ def calibrate_then_online(
     report = model = None
     try:
         model, report = calibrate(calibration)
-        decoder_belief(model)  # refused now, as the online block would refuse it
+        decoder_belief(model)  # a model the agent cannot read is refused now
     except tolerate as exc:
         seconds = time.perf_counter() - t0
         return TwoBlocks(calibration, report, None, None, seconds, str(exc))

@@ -76,6 +76,7 @@ def simulate_run(
         np.random.default_rng(seeds[0]),
         n_channels=n_channels,
         trajectory=config.task.trajectory,
+        trajectories_file=config.task.trajectories_file,
         snr=snr,
     )
     subject = SimulatedEEG(person)
@@ -180,7 +181,7 @@ def run_sweep(
         "wall_seconds": wall,
         "by_snr": table,
         "runs": [
-            {"snr": s, "run": i, **{k: r[k] for k in RUN_KEYS}}
+            {"snr": s, "run": i, **{k: r.get(k) for k in RUN_KEYS}}
             for (s, i), r in zip(tasks, results, strict=True)
         ],
     }
@@ -201,6 +202,10 @@ RUN_KEYS = (
     "undecoded_moves",
     "speed_factor",
     "speed_factor_cpu",
+    "irl_stop_reason",
+    "irl_belief",
+    "online_sensitivity",
+    "online_specificity",
 )
 
 

@@ -56,7 +56,7 @@ def test_online_session_with_participant_window(
     config = live_config(
         seed=1,
         pacing={"lead_in": 0.5, "iteration_pause": 0.5},
-        irl={"max_rollout_moves": 4, "max_iterations": 4},
+        irl={"max_rollout_moves": 4, "max_iterations": 12},
         display={"offset_ms": OFFSET_MS, "photodiode": True},
     )
     clock = StreamClock(4.0)
