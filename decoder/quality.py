@@ -45,9 +45,9 @@ LINE_DOMINANT = 0.8
 #: (flat, railed, RMS above NOISY_UV) apply.
 MIN_CHANNELS_FOR_Z = 8
 
-#: Mean level (µV) from which a channel without signal is railed (an amplifier saturated at
-#: a rail), not flat (a disconnected input near 0 µV).
-RAIL_DC_UV = 1000.0
+#: Mean level (µV, 10 mV) from which a channel without signal is railed (an amplifier at
+#: a rail), not flat (a disconnected input, at most a DC offset of a few mV).
+RAIL_DC_UV = 10_000.0
 #: Fraction of samples on the channel's own minimum or maximum that marks it railed.
 RAILED_FRACTION = 0.05
 
