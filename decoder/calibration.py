@@ -21,23 +21,32 @@ from pathlib import Path
 
 import mne
 import numpy as np
-from sklearn.model_selection import GroupKFold, LeaveOneGroupOut, StratifiedKFold
 
 from decoder.channels import infer_types
-from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, make_classifier, p_error
-from decoder.dataset import EpochSet, extract_epochs
+from decoder.classifiers import AUTO_CLASSIFIERS, CLASSIFIERS, BinMeans
+from decoder.dataset import COUNTERS, EpochSet, extract_epochs
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates, score_model
+from decoder.metrics import (
+    auc_delong,
+    auc_of_labels,
+    choose_threshold,
+    platt_fit,
+    rates,
+    score_model,
+)
 from decoder.model import ErrPModel, check_recording
 from decoder.preprocessing import FilterSettings
 from decoder.quality import assess_channels
-from decoder.readers import read_recording
+from decoder.readers import check_window, read_recording
+from decoder.selection import best_of, make_folds, nested_cv, oof_p, score_candidates
+from decoder.selection import fit as fit_candidate
 from decoder.significance import (
-    null_p,
+    USABLE_BALANCED_ACCURACY,
+    balanced_accuracy_lower,
+    linear_rotation_test,
     operating_point,
     permutation_p,
-    rotate_labels,
     status,
     threshold_drift,
 )
@@ -52,32 +61,18 @@ AUTO_BANDS = ((0.1, 25.0), (1.0, 12.0))
 MIN_PER_CLASS = 10
 
 
-def _splitter(y: np.ndarray, groups: np.ndarray):
-    n_groups = len(np.unique(groups))
-    if n_groups >= 2:
-        # Every recording must hold both classes in training folds; LOGO does that for
-        # few recordings, GroupKFold bounds the fit count for many.
-        return (LeaveOneGroupOut() if n_groups <= 8 else GroupKFold(5)), groups
-    n_splits = int(min(5, np.bincount(y).min()))
-    return StratifiedKFold(n_splits=n_splits, shuffle=False), None
-
-
 def cross_validated_p(name: str, es: EpochSet, y: np.ndarray | None = None) -> np.ndarray:
     """Out-of-fold P(error) of classifier ``name`` on ``es`` (labels ``y``, default ``es.y``)."""
     y = es.y if y is None else y
-    splitter, groups = _splitter(y, es.groups)
-    p = np.full(len(y), np.nan)
-    for train, test in splitter.split(es.X, y, groups):
-        if len(np.unique(y[train])) < 2:
-            continue
-        clf = make_classifier(name, es.X.shape[1]).fit(es.X[train], y[train])
-        p[test] = p_error(clf, es.X[test])
-    return p
+    folds = make_folds(es.groups, es.samples, y)
+    if folds is None:
+        return np.full(len(y), np.nan)
+    return oof_p(name, es, np.arange(len(y)), y, folds)
 
 
-#: Permutations of the significance test at calibration: p can reach 1/21 < 0.05; each one
-#: redoes the whole cross-validated selection, so this multiplies calibration time by 21.
-N_PERMUTATIONS = 20
+#: Label rotations of the significance test at calibration: p can reach 1/1001. Each costs
+#: two matrix products (:func:`decoder.significance.linear_rotation_test`), not a refit.
+N_PERMUTATIONS = 1000
 
 #: Reference candidates of ``reference="auto"``: common average, or the recording's own.
 REFERENCES = {"car": True, "none": False}
@@ -146,6 +141,38 @@ def choose_channels(
 EOG_WARN_R = 0.3
 
 
+#: RMS range (µV, after a 1 Hz high-pass) of a channel that can be an EOG electrode.
+EOG_RMS_UV = (1.0, 2000.0)
+
+#: Fewest distinct values of an EOG channel (a trigger column holds a handful).
+EOG_MIN_LEVELS = 32
+
+
+def implausible_eog(raws: Sequence[mne.io.BaseRaw], name: str) -> str | None:
+    """Why channel ``name`` typed EOG is not an EOG signal (``None`` when it may be one).
+
+    A trigger or status column typed EOG holds a few levels; a disconnected input is flat; a
+    channel in the wrong unit is far outside the range of eye movements.
+    """
+    from decoder.quality import assess_channels
+
+    for raw in raws:
+        x = raw.get_data(picks=[name])[0] * 1e6
+        x = x[np.isfinite(x)]
+        if x.size < 16:
+            return "no finite samples"
+        levels = len(np.unique(x[:100_000]))
+        if levels < EOG_MIN_LEVELS:
+            return f"only {levels} distinct values (a trigger or status column?)"
+        rms = float(assess_channels(x[None, :], raw.info["sfreq"], [name]).rms_uv[0])
+        if not EOG_RMS_UV[0] <= rms <= EOG_RMS_UV[1]:
+            return (
+                f"RMS {rms:.3g} µV outside the {EOG_RMS_UV[0]:g}-{EOG_RMS_UV[1]:g} µV of eye "
+                "movements (flat, or another unit)"
+            )
+    return None
+
+
 def eog_control(
     raws: Sequence[mne.io.BaseRaw], es: EpochSet, p: np.ndarray, fs: FilterSettings, n_samples: int
 ) -> dict | None:
@@ -164,8 +191,10 @@ def eog_control(
         n for n, t in zip(raws[0].ch_names, raws[0].get_channel_types(), strict=True)
         if t == "eog" and all(n in r.ch_names for r in raws)
     ]  # fmt: skip
+    skipped = {n: why for n in eog if (why := implausible_eog(raws, n)) is not None}
+    eog = [n for n in eog if n not in skipped]
     if not eog:
-        return None
+        return {"skipped": skipped} if skipped else None
     amp = np.full(len(es.y), np.nan)
     settings = replace(fs, car=False)
     for g, raw in enumerate(raws):
@@ -177,14 +206,46 @@ def eog_control(
                 amp[i] = float(np.ptp(w, axis=1).max())
     ok = np.isfinite(amp) & np.isfinite(p)
     if ok.sum() < 10:
-        return None
+        return {"skipped": skipped} if skipped else None
     r = float(stats.spearmanr(p[ok], amp[ok]).statistic)
     return {
+        "skipped": skipped,
         "channels": eog,
         "spearman_r": r,
         "eog_auc": auc_delong(es.y[ok], amp[ok])[0],
         "n": int(ok.sum()),
     }
+
+
+def too_few_epochs(es: EpochSet, error_marker: str, correct_marker: str) -> str | None:
+    """Why calibration cannot go on with these epochs (``None`` when it can).
+
+    Names the real cause: too few markers of a class in the recordings, or markers enough but
+    too many of their epochs not used (and which reason took most).
+    """
+    parts, fixes = [], set()
+    for label, marker in (("error", error_marker), ("correct", correct_marker)):
+        c = es.counts[label]
+        if c["used"] >= MIN_PER_CLASS:
+            continue
+        if c["markers"] < MIN_PER_CLASS:
+            parts.append(f"only {c['markers']} {label} markers ({marker!r}) in the recordings")
+            fixes.add("record more (or check --error-marker/--correct-marker)")
+            continue
+        lost = {k: c[k] for k in COUNTERS if c[k]}
+        why = ", ".join(f"{v} {COUNTERS[k]}" for k, v in lost.items())
+        parts.append(f"only {c['used']} of {c['markers']} {label} epochs usable ({why})")
+        worst = max(lost, key=lost.get) if lost else None
+        fixes.add(
+            {
+                "rejected": "relax --reject or clean the artefacts",
+                "outside": "shorten the window (--tmin/--tmax) or record past the last marker",
+                "warm_up": "start the markers later in the recording",
+            }.get(worst, "check the recording (gaps, non-finite or flat samples)")
+        )
+    if not parts:
+        return None
+    return f"{'; '.join(parts)} (need {MIN_PER_CLASS} of each): {'; '.join(sorted(fixes))}"
 
 
 def detected_line_freq(quality: dict) -> float | None:
@@ -257,6 +318,7 @@ def calibrate(
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
     base_filter = filter_settings or FilterSettings()
     epoch_settings = epoch_settings or EpochSettings()
+    check_window(raws, names, epoch_settings.tmin, epoch_settings.tmax)
     channels, bad, ignored, quality = choose_channels(
         raws, names, base_filter.notch if isinstance(base_filter.notch, float) else None
     )
@@ -275,10 +337,13 @@ def calibrate(
                 f"({sfreq / 2:g} Hz): give the mains frequency (50 or 60) or --notch none"
             )
         notch_hz = None  # a line frequency the recording's rate cannot carry anyway
+    lowpassed = min(float(r.info["lowpass"] or np.inf) for r in raws)
+    if notch == "auto" and notch_hz is not None and lowpassed < notch_hz:
+        notch_hz = None  # the recording was low-passed below the mains already
     if classifier == "auto":
         families = list(AUTO_CLASSIFIERS)
     elif classifier == "all":
-        families = list(CLASSIFIERS)
+        families = [*AUTO_CLASSIFIERS, *(c for c in CLASSIFIERS if c not in AUTO_CLASSIFIERS)]
     elif classifier in CLASSIFIERS:
         families = [classifier]
     else:
@@ -315,53 +380,54 @@ def calibrate(
                 antialias=antialias_cutoff(sfreq, decim, band[1]),
             )
             es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
-            counts = np.bincount(es.y, minlength=2)
-            if counts.min() < MIN_PER_CLASS:
-                raise DecoderInputError(
-                    f"only {counts[1]} error and {counts[0]} correct epochs survived (need "
-                    f"{MIN_PER_CLASS} of each): record more or relax --reject"
-                )
+            too_few = too_few_epochs(es, error_marker, correct_marker)
+            if too_few is not None:
+                raise DecoderInputError(too_few)
             settings[(band, ref)] = fs
             sets[(band, ref)] = es
 
-    def select(labels_of) -> list[dict]:
-        out = []
-        for key, es in sets.items():
-            y = labels_of(es)
-            for family in families:
-                p = cross_validated_p(family, es, y)
-                ok = np.isfinite(p)
-                auc = auc_delong(y[ok], p[ok])[0]
-                out.append({"key": key, "classifier": family, "cv_auc": auc, "_p": p, "_ok": ok})
-        return out
-
-    candidates = select(lambda es: es.y)
+    candidates = score_candidates(sets, families)
     for c in candidates:
         logger.info("candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"])
-    best = max(candidates, key=lambda c: -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"])
+    best = best_of(candidates)
     key = best["key"]
     es, fs = sets[key], settings[key]
-    p, ok = best["_p"], best["_ok"]
-    auc, lo, hi = auc_delong(es.y[ok], p[ok])
+    p = np.full(len(es.y), np.nan)
+    p[best["_idx"]] = best["_p"]
+    ok = np.isfinite(p)
     threshold = choose_threshold(es.y[ok], p[ok], target_specificity)
-    scores = rates(es.y[ok], p[ok], threshold)
-    point = operating_point(scores["confusion"], threshold)
-    pipeline = make_classifier(best["classifier"], es.X.shape[1]).fit(es.X, es.y)
+    pipeline = fit_candidate(best["classifier"], es, es.X, es.y)
+    platt = platt_fit(es.y[ok], p[ok])
 
+    # The figures reported are the nested ones: candidate and threshold chosen again inside
+    # every outer fold, so they predict a new recording instead of flattering the choice.
+    nested = nested_cv(sets, families, target_specificity)
+    if nested is not None:
+        auc, (lo, hi) = nested["auc"], nested["auc_ci95"]
+        scores = {k: nested[k] for k in ("balanced_accuracy", "sensitivity", "specificity",
+                                         "confusion")}  # fmt: skip
+    else:
+        auc, lo, hi = auc_delong(es.y[ok], p[ok])
+        scores = rates(es.y[ok], p[ok], threshold)
+    point = operating_point(scores["confusion"], threshold)
+    ba_lo = balanced_accuracy_lower(scores["confusion"])
+
+    base = sets[next(iter(sets))]  # the user's band and reference: chosen without labels
     if n_permutations > 0:
-        seed = int(np.sum(es.y * np.arange(es.y.size)) % (2**32))
+        seed = int(np.sum(base.y * np.arange(base.y.size)) % (2**32))
         rng = rng if rng is not None else np.random.default_rng(seed)
-        p_value = _selection_p_value(sets, families, n_permutations, rng, best["cv_auc"])
-        test = f"{n_permutations} within-recording label rotations of the whole selection"
+        p_value = _rotation_p_value(base, n_permutations, rng)
+        test = (
+            f"{n_permutations} within-recording label rotations of a cross-validated "
+            "time-domain discriminant"
+        )
     else:
         p_value = float("nan") if not np.isfinite(lo) else (0.0 if lo > 0.5 else 1.0)
         test = "none (DeLong interval only; anti-conservative)"
-    verdict = status(p_value, scores["balanced_accuracy"])
-    n_cal = len(raws)
+    verdict = status(p_value, ba_lo)
     metrics = {
-        "cv": "leave-one-recording-out"
-        if 2 <= n_cal <= 8
-        else ("grouped 5-fold" if n_cal > 8 else "5 contiguous folds"),
+        "cv": nested["folds"] if nested is not None else "none",
+        "nested_cv": nested is not None,
         "auc": auc,
         "auc_ci95": [lo, hi],
         "p_value": p_value,
@@ -370,7 +436,10 @@ def calibrate(
         "usable": verdict == "usable",
         "threshold": threshold,
         **scores,
+        "balanced_accuracy_lo95": ba_lo,
+        "selection_cv_auc": best["cv_auc"],
         "operating_point": point,
+        "platt": platt,
         "score_model": score_model(es.y[ok], p[ok]),
         "called_error_rate": float(np.mean(p[ok] >= threshold)),
         "reference": "car" if fs.car else "none",
@@ -422,8 +491,12 @@ def calibrate(
     }
     n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
     eog = eog_control(raws, es, p, fs, n_win)
+    if eog is not None and eog["skipped"]:
+        report["eog_skipped"] = eog["skipped"]
+    if eog is not None and "spearman_r" not in eog:
+        eog = None
     if eog is not None:
-        report["eog_control"] = eog
+        report["eog_control"] = {k: v for k, v in eog.items() if k != "skipped"}
     bal = scores["balanced_accuracy"]
     if eog is not None and abs(eog["spearman_r"]) > EOG_WARN_R:
         report["eog_warning"] = (
@@ -439,7 +512,8 @@ def calibrate(
     elif verdict == "weak":
         report["warning"] = (
             f"the classifier is weak: better than chance (p = {p_value:.3f}) but its balanced "
-            f"accuracy {bal:.2f} is below the 0.70 a closed loop needs; record more data"
+            f"accuracy {bal:.2f} (95% lower bound {ba_lo:.2f}) is not surely above "
+            f"{USABLE_BALANCED_ACCURACY:.2f}; record more calibration data"
         )
     return model, report
 
@@ -480,44 +554,15 @@ def erp_epochs(
     return {"X": X, "y": es.y, "times": es.times, "baseline": baseline}
 
 
-#: Seconds between progress lines of a long step (the permutation test).
-PROGRESS_SECONDS = 10.0
-
-
-def _selection_p_value(
-    sets: dict[tuple, EpochSet],
-    families: list[str],
-    n_permutations: int,
-    rng: np.random.Generator,
-    observed: float,
-) -> float:
-    """Permutation p of the best CV AUC, redoing the whole candidate selection each time."""
-    null = np.empty(n_permutations)
-    logger.info(
-        "significance: redoing the selection on %d label rotations (a line every %g s)…",
-        n_permutations,
-        PROGRESS_SECONDS,
-    )
-    t0 = last = time.monotonic()
-    for i in range(n_permutations):
-        if time.monotonic() - last >= PROGRESS_SECONDS:
-            last = time.monotonic()
-            left = (last - t0) / i * (n_permutations - i)
-            logger.info(
-                "significance: %d of %d rotations, about %.0f s left", i, n_permutations, left
-            )
-        # One rotation per recording, the same for every candidate's epochs (their sets may
-        # differ by a few rejected epochs, so each set draws from the same seed).
-        seed = int(rng.integers(2**32))
-        aucs = []
-        for es in sets.values():
-            y = rotate_labels(es.y, es.groups, np.random.default_rng(seed))
-            for family in families:
-                p = cross_validated_p(family, es, y)
-                ok = np.isfinite(p)
-                aucs.append(auc_delong(y[ok], p[ok])[0])
-        null[i] = np.nanmax(aucs) if np.isfinite(aucs).any() else -np.inf
-    return null_p(observed, null)
+def _rotation_p_value(es: EpochSet, n_permutations: int, rng: np.random.Generator) -> float:
+    """Label-rotation p of :func:`decoder.significance.linear_rotation_test` on ``es``."""
+    folds = make_folds(es.groups, es.samples, es.y)
+    if folds is None:
+        return float("nan")
+    sfreq = 1.0 / float(es.times[1] - es.times[0]) if len(es.times) > 1 else 1.0
+    F = BinMeans(tmin=float(es.times[0]), sfreq=sfreq).fit_transform(es.X)
+    fold = folds.of(es.groups, es.samples)
+    return linear_rotation_test(F, es.y, es.groups, fold, n_permutations, rng)[0]
 
 
 #: Label rotations of the significance test in :func:`evaluate` (no refitting: cheap).
@@ -555,6 +600,7 @@ def evaluate(
     names = list(names) if names is not None else [f"recording {i + 1}" for i in range(len(raws))]
     for raw, name in zip(raws, names, strict=True):
         model.check_raw(raw, name)
+    check_window(raws, names, model.epochs.tmin, model.epochs.tmax)
     es = extract_epochs(
         raws, model.filter, model.epochs, model.error_marker, model.correct_marker,
         list(model.ch_names),
@@ -590,7 +636,8 @@ def evaluate(
         "auc": auc,
         "auc_ci95": [lo, hi],
         "p_value": p_value,
-        "status": status(p_value, scores["balanced_accuracy"]),
+        "status": status(p_value, balanced_accuracy_lower(scores["confusion"])),
+        "balanced_accuracy_lo95": balanced_accuracy_lower(scores["confusion"]),
         **scores,
         "threshold": model.threshold,
         "operating_point": point,

@@ -41,13 +41,26 @@ from app.session.summary import build_summary, write_summary
 from decoder.errors import DecoderInputError
 
 
-def simulate_run(
+def simulate_run(*args: Any, **kwargs: Any) -> dict[str, Any]:
+    """:func:`_simulate_run` with one BLAS thread.
+
+    The run's linear algebra is on small matrices, where a second BLAS thread only spins and
+    doubles the CPU time a run costs; sweeps run several runs in parallel instead.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _simulate_run(*args, **kwargs)
+
+
+def _simulate_run(
     config: SessionConfig,
     *,
     snr: float,
     n_channels: int = SYNTHETIC.channels,
     out: Path | None = None,
     online_eeg: Callable[[SimulatedEEG], Any] | None = None,
+    person: Any = None,
 ) -> dict[str, Any]:
     """One closed-loop run (calibration block, calibration, online session); its summary.
 
@@ -66,19 +79,25 @@ def simulate_run(
         ``online_eeg(subject)`` returns the EEG source the online session's decoder reads
         instead of the subject itself: a wrapper that injects a fault (a NaN sample, a
         dropout) into what the decoder receives, while the subject still watches the moves.
+    person : app.synth.recorded.RecordedSubject, optional
+        The subject instead of a synthetic one (``snr`` and ``n_channels`` are then unused):
+        real recorded epochs, its calibration pool in the calibration block and its online
+        pool in the online session.
     """
     from app.synth.person import SimulatedSubject
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(config.seed)
     seeds = rng.integers(2**31, size=3)
-    person = SimulatedSubject(
-        np.random.default_rng(seeds[0]),
-        n_channels=n_channels,
-        trajectory=config.task.trajectory,
-        trajectories_file=config.task.trajectories_file,
-        snr=snr,
-    )
+    recorded = person is not None
+    if person is None:
+        person = SimulatedSubject(
+            np.random.default_rng(seeds[0]),
+            n_channels=n_channels,
+            trajectory=config.task.trajectory,
+            trajectories_file=config.task.trajectories_file,
+            snr=snr,
+        )
     subject = SimulatedEEG(person)
     sources = Sources(subject, truth=subject, watchers=[subject.see])
     if out is not None:
@@ -88,6 +107,8 @@ def simulate_run(
     def run_block(mode: Mode, model: Any | None) -> BlockRun:
         log = EventLog(out / f"{mode}_log.jsonl" if out is not None else None)
         seed = seeds[1] if mode == Mode.CALIBRATION else seeds[2]
+        if recorded:
+            person.use_pool("calibration" if mode == Mode.CALIBRATION else "online")
         block = assemble(
             config,
             mode,
@@ -117,7 +138,14 @@ def simulate_run(
     summary = blocks.summary()
     summary.trajectory = config.task.trajectory
     summary.seed = config.seed
-    summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    if recorded:
+        summary.recorded_subject = {
+            "channels": len(person.ch_names),
+            "sfreq": person.sfreq,
+            "pools": person.pool_summary(),
+        }
+    else:
+        summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
     # Timeline of the whole run (calibration block, calibration, online session) per wall
     # second, and per CPU second of this process (what one core does on a shared machine).
     t_done = clock["now"]

@@ -113,6 +113,7 @@ class SessionSummary:
     decision_compute_ms_p50: float | None = None
     calibration: dict[str, Any] | None = None  # the calibration block and its decoder
     synthetic_subject: dict[str, Any] | None = None
+    recorded_subject: dict[str, Any] | None = None  # its pools (app.synth.recorded)
     run_timeline_seconds: float | None = None  # a whole simulated run (block + online)
     cpu_seconds: float | None = None
     speed_factor_cpu: float | None = None

@@ -151,6 +151,41 @@ def test_bad_trajectory_file(tmp_path, capsys):
     assert "skips cells" in capsys.readouterr().err
 
 
+def test_closed_loop_recorded_subject_flags_are_one_line_errors(tmp_path, capsys):
+    base = ["simulate", "--task", "closed-loop", "--out", str(tmp_path / "r")]
+    assert main([*base, "--subject-recordings", str(tmp_path / "none.fif"),
+                 "--error-marker", "2", "--correct-marker", "1"]) == 2  # fmt: skip
+    assert "recording not found" in capsys.readouterr().err
+    assert main([*base, "--subject-recordings", str(tmp_path / "none.fif")]) == 2
+    assert "needs --error-marker M and --correct-marker M" in capsys.readouterr().err
+    assert main([*base, "--error-marker", "2"]) == 2
+    assert "go with --subject-recordings" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # a calibration block and an online session on real epochs
+def test_closed_loop_on_a_recorded_epochs_file(tmp_path, capsys):
+    import mne
+    import numpy as np
+
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(300.0, np.random.default_rng(8), n_channels=16, sfreq=256.0,
+                                   snr=2.0)  # fmt: skip
+    events, ids = mne.events_from_annotations(raw, {"error": 1, "correct": 2}, verbose="error")
+    epochs = mne.Epochs(raw, events, ids, tmin=-0.2, tmax=0.9, baseline=None, preload=True,
+                        verbose="error")  # fmt: skip
+    epochs.save(tmp_path / "s-epo.fif", verbose="error")
+    rc = main(["simulate", "--task", "closed-loop", "--out", str(tmp_path / "r"),
+               "--subject-recordings", str(tmp_path / "s-epo.fif"), "--error-marker", "error",
+               "--correct-marker", "correct", "--calibration-moves", "120",
+               "--runs", "1"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    run = json.loads((tmp_path / "r" / "summary.json").read_text())["runs"][0]
+    assert run["online_auc"] > 0.75 and "recorded_subject" in run
+    assert "watched moves" in out
+
+
 #: A value for every flag of ``errp-irl simulate`` that differs from its default.
 SAMPLE_FLAGS = {
     "trajectory": ["--trajectory", "2"],
@@ -181,10 +216,17 @@ SAMPLE_FLAGS = {
     "channels": ["--channels", "16"],
     "calibration_moves": ["--calibration-moves", "40"],
     "permutations": ["--permutations", "0"],
+    "calibration_errors": ["--calibration-errors", "10"],
+    "evidence": ["--evidence", "decisions"],
+    "subject_recordings": ["--subject-recordings", "a.csv"],
+    "error_marker": ["--error-marker", "2"],
+    "correct_marker": ["--correct-marker", "1"],
 }
 
 #: Flags the runner reads itself (workers, backend, output folder, progress bar), not a config.
 RUNNER_FLAGS = {"jobs", "backend", "out", "overwrite", "no_progress"}
+#: The recorded subject's flags choose the subject, not the sweep's config.
+RUNNER_FLAGS |= {"subject_recordings", "error_marker", "correct_marker"}
 
 
 def _simulate_args(argv: list[str]):
