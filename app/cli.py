@@ -22,6 +22,7 @@ from pathlib import Path
 
 from app import lsl_config, signals
 from app.errors import USER_ERRORS, UserError
+from app.outputs import private_files
 
 #: Sub-commands in the order ``--help`` lists them.
 COMMANDS = (
@@ -180,9 +181,31 @@ def _os_error_line(exc: OSError) -> str:
     return f"{exc.strerror or exc}{where}"
 
 
+@contextlib.contextmanager
+def _one_line_warnings(prog: str):
+    """A library's warning reaches the console as one line (``errp-irl X: warning: ...``),
+    without the file, line number and source line Python prints by default."""
+    import warnings
+
+    def one_line(message, category, filename, lineno, line=None) -> str:
+        return f"{prog}: warning: {message}\n"
+
+    previous, warnings.formatwarning = warnings.formatwarning, one_line
+    try:
+        yield
+    finally:
+        warnings.formatwarning = previous
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
+    for stream in (sys.stdout, sys.stderr):
+        # A terminal that cannot show a character (PYTHONIOENCODING=ascii, a non-ASCII path)
+        # gets an escape, not a UnicodeEncodeError in the middle of a message.
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:
@@ -190,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     configure_logging(args.verbose, args.quiet)
     prog = f"errp-irl {args.command}"
-    with signals.policy(prog):
+    with signals.policy(prog), private_files(), _one_line_warnings(prog):
         try:
             check_finite_flags(args)
             configure_lsl(args)
@@ -209,6 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except signals.Interrupted as exc:
             signals.reap_children()
             print(f"{prog}: stopped by {exc.name}", file=sys.stderr)
+            signals.quick_shutdown()
             return exc.exit_status
         except KeyboardInterrupt:  # raised by code outside the policy (a library's handler)
             signals.reap_children()

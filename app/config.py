@@ -18,6 +18,9 @@ from agent.settings import IRLSettings
 from app import lsl_config
 from app.errors import UserError
 
+#: Shortest time between moves (timeline seconds): below it no one can watch a move, and
+#: the session would flood its streams (--interval 1e-6).
+MIN_MOVE_INTERVAL = 0.1
 
 class Mode(StrEnum):
     """What a session block does (a marker's ``phase``, ``summary.json``'s ``mode``)."""
@@ -369,6 +372,43 @@ def _non_finite(obj: Any, where: str = "") -> str | None:
     return None
 
 
+def _with_nul(obj: Any, where: str = "") -> str | None:
+    """Dotted name of the first text of ``obj`` that holds a NUL character (no path, stream
+    name or label may: the OS and liblsl cut or refuse them)."""
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{where}{f.name}"
+        if hasattr(value, "__dataclass_fields__"):
+            bad = _with_nul(value, f"{name}.")
+            if bad:
+                return bad
+        texts = value if isinstance(value, tuple | list) else [value]
+        if any(isinstance(t, str) and "\0" in t for t in texts):
+            return name
+    return None
+
+
+#: Longest montage check (seconds): a check is a look at the signal, not a recording.
+MAX_CHECK_SECONDS = 600.0
+
+
+def _check_trajectories_file(path: Path) -> None:
+    """Refuse a trajectory file that is not a regular file or too large to be one, before any
+    stream is looked for (the file itself is read, and a missing one said, when the block is
+    built)."""
+    from agent.demonstrations import MAX_TRAJECTORY_BYTES
+
+    if not path.exists():
+        return
+    if not path.is_file():
+        raise UserError(f"task.trajectories_file {path} is not a regular file (*.toml)")
+    if path.stat().st_size > MAX_TRAJECTORY_BYTES:
+        raise UserError(
+            f"task.trajectories_file {path} is larger than {MAX_TRAJECTORY_BYTES // 1000} kB: "
+            "it is no trajectory file"
+        )
+
+
 def validate(config: SessionConfig) -> SessionConfig:
     """Refuse values that are well-typed but meaningless (before anything is started).
 
@@ -378,6 +418,9 @@ def validate(config: SessionConfig) -> SessionConfig:
     bad = _non_finite(config)
     if bad:
         raise UserError(f"{bad} must be a finite number, got {_get(config, bad)!r}")
+    bad = _with_nul(config)
+    if bad:
+        raise UserError(f"{bad} holds a NUL character (\\0): remove it")
     if config.mode not in MODES:
         raise UserError(f"mode {str(config.mode)!r} is not one of {', '.join(MODES)}")
     if config.on_recording_failure not in ("stop", "pause"):
@@ -399,8 +442,11 @@ def validate(config: SessionConfig) -> SessionConfig:
             raise UserError(f"streams.{key} must not be empty")
     lsl_config.check(config.lsl.scope, config.lsl.session_id)
     p = config.pacing
-    if not p.move_interval > 0:
-        raise UserError(f"pacing.move_interval must be > 0 s, got {p.move_interval}")
+    if not p.move_interval >= MIN_MOVE_INTERVAL:
+        raise UserError(
+            f"pacing.move_interval must be at least {MIN_MOVE_INTERVAL:g} s (a move a person "
+            f"can watch), got {p.move_interval:g}"
+        )
     if p.iteration_pause < 0 or p.lead_in < 0:
         raise UserError("pacing.iteration_pause and pacing.lead_in must be >= 0 s")
     if not p.speed > 0:
@@ -408,6 +454,8 @@ def validate(config: SessionConfig) -> SessionConfig:
     if p.clock_origin < 0:
         raise UserError(f"pacing.clock_origin must be an LSL time >= 0, got {p.clock_origin}")
     t = config.task
+    if t.trajectories_file:
+        _check_trajectories_file(Path(t.trajectories_file))
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
     if t.calibration_moves < 1:
@@ -442,8 +490,11 @@ def validate(config: SessionConfig) -> SessionConfig:
         raise UserError(f"decoder.tmax must be > 0 s, got {d.tmax}")
     if config.display.graphics not in ("auto", "opengl", "software"):
         raise UserError("display.graphics must be auto, opengl or software")
-    if config.check.seconds != 0 and not config.check.seconds >= 2:
-        raise UserError("check.seconds must be 0 (no check) or at least 2 s")
+    if config.check.seconds != 0 and not 2 <= config.check.seconds <= MAX_CHECK_SECONDS:
+        raise UserError(
+            f"check.seconds must be 0 (no check) or 2 to {MAX_CHECK_SECONDS:g} s, got "
+            f"{config.check.seconds:g}"
+        )
     if abs(config.display.offset_ms) > 200:
         raise UserError("display.offset_ms must be within ±200 ms (measure it: check-display)")
     return replace(config, mode=Mode(config.mode))

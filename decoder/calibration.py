@@ -322,15 +322,21 @@ def calibrate(
     channels, bad, ignored, quality = choose_channels(
         raws, names, base_filter.notch if isinstance(base_filter.notch, float) else None
     )
+    detected = False
     if notch == "auto":
         notch_hz = base_filter.notch if base_filter.notch is not None else None
         if notch_hz is None:
-            notch_hz = detected_line_freq(quality)
+            notch_hz, detected = detected_line_freq(quality), True
     else:
         notch_hz = None if notch is None else float(notch)
     sfreq = float(raws[0].info["sfreq"])
     if notch_hz is not None and notch_hz + 1.0 >= sfreq / 2:
-        notch_hz = None
+        if not detected:  # asked for: said, as --h-freq above Nyquist is
+            raise DecoderInputError(
+                f"--notch {notch_hz:g} Hz must be more than 1 Hz below Nyquist "
+                f"({sfreq / 2:g} Hz): give the mains frequency (50 or 60) or --notch none"
+            )
+        notch_hz = None  # a line frequency the recording's rate cannot carry anyway
     lowpassed = min(float(r.info["lowpass"] or np.inf) for r in raws)
     if notch == "auto" and notch_hz is not None and lowpassed < notch_hz:
         notch_hz = None  # the recording was low-passed below the mains already
@@ -652,8 +658,37 @@ def evaluate(
 
 
 def read_all(paths: Sequence[str | Path], **kwargs) -> list[mne.io.BaseRaw]:
-    """Read recordings with :func:`~decoder.readers.read_recording` (same keywords)."""
+    """Read recordings with :func:`~decoder.readers.read_recording` (same keywords).
+
+    The same recording twice (the same file, or a copy of it) is refused: its epochs would
+    count twice and cross-validation would test on copies of its training data.
+    """
+    _refuse_repeats([Path(p) for p in paths])
     return [read_recording(p, **kwargs) for p in paths]
+
+
+def _refuse_repeats(paths: list[Path]) -> None:
+    import hashlib
+
+    files = [p for p in paths if p.is_file()]  # the reader says what is missing
+    sizes = [p.stat().st_size for p in files]
+    seen: dict[tuple[int, str], Path] = {}
+    for path, size in zip(files, sizes, strict=True):
+        if sizes.count(size) < 2:
+            continue  # only files of equal size can be copies: hash those alone
+        digest = hashlib.blake2b()
+        with path.open("rb") as f:
+            for block in iter(lambda f=f: f.read(1 << 20), b""):
+                digest.update(block)
+        key = (size, digest.hexdigest())
+        if key in seen:
+            first = seen[key]
+            same = "is given twice" if first.resolve() == path.resolve() else f"repeats {first}"
+            raise DecoderInputError(
+                f"recording {path} {same}: give each recording once (its epochs would count "
+                "twice and be cross-validated on their own copies)"
+            )
+        seen[key] = path
 
 
 def calibrate_files(

@@ -24,6 +24,7 @@ import numpy as np
 
 from decoder.channels import infer_types
 from decoder.errors import DecoderInputError
+from decoder.session_streams import own_streams
 from decoder.units import scale_to_uv
 
 logger = logging.getLogger(__name__)
@@ -427,13 +428,14 @@ def _load_xdf_quietly(path: Path) -> tuple[list, list[logging.LogRecord]]:
         # GAP_FACTOR sample periods, the online decoder's gap rule, so a gap survives
         # dejittering (by default pyxdf breaks only above 1 s or 500 samples and smooths
         # shorter gaps away).
-        streams, _header = pyxdf.load_xdf(
+        streams, header = pyxdf.load_xdf(
             str(path),
             synchronize_clocks=True,
             dejitter_timestamps=True,
             jitter_break_threshold_seconds=0.0,
             jitter_break_threshold_samples=GAP_FACTOR,
         )
+        streams = own_streams(streams, header)  # a session file: its own streams only
     except Exception as exc:  # pyxdf raises many types for a corrupt file
         raise DecoderInputError(f"cannot read {path.name} as XDF: {_first_line(exc)}") from exc
     finally:
@@ -459,6 +461,68 @@ def _marker_streams(streams: list, eeg: dict, path: Path, marker_stream: str | N
     # ping echoes, a response log) are only used when no stream says it holds markers.
     typed = [s for s in candidates if _info_field(s["info"], "type").lower() == "markers"]
     return typed or candidates
+
+
+#: Deviation of the timestamps' rate from the declared one that is said (a warning) and that
+#: refuses the file: the live session's rule (app.streams.rate), so a block the session
+#: would refuse live is not calibrated on offline either.
+RATE_WARN_SHARE, RATE_REFUSE_SHARE = 0.02, 0.10
+#: Seconds the EEG timestamps may step back before the reader calls it a clock reset (less
+#: is the jitter of chunked delivery where two dejittered segments meet).
+BACKWARD_JUMP = 1.0
+
+
+def _check_time_base(name: str, stream: str, ts: np.ndarray, sfreq: float) -> None:
+    """Refuse EEG timestamps that jump back or run at another rate than the declared one.
+
+    A backward jump (a clock reset) would place every later marker on the wrong samples; a
+    stream declaring 512 Hz stamped at 256 Hz would be filtered and epoched on the wrong
+    time base. The rate is taken from the median step (robust to gaps).
+    """
+    steps = np.diff(ts)
+    back = np.flatnonzero(steps < -BACKWARD_JUMP)
+    if back.size:
+        k = int(back[0])
+        raise DecoderInputError(
+            f"{name}: the timestamps of {stream!r} jump back by {-steps[k]:.3g} s at sample "
+            f"{k + 1} (a clock reset?): markers after it cannot be placed; cut the recording "
+            "there or record again"
+        )
+    positive = steps[steps > 0]
+    if not positive.size:
+        return
+    stamped = 1.0 / float(np.median(positive))
+    off = abs(stamped - sfreq) / sfreq
+    what = f"{name}: {stream!r} declares {sfreq:g} Hz but its timestamps run at {stamped:.1f} Hz"
+    if off > RATE_REFUSE_SHARE:
+        raise DecoderInputError(
+            f"{what} ({100 * off:.0f} % off): its time base is wrong; fix the amplifier's rate "
+            "setting and record again"
+        )
+    if off > RATE_WARN_SHARE:
+        logger.warning("%s (%.1f %% off): epochs may be misplaced", what, 100 * off)
+
+
+#: Seconds beyond either end of the EEG within which a marker is expected to fall (a
+#: session's opening and closing events, a label stamped at the end of its move's window).
+EDGE_SECONDS = 1.0
+
+
+def _say_outside(name: str, outside: list[float]) -> None:
+    """Say how many markers fell outside the EEG, and how far: a handful at the very ends
+    (a session's closing events) is information, others a warning (they name moves whose
+    EEG is not in the file)."""
+    far = max(outside)
+    n = len(outside)
+    what = (
+        f"{name}: {n} marker{'s' if n != 1 else ''} outside the EEG stream "
+        f"({'up to ' if n > 1 else ''}{far:.2f} s beyond its ends) "
+        f"{'were' if n != 1 else 'was'} left out"
+    )
+    if far <= EDGE_SECONDS:
+        logger.info("%s: the recording's edges", what)
+    else:
+        logger.warning("%s: their EEG is not in the file", what)
 
 
 def _read_xdf(
@@ -503,6 +567,8 @@ def _read_xdf(
     ts = np.asarray(eeg["time_stamps"], dtype=np.float64)
     series = np.asarray(eeg["time_series"], dtype=np.float64)
     stream_name = _info_field(eeg["info"], "name")
+    if series.ndim != 2 or series.shape[1] == 0:
+        raise DecoderInputError(f"{path.name}: EEG stream {stream_name!r} has no channels")
     if ts.size < 2:
         raise DecoderInputError(f"{path.name}: EEG stream {stream_name!r} holds no samples")
     if damaged:
@@ -515,6 +581,7 @@ def _read_xdf(
             raise DecoderInputError(f"{what}: pass --allow-truncated to use them")
         logger.warning("%s; using them (--allow-truncated)", what)
     sfreq = float(_info_field(eeg["info"], "nominal_srate"))
+    _check_time_base(path.name, stream_name, ts, sfreq)
     n_ch = series.shape[1]
 
     ch_names, stated, units = [], [], []
@@ -542,21 +609,21 @@ def _read_xdf(
     with np.errstate(over="ignore", invalid="ignore"):
         raw = mne.io.RawArray((series * scale).T, info, verbose=False)
 
-    onsets, descs, dropped = [], [], 0
+    onsets, descs, outside = [], [], []
     sample_index = np.arange(ts.size, dtype=np.float64)
     for s in _marker_streams(streams, eeg, path, marker_stream):
         mts = np.asarray(s["time_stamps"], dtype=np.float64)
         for t, value in zip(mts, s["time_series"], strict=True):
             if t < ts[0] or t > ts[-1]:
-                dropped += 1
+                outside.append(ts[0] - t if t < ts[0] else t - ts[-1])
                 continue
             # Map through the EEG timestamps, not t - t0, so a gap in the EEG stream does
             # not shift every later marker.
             onsets.append(np.interp(t, ts, sample_index) / sfreq)
             v = value[0] if len(value) else ""
             descs.append(v if isinstance(v, str) else _marker_text(float(v)))
-    if dropped:
-        logger.warning("%s: %d markers outside the EEG stream were dropped", path.name, dropped)
+    if outside:
+        _say_outside(path.name, outside)
     gaps = np.flatnonzero(np.diff(ts) > GAP_FACTOR / sfreq) + 1
     onsets += list(gaps / sfreq)
     descs += [GAP_ANNOTATION] * gaps.size

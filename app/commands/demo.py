@@ -75,6 +75,9 @@ def run(args: argparse.Namespace) -> int | dict:
         speed = FAST_SPEED if args.fast else config.pacing.speed
     if not speed > 0:
         raise UserError(f"--speed must be > 0, got {speed}")
+    from app.streams.clock import StreamClock
+
+    StreamClock(speed)  # refuses a speed out of range before anything starts
     channels = SYNTHETIC.channels if args.channels is None else args.channels
     if not 16 <= channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {channels}")

@@ -44,6 +44,7 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "jobs": TASKS,
     "backend": TASKS,
     "out": TASKS,
+    "overwrite": TASKS,
     "no_progress": ("irl", "rl", "online"),
     "snr": ("closed-loop",),
     "channels": ("closed-loop",),
@@ -209,6 +210,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="runs/simulate", help="output folder")
     parser.add_argument(
+        "--overwrite", action="store_true", help="replace a --out folder that holds files"
+    )
+    parser.add_argument(
         "--no-progress", action="store_const", const=True, default=None, help="no progress bar"
     )
     from app.commands.simulate_closed_loop import add_arguments as closed_loop_arguments
@@ -231,7 +235,7 @@ def refuse_foreign_flags(args: argparse.Namespace) -> None:
 
 
 #: Flags with a value whether given or not (argparse defaults); every task reads them.
-_ALWAYS_SET = frozenset({"jobs", "backend", "out"})
+_ALWAYS_SET = frozenset({"jobs", "backend", "out", "overwrite"})
 
 
 def experiment_config(args: argparse.Namespace):
@@ -292,6 +296,22 @@ def experiment_config(args: argparse.Namespace):
     )
 
 
+#: joblib backends that run on this machine (their workers share its cores).
+LOCAL_BACKENDS = ("loky", "threading", "multiprocessing", "sequential")
+
+
+def worker_count(jobs: int, n_tasks: int, backend: str) -> int:
+    """Workers to start: ``--jobs`` (negative: all cores but ``-jobs - 1``), never more than
+    there are runs, nor (on a local backend) more than this machine has cores: ``--jobs 1000``
+    started 966 processes."""
+    import os
+
+    cores = os.cpu_count() or 1
+    wanted = jobs if jobs > 0 else max(1, cores + 1 + jobs)
+    cap = min(n_tasks, cores) if backend in LOCAL_BACKENDS else n_tasks
+    return max(1, min(wanted, cap))
+
+
 def register_backend(name: str) -> None:
     """Make cluster backends known to joblib (they register themselves on import)."""
     from app.errors import UserError
@@ -321,7 +341,6 @@ def run(args: argparse.Namespace) -> int | dict:
     """Run every (condition, run), then write the summary, table and figure."""
     import json
     import time
-    from pathlib import Path
 
     from joblib import Parallel, delayed, parallel_config
     from tqdm import tqdm
@@ -337,8 +356,11 @@ def run(args: argparse.Namespace) -> int | dict:
     from agent.world_runs import cached_world
     from app.errors import UserError
     from app.outputs import staged
+    from app.session.folder import SessionFolder
 
     refuse_foreign_flags(args)
+    # An earlier run's results are never replaced by accident (as demo and session refuse).
+    folder = SessionFolder(args.out, overwrite=args.overwrite, kind="simulation")
     if args.jobs == 0:
         raise UserError("--jobs 0 runs nothing: use -1 for all cores or a positive count")
     register_backend(args.backend)
@@ -355,15 +377,12 @@ def run(args: argparse.Namespace) -> int | dict:
         load_trajectory(config.trajectory, path=args.trajectories)  # fail fast, one line
         if args.intended is not None:
             load_trajectory(config.trajectory, path=args.intended)
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create --out {out}: {exc.strerror}") from None
+    out = folder.create()
 
     tasks = [(c, r) for c in conditions for r in range(config.runs)]
     t0 = time.perf_counter()
-    with parallel_config(backend=args.backend, n_jobs=args.jobs):
+    jobs = worker_count(args.jobs, len(tasks), args.backend)
+    with parallel_config(backend=args.backend, n_jobs=jobs):
         gen = Parallel(return_as="generator")(delayed(run_one)(config, c, r) for c, r in tasks)
         results = list(
             tqdm(gen, total=len(tasks), desc="runs", unit="run", disable=bool(args.no_progress))

@@ -100,10 +100,12 @@ def sweep(args: argparse.Namespace) -> Sweep:
 
 def run_command(args: argparse.Namespace) -> int:
     """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
+    from app.commands.simulate import worker_count
     from app.session.closed_loop import markdown_table, run_sweep
+    from app.session.folder import SessionFolder
 
     plan = sweep(args)
-    out = Path(args.out)
+    out = SessionFolder(args.out, overwrite=args.overwrite, kind="simulation").create()
     if args.subject_recordings:
         return _run_recorded(args, plan, out)
     if args.error_marker is not None or args.correct_marker is not None:
@@ -115,7 +117,7 @@ def run_command(args: argparse.Namespace) -> int:
             runs=plan.runs,
             n_channels=plan.channels,
             out=out,
-            jobs=args.jobs,
+            jobs=worker_count(args.jobs, len(plan.snrs) * plan.runs, args.backend),
             backend=args.backend,
         )
     print(markdown_table(summary), end="")

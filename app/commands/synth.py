@@ -10,7 +10,9 @@ HELP = "stream a synthetic EEG subject (with ErrPs) over LSL"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--name", default="errp-irl-synth", help="EEG stream name")
+    parser.add_argument(
+        "--name", default="errp-irl-synth", help="EEG stream name (default errp-irl-synth)"
+    )
     parser.add_argument("--source-id", default=None, help="LSL source_id (default NAME-eeg)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     parser.add_argument("--channels", type=int, default=32, help="16 to 64 (default 32)")
@@ -67,8 +69,14 @@ def run(args: argparse.Namespace) -> int:
 
     from app.errors import UserError
     from app.streams.clock import StreamClock
+    from app.synth.signal import MAX_SFREQ
     from app.synth.subject import SyntheticSubject
 
+    if not 100.0 < args.srate <= MAX_SFREQ:
+        raise UserError(
+            f"--srate must be above 100 Hz (twice the line noise) and at most {MAX_SFREQ:g} Hz, "
+            f"got {args.srate:g}"
+        )
     if not args.clock_speed > 0:
         raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
     if args.duration is not None and not args.duration > 0:

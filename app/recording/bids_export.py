@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import re
 import shutil
 import tempfile
-from datetime import datetime
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,10 @@ _COLUMNS = {
 }
 
 
+#: Highest mains frequency accepted (50 or 60 Hz in practice; 400 Hz on aircraft power).
+MAX_LINE_FREQ = 400.0
+
+
 def normalise_marker(text: str) -> tuple[str, int | None]:
     """``(trial_type, move_id)`` of one marker text."""
     move = parse_move(text)
@@ -72,7 +77,7 @@ def normalise_marker(text: str) -> tuple[str, int | None]:
         return label, None
     try:
         doc = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # junk, or nested deeper than the parser goes
         return "other", None
     if isinstance(doc, dict):
         if "placement" in doc:
@@ -108,16 +113,20 @@ def xdf_p_errors(path: Path) -> dict[int, float]:
     """``move_id -> P(error)`` from the file's ``ErrP`` stream(s) (empty when none)."""
     import pyxdf
 
-    from app.streams.markers import ERRP_TYPE
+    from app.streams.markers import ERRP_TYPE, read_errp_samples
+    from decoder.session_streams import own_streams
 
     try:
-        streams, _ = pyxdf.load_xdf(str(path), select_streams=[{"type": ERRP_TYPE}])
+        streams, header = pyxdf.load_xdf(str(path), select_streams=[{"type": ERRP_TYPE}])
     except Exception:  # no ErrP stream: pyxdf raises rather than returning nothing
         return {}
     out: dict[int, float] = {}
-    for s in streams:
-        for move_id, p in np.asarray(s["time_series"], dtype=float).reshape(-1, 2):
-            out[round(move_id)] = float(p)
+    for s in own_streams(streams, header):  # a session file: its own ErrP stream only
+        try:
+            found = read_errp_samples(s["time_series"], s["info"]["name"][0])
+        except ValueError as exc:
+            raise UserError(f"{path.name}: {exc}") from None
+        out.update({k: math.nan if p is None else p for k, p in found.items()})
     return out
 
 
@@ -209,6 +218,7 @@ def export_bids(
     overwrite: bool = False,
     dataset_name: str = "",
     authors: tuple[str, ...] = (),
+    allow_truncated: bool = False,
 ):
     """Write one recording into a BIDS dataset.
 
@@ -228,6 +238,8 @@ def export_bids(
         Mains frequency written to the sidecar (BIDS requires it).
     overwrite : bool
         Replace files of the same entities.
+    allow_truncated : bool
+        Export what is readable of a truncated or damaged XDF (else refused).
     dataset_name, authors : str, tuple of str
         ``dataset_description.json`` (from the config's ``[bids]`` section).
 
@@ -242,12 +254,19 @@ def export_bids(
     from decoder.errors import DecoderInputError
     from decoder.readers import read_recording
 
+    if not 0 < line_freq <= MAX_LINE_FREQ:
+        raise UserError(
+            f"--line-freq {line_freq:g} is not a mains frequency: give 50 or 60 (Hz, > 0 and at "
+            f"most {MAX_LINE_FREQ:g})"
+        )
+    if run is not None and run < 1:
+        raise UserError(f"--run {run} must be a positive run number (1, 2, ...)")
     for key, value in (("subject", subject), ("session", session), ("task", task)):
         if value is not None and not _LABEL.match(value):
             raise UserError(f"BIDS {key} {value!r} may only hold letters and digits")
     recording = Path(recording)
     try:
-        raw = read_recording(recording, eeg_stream=eeg_stream)
+        raw = read_recording(recording, eeg_stream=eeg_stream, allow_truncated=allow_truncated)
     except DecoderInputError as exc:
         raise UserError(str(exc)) from None
     raw.info["line_freq"] = line_freq
@@ -255,10 +274,17 @@ def export_bids(
     if is_xdf:
         when = xdf_datetime(recording)
         if when is not None:
-            raw.set_meas_date(when)
+            # the header holds local time with its offset; MNE takes UTC only
+            raw.set_meas_date(when.astimezone(UTC))
+    n_markers = len(raw.annotations)
     dropped = _whole_records(raw)
     if dropped:
-        logger.info("EDF stores whole 1-s records: dropped the last %.3f s of EEG", dropped)
+        cut = n_markers - len(raw.annotations)  # cropping takes their markers too
+        logger.warning(
+            "EDF stores whole 1-s records: the last %.3f s of EEG%s are not in the export",
+            dropped,
+            f" and the {cut} marker{'s' if cut != 1 else ''} in it" if cut else "",
+        )
     types, rows = _events(raw, xdf_p_errors(recording) if is_xdf else {})
     onsets = np.sort(np.asarray(raw.annotations.onset))
     raw.set_annotations(
@@ -288,6 +314,14 @@ def export_bids(
         except (ValueError, RuntimeError) as exc:
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise UserError(f"cannot export {recording.name} to BIDS: {first}") from None
+        except OSError as exc:
+            # numpy's tofile says only "N requested and M written" when the disk fills up
+            detail = exc.strerror or str(exc)
+            raise UserError(
+                f"writing the BIDS files of {recording.name} failed ({detail}): the disk is full "
+                f"or a file-size limit was reached; free some disk space and export again "
+                f"({root} is unchanged)"
+            ) from None
         if types:
             tsv = staged.copy().update(suffix="events", extension=".tsv")
             _add_columns(tsv.fpath, types, rows)

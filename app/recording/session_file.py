@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from app.errors import UserError
-from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move
+from app.streams.markers import EEG_TYPE, ERRP_TYPE, parse_move, read_errp_samples
+from decoder.session_streams import own_streams
 
 _FORMATS = ("float32", "double64", "int8", "int16", "int32", "int64", "string")
 
@@ -61,6 +62,17 @@ def _field(d: dict, key: str, default: str = "") -> str:
     return default
 
 
+#: Highest nominal rate a stream of a recording may declare (Hz).
+MAX_NOMINAL_RATE = 1e6
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
 def _xdf_channels(info: dict, n: int, stype: str) -> tuple[list[str], list[str], list[str]]:
     labels, units, types = [], [], []
     try:
@@ -92,9 +104,10 @@ def read_xdf_streams(
     log = logging.getLogger("pyxdf.pyxdf")
     was_disabled, log.disabled = log.disabled, True
     try:
-        raw_streams, _ = pyxdf.load_xdf(
+        raw_streams, header = pyxdf.load_xdf(
             str(path), synchronize_clocks=synchronize, dejitter_timestamps=dejitter
         )
+        raw_streams = own_streams(raw_streams, header)  # a session file: its own streams
     except Exception as exc:  # pyxdf raises many types on damaged files
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise UserError(f"cannot read {path.name} as XDF: {first}") from None
@@ -112,6 +125,12 @@ def read_xdf_streams(
         if fmt not in _FORMATS:
             raise UserError(f"{path.name}: stream {name!r} has unknown channel format {fmt!r}")
         stype = _field(info, "type")
+        sfreq = _number(_field(info, "nominal_srate", "0"))
+        if not (math.isfinite(sfreq) and 0 <= sfreq <= MAX_NOMINAL_RATE):
+            raise UserError(
+                f"{path.name}: stream {name!r} declares {_field(info, 'nominal_srate')} Hz, not a "
+                f"sampling rate (0 for irregular, up to {MAX_NOMINAL_RATE:g} Hz)"
+            )
         n_ch = int(_field(info, "channel_count", "1"))
         labels, units, types = _xdf_channels(info, n_ch, stype)
         if fmt == "string":
@@ -127,7 +146,7 @@ def read_xdf_streams(
                 ch_names=labels,
                 units=units,
                 ch_types=types,
-                sfreq=float(_field(info, "nominal_srate", "0")),
+                sfreq=sfreq,
                 channel_format=fmt,
                 source_id=_field(info, "source_id"),
                 timestamps=ts,
@@ -137,6 +156,15 @@ def read_xdf_streams(
             )
         )
     return out, empty
+
+
+def _decoder_start(text: str, known: float | None) -> float | None:
+    """The first EEG timestamp a ``decoder-start`` event names (``known`` if unusable)."""
+    try:
+        first = float(json.loads(text)["first_sample"])
+    except (ValueError, TypeError, KeyError, RecursionError):
+        return known
+    return first if math.isfinite(first) else known
 
 
 def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> dict[str, Any]:
@@ -187,12 +215,14 @@ def load_session_recording(path: str | Path, eeg_stream: str | None = None) -> d
         if s is eeg:
             continue
         if s.type == ERRP_TYPE:
-            for move_id, p in np.asarray(s.data, dtype=np.float64).reshape(-1, 2):
-                online[round(move_id)] = None if math.isnan(p) else float(p)
+            try:
+                online.update(read_errp_samples(s.data, s.name))
+            except ValueError as exc:
+                raise UserError(f"{path.name}: {exc}") from None
         elif s.channel_format == "string":
             for text, *_ in s.data:
                 if text.startswith("{") and '"decoder-start"' in text:
-                    decoder_start = float(json.loads(text)["first_sample"])
+                    decoder_start = _decoder_start(text, decoder_start)
     return {
         "eeg": {
             "data": np.asarray(eeg.data, dtype=np.float64).T,

@@ -97,11 +97,19 @@ class XdfWriter:
         File to create (overwritten), mode :data:`FILE_MODE` (``0o640``).
     boundary_interval : float
         Seconds between boundary chunks.
+    header_extra : str
+        XML elements added to the file header's ``<info>`` (a session's list of its streams,
+        :mod:`decoder.session_streams`).
     """
 
-    def __init__(self, path: str | Path, boundary_interval: float = 5.0) -> None:
+    def __init__(
+        self, path: str | Path, boundary_interval: float = 5.0, header_extra: str = ""
+    ) -> None:
         self.path = Path(path)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
+        # O_NOFOLLOW: a symbolic link in the file's place is refused (ELOOP), never written
+        # through into whatever it points at.
+        flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
+        self._fd = os.open(self.path, flags, FILE_MODE)
         if stat.S_ISREG(os.fstat(self._fd).st_mode):  # never a device (/dev/full...)
             os.fchmod(self._fd, FILE_MODE)  # also when the file existed, whatever the umask
         self._pending = bytearray()
@@ -112,7 +120,7 @@ class XdfWriter:
         header = (
             '<?xml version="1.0"?><info><version>1.0</version>'
             f"<datetime>{time.strftime('%Y-%m-%dT%H:%M:%S%z')}</datetime>"
-            "<writer>errp-irl</writer></info>"
+            f"<writer>errp-irl</writer>{header_extra}</info>"
         )
         self._pending += MAGIC + chunk(TAG_FILE_HEADER, header.encode())
         self.flush()

@@ -159,14 +159,18 @@ def make_decisions(
     model: Any | None,
     eeg: EEGSource | None,
     log: Callable[[dict], None] | None,
+    own_errp: str | None = None,
 ) -> DecisionPort:
-    """The decision port: the in-process decoder, another process's ErrP stream, or none."""
+    """The decision port: the in-process decoder, another process's ErrP stream (never the
+    session's own outlet, source id ``own_errp``), or none."""
     from app.session.decoding import InProcessDecoder
 
     if model is None:
         return NoDecisions()
     if config.decoder.remote:
-        return ErrPStreamDecisions(config.streams.errp(), config.streams.resolve_timeout)
+        return ErrPStreamDecisions(
+            config.streams.errp(), config.streams.resolve_timeout, own_source_id=own_errp
+        )
     if eeg is None:
         raise ValueError("an in-process decoder needs an EEG source")
     return InProcessDecoder(
@@ -220,7 +224,8 @@ def assemble(
         config, mode, model, rng, log=log, first_move_id=first_move_id, max_moves=max_moves
     )
     eeg = sources.eeg if decisions_eeg is None else decisions_eeg
-    decisions = make_decisions(config, model, eeg, log)
+    own = f"{outlets.session_id}-errp" if outlets is not None else None
+    decisions = make_decisions(config, model, eeg, log, own)
     capture = None
     if mode == Mode.CALIBRATION and eeg is not None:
         capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)

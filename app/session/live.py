@@ -57,17 +57,21 @@ def open_receiver(config: SessionConfig, clock: StreamClock):
     return ReceiverSource(receiver, clock)
 
 
-def _start_recorder(path: Path, local: list[Any], remote: list[str], timeout: float):
+def _start_recorder(
+    path: Path, local: list[Any], remote: list[Any], timeout: float, session_id: str
+):
     """Record to ``path`` (XDF): this process's ``local`` outlets by direct writes (taps),
-    the ``remote`` streams of other processes through inlets. Every one must be in the file
-    before the first move."""
+    the ``remote`` streams of other processes (the resolved ``pylsl.StreamInfo`` of each
+    inlet the session opened) through inlets bound to exactly those streams: another
+    stream of the same name is never recorded. The file header lists them all
+    (:mod:`decoder.session_streams`). Every one must be in the file before the first move."""
     from app.recording.recorder import Recorder
 
-    names = [o.name for o in local] + remote
-    recorder = Recorder(path, names=names)
+    recorder = Recorder(path, streams=remote, session_id=session_id)
     for outlet in local:
         outlet.tap(recorder)
     recorder.start()
+    names = [o.name for o in local] + [i.name() for i in remote]
     if not recorder.wait_for_streams(len(names), timeout):
         recorded = sorted(r.name for r in recorder.streams.values())
         _untap(local)
@@ -77,6 +81,15 @@ def _start_recorder(path: Path, local: list[Any], remote: list[str], timeout: fl
             "check that every stream is running"
         )
     return recorder
+
+
+def _resolved(port: Any) -> Any:
+    """The ``pylsl.StreamInfo`` of the stream an inlet-backed port opened."""
+    inlet = getattr(port, "inlet", None) or getattr(getattr(port, "receiver", None), "inlet", None)
+    info = getattr(inlet, "stream_info", None)
+    if info is None:
+        raise UserError(f"the session's stream {getattr(port, 'name', port)!r} is not open")
+    return info
 
 
 def _untap(outlets: list[Any]) -> None:
@@ -197,13 +210,15 @@ def run_session(
             if subject is not None and subject.publisher is not None:
                 local += [subject.publisher.eeg, subject.publisher.truth]
             else:
-                remote.append(eeg.name)
-                if truth_stream:
-                    remote.append(truth_stream)
+                remote.append(_resolved(eeg))
+                if truth is not None:
+                    remote.append(_resolved(truth))
             if config.decoder.remote and model is not None:
-                remote.append(config.streams.errp())
+                remote.append(_resolved(block.decisions))
             try:
-                recorder = _start_recorder(recording, local, remote, config.streams.resolve_timeout)
+                recorder = _start_recorder(
+                    recording, local, remote, config.streams.resolve_timeout, outlets.session_id
+                )
             except UserError:
                 setup_ending = Ending.RECORDING_FAILED
                 raise
@@ -237,7 +252,9 @@ def run_session(
         gc.unfreeze()
         _untap(taps)
         decisions = block.decisions if block is not None else None
-        recording_error = _close_all(recorder, eeg if own_eeg else None, truth, decisions, log)
+        recording_error, acquisition_error = _close_all(
+            recorder, eeg if own_eeg else None, truth, decisions, log
+        )
         if block is not None:
             outlets.next_move_id = block.core.next_move_id
             block.core.release()  # the loop's outlets go with their last reference, not a GC
@@ -253,6 +270,9 @@ def run_session(
                 recording_error = runner.recording_error
             if recording_error and core.ending not in (Ending.FAILED, Ending.INTERRUPTED):
                 core.end_as(clock.now(), Ending.RECORDING_FAILED)
+            if acquisition_error is not None and core.ending != Ending.INTERRUPTED:
+                # the EEG stream failed (came back with another shape...)
+                core.end_as(clock.now(), Ending.FAILED, str(acquisition_error))
             summary = build_summary(core, clock_speed=clock.speed, wall_seconds=wall)
             summary.trajectory = config.task.trajectory
             summary.recording = str(recording) if recorder is not None else None
@@ -266,6 +286,8 @@ def run_session(
                     np.percentile(decisions.decision_cost_ms, 50)
                 )
             write_summary(out / "summary.json", summary)
+        if acquisition_error is not None:  # after the summary that says how it ended
+            raise acquisition_error
     if recording_error:  # the session went well; its recording not
         raise RecordingFailed(f"{recording_error}: the recording so far stays readable")
     plot_session(core, out / "session.png", core.threshold)
@@ -320,8 +342,9 @@ def participant_link(participant: Any, world: Any, clock: StreamClock, outlets, 
 
 def _close_all(
     recorder: Any, receiver: Any, truth: Any, decisions: Any, log: EventLog
-) -> str | None:
-    """Stop what the session started; return the recorder's error (the file stays readable)."""
+) -> tuple[str | None, BaseException | None]:
+    """Stop what the session started; return the recorder's error (the file stays readable)
+    and the acquisition's (raised once the summary is written)."""
     error = None
     if recorder is not None:
         try:
@@ -332,6 +355,10 @@ def _close_all(
         if isinstance(port, TruthInlet | ErrPStreamDecisions):
             port.close()
     log.close()
+    acquisition = None
     if receiver is not None:
-        receiver.receiver.disconnect()  # re-raises an acquisition error
-    return error
+        try:
+            receiver.receiver.disconnect()  # re-raises an acquisition error
+        except Exception as exc:
+            acquisition = exc
+    return error, acquisition

@@ -8,6 +8,7 @@ user error (one line), 128 + signal for a stop by signal.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -21,7 +22,9 @@ import psutil
 import pylsl
 from harness import SHARED_DATA, SIGINT, SIGTERM, Context, Fault, Outcome
 
-CSV = "{data}/eeg-notebooks-p300/subject1-session1/data_2017-02-04-15_45_13.csv"
+#: A synthetic calibration recording the row's setup writes (:func:`calibration_fif`): the
+#: rows are about the commands' failure paths, not about real data.
+CAL = "cal_raw.fif"
 ONE_LINE = r"^errp-irl \S+: error: .*"
 
 
@@ -67,6 +70,168 @@ def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
         w.write_numeric(1, np.zeros((100, 4), np.float32), t, "float32")
         w.flush()
     w.close()
+
+
+def calibration_fif(ctx: Context) -> None:
+    """Setup: 150 s of 16-channel 128 Hz synthetic EEG with "error"/"correct" annotations,
+    written as FIF (:data:`CAL`), so no row needs the real recordings beside the checkout."""
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(
+        150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
+    )
+    raw.save(ctx.tmp / CAL, verbose="error")
+
+
+def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
+    """Setup: ``m.skops``, an LDA model calibrated on synthetic 16-channel EEG at ``sfreq``
+    (the channels and rate of ``synth --channels 16``)."""
+    from app.synth.signal import simulate_calibration_raw
+
+    raw = simulate_calibration_raw(
+        120.0, np.random.default_rng(6), n_channels=16, sfreq=sfreq, error_rate=0.3
+    )
+    raw.save(ctx.tmp / "model_raw.fif", verbose="error")
+    argv = ["calibrate", "model_raw.fif", "--error-marker", "error", "--correct-marker"]
+    argv += ["correct", "--out", "m.skops", "--classifier", "lda", "--permutations", "0"]
+    done = subprocess.run(
+        [sys.executable, "-m", "app.cli", *argv],
+        env=ctx.env,
+        cwd=ctx.tmp,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"calibrating the row's model failed: {done.stderr[-300:]}")
+
+
+def eeg_xdf(name: str, stamps, sfreq: float = 512.0):
+    """Setup: an XDF of 8-channel EEG declaring ``sfreq`` with timestamps ``stamps(n)`` for
+    its ``n`` samples, and "error"/"correct" markers every 1.5 s."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+
+        n = int(40 * sfreq)
+        ts = np.asarray(stamps(n), dtype=np.float64)
+        w = XdfWriter(ctx.tmp / name)
+        labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+        w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", labels, sfreq, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+        data = np.random.default_rng(0).normal(0, 10, (n, len(labels))).astype(np.float32)
+        w.write_numeric(1, data, ts, "float32")
+        marks = np.arange(1.0, 39.0, 1.5)
+        texts = [["error" if k % 4 == 0 else "correct"] for k in range(marks.size)]
+        w.write_strings(2, texts, list(ts[(marks * sfreq).astype(int)]))
+        w.close()
+
+    return setup
+
+
+def tampered_model(kind: str):
+    """Setup: :func:`quick_model`, then its bundle rewritten with a recomputed checksum (as a
+    careless tool or an attacker could): ``"twice"`` lists FCz twice, ``"unfitted"`` holds an
+    unfitted SVC, ``"foreign"`` a classifier fitted on 5 features (another model's)."""
+
+    def setup(ctx: Context) -> None:
+        import skops.io as sio
+        from sklearn.linear_model import LogisticRegression
+        from sklearn.svm import SVC
+
+        from decoder import persistence
+
+        quick_model(ctx)
+        path = ctx.tmp / "m.skops"
+        bundle = sio.load(path, trusted=[])
+        meta, inner = json.loads(bundle["metadata"]), bundle["pipeline"]
+        if kind == "twice":
+            meta["ch_names"][1] = "FCz"
+            meta["ch_names"][2] = "FCz"
+        elif kind == "unfitted":
+            inner = sio.dumps(SVC(probability=True))
+        else:
+            rng = np.random.default_rng(0)
+            clf = LogisticRegression().fit(rng.normal(size=(20, 5)), np.arange(20) % 2)
+            inner = sio.dumps(clf)
+        text = json.dumps(meta, sort_keys=True, allow_nan=True)
+        bundle.update(metadata=text, pipeline=inner, sha256=persistence._digest(text, inner))
+        sio.dump(bundle, path)
+
+    return setup
+
+
+def session_xdf(name: str, errp_channels: int = 2, nan_id: bool = False, tz: str = ""):
+    """Setup: a session-like XDF (16-channel 512 Hz synthetic-subject EEG, 8 moves on a
+    ``-moves`` stream, their decisions on an ``ErrP`` stream of ``errp_channels`` channels,
+    one with a NaN move id when ``nan_id``); ``tz`` rewrites the header's UTC offset (a file
+    recorded with another ``TZ``)."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+        from app.streams.markers import MoveMarker, format_move
+        from app.synth.signal import channel_names
+
+        labels = channel_names(16)
+        n = 20 * 512
+        ts = 1000.0 + np.arange(n) / 512.0
+        w = XdfWriter(ctx.tmp / name)
+        w.add_stream(1, description_xml(f"{ctx.uid}-eeg", "EEG", labels, 512.0, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-moves", "Markers", ["m"], 0.0, "string"))
+        chans = [f"c{k}" for k in range(errp_channels)]
+        w.add_stream(3, description_xml(f"{ctx.uid}-errp", "ErrP", chans, 0.0, "double64"))
+        data = np.random.default_rng(0).normal(0, 10, (n, 16)).astype(np.float32)
+        w.write_numeric(1, data, ts, "float32")
+        times = 1002.0 + 2.0 * np.arange(8)
+        moves = [[format_move(MoveMarker(k, 4 + k, 0, 0, k))] for k in range(8)]
+        w.write_strings(2, moves, list(times))
+        rows = np.zeros((8, errp_channels))
+        rows[:, 0] = np.arange(8)
+        rows[:, 1:] = 0.3
+        if nan_id:
+            rows[3, 0] = np.nan
+        w.write_numeric(3, rows, times + 0.9, "double64")
+        w.close()
+        if tz:
+            raw = (ctx.tmp / name).read_bytes()
+            stamp = re.search(rb"<datetime>[^<]*([+-]\d{4})</datetime>", raw)
+            assert stamp is not None and len(tz) == 5
+            (ctx.tmp / name).write_bytes(raw.replace(stamp.group(1), tz.encode(), 1))
+
+    return setup
+
+
+def odd_xdf(name: str, rate: float, n_channels: int):
+    """Setup: an XDF whose EEG stream declares ``rate`` Hz and has ``n_channels`` channels."""
+
+    def setup(ctx: Context) -> None:
+        from app.recording.xdf_writer import XdfWriter, description_xml
+
+        w = XdfWriter(ctx.tmp / name)
+        labels = list("ABCD")[:n_channels]
+        w.add_stream(1, description_xml(f"{ctx.uid}-x", "EEG", labels, rate, "float32"))
+        w.add_stream(2, description_xml(f"{ctx.uid}-m", "Markers", ["m"], 0.0, "string"))
+        w.write_strings(2, [["error"]], [1001.0])
+        t = np.arange(1024) / 512.0 + 1000.0
+        w.write_numeric(1, np.zeros((1024, n_channels), np.float32), t, "float32")
+        w.close()
+
+    return setup
+
+
+def zero_channel_source(ctx: Context) -> None:
+    """Setup: an EEG outlet with no channels, under the session's EEG name."""
+    name = f"{ctx.uid}-eeg"
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EEG", 0, 512.0, "float32", name))
+    ctx.notes["outlet"] = outlet
+    if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+        raise RuntimeError("0-channel source did not appear")
+
+
+def bids_written(ctx: Context, out: Outcome) -> str | None:
+    found = list((ctx.tmp / "bids").rglob("*_eeg.edf"))
+    return None if found else "no EEG file in the BIDS folder"
 
 
 def no_folder(name: str):
@@ -477,6 +642,116 @@ def paused_for_the_stall(ctx: Context, out: Outcome) -> str | None:
     return f"{len(during)} moves shown during the stall" if during else None
 
 
+def stall_session(ctx: Context) -> None:
+    """Setup: the closed-loop subject; the session itself is SIGSTOPped for 5 s once it has
+    shown its first move (within the first seconds its rate monitor judges)."""
+    closed_loop_synth(ctx)
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if log.exists() and '"event":"move"' in log.read_text():
+                break
+            time.sleep(0.05)
+        if ctx.proc is None or ctx.proc.poll() is not None:
+            return
+        os.kill(ctx.proc.pid, signal.SIGSTOP)
+        time.sleep(5.0)
+        os.kill(ctx.proc.pid, signal.SIGCONT)
+        ctx.notes["paused"] = True
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def session_went_on(ending: str):
+    def check(ctx: Context, out: Outcome) -> str | None:
+        ctx.notes["thread"].join(20)
+        if not ctx.notes.get("paused"):
+            return "the session was never paused (the row proved nothing)"
+        summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+        if summary.get("ending") != ending:
+            return f"summary ending {summary.get('ending')!r}"
+        return None
+
+    return check
+
+
+def eeg_comes_back_smaller(ctx: Context) -> None:
+    """Setup: the closed-loop subject (32 channels); after the session's first move it is
+    replaced by one with the same name and source id but 16 channels."""
+    name = f"{ctx.uid}-eeg"
+    argv = ("synth", "--name", name, "--source-id", f"{name}-src", "--moves-stream")
+    first = ctx.errp_irl(*argv, f"{ctx.uid}-moves")
+    wait_for(ctx, first, name)
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if log.exists() and '"event":"move"' in log.read_text():
+                break
+            time.sleep(0.05)
+        first.terminate()
+        first.wait(10)
+        ctx.errp_irl(*argv, f"{ctx.uid}-moves", "--channels", "16")
+        ctx.notes["replaced"] = True
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def nan_source(ctx: Context) -> None:
+    """Setup: an 8-channel 256 Hz EEG outlet (10 µV noise) with 0.5 s of NaN on Cz, 1.5 s in."""
+    name = f"{ctx.uid}-eeg"
+    stop = threading.Event()
+    ctx.notes["stop"] = stop
+    labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
+    info = pylsl.StreamInfo(name, "EEG", len(labels), 256.0, "float32", name)
+    chans = info.desc().append_child("channels")
+    for label in labels:
+        ch = chans.append_child("channel")
+        ch.append_child_value("label", label)
+        ch.append_child_value("unit", "microvolts")
+        ch.append_child_value("type", "EEG")
+    outlet = pylsl.StreamOutlet(info)
+    rng = np.random.default_rng(0)
+
+    def run() -> None:
+        outlet.wait_for_consumers(30)
+        t0, sent = time.monotonic(), 0
+        while not stop.is_set() and time.monotonic() - t0 < 30:
+            due = int((time.monotonic() - t0) * 256) - sent
+            if due > 0:
+                x = rng.normal(0, 10, (due, len(labels))).astype(np.float32)
+                k = np.arange(sent, sent + due)
+                x[(k >= 384) & (k < 512), 2] = np.nan
+                outlet.push_chunk(x)
+                sent += due
+            time.sleep(0.02)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+    if not pylsl.resolve_byprop("name", name, minimum=1, timeout=20):
+        raise RuntimeError("NaN source did not appear")
+
+
+def check_said(pattern: str, within: float):
+    """The check failed for the reason it should, and did not wait long to say so."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        if out.seconds > within:
+            return f"took {out.seconds:.0f} s"
+        said = re.search(pattern, out.stderr + ctx.notes.get("stdout", ""))
+        return None if said else f"did not say {pattern!r}: {out.stderr[-160:]!r}"
+
+    return check
+
+
 def folder_untouched(ctx: Context, out: Outcome) -> str | None:
     rec = ctx.tmp / "out" / "recording.xdf"
     return None if rec.read_bytes() == b"participant 1" else "the earlier recording was changed"
@@ -501,6 +776,77 @@ def two_moves_heard(ctx: Context, out: Outcome) -> str | None:
     if not m:
         return "no move count"
     return None if int(m.group(1)) == 2 else f"{m.group(1)} of 2 good moves"
+
+
+def rogue_streams(ctx: Context) -> None:
+    """Setup: the closed-loop subject, and once the session runs, another process's streams
+    with the session's names: ``-labels`` and ``-errp`` (all "error"), ``-moves``, and an EEG
+    stream of the session's EEG name (another rig, a second session with the same prefix)."""
+    closed_loop_synth(ctx)
+    stop = threading.Event()
+    ctx.notes["stop"] = stop
+    uid = ctx.uid
+
+    def run() -> None:
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        deadline = time.monotonic() + 60
+        while not log.exists() and time.monotonic() < deadline and not stop.is_set():
+            time.sleep(0.05)
+
+        def info(name, kind, n, rate, fmt):
+            return pylsl.StreamInfo(f"{uid}-{name}", kind, n, rate, fmt, f"rogue-{uid}-{name}")
+
+        outlets = {
+            "labels": pylsl.StreamOutlet(info("labels", "Markers", 1, 0, "string")),
+            "moves": pylsl.StreamOutlet(info("moves", "Markers", 1, 0, "string")),
+            "errp": pylsl.StreamOutlet(info("errp", "ErrP", 2, 0, "double64")),
+            "eeg": pylsl.StreamOutlet(info("eeg", "EEG", 32, 512.0, "float32")),
+        }
+        k = 0
+        while not stop.is_set() and time.monotonic() < deadline:
+            outlets["labels"].push_sample(["error"])
+            move = {"move": 1000 + k, "state": 4, "x": 0, "y": 0, "action": "up"}
+            outlets["moves"].push_sample([json.dumps(move)])
+            outlets["errp"].push_sample([float(k), 0.99])
+            outlets["eeg"].push_chunk(np.zeros((51, 32), np.float32))
+            k += 1
+            time.sleep(0.1)
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    ctx.notes["thread"] = th
+
+
+def only_own_streams_private(ctx: Context, out: Outcome) -> str | None:
+    """The recording holds none of the rogue streams, its labels are the session's own, and
+    under umask 000 the folder is 0700, its files 0600 (the recording 0640)."""
+    streams = read_xdf(ctx.tmp / "out" / "recording.xdf")
+    rogue = [s["info"]["name"][0] for s in streams if "rogue" in s["info"]["source_id"][0]]
+    if rogue:
+        return f"recorded another process's {', '.join(sorted(rogue))}"
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    (labels,) = [s for s in streams if s["info"]["name"][0].endswith("-labels")]
+    if len(labels["time_stamps"]) != summary["moves"]:
+        return f"{len(labels['time_stamps'])} labels for {summary['moves']} moves"
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (ctx.tmp / "out").iterdir()}
+    want = {n: 0o640 if n.endswith(".xdf") else 0o600 for n in modes}
+    folder = (ctx.tmp / "out").stat().st_mode & 0o777
+    wrong = [f"{n} {oct(m)}" for n, m in modes.items() if m != want[n]]
+    if folder != 0o700:
+        wrong.insert(0, f"out/ {oct(folder)}")
+    return f"under umask 000: {', '.join(wrong)}" if wrong else None
+
+
+def link_target_untouched(ctx: Context, out: Outcome) -> str | None:
+    target = ctx.tmp / "target.txt"
+    if target.read_text() != "someone else's file\n":
+        return "wrote through the symbolic link into its target"
+    return None
+
+
+def simulate_results_untouched(ctx: Context, out: Outcome) -> str | None:
+    summary = ctx.tmp / "out" / "summary.json"
+    return None if summary.read_text() == '{"earlier": true}\n' else "earlier results replaced"
 
 
 # -- the table -----------------------------------------------------------------------------
@@ -621,11 +967,11 @@ CONFIG = [
         what="calibrate --l-freq nan",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--l-freq",
@@ -693,7 +1039,8 @@ FILES = [
     Fault(
         id="file-evaluate-junk-model",
         what="evaluate with a model file of junk",
-        argv=("evaluate", "m.skops", CSV, "--out", "e.json"),
+        argv=("evaluate", "m.skops", CAL, "--out", "e.json"),
+        setup=calibration_fif,
         files={"m.skops": b"PK\x03\x04" + bytes(200)},
         exit=2,
         line=ONE_LINE,
@@ -750,20 +1097,21 @@ DISK = [
         what="calibrate with a 20 kB file-size limit",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--classifier",
             "lda",
             "--picks",
-            "TP9,AF7,AF8,TP10",
+            "Fz,FCz,Cz,C3",
             "--permutations",
             "0",  # the significance test (20 more selections) would only delay the write
         ),
+        setup=calibration_fif,
         fsize=20_000,
         exit=2,
         line=ONE_LINE + r"File too large",
@@ -786,7 +1134,7 @@ SIGNALS = [
         lsl=True,
         slow=True,
     )
-    for sig in (SIGINT, SIGTERM)
+    for sig in (SIGINT, SIGTERM, signal.SIGHUP)
 ] + [
     Fault(
         id="sig-synth-SIGTERM",
@@ -839,17 +1187,18 @@ SIGNALS = [
         what="SIGTERM to calibrate while it cross-validates",
         argv=(
             "calibrate",
-            CSV,
+            CAL,
             "--error-marker",
-            "2",
+            "error",
             "--correct-marker",
-            "1",
+            "correct",
             "--out",
             "m.skops",
             "--classifier",
             "all",
         ),
         signal=SIGTERM,
+        setup=calibration_fif,
         ready=r"candidate \S+ .*CV AUC",  # the first of several candidates, then 20 permutations
         after=0.3,
         exit=143,
@@ -949,7 +1298,13 @@ SESSIONS = [
         lsl=True,
         slow=True,
     )
-    for sig, gui in ((SIGINT, False), (SIGTERM, False), (SIGINT, True), (SIGTERM, True))
+    for sig, gui in (
+        (SIGINT, False),
+        (SIGTERM, False),
+        (signal.SIGHUP, False),
+        (SIGINT, True),
+        (SIGTERM, True),
+    )
 ] + [
     Fault(
         id=f"sig-demo{'-gui' if gui else ''}-SIGINT",
@@ -1047,8 +1402,513 @@ SESSIONS += [
     ),
 ]
 
+LOST = [
+    Fault(
+        id="session-itself-stopped",
+        what="the session process is SIGSTOPped for 5 s while its rate monitor measures",
+        argv=(*SESSION_OUT, "--headless", "--moves", "6", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=stall_session,
+        exit=0,
+        check=session_went_on("calibration-done"),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="session-eeg-shape-change",
+        what="the session's EEG source comes back with 16 instead of 32 channels",
+        argv=(*SESSION_OUT, "--headless", "--moves", "40"),
+        files={"c.toml": LIVE_SESSION},
+        setup=eeg_comes_back_smaller,
+        exit=2,
+        line=ONE_LINE + r"came back with another shape",
+        check=session_left_a_readable_folder("out", ("failed",), footers=False),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="check-source-exits",
+        what="check --seconds 20 of a source that ends a few seconds into it",
+        argv=("check", "--eeg-stream", "{uid}-eeg", "--seconds", "20", "--json"),  # table: stderr
+        setup=synth_source("--duration", "10"),
+        exit=1,
+        check=check_said(r"delivered \d+\.\d s of the 20 s", 35.0),
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="check-nan-half-second",
+        what="check of a stream with 0.5 s of NaN on one channel",
+        argv=("check", "--eeg-stream", "{uid}-eeg", "--seconds", "4", "--json"),  # table: stderr
+        setup=nan_source,
+        exit=1,
+        check=check_said(r"NaN .* on Cz \(0\.50 s\)", 25.0),
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="session-remote-no-errp",
+        what="online session with [decoder] remote = true and no ErrP stream anywhere",
+        argv=(
+            "session",
+            "--config",
+            "{tmp}/c.toml",
+            "--headless",
+            "--mode",
+            "online",
+            "--model",
+            "m.skops",
+            "--out",
+            "{tmp}/out",
+        ),
+        files={"c.toml": LIVE_SESSION + "[decoder]\nremote = true\n"},
+        setup=lambda ctx: (quick_model(ctx), synth_source("--channels", "16")(ctx)),
+        exit=2,
+        line=ONE_LINE + r"no LSL stream .*errp",
+        check=no_folder("out"),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-calibrate-stamped-at-half-rate",
+        what="calibrate an XDF whose EEG declares 512 Hz but is stamped at 256 Hz",
+        argv=(
+            "calibrate",
+            "half.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=eeg_xdf("half.xdf", lambda n: 1000.0 + np.arange(n) / 256.0),
+        exit=2,
+        line=ONE_LINE + r"declares 512 Hz but its timestamps run at 256\.0 Hz",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="file-calibrate-time-jumps-back",
+        what="calibrate an XDF whose EEG timestamps jump back 30 s midway",
+        argv=(
+            "calibrate",
+            "back.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=eeg_xdf(
+            "back.xdf", lambda n: 1000.0 + np.arange(n) / 512.0 - 30.0 * (np.arange(n) >= n // 2)
+        ),
+        exit=2,
+        line=ONE_LINE + r"(jump back by 30|timestamps run at)",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="file-calibrate-same-file-twice",
+        what="calibrate FILE FILE (its epochs would count twice)",
+        argv=(
+            "calibrate",
+            CAL,
+            CAL,
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=calibration_fif,
+        exit=2,
+        line=ONE_LINE + r"given twice",
+        check=no_folder("m.skops"),
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-evaluate-model-twice",
+        what="evaluate with a model listing FCz twice (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("twice"),
+        exit=2,
+        line=ONE_LINE + r"FCz more than once",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-evaluate-model-unfitted",
+        what="evaluate with a model holding an unfitted SVC (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("unfitted"),
+        exit=2,
+        line=ONE_LINE + r"cannot score epochs",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-evaluate-model-foreign",
+        what="evaluate with a model holding another model's classifier (checksum recomputed)",
+        argv=("evaluate", "m.skops", "model_raw.fif", "--out", "e.json"),
+        setup=tampered_model("foreign"),
+        exit=2,
+        line=ONE_LINE + r"cannot score epochs",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+]
+
+LOST += [
+    Fault(
+        id="flag-session-interval-tiny",
+        what="session --interval 1e-6",
+        argv=(*SESSION_OUT, "--interval", "1e-6"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"move_interval must be at least 0\.1 s",
+        check=no_folder("out"),
+    ),
+    *[
+        Fault(
+            id=f"flag-export-bids-line-freq-{value}",
+            what=f"export-bids --line-freq {value}",
+            argv=(
+                "export-bids",
+                "small.xdf",
+                "--bids-root",
+                "bids",
+                "--subject",
+                "01",
+                "--line-freq",
+                value,
+            ),
+            setup=small_xdf,
+            exit=2,
+            line=ONE_LINE + r"line-freq .* not a mains frequency",
+            check=no_folder("bids"),
+        )
+        for value in ("0", "-50", "1e308")
+    ],
+    Fault(
+        id="flag-export-bids-run-negative",
+        what="export-bids --run -1",
+        argv=("export-bids", "small.xdf", "--bids-root", "bids", "--subject", "01", "--run", "-1"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"--run -1 must be a positive",
+        check=no_folder("bids"),
+    ),
+]
+
+LOST += [
+    Fault(
+        id="file-export-bids-non-utc-tz",
+        what="export-bids of a recording made with TZ=America/New_York (header -0500)",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", tz="-0500"),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-nan-move-id",
+        what="export-bids of a session file whose ErrP stream has a NaN move id",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", nan_id=True),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-errp-3-channels",
+        what="export-bids of a session file with a 3-channel ErrP stream",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf", errp_channels=3),
+        exit=2,
+        line=ONE_LINE + r"ErrP stream .* has 3 channels, not 2",
+        check=no_folder("bids"),
+    ),
+    Fault(
+        id="file-evaluate-online-errp-3-channels",
+        what="evaluate --online of a session file with a 3-channel ErrP stream",
+        argv=("evaluate", "m.skops", "s.xdf", "--online", "auto", "--out", "e.json"),
+        setup=lambda ctx: (quick_model(ctx), session_xdf("s.xdf", errp_channels=3)(ctx)),
+        exit=2,
+        line=ONE_LINE + r"ErrP stream .* has 3 channels, not 2",
+        check=no_folder("e.json"),
+        slow=True,
+    ),
+    Fault(
+        id="file-session-replay-errp-nan-id",
+        what="session --mode replay of a session file whose ErrP stream has a NaN move id",
+        argv=(
+            "session",
+            "--mode",
+            "replay",
+            "--recording",
+            "s.xdf",
+            "--model",
+            "m.skops",
+            "--out",
+            "out",
+        ),
+        setup=lambda ctx: (quick_model(ctx), session_xdf("s.xdf", nan_id=True)(ctx)),
+        exit=0,
+        slow=True,
+    ),
+]
+
+TRACEBACKS = [
+    *[
+        config_case(f"cfg-nul-in-{key}", section, key, value, key)
+        for section, key, value in (
+            ("streams", "prefix", '"rig\\u0000a"'),
+            ("task", "trajectories_file", '"t\\u0000.toml"'),
+            ("", "out", '"runs/a\\u0000b"'),
+        )
+    ],
+    config_case("cfg-check-seconds-1e308", "check", "seconds", "1e308", "check.seconds"),
+    config_case(
+        "cfg-trajectories-dev-zero",
+        "task",
+        "trajectories_file",
+        '"/dev/zero"',
+        "not a regular file",
+    ),
+    Fault(
+        id="flag-demo-speed-1e308",
+        what="demo --speed 1e308",
+        argv=("demo", "--headless", "--speed", "1e308", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed of 1e\+308 is out of range",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-demo-speed-1e-300",
+        what="demo --speed 1e-300",
+        argv=("demo", "--headless", "--speed", "1e-300", "--out", "{tmp}/out", "--prefix", "{uid}"),
+        exit=2,
+        line=ONE_LINE + r"speed of 1e-300 is out of range",
+        check=no_folder("out"),
+        timeout=30,
+    ),
+    Fault(
+        id="flag-session-speed-1e308",
+        what="session --speed 1e308",
+        argv=(*SESSION_OUT, "--speed", "1e308", "--clock-origin", "1"),
+        files={"c.toml": session_config("", "seed", "0")},
+        exit=2,
+        line=ONE_LINE + r"speed",
+        check=no_folder("out"),
+    ),
+    Fault(
+        id="flag-replay-speed-1e-300",
+        what="replay --speed 1e-300",
+        argv=("replay", "small.xdf", "--speed", "1e-300", "--name", "{uid}"),
+        setup=small_xdf,
+        exit=2,
+        line=ONE_LINE + r"speed of 1e-300 is out of range",
+        timeout=30,
+    ),
+    Fault(
+        id="flag-synth-srate-1e7",
+        what="synth --srate 1e7",
+        argv=("synth", "--name", "{uid}-eeg", "--srate", "1e7", "--duration", "2"),
+        exit=2,
+        line=ONE_LINE + r"--srate must be .* at most 8192 Hz",
+        timeout=30,
+    ),
+    Fault(
+        id="flag-simulate-jobs-1000",
+        what="simulate --jobs 1000 for 2 runs",
+        argv=(
+            "simulate",
+            "--runs",
+            "2",
+            "--jobs",
+            "1000",
+            "--max-iterations",
+            "2",
+            "--out",
+            "{tmp}/out",
+            "--no-progress",
+        ),
+        exit=0,
+        timeout=90,
+    ),
+    Fault(
+        id="file-replay-nominal-rate-negative",
+        what="replay an XDF whose EEG declares -512 Hz",
+        argv=("replay", "neg.xdf", "--name", "{uid}"),
+        setup=odd_xdf("neg.xdf", -512.0, 4),
+        exit=2,
+        line=ONE_LINE + r"declares -512(\.0)? Hz, not a sampling rate",
+    ),
+    Fault(
+        id="file-replay-nominal-rate-1e308",
+        what="replay an XDF whose EEG declares 1e308 Hz",
+        argv=("replay", "huge.xdf", "--name", "{uid}"),
+        setup=odd_xdf("huge.xdf", 1e308, 4),
+        exit=2,
+        line=ONE_LINE + r"not a sampling rate",
+    ),
+    Fault(
+        id="file-calibrate-eeg-0-channels",
+        what="calibrate an XDF whose EEG stream has no channels",
+        argv=(
+            "calibrate",
+            "zero.xdf",
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+        ),
+        setup=odd_xdf("zero.xdf", 512.0, 0),
+        exit=2,
+        line=ONE_LINE + r"has no channels",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="stream-session-eeg-0-channels",
+        what="session whose EEG stream has no channels",
+        argv=SESSION_OUT,
+        files={"c.toml": LIVE_SESSION},
+        setup=zero_channel_source,
+        exit=2,
+        line=ONE_LINE + r"has no channels",
+        check=no_folder("out"),
+        lsl=True,
+    ),
+    Fault(
+        id="file-export-bids-truncated",
+        what="export-bids --allow-truncated of an XDF cut in the middle of a chunk",
+        argv=(
+            "export-bids",
+            "cut.xdf",
+            "--bids-root",
+            "bids",
+            "--subject",
+            "01",
+            "--allow-truncated",
+        ),
+        setup=lambda ctx: (session_xdf("whole.xdf")(ctx), _truncate(ctx, "whole.xdf", "cut.xdf")),
+        exit=0,
+        check=bids_written,
+    ),
+    Fault(
+        id="file-export-bids-ascii-terminal",
+        what="export-bids into a non-ASCII folder with PYTHONIOENCODING=ascii",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids-\u00fc", "--subject", "01"),
+        setup=session_xdf("s.xdf"),
+        env={"PYTHONIOENCODING": "ascii"},
+        exit=0,
+    ),
+    Fault(
+        id="disk-export-bids-fsize",
+        what="export-bids with a 100 kB file-size limit",
+        argv=("export-bids", "s.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=session_xdf("s.xdf"),
+        fsize=100_000,
+        exit=2,
+        line=ONE_LINE + r"disk is full",
+        check=lambda ctx, out: (
+            "a partial EEG file in the dataset"
+            if list((ctx.tmp / "bids").rglob("*_eeg.edf"))
+            else None
+        ),
+    ),
+    Fault(
+        id="flag-calibrate-notch-1e6",
+        what="calibrate --notch 1e6 (as --h-freq 1e6 is refused)",
+        argv=(
+            "calibrate",
+            CAL,
+            "--error-marker",
+            "error",
+            "--correct-marker",
+            "correct",
+            "--out",
+            "m.skops",
+            "--classifier",
+            "lda",
+            "--permutations",
+            "0",
+            "--notch",
+            "1e6",
+        ),
+        setup=calibration_fif,
+        exit=2,
+        line=ONE_LINE + r"--notch 1e\+06 Hz must be more than 1 Hz below Nyquist",
+        check=no_folder("m.skops"),
+    ),
+    Fault(
+        id="file-export-bids-deep-marker",
+        what="export-bids of an XDF with a marker of 100,000 '['",
+        argv=("export-bids", "deep.xdf", "--bids-root", "bids", "--subject", "01"),
+        setup=lambda ctx: small_xdf(ctx, "deep.xdf", marker="[" * 100_000),
+        exit=0,
+        check=bids_written,
+    ),
+]
+
+SECURITY = [
+    Fault(
+        id="sec-rogue-streams-umask-000",
+        what="another process publishes -labels/-errp/-moves/EEG of the session's names "
+        "mid-session, under umask 000",
+        argv=(*SESSION_OUT, "--headless", "--moves", "4", "--truth-stream", "{uid}-eeg-truth"),
+        files={"c.toml": LIVE_SESSION},
+        setup=rogue_streams,
+        umask=0,
+        exit=0,
+        check=only_own_streams_private,
+        timeout=90,
+        lsl=True,
+        slow=True,
+    ),
+    Fault(
+        id="sec-record-overwrite-symlink",
+        what="record --overwrite r.xdf where r.xdf is a symbolic link to another file",
+        argv=("record", "r.xdf", "--match", "^{uid}-none$", "--wait", "0.5", "--overwrite"),
+        setup=lambda ctx: (
+            (ctx.tmp / "target.txt").write_text("someone else's file\n"),
+            (ctx.tmp / "r.xdf").symlink_to(ctx.tmp / "target.txt"),
+        ),
+        exit=2,
+        line=ONE_LINE + r"no matching LSL stream",
+        check=link_target_untouched,
+    ),
+    Fault(
+        id="sim-out-holds-results",
+        what="simulate --out a folder with an earlier run's results (no --overwrite)",
+        argv=("simulate", "--runs", "1", "--jobs", "1", "--out", "{tmp}/out", "--no-progress"),
+        files={"out/summary.json": '{{"earlier": true}}\n'},
+        exit=2,
+        line=ONE_LINE + r"already holds files.*--overwrite",
+        check=simulate_results_untouched,
+    ),
+]
+
 #: Every case, in the order ``tests/faults/table.py`` prints them.
-CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS
+CASES = CONFIG + FILES + DISK + SIGNALS + STREAMS + SESSIONS + SECURITY + LOST + TRACEBACKS
 
 assert len({c.id for c in CASES}) == len(CASES)
 assert SHARED_DATA.name == "data"

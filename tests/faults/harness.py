@@ -95,9 +95,12 @@ class Fault:
     after: float = 0.0
     stop_within: float = 2.0
     fsize: int | None = None  # RLIMIT_FSIZE of the command, bytes
+    umask: int | None = None  # the command's umask (0: everything world-writable)
+    env: Mapping[str, str] = field(default_factory=dict)  # more environment for the command
     timeout: float = 60.0
     slow: bool = False
     lsl: bool = False
+    realdata: bool = False  # needs ``{data}`` (skipped where the real recordings are absent)
 
 
 @dataclass
@@ -186,16 +189,18 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
 
 def _run(case: Fault, ctx: Context) -> Outcome:
     argv = [a.format(**ctx.values()) for a in case.argv]
-    limit = case.fsize
+    limit, umask = case.fsize, case.umask
 
     def preexec() -> None:
         if limit is not None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+        if umask is not None:
+            os.umask(umask)
 
     t0 = time.monotonic()
     proc = subprocess.Popen(
         [sys.executable, "-m", "app.cli", *argv],
-        env=ctx.env,
+        env={**ctx.env, **case.env},
         cwd=ctx.tmp,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

@@ -147,7 +147,7 @@ def test_bad_input_one_line(tmp_path, capsys, extra, message):
 def test_bad_trajectory_file(tmp_path, capsys):
     f = tmp_path / "t.toml"
     f.write_text("[[trajectory]]\nid = 1\ncells = [[0, 0], [0, 1], [5, 1]]\n")
-    assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path)]) == 2
+    assert main(["simulate", "--trajectories", str(f), "--out", str(tmp_path / "out")]) == 2
     assert "skips cells" in capsys.readouterr().err
 
 
@@ -210,6 +210,7 @@ SAMPLE_FLAGS = {
     "jobs": ["--jobs", "2"],
     "backend": ["--backend", "threading"],
     "out": ["--out", "elsewhere"],
+    "overwrite": ["--overwrite"],
     "no_progress": ["--no-progress"],
     "snr": ["--snr", "1.5"],
     "channels": ["--channels", "16"],
@@ -223,7 +224,7 @@ SAMPLE_FLAGS = {
 }
 
 #: Flags the runner reads itself (workers, backend, output folder, progress bar), not a config.
-RUNNER_FLAGS = {"jobs", "backend", "out", "no_progress"}
+RUNNER_FLAGS = {"jobs", "backend", "out", "overwrite", "no_progress"}
 #: The recorded subject's flags choose the subject, not the sweep's config.
 RUNNER_FLAGS |= {"subject_recordings", "error_marker", "correct_marker"}
 
@@ -266,3 +267,17 @@ def test_every_flag_of_every_task_is_honoured_or_refused(task, tmp_path, capsys)
             assert not (tmp_path / "x").exists()
         elif dest not in RUNNER_FLAGS:
             assert _built(task, argv) != base, f"--task {task} ignores {argv[0]}"
+
+
+def test_simulate_refuses_a_folder_that_holds_results(tmp_path, capsys):
+    out = tmp_path / "sim"
+    (out / "snr-1").mkdir(parents=True)
+    (out / "summary.json").write_text("{}\n")
+    argv = ["simulate", "--runs", "1", "--jobs", "1", "--max-iterations", "2", "--no-progress"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds files" in err and "--overwrite" in err
+    assert (out / "summary.json").read_text() == "{}\n"
+    assert main([*argv, "--out", str(out), "--overwrite"]) == 0
+    assert not (out / "snr-1").exists()  # nothing stale left mixed in
+    assert (out / "summary.json").read_text() != "{}\n"

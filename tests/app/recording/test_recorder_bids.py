@@ -101,7 +101,7 @@ def test_export_bids_normalises_events_and_keeps_the_date(tmp_path, rng, caplog)
         bp = export_bids(
             xdf, root, "02", dataset_name="ErrP pilot", authors=("A. Researcher", "B. Engineer")
         )
-    assert "dropped the last 0.3" in caplog.text  # said, not padded
+    assert "the last 0.3" in caplog.text  # said, not padded
     events = bp.copy().update(suffix="events", extension=".tsv").fpath
     with events.open() as f:
         rows = list(csv.DictReader(f, delimiter="\t"))
