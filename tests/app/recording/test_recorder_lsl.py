@@ -175,6 +175,14 @@ def test_session_recorder_records_only_what_it_bound(tmp_path, source_id):
     own.tap(rec)
     with rec:
         assert rec.wait_for_streams(2, timeout=10.0)
+
+        def eeg_recorded() -> bool:
+            # The inlet hears only what is pushed after it connected: EEG flows into the file
+            # before the first marker, so no marker falls before the EEG's start.
+            src.push_chunk(np.ones((10, 2), np.float32))
+            return any(r.n_samples > 0 for r in rec.streams.values() if r.name == f"{name}-eeg")
+
+        assert wait_until(eeg_recorded, 10.0, poll=0.1)  # 10 samples per 0.1 s: 100 Hz
         for _ in range(10):
             own.push_sample(["error"], pylsl.local_clock())
             twins[0].push_sample(["error"])
