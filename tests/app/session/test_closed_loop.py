@@ -142,7 +142,15 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path, offline_c
     kwargs = {"snrs": [1.0], "runs": 2, "n_channels": 16}
     alone = run_sweep(config, jobs=1, **kwargs)
     with (
-        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster,
+        # Loopback only and no dashboard: the test listens on no fixed port of the machine
+        # (a second suite running beside it took the dashboard's 8787).
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
         distributed.Client(cluster),
     ):
         spread = run_sweep(config, jobs=2, backend="dask", out=tmp_path, **kwargs)
