@@ -85,16 +85,18 @@ class SignalCheck:
     def table(self) -> str:
         """The pass/fail table, one line per channel, then the stream's verdict."""
         q = self.quality
-        lines = [f"{'channel':<8} {'RMS µV':>9} {'line':>6} {'z':>6}  verdict"]
+        # line %: the share of 1-40 Hz power within ±1 Hz of mains; z: robust z of the RMS
+        # across channels. One precision per column, so the column reads down.
+        lines = [f"{'channel':<8} {'RMS µV':>9} {'line %':>7} {'z RMS':>6}  verdict"]
         for i, name in enumerate(q.ch_names):
             line = q.line_noise_ratio[i]
             lines.append(
-                f"{name:<8} {q.rms_uv[i]:>9.3g} "
-                f"{'-' if not np.isfinite(line) else f'{line:.2f}':>6} {q.z_rms[i]:>6.1f}  "
+                f"{name:<8} {q.rms_uv[i]:>9.1f} "
+                f"{'-' if not np.isfinite(line) else f'{100 * line:.1f}':>7} {q.z_rms[i]:>6.1f}  "
                 f"{'ok' if q.flags[i] == 'ok' else 'FAIL ' + q.flags[i]}"
             )
         for name, kind in self.skipped.items():
-            lines.append(f"{name:<8} {'':>9} {'':>6} {'':>6}  not checked (type {kind})")
+            lines.append(f"{name:<8} {'':>9} {'':>7} {'':>6}  not checked (type {kind})")
         lines.append(
             f"rate: {self.measured_rate:.3f} Hz measured, {self.nominal_rate:g} nominal "
             f"({self.rate_drift * 100:+.3f} %), lost samples {self.lost_samples}; "

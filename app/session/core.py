@@ -514,7 +514,8 @@ class SessionCore:
 
     def _finish_message(self) -> str:
         if self.mode == Mode.CALIBRATION:
-            return f"calibration block done: {len(self.moves)} moves"
+            n = len(self.moves)
+            return f"calibration block done: {n} move{'' if n == 1 else 's'}"
         if self.planner.converged:
             return f"IRL converged after {len(self.iterations)} iterations"
         why = self.planner.stop_reason

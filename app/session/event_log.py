@@ -71,10 +71,11 @@ class EventLog:
             # A line per IRL iteration: a headless operator knows it is learning.
             sens, spec = event.get("sensitivity"), event.get("specificity")
             logger.info(
-                "IRL iteration %s: t = %.3f, %s moves%s%s",
+                "IRL iteration %s: t = %.3f, %s move%s%s%s",
                 event.get("iteration", "?"),
                 float(event.get("t", float("nan"))),
                 event.get("moves", "?"),
+                "" if event.get("moves") == 1 else "s",
                 f", decoder estimate {sens:.2f}/{spec:.2f}" if sens is not None else "",
                 ", converged" if event.get("converged") else "",
             )

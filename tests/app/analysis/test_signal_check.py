@@ -44,7 +44,13 @@ def test_healthy_synthetic_eeg_passes(rng: np.random.Generator) -> None:
     assert result.passed, result.problems
     assert set(result.quality.flags) == {"ok"}
     assert abs(result.rate_drift) < 1e-9
-    assert "PASS" in result.table()
+    table = result.table().splitlines()
+    assert "PASS" in table[-1]
+    # One precision per column and the line column's unit in its header.
+    assert table[0].split()[:5] == ["channel", "RMS", "µV", "line", "%"]
+    for row in table[1 : 1 + len(names)]:
+        rms, line, z = row.split()[1:4]
+        assert all(len(v.split(".")[1]) == 1 for v in (rms, line, z)), row
 
 
 def test_flat_railed_and_noisy_channels_fail_by_name(rng: np.random.Generator) -> None:
