@@ -117,6 +117,32 @@ def default_trajectories_path() -> Path:
     return Path(str(resources.files("agent") / "data" / "trajectories.toml"))
 
 
+def read_toml(file: Path, kind: str) -> dict:
+    """Read a trajectory or world TOML file (``kind`` names it in the messages), bounded.
+
+    Raises
+    ------
+    AgentInputError
+        Missing, a folder, larger than :data:`MAX_TRAJECTORY_BYTES`, or not TOML.
+    """
+    try:
+        with file.open("rb") as f:
+            # These files are a few kB: read a bounded amount, so a device (/dev/zero) or a
+            # huge file given by mistake is refused, not read into memory.
+            raw = f.read(MAX_TRAJECTORY_BYTES + 1)
+        if len(raw) > MAX_TRAJECTORY_BYTES:
+            raise AgentInputError(
+                f"{file} is larger than {MAX_TRAJECTORY_BYTES // 1000} kB: it is no {kind} file"
+            )
+        return tomllib.loads(raw.decode("utf-8"))
+    except FileNotFoundError:
+        raise AgentInputError(f"{kind} file not found: {file}") from None
+    except IsADirectoryError:
+        raise AgentInputError(f"{file} is a folder: give a {kind} file (*.toml)") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise AgentInputError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
+
+
 def load_demonstrations(
     world: GridWorld | None = None, path: str | Path | None = None
 ) -> dict[int, Demonstration]:
@@ -129,23 +155,7 @@ def load_demonstrations(
     """
     world = world or GridWorld()
     file = Path(path) if path is not None else default_trajectories_path()
-    try:
-        with file.open("rb") as f:
-            # A trajectory file is a few hundred bytes: read a bounded amount, so a device
-            # (/dev/zero) or a huge file given by mistake is refused, not read into memory.
-            raw = f.read(MAX_TRAJECTORY_BYTES + 1)
-        if len(raw) > MAX_TRAJECTORY_BYTES:
-            raise AgentInputError(
-                f"{file} is larger than {MAX_TRAJECTORY_BYTES // 1000} kB: it is no trajectory "
-                "file"
-            )
-        data = tomllib.loads(raw.decode("utf-8"))
-    except FileNotFoundError:
-        raise AgentInputError(f"trajectory file not found: {file}") from None
-    except IsADirectoryError:
-        raise AgentInputError(f"{file} is a folder: give a trajectory file (*.toml)") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise AgentInputError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
+    data = read_toml(file, "trajectory")
     entries = data.get("trajectory")
     if not isinstance(entries, list) or not entries:
         raise AgentInputError(

@@ -26,7 +26,6 @@ Packaged worlds (``--world NAME``): ``report`` (the report's grid and trajectori
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -35,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.basis_features import FEATURE_KINDS, StateActionFeatures, make_features
-from agent.demonstrations import Demonstration, load_demonstrations
+from agent.demonstrations import Demonstration, load_demonstrations, read_toml
 from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
@@ -174,12 +173,7 @@ def _int(table: dict, key: str, default: int | None, file: Path) -> int:
 def load_world_file(path: str | Path) -> WorldSpec:
     """Load and validate a world TOML file (see the module docstring for the schema)."""
     file = Path(path)
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AgentInputError(f"world file not found: {file}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise AgentInputError(f"{file} is not valid TOML ({exc}): fix the syntax") from None
+    data = read_toml(file, "world")
     table = data.get("world")
     if table is None:
         world = GridWorld()

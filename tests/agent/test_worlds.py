@@ -96,3 +96,16 @@ def test_packaged_large_worlds():
     report = load_world("report")
     assert report.demonstrations.keys() == load_demonstrations().keys()
     assert np.array_equal(report.world.next_state, GridWorld().next_state)
+
+
+def test_a_world_file_is_read_bounded_like_a_trajectory_file(tmp_path):
+    # A folder, a device or a huge file given as --world is one clear error, never a traceback
+    # or an unbounded read.
+    with pytest.raises(AgentInputError, match="is a folder: give a world file"):
+        load_world(tmp_path)
+    huge = tmp_path / "huge.toml"
+    huge.write_text("# " + "x" * 1_100_000 + "\n", encoding="utf-8")
+    with pytest.raises(AgentInputError, match="no world file"):
+        load_world(huge)
+    with pytest.raises(AgentInputError, match="world file not found"):
+        load_world(tmp_path / "missing.toml")
