@@ -189,7 +189,12 @@ def test_session_recorder_records_only_what_it_bound(tmp_path, source_id):
             src.push_chunk(np.ones((10, 2), np.float32))
             twins[1].push_chunk(np.full((10, 2), 7, np.float32))
             time.sleep(0.1)  # 10 samples per 0.1 s: the declared 100 Hz
-        time.sleep(1.0)  # discovery (every 0.25 s) has seen the twins by now
+        for _ in range(10):
+            # EEG goes on after the last marker, so no marker falls at the EEG's very end (the
+            # reader drops markers beyond the EEG, and dejittered stamps may end a hair early),
+            # while discovery (every 0.25 s) has had time to see the twins.
+            src.push_chunk(np.ones((10, 2), np.float32))
+            time.sleep(0.1)
     streams, header = pyxdf.load_xdf(str(out))
     assert sorted(s["info"]["source_id"][0] for s in streams) == sorted(
         [source_id, f"{source_id}-labels"]
