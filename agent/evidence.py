@@ -290,7 +290,36 @@ class EvidenceMemory:
         for (s, a), ps in self._decodings.items():
             self._log_odds[s, a] = base + sum(b.evidence(p) for p in ps)
 
+    def replace_decodings(
+        self, belief: DecoderBelief, decodings: dict[tuple[int, int], list[float]]
+    ) -> None:
+        """Start over with another decoder: its belief (the new prior of the estimate) and
+        every pair's decodings as that decoder gives them (a refit in the session re-decodes
+        the kept epochs, so old and new decodings never mix two decoders' scales)."""
+        self.belief = belief
+        self.effective_belief = belief
+        self.counts[:] = 0
+        self.alarms[:] = 0
+        self._decodings = {}
+        self._class_decodings = (0.0, 0.0)
+        for (s, a), ps in decodings.items():
+            ps = [check_probability(p) for p in ps]
+            if not ps:
+                continue
+            self._decodings[(int(s), int(a))] = ps
+            self.counts[s, a] = len(ps)
+            self.alarms[s, a] = sum(p >= belief.threshold for p in ps)
+        self._recompute()
+        self.refresh_belief()
+
     # --- reading --------------------------------------------------------------------------
+    def label_posterior(self) -> np.ndarray:
+        """P(error) per pair under the label prior (the demonstration) and the decodings
+        with the rates in use: what the rate estimate believes each pair is; what a refit of
+        the decoder may take as a pair's label where it is settled."""
+        lo = self._log_odds - logit(self.prior)
+        return _expit(lo + np.log(self.label_prior) - np.log1p(-self.label_prior))
+
     def log_odds(self) -> np.ndarray:
         """Log-odds of error per pair (a copy)."""
         return self._log_odds.copy()

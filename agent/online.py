@@ -422,6 +422,15 @@ class OnlineIRL(IRLLoop):
             self._evaluate()
         return []
 
+    def reset_evidence(
+        self, belief: DecoderBelief, decodings: dict[tuple[int, int], list[float]]
+    ) -> None:
+        """The decoder changed (a refit in the session): its belief and every pair's
+        decodings as the new decoder gives them replace the memory's
+        (:meth:`agent.evidence.EvidenceMemory.replace_decodings`); the expert path follows."""
+        self.memory.replace_decodings(belief, decodings)
+        self._update_expert()
+
     def observe(self, state: int, action: int, p_error: float | None) -> None:
         """Record the decoded P(error) of a watched move (``None`` or NaN: undecodable)."""
         if p_error is not None and math.isnan(p_error):

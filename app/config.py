@@ -75,6 +75,9 @@ class DecoderConfig:
     model: str = ""  # skops model file written by `errp-irl calibrate`
     decision_timeout: float = 1.0  # s after a window's end before a move is undecodable
     remote: bool = False  # decisions from another process's ErrP stream ({prefix}-errp)
+    # Refit the in-process decoder in the session on settled labels (app.session.coadaptation);
+    # always on without a calibration block (the decoder starts untrained).
+    coadapt: bool = False
     # What a calibration on the session's block uses; unset: the decoder's defaults
     # (decoder.calibration.N_PERMUTATIONS label rotations of the significance test, 0 skips
     # it; decoder.preprocessing.FilterSettings' band-pass; decoder.epochs.EpochSettings'
@@ -458,8 +461,11 @@ def validate(config: SessionConfig) -> SessionConfig:
         _check_trajectories_file(Path(t.trajectories_file))
     if t.trajectory < 1:
         raise UserError(f"task.trajectory must be >= 1, got {t.trajectory}")
-    if t.calibration_moves < 1:
-        raise UserError("task.calibration_moves must be at least 1")
+    if t.calibration_moves < 0:
+        raise UserError(
+            "task.calibration_moves must be 0 (no calibration block: the decoder learns in "
+            "the session) or more"
+        )
     if t.calibration_errors is not None and not 0 <= t.calibration_errors <= (
         t.calibration_moves // 2
     ):

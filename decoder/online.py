@@ -76,6 +76,12 @@ class OnlineDecoder:
         many epochs were decoded, re-centre the model on them and move the threshold to
         follow their P(error); later decisions use the adapted :attr:`model` and
         :attr:`threshold`. ``None``: no adaptation.
+    keep_epochs : int
+        Keep the cut epoch of up to this many of the latest decoded moves in :attr:`kept`
+        (move id -> ``(n_picks, n_times)``), for refits in the session
+        (:mod:`decoder.refit`); 0 keeps none. A model without a classifier
+        (:func:`decoder.refit.untrained_model`) decides every move ``"untrained"`` and
+        keeps its epoch.
     """
 
     def __init__(
@@ -85,8 +91,11 @@ class OnlineDecoder:
         gap_factor: float = 2.5,
         units: list[str] | None = None,
         adapt_after: int | None = None,
+        keep_epochs: int = 0,
     ) -> None:
         self.model = model
+        self.keep_epochs = int(keep_epochs)
+        self.kept: dict[int, np.ndarray] = {}
         self.adapt_after = adapt_after
         self._seen: list[np.ndarray] = []  # decoded epochs kept until adaptation
         n_ch = len(model.ch_names)
@@ -133,6 +142,23 @@ class OnlineDecoder:
     def adapted(self) -> bool:
         """Whether the session-start adaptation has happened."""
         return "adapted" in self.model.metrics
+
+    def set_model(self, model: ErrPModel) -> None:
+        """Decide later moves with ``model`` (a refit): the same channels, rate, filter and
+        epoch window, so the running filter and the kept epochs stay valid."""
+        old = self.model
+        same = (
+            list(model.ch_names) == list(old.ch_names)
+            and model.sfreq == old.sfreq
+            and model.filter == old.filter
+            and model.epochs == old.epochs
+        )
+        if not same:
+            raise DecoderInputError(
+                "a refit model must keep the running model's channels, rate, filter and "
+                "epoch window"
+            )
+        self.model = model
 
     @property
     def pending(self) -> int:
@@ -270,6 +296,12 @@ class OnlineDecoder:
         )
         if reason is not None:
             return Decision(move_id, None, reason, t, window_end)
+        if self.keep_epochs or self.model.pipeline is None:
+            self.kept[move_id] = epoch
+            while len(self.kept) > max(self.keep_epochs, 1):
+                del self.kept[next(iter(self.kept))]  # the oldest: dicts keep insertion order
+        if self.model.pipeline is None:
+            return Decision(move_id, None, Undecodable.UNTRAINED, t, window_end)
         if self.adapt_after and not self.adapted:
             self._seen.append(epoch)
             if len(self._seen) >= self.adapt_after:

@@ -22,6 +22,7 @@ class Undecodable(StrEnum):
     REJECTED = "rejected: amplitude"  # peak-to-peak above the rejection limit
     LATE = "late"  # the window's samples came after the decision deadline
     TIMEOUT = "timeout"  # no decision by the deadline
+    UNTRAINED = "untrained"  # a session without calibration, before its first fit
     # the session's
     STREAM_LOST = "stream-lost"  # the EEG stream was lost while the move waited
     STOPPED = "stopped"  # the session stopped before the decision came
@@ -39,4 +40,5 @@ DECODER_REASONS = (
     Undecodable.REJECTED,
     Undecodable.LATE,
     Undecodable.TIMEOUT,
+    Undecodable.UNTRAINED,
 )

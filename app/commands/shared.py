@@ -116,5 +116,6 @@ def add_synthetic_arguments(parser: Any, *, several_snrs: bool) -> None:
         "--calibration-moves",
         type=int,
         default=None,
-        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
+        help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves}; 0: none, "
+        "the decoder learns in the session)",
     )

@@ -37,6 +37,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "default scores)",
     )
     group.add_argument(
+        "--coadapt",
+        action="store_true",
+        default=None,
+        help="the decoder learns in the session from settled labels (decoder.coadapt; always "
+        "on with --calibration-moves 0)",
+    )
+    group.add_argument(
         "--subject-recordings",
         nargs="+",
         metavar="FILE",
@@ -93,6 +100,7 @@ def sweep(args: argparse.Namespace) -> Sweep:
         task_trajectories_file=args.trajectories,
         decoder_permutations=args.permutations,
         irl_evidence=args.evidence,
+        decoder_coadapt=args.coadapt,
     )
     config = replace(config, irl=replace(config.irl, **vars(irl_settings(args))))
     return Sweep(config, snrs, runs, channels)

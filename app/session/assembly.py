@@ -32,6 +32,7 @@ from agent.gridworld import GridWorld
 from agent.settings import DEFAULT_THRESHOLD
 from app.config import SessionConfig
 from app.errors import UserError
+from app.session.coadaptation import KEEP_EPOCHS, CoAdaptation
 from app.session.core import Pacing, SessionCore
 from app.session.eeg import BlockCapture
 from app.session.loop import SessionLoop
@@ -87,7 +88,7 @@ def decoder_belief(model: Any | None, scores: bool = False):
     from agent.decoder_belief import DecoderBelief
     from agent.online import DEFAULT_BELIEF
 
-    if model is None:
+    if model is None or model.pipeline is None:  # untrained: no decodings until a fit
         return DEFAULT_BELIEF
     metrics = model.metrics or {}
     op = metrics.get("operating_point")
@@ -160,6 +161,7 @@ def make_decisions(
     eeg: EEGSource | None,
     log: Callable[[dict], None] | None,
     own_errp: str | None = None,
+    keep_epochs: int = 0,
 ) -> DecisionPort:
     """The decision port: the in-process decoder, another process's ErrP stream (never the
     session's own outlet, source id ``own_errp``), or none."""
@@ -181,6 +183,7 @@ def make_decisions(
         decision_timeout=config.decoder.decision_timeout,
         units=eeg.units,
         on_event=log,
+        keep_epochs=keep_epochs,
     )
 
 
@@ -196,6 +199,7 @@ def assemble(
     decisions_eeg: EEGSource | None = None,
     first_move_id: int = 0,
     max_moves: int | None = None,
+    base_epochs: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Block:
     """One block of the closed loop, as ``config`` declares it.
 
@@ -219,13 +223,32 @@ def assemble(
         the subject still watches every move).
     first_move_id, max_moves : int
         Move numbering across blocks; stop after this many moves.
+    base_epochs : (ndarray, ndarray), optional
+        The calibration block's epochs and labels (``decoder.coadapt``: in every refit).
+
+    The online block's in-process decoder learns in the session
+    (:mod:`app.session.coadaptation`) when ``decoder.coadapt`` is on or the model is
+    untrained (a session without a calibration block).
     """
     core = make_core(
         config, mode, model, rng, log=log, first_move_id=first_move_id, max_moves=max_moves
     )
     eeg = sources.eeg if decisions_eeg is None else decisions_eeg
     own = f"{outlets.session_id}-errp" if outlets is not None else None
-    decisions = make_decisions(config, model, eeg, log, own)
+    coadapt = (
+        mode == Mode.ONLINE
+        and model is not None
+        and not config.decoder.remote
+        and (config.decoder.coadapt or model.pipeline is None)
+    )
+    keep = KEEP_EPOCHS if coadapt else 0
+    decisions = make_decisions(config, model, eeg, log, own, keep_epochs=keep)
+    if coadapt:
+        scores = config.irl.evidence == "scores"
+        learner = CoAdaptation(
+            decisions, core.planner.irl, lambda m: decoder_belief(m, scores), base=base_epochs
+        )
+        core.after_iteration = learner.after_iteration
     capture = None
     if mode == Mode.CALIBRATION and eeg is not None:
         capture = BlockCapture(eeg.ch_names, eeg.sfreq, eeg.name)
@@ -268,7 +291,7 @@ class TwoBlocks:
     """The calibration block, its decoder and the online block (``None`` when calibration
     gave no usable decoder: ``error`` says why)."""
 
-    calibration: BlockRun
+    calibration: BlockRun | None  # None: a session without a calibration block
     report: dict[str, Any] | None
     model: Any | None
     online: BlockRun | None
@@ -278,7 +301,7 @@ class TwoBlocks:
     def summary(self) -> SessionSummary:
         """The run's summary: the online block's, with the calibration section; a run whose
         calibration failed ends ``calibration-failed`` with no online block."""
-        block = self.calibration.summary
+        block = self.calibration.summary if self.calibration is not None else None
         if self.online is not None:
             summary = replace(self.online.summary)
         else:
@@ -291,7 +314,8 @@ class TwoBlocks:
         summary.calibration = calibration_summary(block, self.report, self.calibration_seconds)
         if self.error is not None:
             summary.calibration["error"] = self.error
-        summary.calibration["recording"] = _text(self.calibration.recording)
+        recording = self.calibration.recording if self.calibration is not None else None
+        summary.calibration["recording"] = _text(recording)
         return summary
 
 
@@ -326,10 +350,33 @@ def calibrate_then_online(
     return TwoBlocks(calibration, report, model, online, seconds)
 
 
+def untrained_decoder(config: SessionConfig, eeg: EEGSource) -> Any:
+    """The decoder a session without a calibration block starts with: the configured chain
+    on the EEG source's EEG channels, no classifier (:func:`decoder.refit.untrained_model`)."""
+    from decoder.channels import infer_types
+    from decoder.refit import untrained_model
+
+    names = list(eeg.ch_names)
+    eeg_names = [n for n, t in zip(names, infer_types(names, ["eeg"] * len(names)),
+                                   strict=True) if t == "eeg"]  # fmt: skip
+    if not eeg_names:
+        raise UserError(f"EEG stream {eeg.name!r} has no EEG channel to decode")
+    chain = config.decoder.calibration_settings()
+    return untrained_model(
+        eeg_names, eeg.sfreq, chain["filter_settings"], chain["epoch_settings"]
+    )
+
+
+def online_only(run_block: Callable[[Mode, Any | None], BlockRun], model: Any) -> TwoBlocks:
+    """A run without a calibration block: the online block with an untrained decoder."""
+    return TwoBlocks(None, None, model, run_block(Mode.ONLINE, model), 0.0)
+
+
 def calibration_summary(
-    block: SessionSummary, report: dict[str, Any] | None, seconds: float
+    block: SessionSummary | None, report: dict[str, Any] | None, seconds: float
 ) -> dict[str, Any]:
-    """The ``calibration`` section of a run's summary (the block and the decoder on it)."""
+    """The ``calibration`` section of a run's summary (the block and the decoder on it;
+    ``block`` ``None``: the session had none)."""
     from decoder.preprocessing import FilterSettings, warmup_seconds
 
     report = report or {}
@@ -337,8 +384,8 @@ def calibration_summary(
     chain = report.get("filter")
     warmup_s = warmup_seconds(FilterSettings.from_dict(chain)) if chain else None
     return {
-        "moves": block.moves,
-        "truth_errors": block.truth_errors,
+        "moves": block.moves if block is not None else 0,
+        "truth_errors": block.truth_errors if block is not None else 0,
         "cv_auc": report.get("auc"),
         "cv_auc_ci95": report.get("auc_ci95"),
         "cv_balanced_accuracy": report.get("balanced_accuracy"),

@@ -31,6 +31,8 @@ from app.session.assembly import (
     assemble,
     calibrate_then_online,
     calibration_events,
+    online_only,
+    untrained_decoder,
 )
 from app.session.calibration import calibrate_raw
 from app.session.eeg import SimulatedEEG
@@ -104,6 +106,8 @@ def _simulate_run(
         out.mkdir(parents=True, exist_ok=True)
     clock = {"now": 0.0, "next_id": 0}  # the simulated timeline, across both blocks
 
+    base: dict[str, Any] = {}  # the calibration block's epochs, for refits in the session
+
     def run_block(mode: Mode, model: Any | None) -> BlockRun:
         log = EventLog(out / f"{mode}_log.jsonl" if out is not None else None)
         seed = seeds[1] if mode == Mode.CALIBRATION else seeds[2]
@@ -118,6 +122,7 @@ def _simulate_run(
             log=log,
             decisions_eeg=online_eeg(subject) if online_eeg and model is not None else None,
             first_move_id=clock["next_id"],
+            base_epochs=base.get("epochs"),
         )
         clock["now"] = run_offline(block.loop, start=clock["now"])
         clock["next_id"] = block.core.next_move_id
@@ -129,11 +134,17 @@ def _simulate_run(
         return BlockRun(summary, block.core, raw)
 
     def calibrate(block: BlockRun) -> tuple[Any, dict[str, Any]]:
-        return calibrate_raw(block.raw, "simulated block", settings=config.decoder)
+        model, report = calibrate_raw(block.raw, "simulated block", settings=config.decoder)
+        if config.decoder.coadapt:
+            base["epochs"] = block_epochs(block.raw, model)
+        return model, report
 
-    blocks = calibrate_then_online(
-        run_block, calibrate, tolerate=(UserError, DecoderInputError, AgentInputError)
-    )
+    if config.task.calibration_moves == 0:
+        blocks = online_only(run_block, untrained_decoder(config, subject))
+    else:
+        blocks = calibrate_then_online(
+            run_block, calibrate, tolerate=(UserError, DecoderInputError, AgentInputError)
+        )
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     summary = blocks.summary()
     summary.trajectory = config.task.trajectory
@@ -157,6 +168,17 @@ def _simulate_run(
     if out is not None:
         write_summary(out / "summary.json", summary)
     return summary.to_dict()
+
+
+def block_epochs(raw: Any, model: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A calibration block's epochs and labels cut with the model's own chain."""
+    from app.streams.markers import CORRECT_LABEL, ERROR_LABEL
+    from decoder.dataset import extract_epochs
+
+    es = extract_epochs(
+        [raw], model.filter, model.epochs, ERROR_LABEL, CORRECT_LABEL, list(model.ch_names)
+    )
+    return es.X, es.y
 
 
 def _one(config: SessionConfig, snr: float, n_channels: int, out: str | None) -> dict[str, Any]:

@@ -195,6 +195,11 @@ class SessionCore:
         self._last_window_end = -math.inf
         #: The montage check's verdict at the start (``""``: none ran).
         self.montage_check = ""
+        #: Called with the core when an IRL iteration closed, before the next rollout is
+        #: planned (co-adaptation: :mod:`app.session.coadaptation`); a returned record is
+        #: logged as a ``refit`` event and kept in :attr:`refits`.
+        self.after_iteration: Callable[[SessionCore], dict[str, Any] | None] | None = None
+        self.refits: list[dict[str, Any]] = []
 
     def bind(
         self,
@@ -508,6 +513,11 @@ class SessionCore:
         if t is not None:
             self.irl_t.append(float(t))
         self._log(record)
+        if self.after_iteration is not None:
+            refit = self.after_iteration(self)
+            if refit is not None:
+                self.refits.append(refit)
+                self._log({"event": "refit", "time": now, **refit})
         sens, spec = record.get("sensitivity"), record.get("specificity")
         belief = "" if sens is None else f"; decoder estimate {sens:.2f}/{spec:.2f} (sens/spec)"
         self.message = f"IRL iteration {len(self.iterations)}: t = {t}{belief}"

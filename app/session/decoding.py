@@ -57,6 +57,9 @@ class InProcessDecoder:
     on_event : callable, optional
         Gets ``{"event": "decoder-start", "first_sample": t}`` with the first EEG sample
         decoded (a replay starts there, so its causal filter sees the same history).
+    keep_epochs : int
+        Epochs of the latest decoded moves kept for refits in the session
+        (:class:`decoder.online.OnlineDecoder`; :mod:`app.session.coadaptation`).
     """
 
     def __init__(
@@ -69,6 +72,7 @@ class InProcessDecoder:
         decision_timeout: float = 1.0,
         units: Sequence[str] | None = None,
         on_event: Callable[[dict], None] | None = None,
+        keep_epochs: int = 0,
     ) -> None:
         from decoder.online import OnlineDecoder
 
@@ -80,7 +84,7 @@ class InProcessDecoder:
         self.model = model
         self.rows = channel_index(list(model.ch_names), list(ch_names), stream)
         row_units = None if not units else [list(units)[r] for r in self.rows]
-        self.decoder = OnlineDecoder(model, units=row_units)
+        self.decoder = OnlineDecoder(model, units=row_units, keep_epochs=keep_epochs)
         self.stream = stream
         self._units_checked = False
         self.decision_timeout = float(decision_timeout)
@@ -92,6 +96,8 @@ class InProcessDecoder:
     def _warm_up(self) -> None:
         # The classifier's first call pays for lazy imports and allocations (~1 s wall on a
         # busy machine): pay it now, not on the session's first move.
+        if self.model.pipeline is None:
+            return  # untrained: nothing to decode until the session's first fit
         epocher = self.decoder.epocher
         epoch, _ = epocher.cut(np.zeros((len(self.model.ch_names), epocher.n_samples)))
         self.model.p_error(epoch[None])

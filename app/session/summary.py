@@ -91,6 +91,7 @@ class SessionSummary:
     irl_belief_told: dict[str, Any] | None = None  # what it started from
     irl_belief_estimates: list[dict[str, Any]] = field(default_factory=list)  # per iteration
     irl_pairs: list[dict[str, Any]] = field(default_factory=list)
+    decoder_refits: list[dict[str, Any]] = field(default_factory=list)  # co-adaptation tries
     latency_ms_p50: float | None = None
     latency_ms_p99: float | None = None
     latency_ms_max: float | None = None
@@ -186,6 +187,7 @@ def build_summary(
         latency_wall_ms_p50=_percentile(wall_lat, 50),
         latency_wall_ms_p99=_percentile(wall_lat, 99),
         stream_pauses=core.pauses,
+        decoder_refits=list(core.refits),
         timeline_seconds=duration,
         clock_speed=clock_speed,
         wall_seconds=wall_seconds,
