@@ -10,7 +10,10 @@ The guards against a decoder teaching itself its own mistakes:
   running model was never trained on, against the running model's own predictions on the
   same epochs; a candidate that scores below the running model there is refused;
 - a first fit (the running model has no classifier: a session without calibration) must
-  reach :data:`FIRST_FIT_AUC` out of fold before its probabilities are used at all.
+  reach :data:`FIRST_FIT_AUC` out of fold, with the lower end of its DeLong 95 % interval
+  above 0.5, before its probabilities are used at all. Out-of-fold AUCs pooled over folds
+  of a few error epochs each scatter more than DeLong says (random labels on 84 epochs, 20
+  of them errors, gave 0.24–0.68 over 12 draws), so the bound is a floor, not a test.
 
 The adopted model's threshold, operating point and score model come from the same
 out-of-fold predictions (never from the epochs a classifier was fitted on), so what the
@@ -28,7 +31,7 @@ import numpy as np
 from decoder.classifiers import make_classifier, p_error
 from decoder.epochs import EpochSettings, antialias_cutoff, decimation_factor
 from decoder.errors import DecoderInputError
-from decoder.metrics import choose_threshold, rates, score_model
+from decoder.metrics import auc_delong, choose_threshold, rates, score_model
 from decoder.model import ErrPModel
 from decoder.preprocessing import FilterSettings
 from decoder.significance import operating_point
@@ -107,14 +110,7 @@ class Refit:
 
 def rank_auc(y: np.ndarray, p: np.ndarray) -> float:
     """Area under the ROC curve of scores ``p`` for labels ``y`` (``nan``: one class)."""
-    from scipy.stats import rankdata
-
-    y = np.asarray(y).astype(bool)
-    n1, n0 = int(y.sum()), int((~y).sum())
-    if n1 == 0 or n0 == 0:
-        return float("nan")
-    r = rankdata(p)
-    return float((r[y].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+    return auc_delong(y, p)[0]
 
 
 def _folds(y: np.ndarray) -> list[np.ndarray]:
@@ -211,10 +207,12 @@ def refit(
         if not cand >= run:
             return done("the candidate scores below the running model on held-back epochs")
     else:
-        cand = rank_auc(y[ok], oof[ok])
+        cand, low, _ = auc_delong(y[ok], oof[ok])
         figures["candidate_auc"] = cand
-        if not cand >= FIRST_FIT_AUC:
-            return done(f"a first fit below AUC {FIRST_FIT_AUC} out of fold")
+        if not (cand >= FIRST_FIT_AUC and low > 0.5):
+            return done(
+                f"a first fit below AUC {FIRST_FIT_AUC} out of fold or not clear of chance"
+            )
     pipeline = fit(X, y)
     threshold = choose_threshold(y[ok], oof[ok])
     scores = rates(y[ok], oof[ok], threshold)
