@@ -221,3 +221,37 @@ def test_posterior_of_a_pair_decoded_hundreds_of_times_stays_in_range():
     assert memory.log_odds_of(0, 1) < -709 < 709 < memory.log_odds_of(1, 2)
     assert memory.posterior_of(0, 1) == 0.0 and memory.posterior_of(1, 2) == 1.0
     assert np.all(np.isfinite(memory.posterior()))
+
+
+def test_label_posterior_starts_at_the_label_prior_and_follows_the_evidence():
+    rng = np.random.default_rng(9)
+    label_prior, decodings = _session(rng, 0.8, 0.8, n_pairs=40)
+    mem = EvidenceMemory(40, 1, DecoderBelief(0.8, 0.8), label_prior=label_prior)
+    assert np.allclose(mem.label_posterior(), label_prior)
+    for i, p in decodings:
+        mem.observe(i, 0, p)
+    # label prior odds times the decodings' likelihood ratio: the memory's posterior with
+    # its own (0.5) prior replaced by the demonstration's
+    lo = np.log(mem.posterior() / (1 - mem.posterior()))
+    expected = 1 / (1 + np.exp(-(lo + np.log(label_prior / (1 - label_prior)))))
+    assert np.allclose(mem.label_posterior(), expected)
+    assert mem.label_posterior()[:20].mean() < 0.1 < 0.9 < mem.label_posterior()[20:].mean()
+
+
+def test_replacing_the_decodings_equals_a_memory_that_saw_only_them():
+    rng = np.random.default_rng(10)
+    label_prior, decodings = _session(rng, 0, 0, n_pairs=40, score=(1.0, -1.0, 1.0))
+    old = DecoderBelief(0.6, 0.6, score_model=(0.3, -0.3, 1.2))
+    new = DecoderBelief(0.7, 0.75, n_error=30, n_correct=60, score_model=(0.9, -0.8, 1.1))
+    mem = _memory(old, label_prior, decodings[: len(decodings) // 2])
+    mem.refresh_belief()
+    table: dict[tuple[int, int], list[float]] = {}
+    for i, p in decodings:
+        table.setdefault((i, 0), []).append(p)
+    mem.replace_decodings(new, table)
+    fresh = _memory(new, label_prior, decodings)
+    fresh.refresh_belief()
+    assert mem.belief == new and mem.decodings == len(decodings)
+    assert mem.effective_belief == fresh.effective_belief
+    assert np.allclose(mem.posterior(), fresh.posterior())
+    assert np.array_equal(mem.counts, fresh.counts)
