@@ -33,7 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--prefix", default=None, help="prefix of the session's stream names")
     parser.add_argument("--trajectory", type=int, default=None, help="demonstrated trajectory")
-    parser.add_argument("--moves", type=int, default=None, help="calibration: number of moves")
+    parser.add_argument(
+        "--moves",
+        type=int,
+        default=None,
+        help="calibration: number of moves; online without --model: 0 starts the decoder "
+        "untrained (it learns in the session)",
+    )
     parser.add_argument(
         "--calibration-errors",
         type=int,
@@ -103,6 +109,11 @@ def run(args: argparse.Namespace) -> int | dict:
         if args.mode != "replay"
         else override(config, out=args.out, decoder_model=args.model)
     )
+    if config.mode == "calibration" and config.task.calibration_moves == 0:
+        raise UserError(
+            "a calibration session of --moves 0 records nothing: give the block's moves, or "
+            "run --mode online --moves 0 (the decoder learns in the session)"
+        )
     out = expand(config.out)
     if args.mode != "replay":
         SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
@@ -138,8 +149,11 @@ def run(args: argparse.Namespace) -> int | dict:
         from decoder.persistence import load_model
 
         model = load_model(config.decoder.model)
-    elif config.mode == "online":
-        raise UserError("an online session needs a decoder model: pass --model FILE.skops")
+    elif config.mode == "online" and config.task.calibration_moves != 0:
+        raise UserError(
+            "an online session needs a decoder model: pass --model FILE.skops (or --moves 0: "
+            "the decoder starts untrained and learns in the session)"
+        )
     gui = not args.headless and config.gui
     drive = participant = None
     if gui:

@@ -20,7 +20,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from app.config import SYNTHETIC, SessionConfig
-from app.session.assembly import BlockRun, calibrate_then_online
+from app.session.assembly import (
+    BlockRun,
+    calibrate_then_online,
+    online_only,
+    untrained_decoder,
+)
 from app.session.calibration import calibrate_block
 from app.session.display import ParticipantPort
 from app.session.eeg import SimulatedEEG
@@ -150,7 +155,11 @@ def run_demo(
         return load_model(model_path), report  # what a later session would load
 
     try:
-        blocks = calibrate_then_online(run_block, calibrate)
+        if config.task.calibration_moves == 0:  # the decoder learns in the session
+            view.say("no calibration block: the decoder learns from the session itself")
+            blocks = online_only(run_block, untrained_decoder(config, subject))
+        else:
+            blocks = calibrate_then_online(run_block, calibrate)
         # The demo is complete: Ctrl-C on its last picture just closes the window.
         with contextlib.suppress(KeyboardInterrupt):
             view.finish()

@@ -27,7 +27,13 @@ import numpy as np
 from app import signals
 from app.config import SessionConfig
 from app.errors import UserError
-from app.session.assembly import BlockRun, Sources, assemble, calibration_events
+from app.session.assembly import (
+    BlockRun,
+    Sources,
+    assemble,
+    calibration_events,
+    untrained_decoder,
+)
 from app.session.decoding import InProcessDecoder
 from app.session.eeg import SimulatedEEG
 from app.session.event_log import EventLog
@@ -153,7 +159,8 @@ def run_session(
     overwrite : bool
         Replace a folder that already holds files (else refused before anything starts).
     """
-    if mode == Mode.ONLINE and model is None:
+    untrained = mode == Mode.ONLINE and model is None and config.task.calibration_moves == 0
+    if mode == Mode.ONLINE and model is None and not untrained:
         raise UserError("an online session needs a decoder model: pass --model FILE.skops")
     # Refused now if it holds an earlier session; created only once the streams are found.
     folder = SessionFolder(out, overwrite=overwrite)
@@ -178,6 +185,8 @@ def run_session(
         elif truth_stream:
             truth = TruthInlet(truth_stream, config.streams.resolve_timeout)
         watchers = [subject.see] if subject is not None else []
+        if untrained:  # no calibration block: the decoder learns in the session
+            model = untrained_decoder(config, eeg)
         block = assemble(
             config,
             mode,

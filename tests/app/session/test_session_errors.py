@@ -28,6 +28,7 @@ def test_stream_missing_model_channels_is_refused() -> None:
         # the recording is judged before the model: a wrong file is named first
         (["--mode", "replay", "--recording", "{bogus}", "--model", "{bogus}"], "not an XDF"),
         (["--mode", "calibration", "--headless", "--speed", "4"], "--clock-origin"),
+        (["--mode", "calibration", "--headless", "--moves", "0"], "records nothing"),
     ],
 )
 def test_session_command_errors_are_one_line(
