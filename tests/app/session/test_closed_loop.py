@@ -126,7 +126,7 @@ def test_simulate_closed_loop_refuses_bad_arguments(
     for extra, message in (
         (["--snr", "-1"], "--snr must be >= 0"),
         (["--channels", "8"], "--channels must be between 16 and 64"),
-        (["--calibration-moves", "0"], "calibration_moves must be at least 1"),
+        (["--calibration-moves", "-1"], "calibration_moves must be 0"),
         (["--permutations", "-1"], "--permutations must be 0 or more"),
         (["--trajectory", "99"], "trajectory"),
     ):
