@@ -313,6 +313,10 @@ class EvidenceMemory:
         self.refresh_belief()
 
     # --- reading --------------------------------------------------------------------------
+    def pair_decodings(self) -> dict[tuple[int, int], list[float]]:
+        """Every decoded P(error) per pair, in the order observed (a copy)."""
+        return {k: list(v) for k, v in self._decodings.items()}
+
     def label_posterior(self) -> np.ndarray:
         """P(error) per pair under the label prior (the demonstration) and the decodings
         with the rates in use: what the rate estimate believes each pair is; what a refit of
