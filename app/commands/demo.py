@@ -105,10 +105,15 @@ def run(args: argparse.Namespace) -> int | dict:
     )
     summary = summary.to_dict()
     cal = summary["calibration"]
-    print(
-        f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "
-        f"CV AUC {cal['cv_auc']:.3f} ({cal['classifier']})"
-    )
+    if cal["moves"]:
+        print(
+            f"calibration: {cal['moves']} moves ({cal['truth_errors']} errors), "
+            f"CV AUC {cal['cv_auc']:.3f} ({cal['classifier']})"
+        )
+    else:
+        adopted = [r for r in summary["decoder_refits"] if r["adopted"]]
+        first = f"first fit after {adopted[0]['moves']} moves" if adopted else "never fitted"
+        print(f"no calibration block: the decoder learnt in the session ({first})")
     print(headline(summary))
     print(f"demo folder: {out} (summary.json); {time.perf_counter() - t0:.0f} s wall")
     return summary
