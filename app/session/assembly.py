@@ -352,13 +352,15 @@ def calibrate_then_online(
 
 def untrained_decoder(config: SessionConfig, eeg: EEGSource) -> Any:
     """The decoder a session without a calibration block starts with: the configured chain
-    on the EEG source's EEG channels, no classifier (:func:`decoder.refit.untrained_model`)."""
+    on the EEG source's EEG channels (by the stream's stated types and the channel-name
+    rules), no classifier (:func:`decoder.refit.untrained_model`). Unlike a calibration, no
+    channel is judged bad: there are no data yet."""
     from decoder.channels import infer_types
     from decoder.refit import untrained_model
 
     names = list(eeg.ch_names)
-    eeg_names = [n for n, t in zip(names, infer_types(names, ["eeg"] * len(names)),
-                                   strict=True) if t == "eeg"]  # fmt: skip
+    stated = list(getattr(eeg, "ch_types", None) or ["eeg"] * len(names))  # as the stream says
+    eeg_names = [n for n, t in zip(names, infer_types(names, stated), strict=True) if t == "eeg"]
     if not eeg_names:
         raise UserError(f"EEG stream {eeg.name!r} has no EEG channel to decode")
     chain = config.decoder.calibration_settings()

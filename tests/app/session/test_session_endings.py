@@ -102,3 +102,28 @@ def test_ctrl_c_inside_the_loop_writes_the_summary_and_propagates(
 # recording, agent log never cut mid-line) is the fault suite's "session-disk-full" row
 # (tests/faults/cases.py): a real file-size limit on a session process. A session folder that
 # already holds files (the /dev/full symlink this test used) is refused by design now.
+
+
+def test_an_online_session_without_a_model_starts_untrained(
+    tmp_path: Path, source_id: str, live_config
+) -> None:
+    clock = StreamClock(8.0)
+    config = live_config(seed=4, task={"calibration_moves": 0}, pacing={"lead_in": 0.5})
+    person = SimulatedSubject(np.random.default_rng(5), n_channels=16, t0=clock.now())
+    publisher = SubjectPublisher(
+        config.streams.eeg, person.ch_names, 512.0, f"{config.streams.prefix}-eeg"
+    )
+    outlets = SessionOutlets.from_config(config.streams)
+    try:
+        run_session(
+            config, mode="online", out=tmp_path / "online", clock=clock, outlets=outlets,
+            subject=SimulatedEEG(person, publisher), rng=np.random.default_rng(0),
+            max_moves=24,
+        )  # fmt: skip
+    finally:
+        outlets.close()
+        publisher.close()
+    s = _summary(tmp_path / "online")
+    # every move watched, none decoded before the decoder's first fit (8 errors needed)
+    assert s["moves"] == 24 and s["undecoded_reasons"] == {"untrained": 24}
+    assert all(not r["adopted"] for r in s["decoder_refits"])
