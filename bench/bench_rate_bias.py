@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             delayed(run)(traj, rate, args.seed + i) for i in range(args.runs)
         )
 
-        def m(key: str) -> float:
+        def m(key: str, rows: list = rows, rate: float = rate) -> float:
             return float(np.nanmean([r[key] for r in rows])) - rate
 
         per_err = np.sum([r["n_sens"] for r in rows]) / np.sum([r["pairs_sens"] for r in rows])

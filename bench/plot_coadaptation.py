@@ -89,10 +89,16 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="run folders holding online_log.jsonl")
     p.add_argument("--window", type=int, default=40, help="moves per window (40)")
-    p.add_argument("--label", action="append", default=None,
-                   help="with --group: one label per group of runs")  # fmt: skip
-    p.add_argument("--group", action="append", type=int, default=None,
-                   help="run folders per group, in order (several curves in one figure)")  # fmt: skip
+    p.add_argument(
+        "--label", action="append", default=None, help="with --group: one label per group"
+    )
+    p.add_argument(
+        "--group",
+        action="append",
+        type=int,
+        default=None,
+        help="run folders per group, in order (several curves in one figure)",
+    )
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     sizes = args.group or [len(args.runs)]
@@ -124,8 +130,9 @@ def main(argv: list[str] | None = None) -> int:
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, rows in groups:
-        x = [(i + 0.5) * args.window for i, r in enumerate(rows) if r["auc_per_run"] is not None]
-        y = [r["auc_per_run"] for r in rows if r["auc_per_run"] is not None]
+        done = [(i, r["auc_per_run"]) for i, r in enumerate(rows) if r["auc_per_run"] is not None]
+        x = [(i + 0.5) * args.window for i, _ in done]
+        y = [a for _, a in done]
         ax.plot(x, y, "o-", label=label)
     ax.axhline(0.5, color="grey", lw=1, ls=":")
     ax.set_xlabel(f"online moves shown (windows of {args.window})")

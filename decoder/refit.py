@@ -163,7 +163,7 @@ def refit(
         raise DecoderInputError("refit needs epochs (n, picks, times) and one label each")
     counts = np.bincount(y, minlength=2)
     figures: dict[str, Any] = {
-        "epochs": int(len(y)),
+        "epochs": len(y),
         "errors": int(counts[1]),
         "held_back": int(held_back.sum()),
         "candidate_auc": None,
@@ -210,9 +210,7 @@ def refit(
         cand, low, _ = auc_delong(y[ok], oof[ok])
         figures["candidate_auc"] = cand
         if not (cand >= FIRST_FIT_AUC and low > 0.5):
-            return done(
-                f"a first fit below AUC {FIRST_FIT_AUC} out of fold or not clear of chance"
-            )
+            return done(f"a first fit below AUC {FIRST_FIT_AUC} out of fold or not clear of chance")
     pipeline = fit(X, y)
     threshold = choose_threshold(y[ok], oof[ok])
     scores = rates(y[ok], oof[ok], threshold)

@@ -364,9 +364,7 @@ def untrained_decoder(config: SessionConfig, eeg: EEGSource) -> Any:
     if not eeg_names:
         raise UserError(f"EEG stream {eeg.name!r} has no EEG channel to decode")
     chain = config.decoder.calibration_settings()
-    return untrained_model(
-        eeg_names, eeg.sfreq, chain["filter_settings"], chain["epoch_settings"]
-    )
+    return untrained_model(eeg_names, eeg.sfreq, chain["filter_settings"], chain["epoch_settings"])
 
 
 def online_only(run_block: Callable[[Mode, Any | None], BlockRun], model: Any) -> TwoBlocks:

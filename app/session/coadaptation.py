@@ -135,7 +135,9 @@ class CoAdaptation:
         }
         truth = [moves[i].truth for i in ids]
         if all(t is not None for t in truth):
-            record["label_accuracy"] = float(np.mean([t == bool(v) for t, v in zip(truth, y)]))
+            record["label_accuracy"] = float(
+                np.mean([t == bool(v) for t, v in zip(truth, y, strict=True)])
+            )
         window = [r for r in moves.values() if r.move_id >= self._window_start]
         scored = [r for r in window if r.p_error is not None and r.truth is not None]
         record["window_auc"] = _auc([r.truth for r in scored], [r.p_error for r in scored])
@@ -152,11 +154,11 @@ class CoAdaptation:
         online.set_model(model)
         self.decoder.model = model
         self._trained_on = set(ids)
-        oof = dict(zip(ids, result.oof_p.tolist()))
+        oof = dict(zip(ids, result.oof_p.tolist(), strict=True))
         kept = online.kept
         others = [i for i in kept if i in core.moves and not np.isfinite(oof.get(i, np.nan))]
         fresh = model.p_error(np.stack([kept[i] for i in others])) if others else []
-        p = {**dict(zip(others, map(float, fresh))), **{i: v for i, v in oof.items()
+        p = {**dict(zip(others, map(float, fresh), strict=True)), **{i: v for i, v in oof.items()
                                                         if np.isfinite(v)}}  # fmt: skip
         decodings: dict[tuple[int, int], list[float]] = {}
         for move_id in kept:
