@@ -514,7 +514,13 @@ class SessionCore:
             self.irl_t.append(float(t))
         self._log(record)
         if self.after_iteration is not None:
-            refit = self.after_iteration(self)
+            # A refit takes a second or more: a view's snapshot (the GUI) must not wait for
+            # it. Only this thread changes the core, and no rollout is under way.
+            self.lock.release()
+            try:
+                refit = self.after_iteration(self)
+            finally:
+                self.lock.acquire()
             if refit is not None:
                 self.refits.append(refit)
                 self._log({"event": "refit", "time": now, **refit})
