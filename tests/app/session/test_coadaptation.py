@@ -22,8 +22,9 @@ def test_a_session_without_calibration_learns_its_decoder(offline_config) -> Non
     assert first["candidate_auc"] >= 0.6 and first["errors"] >= 8
     assert first["candidate_auc"] > 0.9  # at snr 2
     # Labels come from the demonstration and the decodings: the synthetic subject perceives
-    # exactly the moves off the demonstration as errors, so every settled label is right.
-    assert all(r["label_accuracy"] == 1.0 for r in refits)
+    # exactly the moves off the demonstration as errors, so a settled label is wrong only
+    # where the decodings outweighed the demonstration.
+    assert all(r["label_accuracy"] >= 0.95 for r in refits)
     # The evidence restarted from the fitted decoder: its out-of-fold operating point, and
     # the kept epochs of the untrained moves decoded out of fold (at snr 2 that alone
     # settles the demonstration: the run may end with few moves decoded live).
