@@ -20,6 +20,7 @@ of different runs' decoders). Printed as a Markdown table; the mean per-run AUC 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -84,6 +85,30 @@ def windows(folders: list[Path], width: int) -> list[dict]:
     return rows
 
 
+#: Fewest runs scored in a window for it to be drawn (later windows hold few, hard runs).
+MIN_RUNS_DRAWN = 5
+#: Bins of session epochs for the refits' out-of-fold AUC.
+EPOCH_BINS = (0, 60, 90, 120, 160, 400)
+
+
+def refit_curve(folders: list[Path]) -> list[dict]:
+    """Adopted refits binned by the session epochs they were fitted on: their out-of-fold
+    AUC (against the settled labels, which the synthetic subject's truth matches)."""
+    fits = []
+    for folder in folders:
+        s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        fits += [(r["epochs"], r["candidate_auc"]) for r in s["decoder_refits"] if r["adopted"]]
+    rows = []
+    for lo, hi in itertools.pairwise(EPOCH_BINS):
+        inside = [a for n, a in fits if lo < n <= hi]
+        if inside:
+            rows.append(
+                {"epochs": f"{lo + 1}–{hi}", "mid": (lo + hi) / 2, "fits": len(inside),
+                 "auc": float(np.mean(inside))}
+            )  # fmt: skip
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table of the given run folders; draw it with ``--out``."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -105,9 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     labels = args.label or ["runs"] * len(sizes)
     if sum(sizes) != len(args.runs) or len(labels) != len(sizes):
         raise SystemExit("--group sizes must add up to the run folders, one --label each")
-    groups, start = [], 0
+    groups, curves, start = [], [], 0
     for size, label in zip(sizes, labels, strict=True):
-        groups.append((label, windows(args.runs[start : start + size], args.window)))
+        part = args.runs[start : start + size]
+        groups.append((label, windows(part, args.window)))
+        curves.append((label, refit_curve(part)))
         start += size
     for label, rows in groups:
         print(
@@ -121,6 +148,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {r['moves']} | {r['runs']} | {r['decoded']:.0%} | {auc} | {each} "
                 f"({r['runs_scored']}) |"
             )
+    for label, rows in curves:
+        if rows:
+            print(f"\n{label}: adopted refits\n\n| session epochs | fits | out-of-fold AUC |")
+            print("|---|---:|---:|")
+            for r in rows:
+                print(f"| {r['epochs']} | {r['fits']} | {r['auc']:.3f} |")
     if args.out is None:
         return 0
     import matplotlib
@@ -128,18 +161,29 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for label, rows in groups:
-        done = [(i, r["auc_per_run"]) for i, r in enumerate(rows) if r["auc_per_run"] is not None]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    for k, (label, rows) in enumerate(groups):
+        done = [
+            (i, r["auc_per_run"])
+            for i, r in enumerate(rows)
+            if r["auc_per_run"] is not None and r["runs_scored"] >= MIN_RUNS_DRAWN
+        ]
         x = [(i + 0.5) * args.window for i, _ in done]
         y = [a for _, a in done]
-        ax.plot(x, y, "o-", label=label)
-    ax.axhline(0.5, color="grey", lw=1, ls=":")
-    ax.set_xlabel(f"online moves shown (windows of {args.window})")
-    ax.set_ylabel("online AUC of the decoded moves")
-    ax.set_ylim(0.45, 1.0)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        ax.plot(x, y, "o-", color=f"C{k}", label=label)
+    for k, (label, rows) in enumerate(curves):
+        if rows:
+            mids, aucs = [r["mid"] for r in rows], [r["auc"] for r in rows]
+            ax2.plot(mids, aucs, "o-", color=f"C{k}", label=label)
+    ax.set_xlabel(f"online moves shown (windows of {args.window}; ≥ {MIN_RUNS_DRAWN} runs)")
+    ax.set_ylabel("online AUC of the decoded moves (mean over runs)")
+    ax2.set_xlabel("session epochs a refit was fitted on")
+    ax2.set_ylabel("adopted refit: out-of-fold AUC (mean)")
+    for a in (ax, ax2):
+        a.axhline(0.5, color="grey", lw=1, ls=":")
+        a.set_ylim(0.45, 1.0)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
