@@ -76,9 +76,11 @@ def test_source_killed_mid_session_pauses_and_resumes(
     s = result.summary.to_dict()
     assert s["status"] == "finished" and s["ending"] == "calibration-done"
     # Told at once, and resumed when the stream came back.
-    pauses = s["stream_pauses"]
+    # A loaded machine can starve the 4x-speed subject into a short stall before the kill; such
+    # a stall is reported and resumed too, but the kill is the one pause this test is about.
+    assert all(p["resumed_at"] is not None for p in s["stream_pauses"])
+    pauses = [p for p in s["stream_pauses"] if p["lost_at"] >= seen["killed_at"]]
     assert len(pauses) == 1
-    assert pauses[0]["resumed_at"] is not None
     assert seen["killed_at"] <= pauses[0]["lost_at"] < seen["killed_at"] + 4.0
     assert pauses[0]["resumed_at"] >= seen["restarted_at"]
     log = (tmp_path / "calibration" / "agent_log.jsonl").read_text()
