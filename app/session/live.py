@@ -103,6 +103,10 @@ def _untap(outlets: list[Any]) -> None:
         outlet.untap()
 
 
+#: The session folder's file of the decoder as it learnt in the session (co-adaptation).
+REFIT_MODEL = "model-refit.skops"
+
+
 def run_session(
     config: SessionConfig,
     *,
@@ -294,6 +298,11 @@ def run_session(
                 summary.decision_compute_ms_p50 = float(
                     np.percentile(decisions.decision_cost_ms, 50)
                 )
+            if isinstance(decisions, InProcessDecoder) and decisions.model is not model:
+                # The decoder learnt in the session: its last model, for the next session.
+                from decoder.persistence import save_model
+
+                save_model(decisions.model, out / REFIT_MODEL)
             write_summary(out / "summary.json", summary)
         if acquisition_error is not None:  # after the summary that says how it ended
             raise acquisition_error
