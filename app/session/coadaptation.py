@@ -127,7 +127,15 @@ class CoAdaptation:
         online = self.decoder.decoder
         rate = 1.0 / float(np.diff(online.epocher.times[:2])[0])
         base_X, base_y = self.base if self.base is not None else (None, None)
-        result = refit(online.model, X, y, held, rate, base_X=base_X, base_y=base_y)
+        try:
+            result = refit(online.model, X, y, held, rate, base_X=base_X, base_y=base_y)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            # Degenerate epochs (a flat stretch, a singular covariance): the session goes on
+            # with the running decoder; the try is recorded.
+            record = {"iteration": len(core.iterations), "moves": len(moves),
+                      "epochs": len(ids), "adopted": False, "reason": f"failed: {exc}"}  # fmt: skip
+            self.records.append(record)
+            return record
         record: dict[str, Any] = {
             "iteration": len(core.iterations),
             "moves": len(moves),
