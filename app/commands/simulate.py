@@ -51,6 +51,7 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "calibration_moves": ("closed-loop",),
     "calibration_errors": ("closed-loop",),
     "evidence": ("closed-loop",),
+    "coadapt": ("closed-loop",),
     "permutations": ("closed-loop",),
     "subject_recordings": ("closed-loop",),
     "error_marker": ("closed-loop",),

@@ -217,6 +217,7 @@ SAMPLE_FLAGS = {
     "calibration_moves": ["--calibration-moves", "40"],
     "calibration_errors": ["--calibration-errors", "10"],
     "evidence": ["--evidence", "decisions"],
+    "coadapt": ["--coadapt"],
     "permutations": ["--permutations", "0"],
     "subject_recordings": ["--subject-recordings", "a.csv"],
     "error_marker": ["--error-marker", "2"],
