@@ -1,0 +1,55 @@
+"""Benchmark: where the watched moves of a weak decoder go (the oracle learner at 60 % on the
+21-move hook, ``bench_weak_decoders.py``'s hardest cell, its seeds 5000–5019).
+
+Run by hand (not a test)::
+
+    python bench/bench_weak_budget.py            # 20 runs, one line each
+
+Per run: succeeded, stop reason, watched moves, decodings of demonstrated pairs and of the
+others, the session's estimate of the decoder at the end (told the true 0.6/0.6), the five
+most-decoded demonstrated pairs' decodings, and iterations.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from agent.decoder_belief import DecoderBelief
+from agent.demonstrations import load_trajectory
+from agent.errp_models import TrajectoryErrPModel
+from agent.gridworld import GridWorld
+from agent.online import OnlineIRL, run_online
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--runs", type=int, default=20)
+    p.add_argument("--seed", type=int, default=5000)
+    args = p.parse_args(argv)
+    world = GridWorld()
+    demo = load_trajectory("h21", world, Path(__file__).with_name("data") / "long_paths.toml")
+    pairs = set(demo.pairs)
+    for i in range(args.seed, args.seed + args.runs):
+        belief = DecoderBelief.symmetric(0.6)
+        irl = OnlineIRL(world, [demo], belief=belief, rng=np.random.default_rng(i))
+        src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + i))
+        res = run_online(irl, src, world)
+        ok = res.converged and res.final_path == list(demo.pairs)
+        dec = irl.memory.pair_decodings()
+        on = sum(len(v) for k, v in dec.items() if k in pairs)
+        off = sum(len(v) for k, v in dec.items() if k not in pairs)
+        top = sorted((len(dec.get(q, [])) for q in demo.pairs), reverse=True)[:5]
+        b = res.belief
+        print(
+            f"{i} {'ok' if ok else 'FAILED'} {res.stop_reason} watched {res.watched_moves}: "
+            f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}; "
+            f"most-decoded pairs {top}; iterations {res.iterations}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
