@@ -130,6 +130,7 @@ def refit(
     held_back: np.ndarray,
     epoch_rate: float,
     *,
+    train: np.ndarray | None = None,
     base_X: np.ndarray | None = None,
     base_y: np.ndarray | None = None,
 ) -> Refit:
@@ -140,13 +141,18 @@ def refit(
     model : ErrPModel
         The running model (``pipeline`` ``None``: untrained).
     X : ndarray of shape (n_epochs, n_picks, n_times)
-        Session epochs with a settled label, in the order they were shown.
+        Session epochs, in the order they were shown.
     y : ndarray of shape (n_epochs,)
-        1 = error.
+        Their labels, 1 = error. They should not depend on the running model's decodings
+        (the session gives the demonstration's labels), or the comparison favours it.
     held_back : ndarray of bool, shape (n_epochs,)
         Epochs the running model was not trained on: where the two are compared.
     epoch_rate : float
         Rate of the epochs' samples (after decimation), for the classifier's time bins.
+    train : ndarray of bool, shape (n_epochs,), optional
+        Epochs the candidate may learn from (default all): those whose label the session
+        has settled. The others are still in the comparison, so the running model cannot
+        win by leaving out the epochs it disagrees with.
     base_X, base_y : ndarray, optional
         Epochs the running model was calibrated on (the calibration block): in every
         training fold, never in the comparison.
@@ -154,16 +160,19 @@ def refit(
     Returns
     -------
     Refit
+        ``oof_p``: the candidate's P(error) of every epoch, out of fold for the ``train``
+        epochs, from the fit on all of them for the others.
     """
     t0 = time.perf_counter()
     X = np.asarray(X, dtype=float)
     y = np.asarray(y).astype(int)
     held_back = np.asarray(held_back, dtype=bool)
-    if not (X.ndim == 3 and y.shape == (len(X),) and held_back.shape == y.shape):
+    train = np.ones(len(y), bool) if train is None else np.asarray(train, dtype=bool)
+    if not (X.ndim == 3 and y.shape == (len(X),) and held_back.shape == y.shape == train.shape):
         raise DecoderInputError("refit needs epochs (n, picks, times) and one label each")
-    counts = np.bincount(y, minlength=2)
+    counts = np.bincount(y[train], minlength=2)
     figures: dict[str, Any] = {
-        "epochs": len(y),
+        "epochs": int(train.sum()),
         "errors": int(counts[1]),
         "held_back": int(held_back.sum()),
         "candidate_auc": None,
@@ -193,14 +202,20 @@ def refit(
             Xf, yf = np.concatenate([base_X, Xf]), np.concatenate([base_y, yf])
         return make_classifier(family, n_ch, tmin, epoch_rate).fit(Xf, yf)
 
-    for test in _folds(y):
-        train = np.setdiff1d(np.arange(len(y)), test)
-        if len(np.unique(y[train])) < 2 or test.size == 0:
+    idx = np.flatnonzero(train)
+    Xt, yt = X[idx], y[idx]
+    for test in _folds(yt):
+        rest = np.setdiff1d(np.arange(len(yt)), test)
+        if len(np.unique(yt[rest])) < 2 or test.size == 0:
             continue
-        oof[test] = p_error(fit(X[train], y[train]), X[test])
+        oof[idx[test]] = p_error(fit(Xt[rest], yt[rest]), Xt[test])
+    pipeline = fit(Xt, yt)
+    if (~train).any():
+        oof[~train] = p_error(pipeline, X[~train])
     ok = np.isfinite(oof)
-    held = held_back & ok
+    fitted = ok & train
     if trained:
+        held = held_back & ok
         cand = rank_auc(y[held], oof[held])
         run = rank_auc(y[held], model.p_error(X[held]))
         figures["candidate_auc"], figures["running_auc"] = cand, run
@@ -210,17 +225,18 @@ def refit(
         cand, low, _ = auc_delong(y[ok], oof[ok])
         figures["candidate_auc"] = cand
         if not (cand >= FIRST_FIT_AUC and low > 0.5):
-            return done(f"a first fit below AUC {FIRST_FIT_AUC} out of fold or not clear of chance")
-    pipeline = fit(X, y)
-    threshold = choose_threshold(y[ok], oof[ok])
-    scores = rates(y[ok], oof[ok], threshold)
+            return done(
+                f"a first fit below AUC {FIRST_FIT_AUC} out of fold or not clear of chance"
+            )
+    threshold = choose_threshold(y[fitted], oof[fitted])
+    scores = rates(y[fitted], oof[fitted], threshold)
     metrics = {
         **model.metrics,
         "threshold": threshold,
         **scores,
-        "auc": rank_auc(y[ok], oof[ok]),
+        "auc": rank_auc(y[fitted], oof[fitted]),
         "operating_point": operating_point(scores["confusion"], threshold),
-        "score_model": score_model(y[ok], oof[ok]),
+        "score_model": score_model(y[fitted], oof[fitted]),
         "refit": {k: v for k, v in figures.items() if k != "reason"},
     }
     adopted = replace(

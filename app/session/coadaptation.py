@@ -50,6 +50,13 @@ REFIT_MIN_NEW = 10
 MAX_EPOCHS = 400
 #: Epochs the decoder keeps (the learner's evidence after a refit comes from them).
 KEEP_EPOCHS = 3000
+#: A decoder fitted in the session (no calibration) whose AUC on held-back epochs falls below
+#: this, with this many held-back epochs of each class, is dropped (back to untrained).
+CHANCE_AUC = 0.55
+CHANCE_HELD_BACK = 10
+#: Settled error epochs after which a session that could not fit a first decoder ends as
+#: ``decoder-at-chance`` (first fits at snr 0.75–1 came with 8–30 of them).
+UNLEARNT_ERRORS = 40
 
 
 def _auc(y: list[bool], p: list[float]) -> float | None:
@@ -99,28 +106,44 @@ class CoAdaptation:
         self._trained_on: set[int] = set()
         self._tried_at = 0
         self._window_start = 0
+        model = decoder.decoder.model
+        #: The model a session without calibration started with (``None``: calibrated).
+        self.untrained = model if model.pipeline is None else None
+        self._session_fitted = False
 
-    def after_iteration(self, core: SessionCore) -> dict[str, Any] | None:
-        """Try a refit if enough new labels settled; the attempt's record, or ``None``."""
+    def after_iteration(self, core: SessionCore, now: float) -> dict[str, Any] | None:
+        """Try a refit if enough new labels settled; the attempt's record, or ``None``.
+
+        A session that started untrained and still has no decoder after
+        :data:`UNLEARNT_ERRORS` settled error epochs is stopped as ``decoder-at-chance``:
+        the person's responses to the agent's errors are not telling them apart.
+        """
+        from app.session.state import Ending
         from decoder.refit import refit
 
         moves = core.moves
         kept = self.decoder.decoder.kept
-        post = self.irl.memory.label_posterior()
-        ids, labels = [], []
+        memory = self.irl.memory
+        post, prior = memory.label_posterior(), memory.label_prior
+        ids, labels, settled = [], [], []
         for move_id in kept:
             rec = moves.get(move_id)
             if rec is None:
                 continue
+            # The demonstration's label, never the decodings' (they would let the running
+            # decoder write the labels it is then judged on); the decodings only decide
+            # whether it is settled enough to learn from.
+            error = bool(prior[rec.state, rec.action] >= 0.5)
             q = post[rec.state, rec.action]
-            if q <= SETTLED or q >= 1.0 - SETTLED:
-                ids.append(move_id)
-                labels.append(int(q >= 0.5))
-        n = len(ids)
+            ids.append(move_id)
+            labels.append(int(error))
+            settled.append(q >= 1.0 - SETTLED if error else q <= SETTLED)
+        n = int(sum(settled))
         if n - self._tried_at < max(REFIT_MIN_NEW, REFIT_GROWTH * self._tried_at):
             return None
         self._tried_at = n
         ids, labels = ids[-MAX_EPOCHS:], labels[-MAX_EPOCHS:]
+        train = np.array(settled[-MAX_EPOCHS:])
         X = np.stack([kept[i] for i in ids])
         y = np.array(labels)
         held = np.array([i not in self._trained_on for i in ids])
@@ -128,7 +151,9 @@ class CoAdaptation:
         rate = 1.0 / float(np.diff(online.epocher.times[:2])[0])
         base_X, base_y = self.base if self.base is not None else (None, None)
         try:
-            result = refit(online.model, X, y, held, rate, base_X=base_X, base_y=base_y)
+            result = refit(
+                online.model, X, y, held, rate, train=train, base_X=base_X, base_y=base_y
+            )
         except (ValueError, np.linalg.LinAlgError) as exc:
             # Degenerate epochs (a flat stretch, a singular covariance): the session goes on
             # with the running decoder; the try is recorded.
@@ -141,27 +166,49 @@ class CoAdaptation:
             "moves": len(moves),
             **result.figures,
         }
-        truth = [moves[i].truth for i in ids]
-        if all(t is not None for t in truth):
-            record["label_accuracy"] = float(
-                np.mean([t == bool(v) for t, v in zip(truth, y, strict=True)])
-            )
+        truth = [moves[i].truth for i, t in zip(ids, train, strict=True) if t]
+        if truth and all(t is not None for t in truth):
+            record["label_accuracy"] = float(np.mean(np.array(truth) == y[train].astype(bool)))
         window = [r for r in moves.values() if r.move_id >= self._window_start]
         scored = [r for r in window if r.p_error is not None and r.truth is not None]
         record["window_auc"] = _auc([r.truth for r in scored], [r.p_error for r in scored])
         self._window_start = core.next_move_id
+        errors = int(y[train].sum())
         if result.model is not None:
-            self._adopt(result, ids, core)
+            self._adopt(result, ids, train, core)
             record["threshold"] = result.model.threshold
+        elif self._session_fitted and self._at_chance(result.figures, y[held]):
+            # A first fit that passed by luck: its decodings are noise the evidence learnt
+            # from. Back to untrained, and the agent forgets what that decoder told it.
+            online.set_model(self.untrained)
+            self.decoder.model = self.untrained
+            self._trained_on = set()
+            self._session_fitted = False
+            self.irl.reset_evidence(self.belief_of(self.untrained), {})
+            record["reason"] += "; the running decoder is at chance on held-back epochs: dropped"
+        elif online.model.pipeline is None and errors >= UNLEARNT_ERRORS:
+            record["reason"] += (
+                f"; no decoder after {errors} error moves: the session stops "
+                "(check the montage and the signal)"
+            )
+            core.stop(now, Ending.DECODER_AT_CHANCE)
         self.records.append(record)
         return record
 
-    def _adopt(self, result: Any, ids: list[int], core: SessionCore) -> None:
+    @staticmethod
+    def _at_chance(figures: dict[str, Any], y_held: np.ndarray) -> bool:
+        run = figures.get("running_auc")
+        enough = min(int(y_held.sum()), int((1 - y_held).sum())) >= CHANCE_HELD_BACK
+        return run is not None and enough and run < CHANCE_AUC
+
+    def _adopt(self, result: Any, ids: list[int], train: np.ndarray, core: SessionCore) -> None:
         model = result.model
         online = self.decoder.decoder
         online.set_model(model)
         self.decoder.model = model
-        self._trained_on = set(ids)
+        if self.untrained is not None:
+            self._session_fitted = True
+        self._trained_on = {i for i, t in zip(ids, train, strict=True) if t}
         oof = dict(zip(ids, result.oof_p.tolist(), strict=True))
         kept = online.kept
         others = [i for i in kept if i in core.moves and not np.isfinite(oof.get(i, np.nan))]

@@ -195,10 +195,11 @@ class SessionCore:
         self._last_window_end = -math.inf
         #: The montage check's verdict at the start (``""``: none ran).
         self.montage_check = ""
-        #: Called with the core when an IRL iteration closed, before the next rollout is
+        #: Called with the core and the time when an IRL iteration closed, before the next
+        #: rollout is
         #: planned (co-adaptation: :mod:`app.session.coadaptation`); a returned record is
         #: logged as a ``refit`` event and kept in :attr:`refits`.
-        self.after_iteration: Callable[[SessionCore], dict[str, Any] | None] | None = None
+        self.after_iteration: Callable[[SessionCore, float], dict[str, Any] | None] | None = None
         self.refits: list[dict[str, Any]] = []
 
     def bind(
@@ -518,7 +519,7 @@ class SessionCore:
             # it. Only this thread changes the core, and no rollout is under way.
             self.lock.release()
             try:
-                refit = self.after_iteration(self)
+                refit = self.after_iteration(self, now)
             finally:
                 self.lock.acquire()
             if refit is not None:

@@ -51,3 +51,14 @@ def test_calibration_moves_below_zero_is_refused() -> None:
     with pytest.raises(UserError, match="calibration_moves must be 0"):
         override(SessionConfig(), task_calibration_moves=-1)
     assert override(SessionConfig(), task_calibration_moves=0).task.calibration_moves == 0
+
+
+def test_a_session_that_cannot_learn_a_decoder_stops_at_chance(offline_config) -> None:
+    s = simulate_run(offline_config(0, task={"calibration_moves": 0}), snr=0.0)
+
+    assert s["ending"] == "decoder-at-chance" and not s["irl_converged"]
+    assert s["undecoded_reasons"] == {"untrained": s["moves"]}
+    last = s["decoder_refits"][-1]
+    assert not any(r["adopted"] for r in s["decoder_refits"])
+    assert last["errors"] >= 40 and "no decoder after" in last["reason"]
+    assert s["moves"] < 600  # the person is not kept watching to the budget (1,500)
