@@ -105,3 +105,21 @@ def test_set_model_refuses_another_chain(session) -> None:
     other = untrained_model(list(raw.ch_names)[:-1], raw.info["sfreq"])
     with pytest.raises(DecoderInputError, match="refit model must keep"):
         dec.set_model(other)
+
+
+def test_unsettled_epochs_are_judged_but_not_learnt_from() -> None:
+    raw = simulate_calibration_raw(150.0, np.random.default_rng(12), n_channels=16, sfreq=256.0)
+    model = untrained_model(list(raw.ch_names), raw.info["sfreq"])
+    decisions, dec, labels = _decode(model, raw)
+    ids = [d.move_id for d in decisions if d.reason == "untrained"]
+    X = np.stack([dec.kept[i] for i in ids])
+    y = np.array([labels[i] for i in ids])
+    train = np.arange(len(y)) < len(y) - 12  # the latest not settled yet
+    result = refit(model, X, y, np.ones(len(y), bool), _rate(dec), train=train)
+    assert result.model is not None
+    assert result.figures["epochs"] == int(train.sum())
+    op = result.model.metrics["operating_point"]
+    assert op["n_error"] + op["n_correct"] == int(train.sum())  # rates from the learnt ones
+    # every epoch has the candidate's P(error): out of fold where learnt from, else the fit's
+    assert np.isfinite(result.oof_p).all()
+    assert np.allclose(result.oof_p[~train], result.model.p_error(X[~train]))

@@ -21,10 +21,9 @@ def test_a_session_without_calibration_learns_its_decoder(offline_config) -> Non
     assert first["moves"] >= s["undecoded_reasons"]["untrained"] >= 2 * 8
     assert first["candidate_auc"] >= 0.6 and first["errors"] >= 8
     assert first["candidate_auc"] > 0.9  # at snr 2
-    # Labels come from the demonstration and the decodings: the synthetic subject perceives
-    # exactly the moves off the demonstration as errors, so a settled label is wrong only
-    # where the decodings outweighed the demonstration.
-    assert all(r["label_accuracy"] >= 0.95 for r in refits)
+    # Labels are the demonstration's: the synthetic subject perceives exactly the moves off
+    # the demonstration as errors, so every label is its truth.
+    assert all(r["label_accuracy"] == 1.0 for r in refits)
     # The evidence restarted from the fitted decoder: its out-of-fold operating point, and
     # the kept epochs of the untrained moves decoded out of fold (at snr 2 that alone
     # settles the demonstration: the run may end with few moves decoded live).
@@ -57,8 +56,11 @@ def test_a_session_that_cannot_learn_a_decoder_stops_at_chance(offline_config) -
     s = simulate_run(offline_config(0, task={"calibration_moves": 0}), snr=0.0)
 
     assert s["ending"] == "decoder-at-chance" and not s["irl_converged"]
-    assert s["undecoded_reasons"] == {"untrained": s["moves"]}
-    last = s["decoder_refits"][-1]
-    assert not any(r["adopted"] for r in s["decoder_refits"])
+    refits = s["decoder_refits"]
+    # This seed's first fit passed its bar by luck (out-of-fold AUC 0.69 on noise); judged
+    # later on held-back epochs with the demonstration's labels it is at chance: dropped.
+    lucky = [i for i, r in enumerate(refits) if r["adopted"]]
+    assert lucky and any("dropped" in r["reason"] for r in refits[lucky[-1] + 1 :])
+    last = refits[-1]
     assert last["errors"] >= 40 and "no decoder after" in last["reason"]
     assert s["moves"] < 600  # the person is not kept watching to the budget (1,500)
