@@ -92,8 +92,10 @@ EPOCH_BINS = (0, 60, 90, 120, 160, 400)
 
 
 def refit_curve(folders: list[Path]) -> list[dict]:
-    """Adopted refits binned by the session epochs they were fitted on: their out-of-fold
-    AUC (against the settled labels, which the synthetic subject's truth matches)."""
+    """Adopted refits binned by the session epochs they were fitted on: the AUC they were
+    adopted with (a first fit: over every kept epoch, out of fold where it learnt from it; a
+    later refit: over the held-back epochs), against the demonstration's labels, which are
+    the synthetic subject's truth."""
     fits = []
     for folder in folders:
         s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
@@ -150,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             )
     for label, rows in curves:
         if rows:
-            print(f"\n{label}: adopted refits\n\n| session epochs | fits | out-of-fold AUC |")
+            print(f"\n{label}: adopted refits\n\n| session epochs | fits | AUC adopted with |")
             print("|---|---:|---:|")
             for r in rows:
                 print(f"| {r['epochs']} | {r['fits']} | {r['auc']:.3f} |")
@@ -178,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_xlabel(f"online moves shown (windows of {args.window}; ≥ {MIN_RUNS_DRAWN} runs)")
     ax.set_ylabel("online AUC of the decoded moves (mean over runs)")
     ax2.set_xlabel("session epochs a refit was fitted on")
-    ax2.set_ylabel("adopted refit: out-of-fold AUC (mean)")
+    ax2.set_ylabel("adopted refit: the AUC it was adopted with (mean)")
     for a in (ax, ax2):
         a.axhline(0.5, color="grey", lw=1, ls=":")
         a.set_ylim(0.45, 1.0)
