@@ -75,6 +75,11 @@ def load_demonstration(config: SessionConfig, world: GridWorld) -> Demonstration
     return load_trajectory(config.task.trajectory, world, path)
 
 
+def untrained(model: Any) -> bool:
+    """Whether a decoder model has no classifier yet (a session without calibration)."""
+    return getattr(model, "pipeline", True) is None
+
+
 def decoder_belief(model: Any | None, scores: bool = False):
     """What the online agent is told about its decoder: the prior of its session estimate.
 
@@ -88,7 +93,7 @@ def decoder_belief(model: Any | None, scores: bool = False):
     from agent.decoder_belief import DecoderBelief
     from agent.online import DEFAULT_BELIEF
 
-    if model is None or model.pipeline is None:  # untrained: no decodings until a fit
+    if model is None or untrained(model):  # no decodings until the session's first fit
         return DEFAULT_BELIEF
     metrics = model.metrics or {}
     op = metrics.get("operating_point")
@@ -239,7 +244,7 @@ def assemble(
         mode == Mode.ONLINE
         and model is not None
         and not config.decoder.remote
-        and (config.decoder.coadapt or model.pipeline is None)
+        and (config.decoder.coadapt or untrained(model))
     )
     keep = KEEP_EPOCHS if coadapt else 0
     decisions = make_decisions(config, model, eeg, log, own, keep_epochs=keep)
