@@ -206,7 +206,7 @@ def refit(
     Xt, yt = X[idx], y[idx]
     for test in _folds(yt):
         rest = np.setdiff1d(np.arange(len(yt)), test)
-        if len(np.unique(yt[rest])) < 2 or test.size == 0:
+        if test.size == 0 or (not has_base and len(np.unique(yt[rest])) < 2):
             continue
         oof[idx[test]] = p_error(fit(Xt[rest], yt[rest]), Xt[test])
     pipeline = fit(Xt, yt)
@@ -214,6 +214,8 @@ def refit(
         oof[~train] = p_error(pipeline, X[~train])
     ok = np.isfinite(oof)
     fitted = ok & train
+    if min(int(y[fitted].sum()), int((1 - y[fitted]).sum())) < MIN_HELD_BACK:
+        return done(f"out-of-fold predictions of fewer than {MIN_HELD_BACK} epochs of a class")
     if trained:
         held = held_back & ok
         cand = rank_auc(y[held], oof[held])
