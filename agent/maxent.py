@@ -42,7 +42,7 @@ from agent.errors import AgentInputError
 from agent.errp_feature import ErrPFeature, NaiveErrPFeature
 from agent.gridworld import FINAL, GridWorld
 from agent.irl import IterationResult
-from agent.value_iteration import solve_q
+from agent.policy_iteration import hard_policy_iteration, soft_policy_iteration
 
 REWARDS = ("linear", "mlp")
 
@@ -105,6 +105,12 @@ def demo_visitation(
         sa = np.asarray(d.pairs, dtype=np.intp)
         np.add.at(out, (sa[:, 0], sa[:, 1]), gamma ** np.arange(len(sa)))
     return out / len(demonstrations)
+
+
+def _softmax(q: np.ndarray) -> np.ndarray:
+    """exp(q − logsumexp q) per state."""
+    z = np.exp(q - q.max(axis=1, keepdims=True))
+    return z / z.sum(axis=1, keepdims=True)
 
 
 class Adam:
@@ -316,11 +322,11 @@ class MaxEntIRL:
         self.env_steps = 0
         self.watched_moves = 0
         self.undecoded_moves = 0
-        self.soft_sweeps = 0
+        self.soft_steps = 0
         self.results: list[IterationResult] = []
         self._move_ids = move_ids if move_ids is not None else itertools.count(1)
-        self._v: np.ndarray | None = None
-        self._hv: np.ndarray | None = None
+        self.hard_steps = 0
+        self._hard_policy: np.ndarray | None = None
         self._plan()
 
     # --- the IRLLoop-like interface ------------------------------------------------------
@@ -360,19 +366,20 @@ class MaxEntIRL:
         from agent.planning import greedy
 
         r = self.reward_table()
-        q, v, n = soft_q(r, self.world.next_state, self.gamma, self.soft_tol, v0=self._v)
-        self._v = v
-        self.soft_sweeps += n
-        self._probs = np.exp(q - v[:, None])
+        nxt = self.world.next_state
+        # The hard optimum is cheap (deterministic policy evaluation) and carries the
+        # long-range structure, so the soft solve starts from its soft-greedy policy.
+        hq, _, m = hard_policy_iteration(r, nxt, self.gamma, policy0=self._hard_policy)
+        self._hard_policy = hq.argmax(axis=1)
+        self.hard_steps += m
+        sol = soft_policy_iteration(r, nxt, self.gamma, self.soft_tol, probs0=_softmax(hq))
+        self._soft = sol
+        self.soft_steps += sol.steps
         if self.executed_policy == "optimal":
             # The learned reward's optimal (hard-max) policy is what the agent executes.
-            hq, self._hv, m = solve_q(
-                r, self.world.next_state, self.gamma, 1e-6, 20000, v0=self._hv
-            )
-            self.soft_sweeps += m
             self.policy = greedy(hq, self.rng)
         else:
-            self.policy = greedy(q, self.rng)
+            self.policy = greedy(sol.q, self.rng)
         self.path = self.world.rollout(self.policy, self.max_rollout_moves)
         self._watch = self._watched_piece(self.path)
         self._observed = 0
@@ -415,7 +422,7 @@ class MaxEntIRL:
         """Gradient step on the demonstrations' likelihood, then plan the next policy."""
         moves = self.path
         errp = self._errp_table()
-        d_pi = visitation(self._probs, self.world.next_state, self.world.start_state, self.gamma)
+        d_pi = self._soft.visitation(self.world.start_state)
         mu_pi = self.fmap.visitation_expectations(d_pi, errp)
         t = float(np.linalg.norm(self.mu_expert - mu_pi))
         ok = self._is_success(moves) and all(self._settled(s, a) or not hasattr(
