@@ -113,6 +113,59 @@ def _softmax(q: np.ndarray) -> np.ndarray:
     return z / z.sum(axis=1, keepdims=True)
 
 
+def terminating_policy(
+    policy: np.ndarray,
+    q: np.ndarray,
+    world: GridWorld,
+    max_moves: int,
+    demonstrated: np.ndarray,
+) -> np.ndarray:
+    """``policy`` with the cycles of its rollout broken at demonstrated cells, where it can be.
+
+    In a deterministic world a stationary policy whose rollout comes back to a state loops
+    for ever and never takes ``final``: it cannot do an episodic task whatever its reward.
+    A demonstration that crosses itself leads there: its visitation asks for two actions in
+    one cell, and the greedy policy may take the one into the loop. Where the rollout first
+    returns to a state that the demonstrations visit, that state's action is replaced by the
+    best (by ``q``) other action the demonstrations take there — what a stationary policy
+    can follow of a self-crossing path is the path with its loop cut out. Repeated until the
+    rollout ends, or returns to a state with no demonstrated action left (the policy is then
+    kept as it is). A rollout without a cycle keeps the greedy policy.
+
+    Parameters
+    ----------
+    policy : ndarray of int
+    q : ndarray of shape (n_states, n_actions)
+    world : GridWorld
+    max_moves : int
+    demonstrated : ndarray of bool, shape (n_states, n_actions)
+        The pairs the demonstrations take.
+    """
+    policy = np.array(policy, copy=True)
+    banned: set[tuple[int, int]] = set()
+    nxt = world.next_state
+    while True:
+        seen: set[int] = set()
+        s, entry = world.start_state, None
+        for _ in range(max_moves):
+            a = int(policy[s])
+            if a == FINAL:
+                break
+            seen.add(s)
+            s = int(nxt[s, a])
+            if s in seen:
+                entry = s
+                break
+        if entry is None:
+            return policy
+        banned.add((entry, int(policy[entry])))
+        options = [a for a in np.flatnonzero(demonstrated[entry]).tolist()
+                   if (entry, a) not in banned]
+        if not options:
+            return policy
+        policy[entry] = max(options, key=lambda a: q[entry, a])
+
+
 class Adam:
     """Adam (Kingma & Ba 2015) for gradient *ascent* on a list of arrays, in place."""
 
@@ -380,6 +433,10 @@ class MaxEntIRL:
             self.policy = greedy(hq, self.rng)
         else:
             self.policy = greedy(sol.q, self.rng)
+        self.policy = terminating_policy(
+            self.policy, hq if self.executed_policy == "optimal" else sol.q, self.world,
+            self.max_rollout_moves, self.d_expert > 0,
+        )
         self.path = self.world.rollout(self.policy, self.max_rollout_moves)
         self._watch = self._watched_piece(self.path)
         self._observed = 0
