@@ -126,11 +126,13 @@ def terminating_policy(
     for ever and never takes ``final``: it cannot do an episodic task whatever its reward.
     A demonstration that crosses itself leads there: its visitation asks for two actions in
     one cell, and the greedy policy may take the one into the loop. Where the rollout first
-    returns to a state that the demonstrations visit, that state's action is replaced by the
-    best (by ``q``) other action the demonstrations take there — what a stationary policy
-    can follow of a self-crossing path is the path with its loop cut out. Repeated until the
-    rollout ends, or returns to a state with no demonstrated action left (the policy is then
-    kept as it is). A rollout without a cycle keeps the greedy policy.
+    returns to a state in which the demonstrations take more than one action (a crossing),
+    that state's action is replaced by the best (by ``q``) other action the demonstrations
+    take there — what a stationary policy can follow of a self-crossing path is the path
+    with its loop cut out. Repeated until the rollout ends, or returns to a state that is no
+    crossing or has no demonstrated action left (the policy is then kept as it is: a loop
+    the learned reward makes elsewhere is the reward's, and stays visible). A rollout
+    without a cycle keeps the greedy policy.
 
     Parameters
     ----------
@@ -157,6 +159,8 @@ def terminating_policy(
                 entry = s
                 break
         if entry is None:
+            return policy
+        if demonstrated[entry].sum() < 2:
             return policy
         banned.add((entry, int(policy[entry])))
         options = [a for a in np.flatnonzero(demonstrated[entry]).tolist()

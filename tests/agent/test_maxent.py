@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from agent.basis_features import make_features
-from agent.demonstrations import demonstration_from_cells
+from agent.demonstrations import demonstration_from_cells, loop_erased
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import FINAL, GridWorld
 from agent.irl import drive
-from agent.maxent import MaxEntIRL, soft_q, visitation
+from agent.maxent import MaxEntIRL, soft_q, terminating_policy, visitation
 from agent.value_iteration import solve_q
 from agent.worlds import load_world
 
@@ -89,3 +89,42 @@ def test_deep_maxent_reproduces_trajectory_3_without_errp_and_with_a_noisy_decod
         rec = drive(loop, src)
         assert rec.converged and rec.reproduces_demo
         assert rec.watched_moves == sum(r.watched for r in loop.results)
+
+
+def _first_visit_policy(demo, world):
+    """The stationary policy that takes, in each demonstrated cell, its first demonstrated
+    action (on 3x: up at the crossing (0, 3), into the loop)."""
+    policy = np.full(world.n_states, FINAL)
+    for s, a in reversed(demo.pairs):
+        policy[s] = a
+    return policy
+
+
+def test_a_loop_through_a_crossing_is_cut_to_the_loop_erased_path():
+    spec = load_world("report")
+    w, demo = spec.world, spec.demonstration("3x")
+    policy = _first_visit_policy(demo, w)
+    assert len(w.rollout(policy, 100)) == 100  # circles the loop
+    demonstrated = np.zeros((w.n_states, w.n_actions), dtype=bool)
+    for s, a in demo.pairs:
+        demonstrated[s, a] = True
+    q = np.zeros((w.n_states, w.n_actions))
+    q[np.arange(w.n_states), policy] = 1.0  # the looping action is the greedy one
+    fixed = terminating_policy(policy, q, w, 100, demonstrated)
+    assert w.rollout(fixed, 100) == list(loop_erased(demo, w).pairs)
+
+
+def test_a_loop_elsewhere_is_left_to_the_reward():
+    """Only a crossing of the demonstration is cut; a loop the reward makes is kept."""
+    spec = load_world("report")
+    w, demo = spec.world, spec.demonstration(1)
+    policy = _first_visit_policy(demo, w)
+    goal = demo.pairs[-1][0]
+    policy[goal] = 3  # down at the goal, up again from (0, 8): a loop through demonstrated cells
+    assert len(w.rollout(policy, 100)) == 100
+    demonstrated = np.zeros((w.n_states, w.n_actions), dtype=bool)
+    for s, a in demo.pairs:
+        demonstrated[s, a] = True
+    q = np.zeros((w.n_states, w.n_actions))
+    fixed = terminating_policy(policy, q, w, 100, demonstrated)
+    assert np.array_equal(fixed, policy)
