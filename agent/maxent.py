@@ -6,12 +6,17 @@ MaxEnt IRL after Wulfmeier et al. 2015) — and, each iteration:
 
 1. solves the soft Bellman equation Q(s, a) = R(s, a) + γ V(s′), V(s) = log Σ_a exp Q(s, a)
    (``final`` ends the episode) on the known deterministic world: the maximum-entropy
-   policy π(a | s) = exp(Q(s, a) − V(s));
-2. executes the greedy policy (argmax Q) as one rollout from the start; every executed
+   policy π(a | s) = exp(Q(s, a) − V(s)); and the hard one (the reward's optimal policy).
+   Both by exact policy iteration (:mod:`agent.policy_iteration`), the soft one started
+   from the soft-greedy policy of the hard optimum;
+2. executes the optimal policy (argmax Q) as one rollout from the start — cut where it
+   would circle a loop through a crossing of the demonstration
+   (:func:`terminating_policy`); every executed
    move's decoded P(error) goes through the pluggable
    :class:`~agent.errp_feature.ErrPFeature`, exactly as in :class:`agent.irl.IRLLoop`;
 3. computes the discounted state-action visitation D_π of π from the start (one sparse
-   linear solve, (I − γ P_πᵀ) d = e_start) and takes an Adam step on the log-likelihood of
+   linear solve, (I − γ P_πᵀ) d = e_start, with the LU factors of the soft solve's last
+   policy evaluation) and takes an Adam step on the log-likelihood of
    the demonstrations, whose gradient with respect to R(s, a) is D_E(s, a) − D_π(s, a): for
    the linear reward that is μ_E − μ_π (the discounted feature expectations the projection
    method uses); for the MLP it is back-propagated through the network. The ErrP weight

@@ -33,8 +33,8 @@ WORLDS = (
     ("report T3", "report", 3, 200),
     ("report 3x", "report", "3x", 200),
     ("reach", "reach", 1, 100),
-    ("maze50", "maze50", 1, 60),
-    ("open200", "open200", 1, 30),
+    ("maze50", "maze50", 1, 150),
+    ("open200", "open200", 1, 100),
 )
 METHODS = ("projection-tabular", "projection-approx", "maxent-linear", "non-linear")
 CONDITIONS = ("none", "1.0", "0.8", "0.7")
