@@ -152,6 +152,10 @@ class OnlineIRL(IRLLoop):
         :meth:`_cut_off_expert`).
     algorithm : {"projection", "max-margin"}
     rng : numpy.random.Generator
+    fmap : FeatureMap or StateActionFeatures, optional
+        Features of another world or feature set (default: the report's on ``world``).
+    solver : inner solver, optional
+        A model-based inner solver (default :class:`~agent.value_iteration.ValueIterationSolver`).
 
     Attributes
     ----------
@@ -210,7 +214,14 @@ class OnlineIRL(IRLLoop):
         off_expert_moves: int = 1,
         algorithm: str = DEFAULTS.algorithm,
         rng: np.random.Generator,
+        fmap: Any = None,
+        solver: Any = None,
     ) -> None:
+        if solver is not None and getattr(solver, "model_free", False):
+            raise AgentInputError(
+                "the online learner plans on the known model: use a model-based solver "
+                "(value-iteration, fitted-q, lspi, mlp-q)"
+            )
         demos = (
             (demonstrations,)
             if isinstance(demonstrations, Demonstration)
@@ -278,8 +289,9 @@ class OnlineIRL(IRLLoop):
             rng=rng,
             use_errp=True,
             errp_feature=memory,
-            solver=ValueIterationSolver(),
+            solver=solver if solver is not None else ValueIterationSolver(),
             algorithm=algorithm,
+            fmap=fmap,
             gamma=gamma,
             epsilon=epsilon,
             max_iterations=max_iterations,

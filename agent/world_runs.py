@@ -186,6 +186,24 @@ def run_world_one(config, cond, run: int) -> dict:
             watched_budget=config.irl.watched_budget if config.task == "online" else None,
             is_success=lambda moves: spec.is_success(moves, target),
         )
+    elif _uses_online_learner(config, use_errp):
+        from agent.online import OnlineIRL
+
+        belief = config.belief or DecoderBelief(cond.sensitivity, cond.specificity)
+        loop = OnlineIRL(
+            world,
+            [demo],
+            belief=belief,
+            fmap=fmap,
+            solver=make_solver(config.solver, spec, config.qlearning_patience),
+            algorithm=config.algorithm,
+            gamma=gamma,
+            epsilon=config.irl.epsilon,
+            max_iterations=config.irl.max_iterations,
+            max_rollout_moves=cap,
+            watched_budget=config.irl.watched_budget,
+            rng=rng,
+        )
     else:
         solver = make_solver(config.solver, spec, config.qlearning_patience)
         ids = itertools.count(1)
@@ -213,6 +231,7 @@ def run_world_one(config, cond, run: int) -> dict:
             fmap=fmap,
         )
     record = drive(loop, source)
+    stop_reason = getattr(loop, "stop_reason", None)
     mlp = config.algorithm == "deep-maxent"
     final = list(_final_path(loop))
     want = list(target.pairs)
@@ -233,6 +252,7 @@ def run_world_one(config, cond, run: int) -> dict:
         "world": spec.name,
         "method": config.algorithm if config.algorithm in MAXENT_ALGORITHMS
         else f"{config.algorithm}/{config.solver}",
+        "stop_reason": None if stop_reason is None else str(stop_reason),
         "t_history": [float(t) for t in record.t_history],
         # An MLP reward has no weight per feature to rank.
         "weights": [] if mlp else [float(w) for w in record.weights],
@@ -240,9 +260,23 @@ def run_world_one(config, cond, run: int) -> dict:
     }
 
 
+def _uses_online_learner(config, use_errp: bool) -> bool:
+    """Whether a projection/max-margin run is the active online learner (:mod:`agent.online`):
+    ``--task online`` with a decoder and the evidence memory, on a model-based solver — the
+    learner ``simulate --task online`` runs on the report's world."""
+    return (
+        config.task == "online"
+        and use_errp
+        and config.errp_feature in (None, "evidence")
+        and config.solver != "qlearning"
+    )
+
+
 def _final_path(loop) -> list[tuple[int, int]]:
     """The last evaluated greedy rollout of a loop."""
     path = getattr(loop, "final_path", None)  # MaxEntIRL
+    if path is None and hasattr(loop, "stop_reason"):
+        path = loop.path  # OnlineIRL: its last evaluated greedy path
     if path is None:
         path = loop._rollout  # IRLLoop: not re-planned after its last evaluation
     return path or []

@@ -62,3 +62,23 @@ def test_reach_world_runs():
     config = _config(method="deep-maxent", world="reach", gamma=0.98, max_iterations=60)
     rec = run_one(config, None, 0)
     assert rec["world"] == "reach" and rec["follows_reachable"]
+
+
+def test_online_projection_on_another_world_is_the_online_learner(tmp_path):
+    """``--task online`` with projection on a world file runs :class:`agent.online.OnlineIRL`
+    (its stop rules, its evidence memory) on that world's features and solver."""
+    world_file = tmp_path / "tiny.toml"
+    world_file.write_text(
+        '[world]\nname = "tiny"\nmap = ["....", ".#..", "...."]\nstart = [0, 0]\n'
+        'goal = [3, 2]\nfeatures = "tabular"\n\n[[trajectory]]\nid = 1\n'
+        "cells = [[0, 0], [1, 0], [2, 0], [3, 0], [3, 1], [3, 2]]\n",
+        encoding="utf-8",
+    )
+    for solver in ("value-iteration", "lspi"):
+        config = _config(task="online", world=str(world_file), trajectory=1, solver=solver,
+                         errp_feature="evidence", max_iterations=200)
+        rec = run_one(config, DecoderSpec(0.9, 0.9), 0)
+        assert rec["stop_reason"] in ("converged", "stalled", "budget", "iterations", "chance")
+        assert rec["watched_moves"] > 0
+        if solver == "value-iteration":
+            assert rec["stop_reason"] == "converged" and rec["follows_reachable"]
