@@ -6,14 +6,17 @@ Worlds: the report's 10 × 10 grid with trajectories 1, 3 and 3x, ``maze50``, ``
 ``--approx-solver``), ``maxent-linear`` and ``non-linear`` (deep MaxEnt, MLP reward).
 ErrP conditions: none, 1.0, 0.8, 0.7 (simulated decoders); with a decoder, every method
 keeps the evidence memory (posterior per pair) as its ErrP feature (``simulate --task
-online``'s feature; the projection runs watch their whole rollout each iteration).
+online``'s feature).
 
 Per cell it runs ``--runs`` runs (one process, one after the other) through
 :func:`agent.world_runs.run_world_one` and reports runs that do the task (the
 demonstration; its loop cut out for 3x; for the reach, correct moves to the target), mean
-IRL iterations and watched moves, and mean wall and CPU seconds per run (CPU: this
-process's own time, i.e. what one core would need; wall time on a shared machine is
-larger). Every run is appended to ``--out``/runs.jsonl as it finishes, so an interrupted
+IRL iterations and watched moves, mean CPU seconds per run (this process's own time, i.e.
+what one core would need; runs.jsonl also has the wall time, larger on a shared machine)
+and the mean share of the target path the final rollout follows (*prefix*). With a decoder,
+the projection methods run the online learner (:class:`agent.online.OnlineIRL`; its own
+stop rules, so pass ``--max-iterations 1000``, its default, for its cells). Every run is
+appended to ``--out``/runs.jsonl as it finishes, so an interrupted
 bench keeps what it measured; ``--table-only`` rebuilds the table from that file.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_worlds_table.py --runs 3 --out runs/table``.
@@ -70,14 +73,18 @@ def _config(world: str, trajectory, method: str, max_iterations: int, approx: st
 
 
 def table(rows: list[dict], runs_note: str) -> str:
-    """Markdown table of the recorded runs."""
+    """Markdown table of the recorded runs (the columns of ``docs/agent.md``'s table).
+
+    *prefix* is the mean share of the target path the final rollout follows before it first
+    leaves it; *CPU s* this process's CPU time per run.
+    """
     cells: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         cells[(r["row"], r["method"], r["errp"])].append(r)
     lines = [
-        f"| world | method | ErrP | task done | iterations | watched moves | wall s | CPU s |"
+        "| world | method | ErrP | runs | task done | iterations | watched moves | CPU s | prefix |"
         f"  ({runs_note})",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for label, *_ in WORLDS:
         for method in METHODS:
@@ -91,9 +98,9 @@ def table(rows: list[dict], runs_note: str) -> str:
                     return sum(r[key] for r in rs) / len(rs)
 
                 lines.append(
-                    f"| {label} | {method} | {cond} | {sum(r['done'] for r in rs)}/{n} | "
+                    f"| {label} | {method} | {cond} | {n} | {sum(r['done'] for r in rs)}/{n} | "
                     f"{mean('iterations'):.0f} | {mean('watched_moves'):.0f} | "
-                    f"{mean('wall_s'):.1f} | {mean('cpu_s'):.1f} |"
+                    f"{mean('cpu_s'):.1f} | {mean('demo_prefix'):.2f} |"
                 )
     return "\n".join(lines).replace("|  (", "| (") + "\n"
 
@@ -111,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-iterations", type=int, default=None,
                         help="override every world's iteration cap")
     parser.add_argument("--out", default="runs/worlds-table")
-    parser.add_argument("--table-only", action="store_true")
+    parser.add_argument("--table-only", action="store_true",
+                        help="only rebuild the table from --out/runs.jsonl")
     args = parser.parse_args(argv)
 
     from agent.errp_models import parse_decoder

@@ -53,7 +53,7 @@ def test_bench_worlds_table_main(tmp_path, capsys):
     argv = ["--runs", "1", "--worlds", "report T1", "--methods", "non-linear", "--errp", "none",
             "--max-iterations", "30", "--out", str(tmp_path)]
     assert bench.main(argv) == 0
-    assert "| report T1 | non-linear | none | 1/1 |" in capsys.readouterr().out
+    assert "| report T1 | non-linear | none | 1 | 1/1 |" in capsys.readouterr().out
     assert (tmp_path / "table.md").read_text().count("\n") == 3
 
 
