@@ -30,20 +30,23 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-#: (label, world, trajectory, max IRL iterations) of the table's rows.
+#: (label, world, trajectory, max IRL iterations, feature set or None for the world's) of
+#: the table's rows. The maze uses the tabular basis: RBFs over (x, y) blur corridors one
+#: wall apart, and a reward over them cannot tell the corridors' directions apart.
 WORLDS = (
-    ("report T1", "report", 1, 200),
-    ("report T3", "report", 3, 200),
-    ("report 3x", "report", "3x", 200),
-    ("reach", "reach", 1, 100),
-    ("maze50", "maze50", 1, 150),
-    ("open200", "open200", 1, 100),
+    ("report T1", "report", 1, 200, None),
+    ("report T3", "report", 3, 200, None),
+    ("report 3x", "report", "3x", 200, None),
+    ("reach", "reach", 1, 100, None),
+    ("maze50", "maze50", 1, 300, "tabular"),
+    ("open200", "open200", 1, 100, None),
 )
 METHODS = ("projection-tabular", "projection-approx", "maxent-linear", "non-linear")
 CONDITIONS = ("none", "1.0", "0.8", "0.7")
 
 
-def _config(world: str, trajectory, method: str, max_iterations: int, approx: str, seed: int):
+def _config(world: str, trajectory, method: str, max_iterations: int, approx: str, seed: int,
+            features: str | None = None):
     from agent.experiment import ExperimentConfig
     from agent.settings import IRLSettings
     from agent.world_runs import cached_world
@@ -69,6 +72,7 @@ def _config(world: str, trajectory, method: str, max_iterations: int, approx: st
             watched_budget=100000,
         ),
         seed=seed,
+        features=features,
     )
 
 
@@ -129,12 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.jsonl"
     if not args.table_only:
-        for label, world, trajectory, cap in WORLDS:
+        for label, world, trajectory, cap, features in WORLDS:
             if label not in args.worlds:
                 continue
             for method in args.methods:
                 config = _config(world, trajectory, method, args.max_iterations or cap,
-                                 args.approx_solver, args.seed)
+                                 args.approx_solver, args.seed, features)
                 for cond_text in args.errp:
                     cond = parse_decoder(cond_text)
                     for run in range(args.runs):
