@@ -308,11 +308,17 @@ class MaxEntIRL:
     hidden : int
         Hidden units of the MLP reward.
     soft_tol : float
-        Convergence of the soft value iteration.
+        Convergence of the soft policy iteration (largest change of V, reward units).
     move_ids : iterator of int, optional
     executed_policy : {"optimal", "soft-greedy"}
-        What is executed and tested: the learned reward's optimal policy (hard value
-        iteration, default) or the argmax of the soft Q.
+        What is executed and tested: the learned reward's optimal policy (hard policy
+        iteration, default) or the argmax of the soft Q; either with the crossing cut of
+        :func:`terminating_policy`.
+
+    Attributes
+    ----------
+    soft_steps, hard_steps : int
+        Policy evaluations of the soft and the hard solves so far.
     """
 
     def __init__(
