@@ -82,3 +82,13 @@ def test_online_projection_on_another_world_is_the_online_learner(tmp_path):
         assert rec["watched_moves"] > 0
         if solver == "value-iteration":
             assert rec["stop_reason"] == "converged" and rec["follows_reachable"]
+
+
+def test_deep_maxent_follows_the_self_crossing_path_with_a_noisy_decoder():
+    """With ErrPs the loop of 3x is confirmed pair by pair; the crossing cut keeps the policy
+    from circling it (without the cut most runs did, within 200 iterations)."""
+    config = _config(method="deep-maxent", task="online", trajectory="3x",
+                     errp_feature="evidence", max_iterations=200)
+    for run in range(3):
+        rec = run_one(config, DecoderSpec(0.7, 0.7), run)
+        assert rec["follows_reachable"] and rec["converged"]
