@@ -125,7 +125,7 @@ def terminating_policy(
     max_moves: int,
     demonstrated: np.ndarray,
 ) -> np.ndarray:
-    """``policy`` with the cycles of its rollout broken at demonstrated cells, where it can be.
+    """``policy`` with the cycles of its rollout broken at crossings of the demonstrations.
 
     In a deterministic world a stationary policy whose rollout comes back to a state loops
     for ever and never takes ``final``: it cannot do an episodic task whatever its reward.

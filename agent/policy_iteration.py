@@ -70,8 +70,8 @@ class SoftSolution:
     def visitation(self, start: int) -> np.ndarray:
         """Discounted state-action visitation D(s, a) = Σ_t γ^t P(s_t = s, a_t = a) from ``start``.
 
-        Solves (I − γ P_π)ᵀ d = e_start with the factorisation of the last evaluation (of
-        the policy ``probs`` is within the tolerance of).
+        Solves (I − γ P_π)ᵀ d = e_start with the LU factors of the last evaluated policy,
+        which ``probs`` matches to the solve's tolerance (in log-probability).
         """
         e = np.zeros(self.v.shape[0])
         e[start] = 1.0
