@@ -198,7 +198,13 @@ def _one_line_warnings(prog: str):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status."""
+    """Run the command line; return the exit status.
+
+    Without ``argv`` (the ``errp-irl`` program: ``sys.argv``), a stop by signal ends the
+    process as soon as the command has cleaned up (:func:`app.signals.end_process`); with
+    ``argv`` (in-process callers) it returns the status like any other ending.
+    """
+    as_program = argv is None
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
     for stream in (sys.stdout, sys.stderr):
         # A terminal that cannot show a character (PYTHONIOENCODING=ascii, a non-ASCII path)
@@ -232,7 +238,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except signals.Interrupted as exc:
             signals.reap_children()
             print(f"{prog}: stopped by {exc.name}", file=sys.stderr)
-            signals.quick_shutdown()
+            if as_program:
+                signals.end_process(exc.exit_status)
             return exc.exit_status
         except KeyboardInterrupt:  # raised by code outside the policy (a library's handler)
             signals.reap_children()

@@ -16,7 +16,13 @@ Three rules keep that promise:
 * **A watchdog**: a stop that takes longer than :data:`STOP_GRACE` seconds (a worker stuck in
   a system call) reaps the child processes and ends the process with the same status. XDF
   files (:class:`~app.recording.xdf_writer.XdfWriter`) are readable at any instant, so a
-  forced exit loses at most the last flush interval.
+  forced exit loses at most the last flush interval. What must not be cut short (a
+  session's stop path up to its ``summary.json``) runs inside :func:`essential`: the
+  watchdog waits for it, at most :data:`ESSENTIAL_GRACE` seconds more.
+* **No interpreter teardown after a stop**: once the command's clean-up ran and its last
+  line is printed, :func:`end_process` ends the process at once. Tearing down Qt, liblsl and
+  every module took 0.5-3 s on a loaded machine, and the watchdog (a daemon thread, frozen
+  while the interpreter finalises) could no longer bound it.
 * **Child processes are reaped** (:func:`reap_children`): ``simulate``'s joblib workers are
   terminated, never orphaned.
 
@@ -42,6 +48,8 @@ from typing import Any
 
 #: Seconds from the first signal until the process ends, cleaned up or not.
 STOP_GRACE = 1.8
+#: Seconds the watchdog waits on top of :data:`STOP_GRACE` for an :func:`essential` section.
+ESSENTIAL_GRACE = 3.0
 #: Signals handled by the policy.
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -76,6 +84,8 @@ class _State:
         self.grace: float | None = STOP_GRACE
         self.prog = "errp-irl"
         self.watchdog: threading.Thread | None = None
+        self.essential = 0  # sections the watchdog waits for (guarded by ``done``)
+        self.done = threading.Condition()
 
 
 _state = _State()
@@ -142,6 +152,39 @@ def _ignore(signum: int) -> None:
     return None
 
 
+@contextlib.contextmanager
+def essential() -> Iterator[None]:
+    """A stop's forced exit waits for this block (at most :data:`ESSENTIAL_GRACE` s more).
+
+    For the few things a stop must finish: a session's clean-up up to its ``summary.json``.
+    Signals are handled as usual inside it (this does not defer them).
+    """
+    with _state.done:
+        _state.essential += 1
+    try:
+        yield
+    finally:
+        with _state.done:
+            _state.essential -= 1
+            _state.done.notify_all()
+
+
+def end_process(status: int) -> None:
+    """End this process now with ``status``, after a stop whose clean-up has run.
+
+    Flushes the standard streams and the log handlers, then skips the interpreter's
+    teardown (``os._exit``): every file the command wrote is closed by then.
+    """
+    import logging
+
+    with contextlib.suppress(Exception):
+        logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
+
+
 def _handler(signum: int, frame: Any) -> None:
     if _state.requested is not None:
         # A second signal while stopping: the user insists.
@@ -163,6 +206,8 @@ def _start_watchdog(signum: int) -> None:
 
     def watch() -> None:
         time.sleep(grace)
+        with _state.done:
+            _state.done.wait_for(lambda: _state.essential == 0, ESSENTIAL_GRACE)
         _force_exit(signum, f"did not stop within {grace:g} s")
 
     _state.watchdog = threading.Thread(target=watch, name="stop-watchdog", daemon=True)
@@ -176,16 +221,6 @@ def _force_exit(signum: int, why: str) -> None:
         sys.stderr.flush()
     reap_children()
     os._exit(128 + signum)
-
-
-def quick_shutdown() -> None:
-    """Let the interpreter end promptly after a stop by signal: its last garbage collection
-    skips every object alive now (``gc.freeze``). On a loaded machine the final collection
-    of a calibration's objects took more than 5 s, after the watchdog (a daemon thread,
-    frozen at shutdown) could no longer end the process."""
-    import gc
-
-    gc.freeze()
 
 
 def reap_children(timeout: float = 0.5) -> int:

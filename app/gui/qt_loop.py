@@ -70,8 +70,9 @@ def drive_in_window(
     timer.timeout.connect(check)
     timer.start()
     # Ctrl-C / SIGTERM: the handler runs at once (wakeup fd) and never raises inside a Qt
-    # slot; the runner sees the request at its next step and ends "interrupted".
-    with signals.deferred(lambda signum: loop.quit() if not started["yes"] else None):
+    # slot; it quits the loop (not waiting for the next check), and the runner sees the request
+    # at its next step and ends "interrupted".
+    with signals.deferred(lambda signum: loop.quit()):
         with signals.qt_wakeup():
             loop.exec()
         timer.stop()

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from app import signals
 from app.config import SYNTHETIC, SessionConfig
 from app.session.assembly import BlockRun, calibrate_then_online
 from app.session.calibration import calibrate_block
@@ -71,6 +72,8 @@ class Headless:
         return None
 
 
+# To its summary.json, a stop by signal is not cut short by the forced exit (bounded apart).
+@signals.essential()
 def run_demo(
     config: SessionConfig,
     *,

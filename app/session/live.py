@@ -97,6 +97,8 @@ def _untap(outlets: list[Any]) -> None:
         outlet.untap()
 
 
+# To its summary.json, a stop by signal is not cut short by the forced exit (bounded apart).
+@signals.essential()
 def run_session(
     config: SessionConfig,
     *,

@@ -105,3 +105,56 @@ def test_a_sighup_ignored_by_nohup_stays_ignored() -> None:
         assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
     finally:
         signal.signal(signal.SIGHUP, previous)
+
+
+_ESSENTIAL_CHILD = """
+import os, signal, sys, time
+from pathlib import Path
+from app import signals
+
+done = Path(sys.argv[1])
+with signals.policy("child", grace=0.2), signals.deferred():
+    os.kill(os.getpid(), signal.SIGTERM)  # the watchdog starts: forced exit in 0.2 s
+    if sys.argv[2] == "essential":
+        with signals.essential():
+            time.sleep(1.0)  # longer than the grace: a summary written on a slow machine
+            done.write_text("written")
+    else:
+        time.sleep(1.0)
+        done.write_text("written")
+    time.sleep(10)  # ...and the watchdog ends the process, its grace long over
+"""
+
+
+@pytest.mark.parametrize("kind", ["essential", "plain"])
+def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> None:
+    import subprocess
+    import sys
+
+    done = tmp_path / "done"
+    proc = subprocess.run(
+        [sys.executable, "-c", _ESSENTIAL_CHILD, str(done), kind],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert proc.returncode == 143 and "forced exit" in proc.stderr
+    assert done.exists() == (kind == "essential")
+
+
+def test_end_process_flushes_and_skips_the_teardown(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    child = (
+        "import atexit, sys\n"
+        "from app import signals\n"
+        "atexit.register(lambda: print('teardown ran', file=sys.stderr))\n"
+        "sys.stdout.write('last line')\n"  # buffered, not yet written
+        "signals.end_process(130)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", child], capture_output=True, text=True, timeout=30
+    )
+    assert proc.returncode == 130 and proc.stdout == "last line"
+    assert "teardown ran" not in proc.stderr
