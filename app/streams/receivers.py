@@ -15,6 +15,11 @@ Shape of the API (after mne-lsl's ``Stream``)::
 * Dropped samples: when an index channel is named (``index_channel="sample_index"``) every
   jump of the counter is a gap with its exact size; otherwise a timestamp step larger than
   ``gap_factor`` sample periods is.
+* A jump of the source's time base (its clock set back or forward while samples keep
+  coming) ends the acquisition with one line (:class:`TimeBaseJump`): liblsl's monotonic
+  order holds the stamps of a backward jump still, its dejittering bends a forward jump into
+  stamps ahead of this clock, and markers stamped on this clock would match no EEG (every
+  decision timing out) or the wrong EEG.
 * Stream loss: the inlet is opened without liblsl's silent recovery, so the worker sees
   the loss at once, tells the caller (status, event, ``on_event`` callback), re-resolves the
   stream by source_id/name until it comes back, and marks the gap between the last sample
@@ -43,6 +48,13 @@ from app.streams.inlet import CLOCKSYNC, Inlet, InletEvent
 from app.streams.ring_buffer import RingBuffer
 from app.streams.worker import Worker
 
+#: Seconds a source's time base may move against its samples before it is a clock jump: stamps
+#: standing still for this long of samples (a backward jump, held by liblsl's monotonic
+#: order), or this far ahead of the local clock (a forward jump). Dejittered stamps never
+#: stand still and are never ahead by more than jitter and chunking (tens of ms); an ErrP
+#: epoch misplaced by this much would miss its peak.
+TIME_JUMP_SECONDS = 0.25
+
 #: Values of :attr:`StreamReceiver.status`.
 STATUSES = ("disconnected", "connected", "stalled", "lost", "stopped", "failed")
 
@@ -65,6 +77,11 @@ class Gap:
     stop: float
     n_missing: int
     reason: str
+
+
+class TimeBaseJump(UserError):
+    """The source's time stamps jumped (its clock was set back or forward): no EEG after it
+    lines up with the markers any more."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -296,6 +313,7 @@ class StreamReceiver(_InletWorker):
         self._latency = np.full(2048, np.nan)
         self._n_latency = 0
         self._rate_window: list[tuple[float, int]] = []
+        self._still = 0  # samples in a row whose stamp did not advance
 
     def _setup(self, info: StreamDescription) -> None:
         if info.channel_format == "string":
@@ -335,12 +353,42 @@ class StreamReceiver(_InletWorker):
         if n == 0:
             return 0
         arrived = self.clock.now()
+        self._check_time_base(ts, arrived)
         self._detect_gaps(data, ts)
         assert self.buffer is not None
         self.buffer.write(data, ts)
         self._latency[self._n_latency % len(self._latency)] = arrived - ts[-1]
         self._n_latency += 1
         return n
+
+    def _check_time_base(self, ts: np.ndarray, arrived: float) -> None:
+        """Raise :class:`TimeBaseJump` when the stamps stand still or run ahead of the clock."""
+        if not self.sfreq > 0:
+            return
+        ahead = float(ts[-1]) - arrived
+        if ahead > TIME_JUMP_SECONDS:
+            raise TimeBaseJump(
+                f"the time stamps of {self.name!r} jumped forward: its samples are stamped "
+                f"{ahead:.1f} s ahead of this computer's clock (the source's clock was set "
+                "forward?); the EEG no longer lines up with the moves: restart the source "
+                "and the session"
+            )
+        prev = None if self._gap_pending else self._last_ts  # a new connection: a new base
+        stamps = ts if prev is None else np.concatenate([[prev], ts])
+        if prev is None:
+            self._still = 0
+        moved = np.flatnonzero(np.diff(stamps) > 0.5 / self.sfreq)
+        if moved.size:
+            self._still = stamps.size - 2 - int(moved[-1])
+        else:
+            self._still += stamps.size - 1
+        if self._still > TIME_JUMP_SECONDS * self.sfreq:
+            raise TimeBaseJump(
+                f"the time stamps of {self.name!r} jumped back: {self._still / self.sfreq:.1f} s "
+                "of its samples came without their time stamps advancing (the source's clock "
+                "was set back?); the EEG no longer lines up with the moves: restart the source "
+                "and the session"
+            )
 
     def _detect_gaps(self, data: np.ndarray, ts: np.ndarray) -> None:
         prev_ts = self._last_ts

@@ -531,6 +531,29 @@ def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, foot
     return check
 
 
+def summary_says(folder: str, pattern: str):
+    """``summary.json`` of the session in ``folder`` says ``pattern`` (why it ended)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        text = (ctx.tmp / folder / "summary.json").read_text()
+        return None if re.search(pattern, text) else f"summary.json does not say {pattern!r}"
+
+    return check
+
+
+def all_of(*checks):
+    """Every check holds (the first loss found is reported)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        for one in checks:
+            lost = one(ctx, out)
+            if lost:
+                return lost
+        return None
+
+    return check
+
+
 def closed_loop_synth(ctx: Context) -> None:
     """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
     proc = ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
@@ -702,6 +725,48 @@ def eeg_comes_back_smaller(ctx: Context) -> None:
     th = threading.Thread(target=run, daemon=True)
     th.start()
     ctx.notes["thread"] = th
+
+
+def clock_jump(seconds: float):
+    """Setup: a 32-channel 512 Hz EEG outlet (10 µV noise) whose time stamps jump by
+    ``seconds`` (its clock set back or forward) once the session has shown its first move."""
+
+    def setup(ctx: Context) -> None:
+        from app.synth.signal import channel_names
+
+        name = f"{ctx.uid}-eeg"
+        labels = channel_names(32)
+        info = pylsl.StreamInfo(name, "EEG", len(labels), 512.0, "float32", f"{name}-src")
+        chans = info.desc().append_child("channels")
+        for label in labels:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", "microvolts")
+            ch.append_child_value("type", "EEG")
+        outlet = pylsl.StreamOutlet(info)
+        stop = threading.Event()
+        ctx.notes["stop"] = stop
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        rng = np.random.default_rng(0)
+
+        def run() -> None:
+            t0, sent, offset = pylsl.local_clock(), 0, 0.0
+            while not stop.is_set() and pylsl.local_clock() - t0 < 60:
+                if not offset and log.exists() and '"event":"move"' in log.read_text():
+                    offset = seconds
+                    ctx.notes["jumped"] = True
+                due = int((pylsl.local_clock() - t0) * 512) - sent
+                if due > 0:
+                    x = rng.normal(0, 10, (due, len(labels))).astype(np.float32)
+                    outlet.push_chunk(x, t0 + offset + np.arange(sent, sent + due) / 512)
+                    sent += due
+                time.sleep(0.02)
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+
+    return setup
 
 
 def nan_source(ctx: Context) -> None:
@@ -1418,6 +1483,24 @@ LOST = [
 ]
 
 LOST += [
+    Fault(
+        id=f"session-eeg-clock-{way}",
+        what=f"the session's EEG time stamps jump {way} by 10 s after its first move",
+        argv=(*SESSION_OUT, "--headless", "--moves", "10"),
+        files={"c.toml": LIVE_SESSION},
+        setup=clock_jump(offset),
+        exit=2,
+        line=ONE_LINE + rf"time stamps of .* jumped {way}",
+        check=all_of(
+            session_left_a_readable_folder("out", ("failed",), footers=False),
+            summary_says("out", rf"jumped {way}"),
+        ),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    )
+    for way, offset in (("back", -10.0), ("forward", 10.0))
+] + [
     Fault(
         id="session-eeg-shape-change",
         what="the session's EEG source comes back with 16 instead of 32 channels",
