@@ -489,6 +489,8 @@ def calibrate(
             "y_cv": es.y,
         },
     }
+    erp_y = report["_erp"]["y"]  # the figure's ERP: the used epochs that have a baseline
+    report["erp_epochs"] = {"error": int((erp_y == 1).sum()), "correct": int((erp_y == 0).sum())}
     n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
     eog = eog_control(raws, es, p, fs, n_win)
     if eog is not None and eog["skipped"]:
@@ -544,8 +546,14 @@ def erp_epochs(
     b1 = min(b1, epoch_settings.tmax)
     wide = replace(epoch_settings, tmin=min(epoch_settings.tmin, b0), baseline=(b0, b1))
     erp = extract_epochs(raws, fs, wide, error_marker, correct_marker, channels)
-    if np.bincount(erp.y, minlength=2).min() > 0:
-        return {"X": erp.X, "y": erp.y, "times": erp.times, "baseline": (b0, b1)}
+    # Only the model's epochs, and of those only the ones whose baseline is in the recording
+    # (its 200 ms before the marker may fall in the filter's warm-up or before the start):
+    # the figure can draw a few fewer epochs than were used, never others.
+    used = set(zip(es.groups.tolist(), es.samples.tolist(), strict=True))
+    pairs = zip(erp.groups.tolist(), erp.samples.tolist(), strict=True)
+    keep = np.array([k in used for k in pairs], bool)
+    if keep.any() and np.bincount(erp.y[keep], minlength=2).min() > 0:
+        return {"X": erp.X[keep], "y": erp.y[keep], "times": erp.times, "baseline": (b0, b1)}
     X, baseline = es.X, None
     pre = es.times < 0
     if pre.any():  # the window's own pre-stimulus part

@@ -53,7 +53,9 @@ def draw_report(report: dict, title: str = "ErrP calibration"):
         sel = X[y == cls, ch]
         mean = sel.mean(axis=0)
         sem = sel.std(axis=0, ddof=1) / np.sqrt(len(sel))
-        ax.plot(times, mean, color=color, label=f"{label} (n={len(sel)})")
+        used = report.get("epochs", {}).get(label, {}).get("used", len(sel))
+        of = f" of {used} used" if used != len(sel) else ""
+        ax.plot(times, mean, color=color, label=f"{label} (n={len(sel)}{of})")
         ax.fill_between(times, mean - sem, mean + sem, color=color, alpha=0.2)
     ax.plot(times, X[y == 1, ch].mean(0) - X[y == 0, ch].mean(0), "k", lw=2, label="difference")
     ax.axhline(0, color="0.6", lw=0.8)

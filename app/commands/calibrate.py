@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     from app.errors import UserError
     from app.outputs import staged
-    from decoder.calibration import AUTO_BANDS, N_PERMUTATIONS, calibrate_files
+    from decoder.calibration import AUTO_BANDS, ERP_BASELINE, N_PERMUTATIONS, calibrate_files
     from decoder.jsonio import write_json
     from decoder.persistence import save_model
     from decoder.report import write_report
@@ -175,6 +175,13 @@ def run(args: argparse.Namespace) -> int | dict:
         f"epochs used: {n['error']['used']} error, {n['correct']['used']} correct; rejected "
         f"(amplitude): {n['error']['rejected']} error, {n['correct']['rejected']} correct{other}"
     )
+    erp = report.get("erp_epochs")
+    if erp and (erp["error"], erp["correct"]) != (n["error"]["used"], n["correct"]["used"]):
+        print(
+            f"figure: ERP of {erp['error']} error and {erp['correct']} correct of those epochs "
+            f"(the others lack the {-1000 * ERP_BASELINE[0]:.0f} ms before their marker, its "
+            "baseline: filter warm-up, recording start)"
+        )
     if report["bad_channels"] or report["ignored_channels"]:
         print(
             f"channels: {len(report['channels'])} EEG used; bad (excluded): "
