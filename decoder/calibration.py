@@ -380,15 +380,26 @@ def calibrate(
                 antialias=antialias_cutoff(sfreq, decim, band[1]),
             )
             es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
+            logger.info(
+                "filtered %g-%g Hz (%s reference), cut %d error and %d correct epochs",
+                *band, ref, es.counts["error"]["used"], es.counts["correct"]["used"],
+            )  # fmt: skip
             too_few = too_few_epochs(es, error_marker, correct_marker)
             if too_few is not None:
                 raise DecoderInputError(too_few)
             settings[(band, ref)] = fs
             sets[(band, ref)] = es
 
-    candidates = score_candidates(sets, families)
-    for c in candidates:
-        logger.info("candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"])
+    logger.info(
+        "cross-validating %d candidate(s) on %d epoch set(s)…", len(families), len(sets)
+    )
+    candidates = score_candidates(
+        sets,
+        families,
+        on_candidate=lambda c: logger.info(
+            "candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"]
+        ),
+    )
     best = best_of(candidates)
     key = best["key"]
     es, fs = sets[key], settings[key]
@@ -401,6 +412,7 @@ def calibrate(
 
     # The figures reported are the nested ones: candidate and threshold chosen again inside
     # every outer fold, so they predict a new recording instead of flattering the choice.
+    logger.info("nested cross-validation: the choice redone inside each outer fold…")
     nested = nested_cv(sets, families, target_specificity)
     if nested is not None:
         auc, (lo, hi) = nested["auc"], nested["auc_ci95"]
@@ -416,7 +428,9 @@ def calibrate(
     if n_permutations > 0:
         seed = int(np.sum(base.y * np.arange(base.y.size)) % (2**32))
         rng = rng if rng is not None else np.random.default_rng(seed)
+        logger.info("significance test: %d label rotations…", n_permutations)
         p_value = _rotation_p_value(base, n_permutations, rng)
+        logger.info("significance test: p = %.3f", p_value)
         test = (
             f"{n_permutations} within-recording label rotations of a cross-validated "
             "time-domain discriminant"
@@ -672,7 +686,16 @@ def read_all(paths: Sequence[str | Path], **kwargs) -> list[mne.io.BaseRaw]:
     count twice and cross-validation would test on copies of its training data.
     """
     _refuse_repeats([Path(p) for p in paths])
-    return [read_recording(p, **kwargs) for p in paths]
+    raws = []
+    for k, path in enumerate(paths, 1):
+        raw = read_recording(path, **kwargs)
+        logger.info(
+            "read %d/%d %s: %.0f s, %d channels at %g Hz",
+            k, len(paths), Path(path).name, raw.times[-1] if raw.n_times else 0.0,
+            len(raw.ch_names), raw.info["sfreq"],
+        )  # fmt: skip
+        raws.append(raw)
+    return raws
 
 
 def _refuse_repeats(paths: list[Path]) -> None:

@@ -16,6 +16,7 @@ for all of them.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,8 @@ import numpy as np
 from decoder.classifiers import STACK_MEMBERS, make_classifier, p_error
 from decoder.dataset import EpochSet
 from decoder.metrics import auc_delong, choose_threshold, rates
+
+logger = logging.getLogger(__name__)
 
 #: Most folds of a cross-validation (more recordings are grouped into this many folds).
 MAX_FOLDS = 5
@@ -122,6 +125,7 @@ def score_candidates(
     masks: dict | None = None,
     y_of=None,
     max_folds: int = MAX_FOLDS,
+    on_candidate=None,
 ) -> list[dict]:
     """Cross-validated AUC of every (set, family) on the masked epochs of each set.
 
@@ -134,6 +138,8 @@ def score_candidates(
         Key -> boolean mask of the epochs to use (default all).
     y_of : callable or None
         ``y_of(es) -> labels`` (default ``es.y``).
+    on_candidate : callable or None
+        Called with each candidate as soon as it is scored (progress).
 
     Returns
     -------
@@ -154,6 +160,7 @@ def score_candidates(
             y0 = es0.y if y_of is None else y_of(es0)
             folds = make_folds(es0.groups[i0], es0.samples[i0], y0[i0], max_folds)
         done: dict[str, np.ndarray] = {}
+        scored: dict[str, dict] = {}
         # The stack's fold fits are its members' fold fits, so its out-of-fold log-odds are
         # their mean: computed from the members' predictions, not refitted.
         order = sorted(families, key=lambda f: f == "stack")
@@ -170,11 +177,12 @@ def score_candidates(
             else:
                 p = oof_p(family, es, idx, y, folds)
             done[family] = p
-        for family in families:
-            p = done[family]
             ok = np.isfinite(p)
             auc = auc_delong(y[idx][ok], p[ok])[0] if ok.any() else float("nan")
-            out.append({"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p})
+            scored[family] = {"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p}
+            if on_candidate is not None:
+                on_candidate(scored[family])
+        out += [scored[family] for family in families]
     return out
 
 
@@ -248,6 +256,10 @@ def nested_cv(
         ps.append(p)
         called.append(p >= threshold)
         chosen.append(f"{best['classifier']} {best['key']}")
+        logger.info(
+            "outer fold %d/%d: chose %s (inner CV AUC %.3f), %d held-out epochs",
+            f + 1, outer.n_folds, chosen[-1], best["cv_auc"], int(test.sum()),
+        )  # fmt: skip
     if not ys:
         return None
     y, p, c = np.concatenate(ys), np.concatenate(ps), np.concatenate(called)

@@ -132,11 +132,7 @@ def run(args: argparse.Namespace) -> int | dict:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
     import logging
 
-    logging.getLogger(__name__).info(
-        "reading %d recording(s), then cross-validating the candidate pipelines "
-        "(a line per candidate)",
-        len(args.files),
-    )
+    logging.getLogger(__name__).info("calibrating on %d recording(s)…", len(args.files))
     model, report = calibrate_files(
         args.files,
         args.error_marker,
