@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every available sub-command."""
     parser = argparse.ArgumentParser(
         prog="errp-irl",
-        description="Closed-loop ErrP-driven inverse reinforcement learning.",
+        description="closed-loop ErrP-driven inverse reinforcement learning",
     )
     parser.add_argument("--version", action="version", version=f"errp-irl {_version()}")
     lsl = parser.add_argument_group(

@@ -7,8 +7,8 @@ import argparse
 from app.commands import shared
 
 HELP = (
-    "Closed-loop demo on the synthetic subject: scripted calibration block, decoder "
-    "calibration, then online IRL on trajectory 1 (GUI, or --headless)."
+    "closed-loop demo on the synthetic subject: scripted calibration block, decoder "
+    "calibration, then online IRL on trajectory 1 (GUI, or --headless)"
 )
 
 

@@ -7,8 +7,8 @@ import argparse
 from app.commands import shared
 
 HELP = (
-    "Run a closed-loop session on a live EEG stream: --mode calibration (scripted block, "
-    "optionally --calibrate), online (IRL from decoded ErrPs) or replay (offline comparison)."
+    "run a closed-loop session on a live EEG stream: --mode calibration (scripted block, "
+    "optionally --calibrate), online (IRL from decoded ErrPs) or replay (offline comparison)"
 )
 
 

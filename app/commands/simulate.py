@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "Reproduce the report's IRL/RL experiments with simulated ErrP oracles."
+HELP = "reproduce the report's IRL/RL experiments with simulated ErrP oracles"
 
 
 def _trajectory_id(text: str) -> int | str:
@@ -73,8 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="irl",
         help="irl: the report's IRL tables; rl: plain Q-learning with the distance model; "
         "online: watched-moves online IRL (value iteration on an ErrP memory); closed-loop: "
-        "synthetic subject -> calibrated decoder -> online IRL at CPU speed. Default irl. "
-        "A flag the task does not read is refused.",
+        "synthetic subject -> calibrated decoder -> online IRL at CPU speed (default irl); "
+        "a flag the task does not read is refused",
     )
     parser.add_argument(
         "--trajectory",
@@ -93,7 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         metavar="none|ACC|SENS/SPEC",
         help="condition, repeatable: none (no ErrP feature), an accuracy 1.0/0.9/0.8/0.7, or "
-        "sensitivity/specificity such as 0.7/0.9. Default: none and 1.0.",
+        "sensitivity/specificity such as 0.7/0.9 (default: none and 1.0)",
     )
     parser.add_argument(
         "--runs", type=int, default=None, help=f"runs per condition (default {exp.runs})"
