@@ -8,14 +8,18 @@ user error (one line), 128 + signal for a stop by signal.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -83,21 +87,40 @@ def calibration_fif(ctx: Context) -> None:
     raw.save(ctx.tmp / CAL, verbose="error")
 
 
+#: Folders of the models :func:`quick_model` calibrated in this process, by (tree, rate).
+_MODELS: dict[tuple[str, float], Path] = {}
+
+
 def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
-    """Setup: ``m.skops``, an LDA model calibrated on synthetic 16-channel EEG at ``sfreq``
-    (the channels and rate of ``synth --channels 16``)."""
+    """Setup: ``m.skops`` (and ``model_raw.fif``), an LDA model calibrated on synthetic
+    16-channel EEG at ``sfreq`` (the channels and rate of ``synth --channels 16``).
+
+    The same seed gives the same files, so each process calibrates once per tree and rate
+    and copies them into every row that needs them (a calibration is most of such a row).
+    """
+    key = (str(ctx.tree), float(sfreq))
+    if key not in _MODELS:
+        folder = Path(tempfile.mkdtemp(prefix="quick-model-"))
+        atexit.register(shutil.rmtree, folder, True)
+        _calibrate_quick_model(ctx, folder, sfreq)
+        _MODELS[key] = folder
+    for item in _MODELS[key].iterdir():
+        shutil.copy2(item, ctx.tmp / item.name)
+
+
+def _calibrate_quick_model(ctx: Context, folder: Path, sfreq: float) -> None:
     from app.synth.signal import simulate_calibration_raw
 
     raw = simulate_calibration_raw(
         120.0, np.random.default_rng(6), n_channels=16, sfreq=sfreq, error_rate=0.3
     )
-    raw.save(ctx.tmp / "model_raw.fif", verbose="error")
+    raw.save(folder / "model_raw.fif", verbose="error")
     argv = ["calibrate", "model_raw.fif", "--error-marker", "error", "--correct-marker"]
     argv += ["correct", "--out", "m.skops", "--classifier", "lda", "--permutations", "0"]
     done = subprocess.run(
         [sys.executable, "-m", "app.cli", *argv],
         env=ctx.env,
-        cwd=ctx.tmp,
+        cwd=folder,
         capture_output=True,
         text=True,
         timeout=120,
@@ -338,24 +361,47 @@ def wait_for(ctx: Context, proc, stream: str, n: int = 1) -> None:
         raise RuntimeError(f"{stream} did not appear ({state}): {ctx.stderr_of(proc)[-300:]}")
 
 
-def synth_pushed_all_recorded(name: str):
-    """A source that ends by itself (with a sample counter): the recording holds every sample
-    from the first it heard to the last the source pushed, none missing."""
+def source_that_ends(seconds: float = 2.0):
+    """Setup: a 250 Hz EEG outlet (a sample counter in its last channel) that, once the
+    command has connected to it, streams ``seconds`` and ends: it cannot end before the
+    command hears it, however long the command takes to start."""
+
+    def setup(ctx: Context) -> None:
+        name = f"{ctx.uid}-eeg"
+
+        def run() -> None:
+            outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EEG", 5, 250.0, "float32", name))
+            if not outlet.wait_for_consumers(40):
+                return
+            n, t0 = int(250 * seconds), pylsl.local_clock()
+            for k in range(0, n, 25):
+                chunk = np.zeros((25, 5), np.float32)
+                chunk[:, -1] = np.arange(k, k + 25)
+                outlet.push_chunk(chunk, list(t0 + np.arange(k, k + 25) / 250.0))
+                time.sleep(0.1)
+            ctx.notes["pushed"] = n
+            time.sleep(0.5)  # the recorder pulls the last chunk before the outlet goes
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+
+    return setup
+
+
+def pushed_all_recorded(name: str):
+    """The recording holds every sample :func:`source_that_ends` pushed, in order."""
 
     def check(ctx: Context, out: Outcome) -> str | None:
-        proc = ctx.background[0]
-        try:
-            proc.wait(timeout=15)
-        except Exception:
-            return "source did not end"
-        m = re.search(r"pushed (\d+) samples", ctx.stderr_of(proc))
-        if not m:
-            return "source said nothing"
-        pushed = int(m.group(1))
+        ctx.notes["thread"].join(15)
+        pushed = ctx.notes.get("pushed")
+        if pushed is None:
+            return "the source never heard the command"
         (eeg,) = [s for s in read_xdf(ctx.tmp / name) if s["info"]["type"][0] == "EEG"]
         index = np.asarray(eeg["time_series"])[:, -1].astype(np.int64)
-        missing = int(np.sum(np.diff(index) - 1)) + (pushed - 1 - int(index[-1]))
-        return f"{missing} samples missing (of the last {pushed - index[0]})" if missing else None
+        if not np.array_equal(index, np.arange(pushed)):
+            return f"recorded {index.size} of {pushed} samples (or out of order)"
+        return None
 
     return check
 
@@ -1289,12 +1335,11 @@ STREAMS = [
     ),
     Fault(
         id="stream-source-exits",
-        what="the source ends by itself (synth --duration 5) while recorded",
-        # the recording outlasts the source by ~3 s (its own start-up included)
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "8"),
-        setup=synth_source("--duration", "5", "--index-channel"),
+        what="the source ends by itself (2 s after the recorder connects) while recorded",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "6"),
+        setup=source_that_ends(2.0),
         exit=0,
-        check=synth_pushed_all_recorded("r.xdf"),
+        check=pushed_all_recorded("r.xdf"),
         lsl=True,
         slow=True,
     ),
