@@ -79,12 +79,20 @@ def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
 def calibration_fif(ctx: Context) -> None:
     """Setup: 150 s of 16-channel 128 Hz synthetic EEG with "error"/"correct" annotations,
     written as FIF (:data:`CAL`), so no row needs the real recordings beside the checkout."""
-    from app.synth.signal import simulate_calibration_raw
+    if _CAL_FILE.get("path") is None:  # the same seed, the same file: made once a process
+        from app.synth.signal import simulate_calibration_raw
 
-    raw = simulate_calibration_raw(
-        150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
-    )
-    raw.save(ctx.tmp / CAL, verbose="error")
+        folder = Path(tempfile.mkdtemp(prefix="calibration-fif-"))
+        atexit.register(shutil.rmtree, folder, True)
+        raw = simulate_calibration_raw(
+            150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
+        )
+        raw.save(folder / CAL, verbose="error")
+        _CAL_FILE["path"] = folder / CAL
+    shutil.copy2(_CAL_FILE["path"], ctx.tmp / CAL)
+
+
+_CAL_FILE: dict[str, Path] = {}
 
 
 #: Folders of the models :func:`quick_model` calibrated in this process, by (tree, rate).
