@@ -7,7 +7,7 @@ summary. The exit status is ``128 + signum`` (130 for Ctrl-C, 143 for SIGTERM, 1
 SIGHUP: the terminal closed), as a shell reports a signalled process. A SIGHUP the command
 was started to ignore (``nohup``) stays ignored.
 
-Three rules keep that promise:
+Four rules keep that promise:
 
 * **Deferred sections** (:func:`deferred`): where raising at an arbitrary bytecode would do
   harm (a Qt event loop, where an exception in a slot is printed and then ignored; or writing a
