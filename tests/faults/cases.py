@@ -1235,6 +1235,7 @@ DISK = [
         exit=2,
         line=ONE_LINE + r"File too large",
         check=together("m.skops", "m.skops.json", "m.skops.png"),
+        timeout=120,  # a whole calibration before the write: 72 s at load 10 on 2 cores
         slow=True,
     ),
 ]
