@@ -195,7 +195,7 @@ def run_world_one(config, cond, run: int) -> dict:
             [demo],
             belief=belief,
             fmap=fmap,
-            solver=make_solver(config.solver, spec, config.qlearning_patience),
+            solver=make_solver(_solver_name(config), spec, config.qlearning_patience),
             algorithm=config.algorithm,
             gamma=gamma,
             epsilon=config.irl.epsilon,
@@ -205,7 +205,7 @@ def run_world_one(config, cond, run: int) -> dict:
             rng=rng,
         )
     else:
-        solver = make_solver(config.solver, spec, config.qlearning_patience)
+        solver = make_solver(_solver_name(config), spec, config.qlearning_patience)
         ids = itertools.count(1)
         query = None
         if getattr(solver, "model_free", False) and use_errp:
@@ -260,16 +260,20 @@ def run_world_one(config, cond, run: int) -> dict:
     }
 
 
+def _solver_name(config) -> str:
+    """The inner solver of a projection/max-margin run: ``--task online`` plans with value
+    iteration, as on the report's world (``--solver`` is an ``irl`` flag; its default, the
+    report's Q-learning, is not the online task's), unless a model-based one was set."""
+    if config.task == "online" and config.solver == "qlearning":
+        return "value-iteration"
+    return config.solver
+
+
 def _uses_online_learner(config, use_errp: bool) -> bool:
     """Whether a projection/max-margin run is the active online learner (:mod:`agent.online`):
     ``--task online`` with a decoder and the evidence memory, on a model-based solver — the
     learner ``simulate --task online`` runs on the report's world."""
-    return (
-        config.task == "online"
-        and use_errp
-        and config.errp_feature in (None, "evidence")
-        and config.solver != "qlearning"
-    )
+    return config.task == "online" and use_errp and config.errp_feature in (None, "evidence")
 
 
 def _final_path(loop) -> list[tuple[int, int]]:

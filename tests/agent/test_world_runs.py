@@ -74,13 +74,14 @@ def test_online_projection_on_another_world_is_the_online_learner(tmp_path):
         "cells = [[0, 0], [1, 0], [2, 0], [3, 0], [3, 1], [3, 2]]\n",
         encoding="utf-8",
     )
-    for solver in ("value-iteration", "lspi"):
-        config = _config(task="online", world=str(world_file), trajectory=1, solver=solver,
-                         errp_feature="evidence", max_iterations=200)
+    for solver in (None, "value-iteration", "lspi"):  # None: simulate's (no --solver online)
+        kw = {} if solver is None else {"solver": solver}
+        config = _config(task="online", world=str(world_file), trajectory=1,
+                         errp_feature="evidence", max_iterations=200, **kw)
         rec = run_one(config, DecoderSpec(0.9, 0.9), 0)
         assert rec["stop_reason"] in ("converged", "stalled", "budget", "iterations", "chance")
         assert rec["watched_moves"] > 0
-        if solver == "value-iteration":
+        if solver != "lspi":
             assert rec["stop_reason"] == "converged" and rec["follows_reachable"]
 
 
