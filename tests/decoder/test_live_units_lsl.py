@@ -22,7 +22,7 @@ SFREQ = 256.0
 @pytest.fixture(scope="module")
 def live_model_and_test(model_and_test):
     """The shared model (tests/decoder/conftest.py) and 24 s of its held-out EEG: the test
-    block is streamed in real time, three times."""
+    block is streamed at the pace of an 8x session clock, three times."""
     model, test = model_and_test
     return model, test.copy().crop(0.0, 24.0)
 
@@ -32,7 +32,9 @@ def _decode_over_lsl(model, test, unit, factor, source_id):
     info = stream_info(f"eeg-{unit}", "EEG", names, SFREQ, f"{source_id}-{unit}",
                        channel_format="double64", units=unit)  # fmt: skip
     outlet = pylsl.StreamOutlet(info, chunk_size=32, max_buffered=120)
-    clock = StreamClock()
+    # A source stamps no sample ahead of the session's clock (the receiver takes that for a
+    # clock set forward): the block is paced on an 8x clock, as a session at --speed 8 runs.
+    clock = StreamClock(8.0)
     rx = StreamReceiver(source_id=f"{source_id}-{unit}", bufsize=90.0, clock=clock,
                         dejitter=False).connect()  # fmt: skip
     try:
@@ -45,10 +47,11 @@ def _decode_over_lsl(model, test, unit, factor, source_id):
         )  # fmt: skip
         data = (test.get_data() * 1e6 * factor).T  # (n, ch) in the stream's unit
         assert outlet.wait_for_consumers(10.0)  # samples pushed before that are not sent
-        t0 = pylsl.local_clock()
+        t0 = clock.now()
         stamps = t0 + np.arange(len(data)) / SFREQ
-        for a in range(0, len(data), 256):
-            outlet.push_chunk(data[a : a + 256].tolist(), stamps[a : a + 256].tolist())
+        for a in range(0, len(data), 64):
+            clock.sleep_until(float(stamps[min(a + 63, len(data) - 1)]))
+            outlet.push_chunk(data[a : a + 64].tolist(), stamps[a : a + 64].tolist())
         # the receiver pulls in ~0.1 s chunks, a few times real time
         assert wait_until(lambda: rx.n_samples >= len(data), 60.0), rx.n_samples
         got, ts = eeg.read()
