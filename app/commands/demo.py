@@ -1,4 +1,5 @@
-"""``errp-irl demo``: the closed loop on the built-in synthetic subject, no hardware, no files."""
+"""``errp-irl demo``: the closed loop on the built-in synthetic subject (no hardware, no files)
+or on the recorded subject (``--subject-recordings``)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="seed of subject, script, agent")
     parser.add_argument("--trajectory", type=int, default=None, help="trajectory to learn (1)")
     shared.add_synthetic_arguments(parser, several_snrs=False)
+    shared.add_recorded_subject_arguments(parser)
     parser.add_argument(
         "--prefix", default=None, help=f"stream name prefix (default {DEMO_PREFIX})"
     )
@@ -81,6 +83,17 @@ def run(args: argparse.Namespace) -> int | dict:
     channels = SYNTHETIC.channels if args.channels is None else args.channels
     if not 16 <= channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {channels}")
+    if args.subject_recordings and (args.snr is not None or args.channels is not None):
+        raise UserError(
+            "--snr and --channels are the synthetic subject's: the recordings set "
+            "the recorded subject's EEG (drop them, or drop --subject-recordings)"
+        )
+    person = shared.recorded_subject(
+        args,
+        config.seed,
+        trajectory=config.task.trajectory,
+        trajectories_file=config.task.trajectories_file,
+    )
     if not args.headless:
         shared.check_display()
     t0 = time.perf_counter()
@@ -102,6 +115,7 @@ def run(args: argparse.Namespace) -> int | dict:
         n_channels=channels,
         snr=SYNTHETIC.snr if args.snr is None else args.snr,
         overwrite=args.overwrite,
+        person=person,
     )
     summary = summary.to_dict()
     cal = summary["calibration"]

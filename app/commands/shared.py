@@ -118,3 +118,52 @@ def add_synthetic_arguments(parser: Any, *, several_snrs: bool) -> None:
         default=None,
         help=f"moves of the calibration block (default {SYNTHETIC.calibration_moves})",
     )
+
+
+def add_recorded_subject_arguments(parser: Any) -> None:
+    """``--subject-recordings FILE...``, ``--error-marker``, ``--correct-marker``: the recorded
+    subject (``simulate --task closed-loop``, ``demo``, ``synth``)."""
+    parser.add_argument(
+        "--subject-recordings",
+        nargs="+",
+        metavar="FILE",
+        default=None,
+        help="the recorded subject: labelled recordings (continuous with markers, or epochs "
+        "files) whose real epochs play the subject's responses instead of the synthetic ones",
+    )
+    parser.add_argument("--error-marker", default=None, help="with --subject-recordings")
+    parser.add_argument("--correct-marker", default=None, help="with --subject-recordings")
+
+
+def recorded_subject(
+    args: argparse.Namespace,
+    seed: int,
+    *,
+    trajectory: int | None,
+    trajectories_file: str | None = None,
+):
+    """The :class:`~app.synth.recorded.RecordedSubject` the flags ask for (``None`` without
+    ``--subject-recordings``); the two markers go with the recordings and only with them."""
+    from app.errors import UserError
+
+    if not args.subject_recordings:
+        if args.error_marker is not None or args.correct_marker is not None:
+            raise UserError(
+                "--error-marker and --correct-marker go with --subject-recordings FILE..."
+            )
+        return None
+    if args.error_marker is None or args.correct_marker is None:
+        raise UserError(
+            "--subject-recordings needs --error-marker M and --correct-marker M (the two "
+            "classes' marker texts in the recordings)"
+        )
+    import numpy as np
+
+    from app.synth.recorded import RecordedSubject
+    from decoder.calibration import read_all
+
+    raws = read_all(args.subject_recordings)
+    return RecordedSubject(
+        raws, args.error_marker, args.correct_marker, np.random.default_rng(seed),
+        trajectory=trajectory, trajectories_file=trajectories_file,
+    )  # fmt: skip

@@ -19,7 +19,7 @@ from app.errors import UserError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags only ``--task closed-loop`` reads (defaults: :data:`app.config.SYNTHETIC`)."""
-    from app.commands.shared import add_synthetic_arguments
+    from app.commands.shared import add_recorded_subject_arguments, add_synthetic_arguments
 
     group = parser.add_argument_group("--task closed-loop")
     add_synthetic_arguments(group, several_snrs=True)
@@ -36,16 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="what a decoding is to the agent: its score or its hard decision (irl.evidence; "
         "default scores)",
     )
-    group.add_argument(
-        "--subject-recordings",
-        nargs="+",
-        metavar="FILE",
-        default=None,
-        help="the recorded subject: labelled recordings (continuous with markers, or epochs "
-        "files) whose real epochs play the subject's responses instead of the synthetic ones",
-    )
-    group.add_argument("--error-marker", default=None, help="with --subject-recordings")
-    group.add_argument("--correct-marker", default=None, help="with --subject-recordings")
+    add_recorded_subject_arguments(group)
     group.add_argument(
         "--permutations",
         type=int,
@@ -150,7 +141,7 @@ def _run_recorded(args: argparse.Namespace, plan: Sweep, out: Path) -> int:
         cfg = replace(plan.config, seed=plan.config.seed + run)
         subject = RecordedSubject(
             raws, args.error_marker, args.correct_marker, np.random.default_rng(cfg.seed),
-            trajectory=cfg.task.trajectory,
+            trajectory=cfg.task.trajectory, trajectories_file=cfg.task.trajectories_file,
         )  # fmt: skip
         s = simulate_run(cfg, snr=0.0, person=subject, out=out / f"run{run}")
         rows.append(s)

@@ -6,6 +6,9 @@ import argparse
 
 HELP = "stream a synthetic EEG subject (with ErrPs) over LSL"
 
+#: Cap size and rate of the synthetic subject (the recorded subject has its recordings').
+SYNTH_CHANNELS, SYNTH_SRATE, SYNTH_SNR = 32, 512.0, 1.0
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
@@ -15,9 +18,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--source-id", default=None, help="LSL source_id (default NAME-eeg)")
     parser.add_argument("--duration", type=float, default=None, help="stop after S seconds")
-    parser.add_argument("--channels", type=int, default=32, help="16 to 64 (default 32)")
-    parser.add_argument("--srate", type=float, default=512.0, help="Hz (default 512)")
-    parser.add_argument("--snr", type=float, default=1.0, help="ErrP amplitude factor")
+    parser.add_argument(
+        "--channels", type=int, default=None, help=f"16 to 64 (default {SYNTH_CHANNELS})"
+    )
+    parser.add_argument("--srate", type=float, default=None, help=f"Hz (default {SYNTH_SRATE:g})")
+    parser.add_argument(
+        "--snr", type=float, default=None, help=f"ErrP amplitude factor (default {SYNTH_SNR:g})"
+    )
     parser.add_argument(
         "--errp-uv",
         type=float,
@@ -59,6 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--error-rate", type=float, default=0.2, help="open loop error rate")
     parser.add_argument("--index-channel", action="store_true", help="add a sample counter")
+    from app.commands.shared import add_recorded_subject_arguments
+
+    add_recorded_subject_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,20 +77,45 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
+    from app.commands.shared import recorded_subject
     from app.errors import UserError
     from app.streams.clock import StreamClock
     from app.synth.signal import MAX_SFREQ
     from app.synth.subject import SyntheticSubject
 
-    if not 100.0 < args.srate <= MAX_SFREQ:
+    synthetic_only = {
+        "--channels": args.channels,
+        "--srate": args.srate,
+        "--snr": args.snr,
+        "--errp-uv": args.errp_uv,
+        "--errp-jitter-ms": args.errp_jitter_ms,
+        "--errp-variability": args.errp_variability,
+    }
+    if args.subject_recordings:
+        given = [flag for flag, value in synthetic_only.items() if value is not None]
+        if given:
+            raise UserError(
+                f"{', '.join(given)}: the synthetic subject's; the recordings set the recorded "
+                "subject's EEG (drop them, or drop --subject-recordings)"
+            )
+    if args.clock_speed is not None and not args.clock_speed > 0:
+        raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    person = recorded_subject(
+        args,
+        args.seed,
+        trajectory=None if args.open_loop else args.trajectory,
+        trajectories_file=args.trajectories,
+    )
+    args.channels = SYNTH_CHANNELS if args.channels is None else args.channels
+    args.srate = SYNTH_SRATE if args.srate is None else args.srate
+    args.snr = SYNTH_SNR if args.snr is None else args.snr
+    if person is None and not 100.0 < args.srate <= MAX_SFREQ:
         raise UserError(
             f"--srate must be above 100 Hz (twice the line noise) and at most {MAX_SFREQ:g} Hz, "
             f"got {args.srate:g}"
         )
-    if not args.clock_speed > 0:
-        raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
-    if args.duration is not None and not args.duration > 0:
-        raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
     signal: dict[str, float] = {"snr": args.snr}
     if args.errp_uv is not None:
         signal["errp_neg_amplitude"], signal["errp_pos_amplitude"] = args.errp_uv
@@ -102,11 +137,14 @@ def run(args: argparse.Namespace) -> int:
         duration=args.duration,
         source_id=args.source_id,
         index_channel=args.index_channel,
+        person=person,
         **signal,
     )
     mode = "open loop" if args.open_loop else f"closed loop on {args.moves_stream!r}"
+    kind = "" if person is None else "recorded subject, "
+    n_eeg = len(subject.ch_names) - int(args.index_channel)
     print(
-        f"streaming {args.name!r} ({args.channels} ch @ {args.srate:g} Hz, {mode}) "
+        f"streaming {args.name!r} ({kind}{n_eeg} ch @ {subject.sfreq:g} Hz, {mode}) "
         f"and {subject.truth_name!r}; Ctrl-C stops",
         file=sys.stderr,
         flush=True,

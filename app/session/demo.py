@@ -1,5 +1,9 @@
 """The one-command demo: synthetic subject in closed loop, calibration block, online IRL.
 
+The subject is the synthetic one, or the recorded subject (:mod:`app.synth.recorded`: real
+labelled epochs played into real background EEG, its calibration pool in the calibration
+block and its online pool in the online session).
+
 The subject lives in this process and is joined to the session loop by method calls (it sees
 each move, its EEG is read up to each step's time); its EEG and truth are still published on
 LSL, with every session stream, so LabRecorder and the session's recorder hear everything.
@@ -80,6 +84,7 @@ def run_demo(
     n_channels: int = SYNTHETIC.channels,
     snr: float = SYNTHETIC.snr,
     overwrite: bool = False,
+    person: Any = None,
 ) -> SessionSummary:
     """Run the demo and return its summary (also written to ``out/summary.json``).
 
@@ -99,6 +104,10 @@ def run_demo(
         Synthetic cap size and ErrP amplitude scale.
     overwrite : bool
         Replace a demo folder that already holds files (else refused).
+    person : app.synth.recorded.RecordedSubject, optional
+        The subject instead of a synthetic one (``n_channels`` and ``snr`` are then unused):
+        real recorded epochs in real background EEG, its calibration pool in the calibration
+        block and its online pool in the online session.
     """
     from app.synth.person import SimulatedSubject
     from app.synth.subject import SubjectPublisher
@@ -113,14 +122,19 @@ def run_demo(
     eeg_name = f"{config.streams.prefix}-synth"
     config = replace(config, streams=replace(config.streams, eeg=eeg_name))
     outlets = SessionOutlets.from_config(config.streams)
-    person = SimulatedSubject(
-        np.random.default_rng(int(rng.integers(2**31))),
-        n_channels=n_channels,
-        trajectory=config.task.trajectory,
-        trajectories_file=config.task.trajectories_file,
-        t0=clock.now(),
-        snr=snr,
-    )
+    person_seed = int(rng.integers(2**31))  # drawn either way: the same seeds follow
+    recorded = person is not None
+    if recorded:
+        person.t0 = clock.now()
+    else:
+        person = SimulatedSubject(
+            np.random.default_rng(person_seed),
+            n_channels=n_channels,
+            trajectory=config.task.trajectory,
+            trajectories_file=config.task.trajectories_file,
+            t0=clock.now(),
+            snr=snr,
+        )
     publisher = SubjectPublisher(
         eeg_name, person.ch_names, person.sfreq, f"{config.streams.prefix}-synth-eeg"
     )
@@ -130,6 +144,8 @@ def run_demo(
     def run_block(mode: Mode, model: Any | None) -> BlockRun:
         nonlocal phase
         phase = mode
+        if recorded:
+            person.use_pool("calibration" if mode == Mode.CALIBRATION else "online")
         return run_session(
             config,
             mode=mode,
@@ -167,6 +183,13 @@ def run_demo(
         publisher.close()
     summary = blocks.summary()
     summary.demo_wall_seconds = time.perf_counter() - wall0
-    summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    if recorded:
+        summary.recorded_subject = {
+            "channels": len(person.ch_names),
+            "sfreq": person.sfreq,
+            "pools": person.pool_summary(),
+        }
+    else:
+        summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
     write_summary(out / "summary.json", summary)
     return summary

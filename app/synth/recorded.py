@@ -133,6 +133,8 @@ class RecordedSubject:
     trajectory : int, optional
         Demonstrated trajectory whose ErrP model decides what :meth:`see` perceives as an
         error (``None``: only :meth:`add_event`).
+    trajectories_file : str, optional
+        File holding ``trajectory`` (default: the packaged trajectories).
     t0 : float
         Timeline time of the first sample.
     calibration_fraction : float
@@ -147,6 +149,7 @@ class RecordedSubject:
         rng: np.random.Generator,
         *,
         trajectory: int | None = 1,
+        trajectories_file: str | None = None,
         t0: float = 0.0,
         calibration_fraction: float = CALIBRATION_FRACTION,
     ) -> None:
@@ -176,7 +179,9 @@ class RecordedSubject:
             for error in (True, False):
                 rng.shuffle(pool.epochs[error])
         self.phase = "calibration"
-        self.error_model = None if trajectory is None else trajectory_error_model(trajectory)
+        self.error_model = (
+            None if trajectory is None else trajectory_error_model(trajectory, trajectories_file)
+        )
         self.t0 = float(t0)
         self.truth: list[TruthEvent] = []
         self.n_generated = 0

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from app.config import Mode
 from app.errors import UserError
 from app.streams.clock import StreamClock
 from app.streams.info import close_outlets, marker_info, stream_info
@@ -112,6 +113,9 @@ class SyntheticSubject:
         LSL source id of the EEG stream (``{source_id}-truth`` for the truth stream).
     index_channel : bool
         Append a ``sample_index`` channel (type MISC) counting samples from 0.
+    person : app.synth.recorded.RecordedSubject, optional
+        The recorded subject instead of a synthetic one (``n_channels``, ``sfreq``,
+        ``trajectory`` and ``signal_kwargs`` are then unused: it was built with its own).
     **signal_kwargs
         Fields of :class:`~app.synth.signal.SignalParams` (``snr=...``).
     """
@@ -134,24 +138,29 @@ class SyntheticSubject:
         chunk_seconds: float = 0.02,
         source_id: str | None = None,
         index_channel: bool = False,
+        person: object | None = None,
         **signal_kwargs: float,
     ) -> None:
         if not 0 <= error_rate <= 1:
             raise UserError(f"--error-rate must be between 0 and 1, got {error_rate}")
         if not 0 < interval[0] <= interval[1]:
             raise UserError(f"move interval must be 0 < low <= high, got {interval}")
-        self.person = SimulatedSubject(
-            rng,
-            n_channels=n_channels,
-            sfreq=sfreq,
-            trajectory=None if open_loop else trajectory,
-            trajectories_file=trajectories_file,
-            **signal_kwargs,
-        )
-        self.generator = self.person.generator
+        self.recorded = person is not None
+        if person is None:
+            person = SimulatedSubject(
+                rng,
+                n_channels=n_channels,
+                sfreq=sfreq,
+                trajectory=None if open_loop else trajectory,
+                trajectories_file=trajectories_file,
+                **signal_kwargs,
+            )
+        elif not open_loop and getattr(person, "error_model", None) is None:
+            raise ValueError("a closed-loop recorded subject needs its trajectory ErrP model")
+        self.person = person
         self.name = name
         self.truth_name = f"{name}-truth"
-        self.sfreq = float(sfreq)
+        self.sfreq = float(person.sfreq)
         self.clock = clock or StreamClock()
         self.open_loop = open_loop
         self.moves_stream = moves_stream
@@ -164,7 +173,7 @@ class SyntheticSubject:
         self._move_rng = np.random.default_rng(rng.integers(0, 2**63 - 1))
         self._next_own_id = 0
 
-        self.ch_names = list(self.generator.ch_names)
+        self.ch_names = list(self.person.ch_names)
         if index_channel:
             self.ch_names.append(INDEX_CHANNEL)
         self.n_pushed = 0
@@ -304,6 +313,9 @@ class SyntheticSubject:
                 continue
             with self._lock:
                 error = bool(self.person.error_model.is_error(move.state, move.action))
+                if self.recorded:
+                    calibration = move.phase == Mode.CALIBRATION
+                    self.person.use_pool("calibration" if calibration else "online")
             self.add_move(float(ts), error, move.move_id)
 
     def _close(self) -> None:

@@ -82,3 +82,58 @@ def test_demo_fast_headless_records_and_replays(tmp_path: Path, source_id: str) 
     }
     assert all(keys == schemas["demo"] for keys in schemas.values()), schemas
     assert report["summary"]["mode"] == "replay" and simulated["mode"] == "online"
+
+
+def _demo_config(tmp_path: Path) -> Path:
+    config = tmp_path / "demo.toml"
+    config.write_text(
+        "[task]\ncalibration_moves = 60\ncalibration_errors = 18\n[decoder]\npermutations = 0\n"
+        "[pacing]\nmove_interval = 1.0\niteration_pause = 0.75\nlead_in = 2.0\n"
+        "[irl]\nmax_iterations = 2\n"
+    )
+    return config
+
+
+def test_demo_on_the_recorded_subject(tmp_path: Path, source_id: str) -> None:
+    """``demo --subject-recordings``: the live loop plays real epochs (here of a generated
+    recording, so the test runs anywhere) from the calibration pool in the calibration block
+    and from the online pool online; the decoder calibrated on the first scores the second."""
+    import numpy as np
+
+    from app.synth.signal import simulate_calibration_raw
+
+    path = tmp_path / "subject_raw.fif"
+    raw = simulate_calibration_raw(400.0, np.random.default_rng(9), n_channels=16, sfreq=256.0,
+                                   snr=2.0)  # fmt: skip
+    raw.save(path, verbose="error")
+    out = tmp_path / "demo"
+    prefix = source_id.replace("_", "-")
+    argv = ["demo", "--headless", "--fast", "--out", str(out), "--prefix", prefix,
+            "--config", str(_demo_config(tmp_path)), "--subject-recordings", str(path),
+            "--error-marker", "error", "--correct-marker", "correct"]  # fmt: skip
+    assert main(argv) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["synthetic_subject"] is None
+    rec = s["recorded_subject"]
+    assert rec["channels"] == 16 and rec["sfreq"] == 256.0
+    cal, online = rec["pools"]["calibration"], rec["pools"]["online"]
+    assert cal["played_error"] + cal["played_correct"] == s["calibration"]["moves"] == 60
+    assert cal["played_error"] == s["calibration"]["truth_errors"]
+    assert online["played_error"] + online["played_correct"] == s["moves"] > 0
+    assert s["calibration"]["cv_auc"] > 0.75
+    # the recorded EEG went out on LSL and into the block's recording
+    assert s["calibration"]["calibrated_on"].endswith("recording.xdf")
+    assert s["unaccounted_moves"] == [] and s["truth_moves"] == s["moves"]
+
+
+def test_demo_recorded_subject_flags_are_one_line_errors(tmp_path: Path, capsys) -> None:
+    base = ["demo", "--headless", "--out", str(tmp_path / "d")]
+    assert main([*base, "--subject-recordings", str(tmp_path / "none.fif"),
+                 "--error-marker", "2", "--correct-marker", "1"]) == 2  # fmt: skip
+    assert "recording not found" in capsys.readouterr().err
+    assert main([*base, "--error-marker", "2"]) == 2
+    assert "go with --subject-recordings" in capsys.readouterr().err
+    assert main([*base, "--subject-recordings", "x.fif", "--error-marker", "2",
+                 "--correct-marker", "1", "--snr", "2"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert "--snr and --channels are the synthetic subject's" in err and "\n" not in err
