@@ -79,7 +79,7 @@ def test_moves_play_real_epochs_of_their_pool_over_lsl(recording, source_id):
     assert all(e.error == error for e in subject.truth)  # the same move each time
     taken = {"calibration": 0, "online": 0}
     for (phase, _), received in zip(plan, got, strict=True):
-        rec, marker = expected[phase][error][taken[phase]]
+        _, marker = expected[phase][error][taken[phase]]
         taken[phase] += 1
         want = source[:, marker : marker + n].astype(np.float32)
         np.testing.assert_allclose(received, want, rtol=1e-6, atol=1e-3)
@@ -92,9 +92,9 @@ def test_synth_command_refuses_synthetic_flags_with_recordings(tmp_path, capsys)
     from app.cli import main
 
     path = tmp_path / "r_raw.fif"
-    simulate_calibration_raw(
-        30.0, np.random.default_rng(1), n_channels=16, sfreq=SFREQ
-    ).save(path, verbose="error")
+    simulate_calibration_raw(30.0, np.random.default_rng(1), n_channels=16, sfreq=SFREQ).save(
+        path, verbose="error"
+    )
     base = ["synth", "--duration", "1", "--subject-recordings", str(path)]
     assert main([*base, "--error-marker", "error", "--correct-marker", "correct",
                  "--channels", "16"]) == 2  # fmt: skip
@@ -110,9 +110,9 @@ def test_synth_command_streams_a_recording_open_loop(tmp_path, capsys, source_id
     from app.cli import main
 
     path = tmp_path / "r_raw.fif"
-    simulate_calibration_raw(
-        120.0, np.random.default_rng(2), n_channels=16, sfreq=SFREQ
-    ).save(path, verbose="error")
+    simulate_calibration_raw(120.0, np.random.default_rng(2), n_channels=16, sfreq=SFREQ).save(
+        path, verbose="error"
+    )
     argv = ["synth", "--open-loop", "--duration", "4", "--clock-speed", "4",
             "--source-id", source_id, "--subject-recordings", str(path),
             "--error-marker", "error", "--correct-marker", "correct"]  # fmt: skip
@@ -137,10 +137,9 @@ def test_synth_streams_a_real_p300_recording(shared_data, source_id):
         open_loop=True,
         person=person,
     )
-    with subject:
-        with StreamReceiver(source_id=source_id, bufsize=30.0) as eeg:
-            assert eeg.wait_for_samples(int(6 * person.sfreq), 15.0)
-            data, _ = eeg.get_data(30.0)
+    with subject, StreamReceiver(source_id=source_id, bufsize=30.0) as eeg:
+        assert eeg.wait_for_samples(int(6 * person.sfreq), 15.0)
+        data, _ = eeg.get_data(30.0)
     assert subject.truth  # the scripted moves played real target / non-target epochs
     played = person.pool_summary()["calibration"]
     assert played["played_error"] + played["played_correct"] == len(subject.truth)
