@@ -650,8 +650,17 @@ def evaluate(
     if adapted is not None:
         result["adapted"] = adapted
     calibrated = model.metrics.get("operating_point")
-    if calibrated and adapted is None:
-        warning = threshold_drift(calibrated, point)
+    reference = model.metrics.get("score_model")
+    if adapted is None:  # an adapted model's scores are no longer calibration's
+        from decoder.drift import labelled_drift, labelled_drift_warning
+
+        warning = None
+        if reference:
+            tests = labelled_drift(p, es.y, reference)
+            result["score_drift"] = {k: t.to_dict() for k, t in tests.items()}
+            warning = labelled_drift_warning(p, es.y, reference, model.threshold)
+        if warning is None and calibrated:
+            warning = threshold_drift(calibrated, point)
         if warning:
             result["warning"] = warning
     return result

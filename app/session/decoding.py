@@ -6,10 +6,17 @@ the session loop (never read back from the session's own moves stream), and retu
 decision as soon as the move's epoch window is covered. It does not time moves out: the
 session core decides "late" (:class:`app.session.core.Pacing`), and the decoder drops the
 markers the core has given up on, with the same timeout.
+
+It also watches its own scores: :class:`decoder.drift.ScoreDriftMonitor` tests the last
+decoded moves' scores against the calibration's two classes, and a drift (the scores fit no
+mix of them: a gain change, a new cap, a changed person) is a ``warning`` event in the agent log
+and a logged warning, once per episode; :attr:`InProcessDecoder.drift` is the summary's
+``score_drift``.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -18,6 +25,8 @@ import numpy as np
 
 from app.errors import UserError
 from app.session.ports import PortDecision
+
+logger = logging.getLogger(__name__)
 
 #: Seconds of EEG after which the decoder checks once that the amplitudes are EEG in µV.
 UNITS_CHECK_SECONDS = 10.0
@@ -87,6 +96,12 @@ class InProcessDecoder:
         self.decision_cost_ms: list[float] = []
         self.first_sample: float | None = None
         self._on_event = on_event
+        self._drift = None
+        reference = (model.metrics or {}).get("score_model")
+        if reference:
+            from decoder.drift import ScoreDriftMonitor
+
+            self._drift = ScoreDriftMonitor(reference)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -121,6 +136,26 @@ class InProcessDecoder:
                      "message": f"EEG stream {self.stream!r}: {warning}"}
                 )  # fmt: skip
 
+    def add_truth(self, move_id: int, error: bool, now: float) -> None:
+        """What a move really was (the session's ground truth): the labelled drift check."""
+        if self._drift is not None:
+            self._warn_drift(self._drift.add_truth(move_id, error), now, move_id)
+
+    def _warn_drift(self, warning: str | None, now: float, move_id: int) -> None:
+        if warning is None:
+            return
+        message = f"EEG stream {self.stream!r}: {warning}: recalibrate"
+        logger.warning(message)
+        if self._on_event is not None:
+            self._on_event(
+                {"event": "warning", "time": float(now), "move": int(move_id), "message": message}
+            )
+
+    @property
+    def drift(self) -> dict | None:
+        """The score-drift check so far (``None``: the model has no score model)."""
+        return None if self._drift is None else self._drift.report()
+
     def poll(self, now: float) -> list[PortDecision]:
         t0 = time.perf_counter()
         decisions = self.decoder.poll()
@@ -130,4 +165,8 @@ class InProcessDecoder:
         decided = sum(d.p_error is not None for d in decisions)
         if decided:
             self.decision_cost_ms += [cost / decided] * decided
+        if self._drift is not None:
+            for d in decisions:
+                if d.p_error is not None:
+                    self._warn_drift(self._drift.update(d.move_id, d.p_error), now, d.move_id)
         return [PortDecision(d.move_id, d.p_error, d.reason, d.window_end) for d in decisions]

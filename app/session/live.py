@@ -285,6 +285,8 @@ def run_session(
                 summary.decision_compute_ms_p50 = float(
                     np.percentile(decisions.decision_cost_ms, 50)
                 )
+            if isinstance(decisions, InProcessDecoder):
+                summary.score_drift = decisions.drift
             write_summary(out / "summary.json", summary)
         if acquisition_error is not None:  # after the summary that says how it ended
             raise acquisition_error

@@ -111,6 +111,7 @@ class SessionSummary:
     recording_failed_at_move: int | None = None
     display: dict[str, Any] | None = None  # the participant display's frame timing
     decision_compute_ms_p50: float | None = None
+    score_drift: dict[str, Any] | None = None  # the decoder's scores vs calibration's
     calibration: dict[str, Any] | None = None  # the calibration block and its decoder
     synthetic_subject: dict[str, Any] | None = None
     recorded_subject: dict[str, Any] | None = None  # its pools (app.synth.recorded)
