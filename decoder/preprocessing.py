@@ -175,7 +175,10 @@ class CausalFilter:
         self._age = 0  # samples since the last (re)start
         self._after_bad = False  # the last sample seen was not finite
         self._maps: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._small_plans: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._car_weights = np.full(self.eeg_mask.size, 1.0 / max(1, self.eeg_mask.size))
         self._z: np.ndarray | None = None  # the state in the small-chunk layout
+        self._z_car = False  # that state is re-referenced (the small-chunk path keeps it so)
         self.restarts = 0  # filter restarts after non-finite samples
         self.non_finite = 0  # samples that were not finite
 
@@ -228,6 +231,10 @@ class CausalFilter:
         n = x.shape[1]
         if n == 0:
             return x.copy(), np.full(0, -1, dtype=np.int64)
+        if self._z is not None and n <= SMALL_CHUNK and not self._after_bad:
+            fast = self._small_chunk(x, n)
+            if fast is not None:
+                return fast
         age = np.empty(n, dtype=np.int64)
         # Two reading passes, no temporary of the chunk's size: NaN propagates through max,
         # and the extremes catch inf and finite values beyond float32.
@@ -273,6 +280,47 @@ class CausalFilter:
                 self._maps[n] = maps
         return maps
 
+    def _small_chunk(self, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """A small chunk of finite samples, between two small chunks: ``[x | z] @ M`` in one
+        product, CAR as one matrix-vector product; ``None`` (nothing changed) when a sample is
+        not finite or beyond float32, for :meth:`process_with_age`'s checks to handle.
+
+        The sum of squares of input and state (one BLAS pass) is below ``FLOAT32_MAX ** 2``
+        only when every sample is finite and within float32 (NaN compares false); a chunk it
+        refuses, including the rare one of many samples near float32's limit, goes through
+        the exact checks.
+        """
+        if self._car and not self._car_all:
+            return None
+        plan = self._small_plans.get(n)
+        if plan is None:
+            from_x, from_z = self._chunk_maps(n)
+            plan = (np.ascontiguousarray(np.vstack([from_x, from_z])), np.arange(n))
+            if len(self._small_plans) < 64:
+                self._small_plans[n] = plan
+        stacked, steps = plan
+        xz = np.empty((x.shape[0], stacked.shape[0]))
+        if self._car:
+            # The reference commutes with the filter (one linear filter per channel, CAR a
+            # linear map across channels): re-reference the input and the state instead of
+            # the output, in the copy that lays them side by side.
+            np.subtract(x, (self._car_weights @ x)[None, :], out=xz[:, :n])
+            if not self._z_car:
+                self._z = self._z - (self._car_weights @ self._z)[None, :]
+                self._z_car = True
+        else:
+            xz[:, :n] = x
+        xz[:, n:] = self._z
+        flat = xz.reshape(-1)
+        if not float(flat @ flat) < FLOAT32_MAX**2:
+            return None
+        out = xz @ stacked
+        y = out[:, :n]
+        self._z = out[:, n:]
+        age = self._age + steps
+        self._age += n
+        return y, age
+
     def _run(self, x: np.ndarray, age: np.ndarray, start: int, stop: int) -> np.ndarray:
         n = stop - start
         age[start:stop] = self._age + np.arange(n)
@@ -284,11 +332,13 @@ class CausalFilter:
                 # state kept per channel, (n_channels, 2 * n_sections), between small chunks
                 if self._z is None:
                     self._z = self._zi.transpose(1, 0, 2).reshape(x.shape[0], -1)
+                    self._z_car = False
                 from_x, from_z = self._chunk_maps(n)
                 out = x @ from_x
                 out += self._z @ from_z
                 y = out[:, :n]
                 self._z = out[:, n:]
+                self._z_car = False
             else:
                 if self._z is not None:
                     self._zi = self._z.reshape(x.shape[0], -1, 2).transpose(1, 0, 2)
