@@ -5,6 +5,7 @@ Run by hand (not a test)::
     python bench/bench_heldout.py            # the held-out table (calibrate on some files,
                                              # evaluate on others), ours and the peers
     python bench/bench_heldout.py --next     # the "usable" promise: file k -> file k + 1
+    python bench/bench_heldout.py --next --window 2   # files k, k + 1 -> file k + 2
     python bench/bench_heldout.py --null 'subject1-session1[0:2]' --rotations 20
                                              # false "usable" on label-rotated recordings
 
@@ -152,25 +153,27 @@ def print_table(rows: list[dict]) -> None:
     print("ours chose: " + ", ".join(f"{r['chose']} ({r['status']})" for r in rows))
 
 
-def next_file_pairs() -> list[tuple[str, str, str]]:
-    """Every file k -> file k + 1 within a folder, and subject 2's session 1 -> session 2."""
+def next_file_pairs(window: int = 1) -> list[tuple[str, str, str]]:
+    """Every ``window`` consecutive files -> the next file within a folder; with ``window``
+    1 also subject 2's session 1 -> session 2."""
     out = []
     for folder in ("subject1-session1", "subject2/session1", "subject2/session2"):
         n = len(files(folder))
-        for k in range(n - 1):
-            out.append((f"{folder} {k + 1}->{k + 2}", f"{folder}[{k}:{k + 1}]",
-                        f"{folder}[{k + 1}:{k + 2}]"))  # fmt: skip
-    # the one real next session: subject 2's second, whose response changed sign
-    out.append(("subject2 session 1->2", "subject2/session1", "subject2/session2"))
+        for k in range(n - window):
+            name = f"{k + 1}" if window == 1 else f"{k + 1}-{k + window}"
+            out.append((f"{folder} {name}->{k + window + 1}", f"{folder}[{k}:{k + window}]",
+                        f"{folder}[{k + window}:{k + window + 1}]"))  # fmt: skip
+    if window == 1:  # the one real next session: subject 2's second, its response changed
+        out.append(("subject2 session 1->2", "subject2/session1", "subject2/session2"))
     return out
 
 
-def promise_study(**calibrate_kwargs) -> dict:
+def promise_study(window: int = 1, **calibrate_kwargs) -> dict:
     """How often a "usable" calibration keeps AUC >= 0.65 on the next file."""
     from decoder.calibration import calibrate, evaluate, read_all
 
     kept, usable, rows = 0, 0, []
-    for label, cal, held in next_file_pairs():
+    for label, cal, held in next_file_pairs(window):
         model, rep = calibrate(read_all(files(cal)), "2", "1", **calibrate_kwargs)
         auc = evaluate(model, read_all(files(held)))["auc"]
         rows.append((label, rep["status"], rep["auc"], auc))
@@ -223,6 +226,8 @@ def null_usable(spec: str, n: int, seed: int = 0, **calibrate_kwargs) -> dict:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--next", action="store_true", help="file k -> k + 1 promise study")
+    parser.add_argument("--window", type=int, default=1,
+                        help="--next: calibrate on this many consecutive files")  # fmt: skip
     parser.add_argument("--cross-session", action="store_true", help="subject 2 across sessions")
     parser.add_argument("--permutations", type=int, default=None)
     parser.add_argument("--null", metavar="FILES", help="null study on FILES (e.g. "
@@ -231,7 +236,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     kwargs = {} if args.permutations is None else {"n_permutations": args.permutations}
     if args.next:
-        promise_study(**kwargs)
+        promise_study(args.window, **kwargs)
         return
     if args.null:
         null_usable(args.null, args.rotations, **kwargs)

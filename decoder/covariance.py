@@ -31,8 +31,8 @@ def ledoit_wolf_covariance(X: np.ndarray) -> np.ndarray:
         return np.atleast_2d((Z**2).mean())
     emp = Z.T @ Z / n
     mu = np.trace(emp) / p
-    Z2 = Z**2
-    beta_ = float((Z2.T @ Z2).sum())
+    # sum_ij sum_t z_ti^2 z_tj^2 = sum_t (sum_i z_ti^2)^2: O(p n), not a p x p product
+    beta_ = float((((Z**2).sum(axis=1)) ** 2).sum())
     delta_ = float(((Z.T @ Z) ** 2).sum()) / n**2
     beta = (beta_ / n - delta_) / (p * n)
     delta = (delta_ - 2.0 * mu * np.trace(emp) + p * mu**2) / p
@@ -41,3 +41,4 @@ def ledoit_wolf_covariance(X: np.ndarray) -> np.ndarray:
     cov = (1.0 - shrinkage) * emp
     cov.flat[:: p + 1] += shrinkage * mu
     return cov
+
