@@ -148,9 +148,14 @@ def robust_z(x: np.ndarray, scale_floor: float = 0.0) -> np.ndarray:
     return z
 
 
-def _line_ratio(data: np.ndarray, sfreq: float, freq: float) -> np.ndarray:
-    nper = int(min(data.shape[1], max(8, round(2 * sfreq))))  # 0.5 Hz resolution
-    f, pxx = signal.welch(data, fs=sfreq, nperseg=nper, axis=1)
+def _psd(data: np.ndarray, sfreq: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch power density per channel at 0.5 Hz resolution: ``(freqs, pxx)``."""
+    nper = int(min(data.shape[1], max(8, round(2 * sfreq))))
+    return signal.welch(data, fs=sfreq, nperseg=nper, axis=1)
+
+
+def _line_ratio(psd: tuple[np.ndarray, np.ndarray], freq: float) -> np.ndarray:
+    f, pxx = psd
     band = (f >= 1.0) & (f <= 40.0)
     line = np.abs(f - freq) <= 1.0
     total = pxx[:, band].sum(axis=1) + pxx[:, line & ~band].sum(axis=1)
@@ -163,10 +168,9 @@ def _line_ratio(data: np.ndarray, sfreq: float, freq: float) -> np.ndarray:
 LINE_PEAK_RATIO = 3.0
 
 
-def line_peak(data: np.ndarray, sfreq: float, freq: float) -> float:
+def _line_peak(psd: tuple[np.ndarray, np.ndarray], freq: float) -> float:
     """Median over channels of the power density at ``freq`` ±1 Hz over that 2-6 Hz away."""
-    nper = int(min(data.shape[1], max(8, round(2 * sfreq))))
-    f, pxx = signal.welch(data, fs=sfreq, nperseg=nper, axis=1)
+    f, pxx = psd
     at = np.abs(f - freq) <= 1.0
     side = (np.abs(f - freq) >= 2.0) & (np.abs(f - freq) <= 6.0)
     if not at.any() or not side.any():
@@ -233,10 +237,11 @@ def assess_channels(
     ratio = np.full(n_ch, np.nan)
     chosen = line_freq
     if candidates and n >= 16:
-        ratios = [_line_ratio(hp, sfreq, f) for f in candidates]
+        psd = _psd(hp, sfreq)  # one spectrum for every candidate and the peak test
+        ratios = [_line_ratio(psd, f) for f in candidates]
         k = int(np.argmax([np.median(r) for r in ratios]))
         ratio, chosen = ratios[k], candidates[k]
-        if line_freq is None and not line_peak(hp, sfreq, chosen) >= LINE_PEAK_RATIO:
+        if line_freq is None and not _line_peak(psd, chosen) >= LINE_PEAK_RATIO:
             chosen = None
 
     with np.errstate(divide="ignore"):
