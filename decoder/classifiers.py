@@ -416,7 +416,11 @@ def make_classifier(
                         xdawn_estimator="lwf",
                     ),
                 ),
-                ("tangent", TangentSpace(metric="riemann")),
+                # The reference point is the log-Euclidean mean (one matrix log per epoch)
+                # rather than the affine-invariant one (an iteration of them): the map stays
+                # Riemannian and the P300 held-out AUCs are the same to the third decimal
+                # (bench/bench_heldout.py), at a quarter less calibration time.
+                ("tangent", TangentSpace(metric={"mean": "logeuclid", "map": "riemann"})),
                 ("logreg", LogisticRegression(C=1.0, max_iter=1000)),
             ]
         )
