@@ -411,9 +411,10 @@ def make_classifier(
                     "xdawn",
                     XdawnCovariances(
                         nfilter=min(int(name[5]), n_channels),
-                        # scikit-learn's Ledoit-Wolf, without its per-epoch overhead
+                        # scikit-learn's Ledoit-Wolf without its per-call overhead, for the
+                        # epochs' covariances and for the xDAWN filters' (same estimator)
                         estimator=ledoit_wolf_covariance,
-                        xdawn_estimator="lwf",
+                        xdawn_estimator=ledoit_wolf_covariance,
                     ),
                 ),
                 # The reference point is the log-Euclidean mean (one matrix log per epoch)
