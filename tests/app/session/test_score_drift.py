@@ -49,7 +49,7 @@ def test_a_drifting_subject_is_warned_about(tmp_path: Path) -> None:
 
 
 def test_a_stationary_subject_is_not(tmp_path: Path) -> None:
-    s = simulate_run(_config(2), snr=0.8, n_channels=16, out=tmp_path)
+    s = simulate_run(_config(8), snr=0.8, n_channels=16, out=tmp_path)
     drift = s["score_drift"]
     assert s["moves"] > 200 and drift["labelled_moves"] == s["decoded_moves"]
     assert drift["episodes"] == [] and _warnings(tmp_path) == []
