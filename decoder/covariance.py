@@ -41,4 +41,3 @@ def ledoit_wolf_covariance(X: np.ndarray) -> np.ndarray:
     cov = (1.0 - shrinkage) * emp
     cov.flat[:: p + 1] += shrinkage * mu
     return cov
-
