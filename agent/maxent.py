@@ -6,12 +6,17 @@ MaxEnt IRL after Wulfmeier et al. 2015) — and, each iteration:
 
 1. solves the soft Bellman equation Q(s, a) = R(s, a) + γ V(s′), V(s) = log Σ_a exp Q(s, a)
    (``final`` ends the episode) on the known deterministic world: the maximum-entropy
-   policy π(a | s) = exp(Q(s, a) − V(s));
-2. executes the greedy policy (argmax Q) as one rollout from the start; every executed
+   policy π(a | s) = exp(Q(s, a) − V(s)); and the hard one (the reward's optimal policy).
+   Both by exact policy iteration (:mod:`agent.policy_iteration`), the soft one started
+   from the soft-greedy policy of the hard optimum;
+2. executes the optimal policy (argmax Q) as one rollout from the start — cut where it
+   would circle a loop through a crossing of the demonstration
+   (:func:`terminating_policy`); every executed
    move's decoded P(error) goes through the pluggable
    :class:`~agent.errp_feature.ErrPFeature`, exactly as in :class:`agent.irl.IRLLoop`;
 3. computes the discounted state-action visitation D_π of π from the start (one sparse
-   linear solve, (I − γ P_πᵀ) d = e_start) and takes an Adam step on the log-likelihood of
+   linear solve, (I − γ P_πᵀ) d = e_start, with the LU factors of the soft solve's last
+   policy evaluation) and takes an Adam step on the log-likelihood of
    the demonstrations, whose gradient with respect to R(s, a) is D_E(s, a) − D_π(s, a): for
    the linear reward that is μ_E − μ_π (the discounted feature expectations the projection
    method uses); for the MLP it is back-propagated through the network. The ErrP weight
@@ -42,7 +47,7 @@ from agent.errors import AgentInputError
 from agent.errp_feature import ErrPFeature, NaiveErrPFeature
 from agent.gridworld import FINAL, GridWorld
 from agent.irl import IterationResult
-from agent.value_iteration import solve_q
+from agent.policy_iteration import hard_policy_iteration, soft_policy_iteration
 
 REWARDS = ("linear", "mlp")
 
@@ -105,6 +110,69 @@ def demo_visitation(
         sa = np.asarray(d.pairs, dtype=np.intp)
         np.add.at(out, (sa[:, 0], sa[:, 1]), gamma ** np.arange(len(sa)))
     return out / len(demonstrations)
+
+
+def _softmax(q: np.ndarray) -> np.ndarray:
+    """exp(q − logsumexp q) per state."""
+    z = np.exp(q - q.max(axis=1, keepdims=True))
+    return z / z.sum(axis=1, keepdims=True)
+
+
+def terminating_policy(
+    policy: np.ndarray,
+    q: np.ndarray,
+    world: GridWorld,
+    max_moves: int,
+    demonstrated: np.ndarray,
+) -> np.ndarray:
+    """``policy`` with the cycles of its rollout broken at crossings of the demonstrations.
+
+    In a deterministic world a stationary policy whose rollout comes back to a state loops
+    for ever and never takes ``final``: it cannot do an episodic task whatever its reward.
+    A demonstration that crosses itself leads there: its visitation asks for two actions in
+    one cell, and the greedy policy may take the one into the loop. Where the rollout first
+    returns to a state in which the demonstrations take more than one action (a crossing),
+    that state's action is replaced by the best (by ``q``) other action the demonstrations
+    take there — what a stationary policy can follow of a self-crossing path is the path
+    with its loop cut out. Repeated until the rollout ends, or returns to a state that is no
+    crossing or has no demonstrated action left (the policy is then kept as it is: a loop
+    the learned reward makes elsewhere is the reward's, and stays visible). A rollout
+    without a cycle keeps the greedy policy.
+
+    Parameters
+    ----------
+    policy : ndarray of int
+    q : ndarray of shape (n_states, n_actions)
+    world : GridWorld
+    max_moves : int
+    demonstrated : ndarray of bool, shape (n_states, n_actions)
+        The pairs the demonstrations take.
+    """
+    policy = np.array(policy, copy=True)
+    banned: set[tuple[int, int]] = set()
+    nxt = world.next_state
+    while True:
+        seen: set[int] = set()
+        s, entry = world.start_state, None
+        for _ in range(max_moves):
+            a = int(policy[s])
+            if a == FINAL:
+                break
+            seen.add(s)
+            s = int(nxt[s, a])
+            if s in seen:
+                entry = s
+                break
+        if entry is None:
+            return policy
+        if demonstrated[entry].sum() < 2:
+            return policy
+        banned.add((entry, int(policy[entry])))
+        options = [a for a in np.flatnonzero(demonstrated[entry]).tolist()
+                   if (entry, a) not in banned]
+        if not options:
+            return policy
+        policy[entry] = max(options, key=lambda a: q[entry, a])
 
 
 class Adam:
@@ -240,11 +308,17 @@ class MaxEntIRL:
     hidden : int
         Hidden units of the MLP reward.
     soft_tol : float
-        Convergence of the soft value iteration.
+        Convergence of the soft policy iteration (largest change of V, reward units).
     move_ids : iterator of int, optional
     executed_policy : {"optimal", "soft-greedy"}
-        What is executed and tested: the learned reward's optimal policy (hard value
-        iteration, default) or the argmax of the soft Q.
+        What is executed and tested: the learned reward's optimal policy (hard policy
+        iteration, default) or the argmax of the soft Q; either with the crossing cut of
+        :func:`terminating_policy`.
+
+    Attributes
+    ----------
+    soft_steps, hard_steps : int
+        Policy evaluations of the soft and the hard solves so far.
     """
 
     def __init__(
@@ -316,11 +390,11 @@ class MaxEntIRL:
         self.env_steps = 0
         self.watched_moves = 0
         self.undecoded_moves = 0
-        self.soft_sweeps = 0
+        self.soft_steps = 0
         self.results: list[IterationResult] = []
         self._move_ids = move_ids if move_ids is not None else itertools.count(1)
-        self._v: np.ndarray | None = None
-        self._hv: np.ndarray | None = None
+        self.hard_steps = 0
+        self._hard_policy: np.ndarray | None = None
         self._plan()
 
     # --- the IRLLoop-like interface ------------------------------------------------------
@@ -360,19 +434,24 @@ class MaxEntIRL:
         from agent.planning import greedy
 
         r = self.reward_table()
-        q, v, n = soft_q(r, self.world.next_state, self.gamma, self.soft_tol, v0=self._v)
-        self._v = v
-        self.soft_sweeps += n
-        self._probs = np.exp(q - v[:, None])
+        nxt = self.world.next_state
+        # The hard optimum is cheap (deterministic policy evaluation) and carries the
+        # long-range structure, so the soft solve starts from its soft-greedy policy.
+        hq, _, m = hard_policy_iteration(r, nxt, self.gamma, policy0=self._hard_policy)
+        self._hard_policy = hq.argmax(axis=1)
+        self.hard_steps += m
+        sol = soft_policy_iteration(r, nxt, self.gamma, self.soft_tol, probs0=_softmax(hq))
+        self._soft = sol
+        self.soft_steps += sol.steps
         if self.executed_policy == "optimal":
             # The learned reward's optimal (hard-max) policy is what the agent executes.
-            hq, self._hv, m = solve_q(
-                r, self.world.next_state, self.gamma, 1e-6, 20000, v0=self._hv
-            )
-            self.soft_sweeps += m
             self.policy = greedy(hq, self.rng)
         else:
-            self.policy = greedy(q, self.rng)
+            self.policy = greedy(sol.q, self.rng)
+        self.policy = terminating_policy(
+            self.policy, hq if self.executed_policy == "optimal" else sol.q, self.world,
+            self.max_rollout_moves, self.d_expert > 0,
+        )
         self.path = self.world.rollout(self.policy, self.max_rollout_moves)
         self._watch = self._watched_piece(self.path)
         self._observed = 0
@@ -415,7 +494,7 @@ class MaxEntIRL:
         """Gradient step on the demonstrations' likelihood, then plan the next policy."""
         moves = self.path
         errp = self._errp_table()
-        d_pi = visitation(self._probs, self.world.next_state, self.world.start_state, self.gamma)
+        d_pi = self._soft.visitation(self.world.start_state)
         mu_pi = self.fmap.visitation_expectations(d_pi, errp)
         t = float(np.linalg.norm(self.mu_expert - mu_pi))
         ok = self._is_success(moves) and all(self._settled(s, a) or not hasattr(

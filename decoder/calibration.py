@@ -380,15 +380,26 @@ def calibrate(
                 antialias=antialias_cutoff(sfreq, decim, band[1]),
             )
             es = extract_epochs(raws, fs, epoch_settings, error_marker, correct_marker, channels)
+            logger.info(
+                "filtered %g-%g Hz (%s reference), cut %d error and %d correct epochs",
+                *band, ref, es.counts["error"]["used"], es.counts["correct"]["used"],
+            )  # fmt: skip
             too_few = too_few_epochs(es, error_marker, correct_marker)
             if too_few is not None:
                 raise DecoderInputError(too_few)
             settings[(band, ref)] = fs
             sets[(band, ref)] = es
 
-    candidates = score_candidates(sets, families)
-    for c in candidates:
-        logger.info("candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"])
+    logger.info(
+        "cross-validating %d candidate(s) on %d epoch set(s)…", len(families), len(sets)
+    )
+    candidates = score_candidates(
+        sets,
+        families,
+        on_candidate=lambda c: logger.info(
+            "candidate %s %s: CV AUC %.3f", c["classifier"], c["key"], c["cv_auc"]
+        ),
+    )
     best = best_of(candidates)
     key = best["key"]
     es, fs = sets[key], settings[key]
@@ -401,6 +412,7 @@ def calibrate(
 
     # The figures reported are the nested ones: candidate and threshold chosen again inside
     # every outer fold, so they predict a new recording instead of flattering the choice.
+    logger.info("nested cross-validation: the choice redone inside each outer fold…")
     nested = nested_cv(sets, families, target_specificity)
     if nested is not None:
         auc, (lo, hi) = nested["auc"], nested["auc_ci95"]
@@ -416,7 +428,9 @@ def calibrate(
     if n_permutations > 0:
         seed = int(np.sum(base.y * np.arange(base.y.size)) % (2**32))
         rng = rng if rng is not None else np.random.default_rng(seed)
+        logger.info("significance test: %d label rotations…", n_permutations)
         p_value = _rotation_p_value(base, n_permutations, rng)
+        logger.info("significance test: p = %.3f", p_value)
         test = (
             f"{n_permutations} within-recording label rotations of a cross-validated "
             "time-domain discriminant"
@@ -489,6 +503,8 @@ def calibrate(
             "y_cv": es.y,
         },
     }
+    erp_y = report["_erp"]["y"]  # the figure's ERP: the used epochs that have a baseline
+    report["erp_epochs"] = {"error": int((erp_y == 1).sum()), "correct": int((erp_y == 0).sum())}
     n_win = round((epoch_settings.tmax - epoch_settings.tmin) * sfreq)
     eog = eog_control(raws, es, p, fs, n_win)
     if eog is not None and eog["skipped"]:
@@ -544,8 +560,14 @@ def erp_epochs(
     b1 = min(b1, epoch_settings.tmax)
     wide = replace(epoch_settings, tmin=min(epoch_settings.tmin, b0), baseline=(b0, b1))
     erp = extract_epochs(raws, fs, wide, error_marker, correct_marker, channels)
-    if np.bincount(erp.y, minlength=2).min() > 0:
-        return {"X": erp.X, "y": erp.y, "times": erp.times, "baseline": (b0, b1)}
+    # Only the model's epochs, and of those only the ones whose baseline is in the recording
+    # (its 200 ms before the marker may fall in the filter's warm-up or before the start):
+    # the figure can draw a few fewer epochs than were used, never others.
+    used = set(zip(es.groups.tolist(), es.samples.tolist(), strict=True))
+    pairs = zip(erp.groups.tolist(), erp.samples.tolist(), strict=True)
+    keep = np.array([k in used for k in pairs], bool)
+    if keep.any() and np.bincount(erp.y[keep], minlength=2).min() > 0:
+        return {"X": erp.X[keep], "y": erp.y[keep], "times": erp.times, "baseline": (b0, b1)}
     X, baseline = es.X, None
     pre = es.times < 0
     if pre.any():  # the window's own pre-stimulus part
@@ -673,7 +695,16 @@ def read_all(paths: Sequence[str | Path], **kwargs) -> list[mne.io.BaseRaw]:
     count twice and cross-validation would test on copies of its training data.
     """
     _refuse_repeats([Path(p) for p in paths])
-    return [read_recording(p, **kwargs) for p in paths]
+    raws = []
+    for k, path in enumerate(paths, 1):
+        raw = read_recording(path, **kwargs)
+        logger.info(
+            "read %d/%d %s: %.0f s, %d channels at %g Hz",
+            k, len(paths), Path(path).name, raw.times[-1] if raw.n_times else 0.0,
+            len(raw.ch_names), raw.info["sfreq"],
+        )  # fmt: skip
+        raws.append(raw)
+    return raws
 
 
 def _refuse_repeats(paths: list[Path]) -> None:

@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     from app.errors import UserError
     from app.outputs import staged
-    from decoder.calibration import AUTO_BANDS, N_PERMUTATIONS, calibrate_files
+    from decoder.calibration import AUTO_BANDS, ERP_BASELINE, N_PERMUTATIONS, calibrate_files
     from decoder.jsonio import write_json
     from decoder.persistence import save_model
     from decoder.report import write_report
@@ -132,11 +132,7 @@ def run(args: argparse.Namespace) -> int | dict:
         bands = [(fs.l_freq, fs.h_freq), *[b for b in AUTO_BANDS if b != (fs.l_freq, fs.h_freq)]]
     import logging
 
-    logging.getLogger(__name__).info(
-        "reading %d recording(s), then cross-validating the candidate pipelines "
-        "(a line per candidate)",
-        len(args.files),
-    )
+    logging.getLogger(__name__).info("calibrating on %d recording(s)…", len(args.files))
     model, report = calibrate_files(
         args.files,
         args.error_marker,
@@ -175,6 +171,13 @@ def run(args: argparse.Namespace) -> int | dict:
         f"epochs used: {n['error']['used']} error, {n['correct']['used']} correct; rejected "
         f"(amplitude): {n['error']['rejected']} error, {n['correct']['rejected']} correct{other}"
     )
+    erp = report.get("erp_epochs")
+    if erp and (erp["error"], erp["correct"]) != (n["error"]["used"], n["correct"]["used"]):
+        print(
+            f"figure: ERP of {erp['error']} error and {erp['correct']} correct of those epochs "
+            f"(the others lack the {-1000 * ERP_BASELINE[0]:.0f} ms before their marker, its "
+            "baseline: filter warm-up, recording start)"
+        )
     if report["bad_channels"] or report["ignored_channels"]:
         print(
             f"channels: {len(report['channels'])} EEG used; bad (excluded): "
