@@ -411,12 +411,17 @@ def make_classifier(
                     "xdawn",
                     XdawnCovariances(
                         nfilter=min(int(name[5]), n_channels),
-                        # scikit-learn's Ledoit-Wolf, without its per-epoch overhead
+                        # scikit-learn's Ledoit-Wolf without its per-call overhead, for the
+                        # epochs' covariances and for the xDAWN filters' (same estimator)
                         estimator=ledoit_wolf_covariance,
-                        xdawn_estimator="lwf",
+                        xdawn_estimator=ledoit_wolf_covariance,
                     ),
                 ),
-                ("tangent", TangentSpace(metric="riemann")),
+                # The reference point is the log-Euclidean mean (one matrix log per epoch)
+                # rather than the affine-invariant one (an iteration of them): the map stays
+                # Riemannian and the P300 held-out AUCs are the same to the third decimal
+                # (bench/bench_heldout.py), at a quarter less calibration time.
+                ("tangent", TangentSpace(metric={"mean": "logeuclid", "map": "riemann"})),
                 ("logreg", LogisticRegression(C=1.0, max_iter=1000)),
             ]
         )

@@ -180,8 +180,7 @@ class CoAdaptation:
         elif self._session_fitted and self._at_chance(result.figures, y[held]):
             # A first fit that passed by luck: its decodings are noise the evidence learnt
             # from. Back to untrained, and the agent forgets what that decoder told it.
-            online.set_model(self.untrained)
-            self.decoder.model = self.untrained
+            self.decoder.set_model(self.untrained)
             self._trained_on = set()
             self._session_fitted = False
             self.irl.reset_evidence(self.belief_of(self.untrained), {})
@@ -204,8 +203,7 @@ class CoAdaptation:
     def _adopt(self, result: Any, ids: list[int], train: np.ndarray, core: SessionCore) -> None:
         model = result.model
         online = self.decoder.decoder
-        online.set_model(model)
-        self.decoder.model = model
+        self.decoder.set_model(model)
         if self.untrained is not None:
             self._session_fitted = True
         self._trained_on = {i for i, t in zip(ids, train, strict=True) if t}

@@ -107,6 +107,8 @@ def _untap(outlets: list[Any]) -> None:
 REFIT_MODEL = "model-refit.skops"
 
 
+# To its summary.json, a stop by signal is not cut short by the forced exit (bounded apart).
+@signals.essential()
 def run_session(
     config: SessionConfig,
     *,
@@ -298,6 +300,8 @@ def run_session(
                 summary.decision_compute_ms_p50 = float(
                     np.percentile(decisions.decision_cost_ms, 50)
                 )
+            if isinstance(decisions, InProcessDecoder):
+                summary.score_drift = decisions.drift
             if isinstance(decisions, InProcessDecoder) and decisions.model is not model:
                 # The decoder learnt in the session: its last model, for the next session.
                 from decoder.persistence import save_model

@@ -8,14 +8,18 @@ user error (one line), 128 + signal for a stop by signal.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -75,29 +79,56 @@ def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
 def calibration_fif(ctx: Context) -> None:
     """Setup: 150 s of 16-channel 128 Hz synthetic EEG with "error"/"correct" annotations,
     written as FIF (:data:`CAL`), so no row needs the real recordings beside the checkout."""
-    from app.synth.signal import simulate_calibration_raw
+    if _CAL_FILE.get("path") is None:  # the same seed, the same file: made once a process
+        from app.synth.signal import simulate_calibration_raw
 
-    raw = simulate_calibration_raw(
-        150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
-    )
-    raw.save(ctx.tmp / CAL, verbose="error")
+        folder = Path(tempfile.mkdtemp(prefix="calibration-fif-"))
+        atexit.register(shutil.rmtree, folder, True)
+        raw = simulate_calibration_raw(
+            150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
+        )
+        raw.save(folder / CAL, verbose="error")
+        _CAL_FILE["path"] = folder / CAL
+    shutil.copy2(_CAL_FILE["path"], ctx.tmp / CAL)
+
+
+_CAL_FILE: dict[str, Path] = {}
+
+
+#: Folders of the models :func:`quick_model` calibrated in this process, by (tree, rate).
+_MODELS: dict[tuple[str, float], Path] = {}
 
 
 def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
-    """Setup: ``m.skops``, an LDA model calibrated on synthetic 16-channel EEG at ``sfreq``
-    (the channels and rate of ``synth --channels 16``)."""
+    """Setup: ``m.skops`` (and ``model_raw.fif``), an LDA model calibrated on synthetic
+    16-channel EEG at ``sfreq`` (the channels and rate of ``synth --channels 16``).
+
+    The same seed gives the same files, so each process calibrates once per tree and rate
+    and copies them into every row that needs them (a calibration is most of such a row).
+    """
+    key = (str(ctx.tree), float(sfreq))
+    if key not in _MODELS:
+        folder = Path(tempfile.mkdtemp(prefix="quick-model-"))
+        atexit.register(shutil.rmtree, folder, True)
+        _calibrate_quick_model(ctx, folder, sfreq)
+        _MODELS[key] = folder
+    for item in _MODELS[key].iterdir():
+        shutil.copy2(item, ctx.tmp / item.name)
+
+
+def _calibrate_quick_model(ctx: Context, folder: Path, sfreq: float) -> None:
     from app.synth.signal import simulate_calibration_raw
 
     raw = simulate_calibration_raw(
         120.0, np.random.default_rng(6), n_channels=16, sfreq=sfreq, error_rate=0.3
     )
-    raw.save(ctx.tmp / "model_raw.fif", verbose="error")
+    raw.save(folder / "model_raw.fif", verbose="error")
     argv = ["calibrate", "model_raw.fif", "--error-marker", "error", "--correct-marker"]
     argv += ["correct", "--out", "m.skops", "--classifier", "lda", "--permutations", "0"]
     done = subprocess.run(
         [sys.executable, "-m", "app.cli", *argv],
         env=ctx.env,
-        cwd=ctx.tmp,
+        cwd=folder,
         capture_output=True,
         text=True,
         timeout=120,
@@ -338,24 +369,47 @@ def wait_for(ctx: Context, proc, stream: str, n: int = 1) -> None:
         raise RuntimeError(f"{stream} did not appear ({state}): {ctx.stderr_of(proc)[-300:]}")
 
 
-def synth_pushed_all_recorded(name: str):
-    """A source that ends by itself (with a sample counter): the recording holds every sample
-    from the first it heard to the last the source pushed, none missing."""
+def source_that_ends(seconds: float = 2.0):
+    """Setup: a 250 Hz EEG outlet (a sample counter in its last channel) that, once the
+    command has connected to it, streams ``seconds`` and ends: it cannot end before the
+    command hears it, however long the command takes to start."""
+
+    def setup(ctx: Context) -> None:
+        name = f"{ctx.uid}-eeg"
+
+        def run() -> None:
+            outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EEG", 5, 250.0, "float32", name))
+            if not outlet.wait_for_consumers(40):
+                return
+            n, t0 = int(250 * seconds), pylsl.local_clock()
+            for k in range(0, n, 25):
+                chunk = np.zeros((25, 5), np.float32)
+                chunk[:, -1] = np.arange(k, k + 25)
+                outlet.push_chunk(chunk, list(t0 + np.arange(k, k + 25) / 250.0))
+                time.sleep(0.1)
+            ctx.notes["pushed"] = n
+            time.sleep(0.5)  # the recorder pulls the last chunk before the outlet goes
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+
+    return setup
+
+
+def pushed_all_recorded(name: str):
+    """The recording holds every sample :func:`source_that_ends` pushed, in order."""
 
     def check(ctx: Context, out: Outcome) -> str | None:
-        proc = ctx.background[0]
-        try:
-            proc.wait(timeout=15)
-        except Exception:
-            return "source did not end"
-        m = re.search(r"pushed (\d+) samples", ctx.stderr_of(proc))
-        if not m:
-            return "source said nothing"
-        pushed = int(m.group(1))
+        ctx.notes["thread"].join(15)
+        pushed = ctx.notes.get("pushed")
+        if pushed is None:
+            return "the source never heard the command"
         (eeg,) = [s for s in read_xdf(ctx.tmp / name) if s["info"]["type"][0] == "EEG"]
         index = np.asarray(eeg["time_series"])[:, -1].astype(np.int64)
-        missing = int(np.sum(np.diff(index) - 1)) + (pushed - 1 - int(index[-1]))
-        return f"{missing} samples missing (of the last {pushed - index[0]})" if missing else None
+        if not np.array_equal(index, np.arange(pushed)):
+            return f"recorded {index.size} of {pushed} samples (or out of order)"
+        return None
 
     return check
 
@@ -526,6 +580,29 @@ def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, foot
                 return f"{rec.name} unreadable ({type(exc).__name__})"
             if footers and not all("footer" in x for x in streams if len(x["time_stamps"])):
                 return f"{rec.relative_to(ctx.tmp)} without footers"
+        return None
+
+    return check
+
+
+def summary_says(folder: str, pattern: str):
+    """``summary.json`` of the session in ``folder`` says ``pattern`` (why it ended)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        text = (ctx.tmp / folder / "summary.json").read_text()
+        return None if re.search(pattern, text) else f"summary.json does not say {pattern!r}"
+
+    return check
+
+
+def all_of(*checks):
+    """Every check holds (the first loss found is reported)."""
+
+    def check(ctx: Context, out: Outcome) -> str | None:
+        for one in checks:
+            lost = one(ctx, out)
+            if lost:
+                return lost
         return None
 
     return check
@@ -702,6 +779,48 @@ def eeg_comes_back_smaller(ctx: Context) -> None:
     th = threading.Thread(target=run, daemon=True)
     th.start()
     ctx.notes["thread"] = th
+
+
+def clock_jump(seconds: float):
+    """Setup: a 32-channel 512 Hz EEG outlet (10 µV noise) whose time stamps jump by
+    ``seconds`` (its clock set back or forward) once the session has shown its first move."""
+
+    def setup(ctx: Context) -> None:
+        from app.synth.signal import channel_names
+
+        name = f"{ctx.uid}-eeg"
+        labels = channel_names(32)
+        info = pylsl.StreamInfo(name, "EEG", len(labels), 512.0, "float32", f"{name}-src")
+        chans = info.desc().append_child("channels")
+        for label in labels:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", "microvolts")
+            ch.append_child_value("type", "EEG")
+        outlet = pylsl.StreamOutlet(info)
+        stop = threading.Event()
+        ctx.notes["stop"] = stop
+        log = ctx.tmp / "out" / "agent_log.jsonl"
+        rng = np.random.default_rng(0)
+
+        def run() -> None:
+            t0, sent, offset = pylsl.local_clock(), 0, 0.0
+            while not stop.is_set() and pylsl.local_clock() - t0 < 60:
+                if not offset and log.exists() and '"event":"move"' in log.read_text():
+                    offset = seconds
+                    ctx.notes["jumped"] = True
+                due = int((pylsl.local_clock() - t0) * 512) - sent
+                if due > 0:
+                    x = rng.normal(0, 10, (due, len(labels))).astype(np.float32)
+                    outlet.push_chunk(x, t0 + offset + np.arange(sent, sent + due) / 512)
+                    sent += due
+                time.sleep(0.02)
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        ctx.notes["thread"] = th
+
+    return setup
 
 
 def nan_source(ctx: Context) -> None:
@@ -1116,6 +1235,7 @@ DISK = [
         exit=2,
         line=ONE_LINE + r"File too large",
         check=together("m.skops", "m.skops.json", "m.skops.png"),
+        timeout=120,  # a whole calibration before the write: 72 s at load 10 on 2 cores
         slow=True,
     ),
 ]
@@ -1224,12 +1344,11 @@ STREAMS = [
     ),
     Fault(
         id="stream-source-exits",
-        what="the source ends by itself (synth --duration 5) while recorded",
-        # the recording outlasts the source by ~3 s (its own start-up included)
-        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "8"),
-        setup=synth_source("--duration", "5", "--index-channel"),
+        what="the source ends by itself (2 s after the recorder connects) while recorded",
+        argv=("record", "r.xdf", "--match", "^{uid}-eeg$", "--wait", "40", "--duration", "6"),
+        setup=source_that_ends(2.0),
         exit=0,
-        check=synth_pushed_all_recorded("r.xdf"),
+        check=pushed_all_recorded("r.xdf"),
         lsl=True,
         slow=True,
     ),
@@ -1418,6 +1537,24 @@ LOST = [
 ]
 
 LOST += [
+    Fault(
+        id=f"session-eeg-clock-{way}",
+        what=f"the session's EEG time stamps jump {way} by 10 s after its first move",
+        argv=(*SESSION_OUT, "--headless", "--moves", "10"),
+        files={"c.toml": LIVE_SESSION},
+        setup=clock_jump(offset),
+        exit=2,
+        line=ONE_LINE + rf"time stamps of .* jumped {way}",
+        check=all_of(
+            session_left_a_readable_folder("out", ("failed",), footers=False),
+            summary_says("out", rf"jumped {way}"),
+        ),
+        timeout=90,
+        lsl=True,
+        slow=True,
+    )
+    for way, offset in (("back", -10.0), ("forward", 10.0))
+] + [
     Fault(
         id="session-eeg-shape-change",
         what="the session's EEG source comes back with 16 instead of 32 channels",
