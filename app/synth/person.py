@@ -103,7 +103,9 @@ class SimulatedSubject:
 
     def samples_due(self, now: float) -> int:
         """Samples stamped at or before ``now`` that are not generated yet."""
-        return max(0, int((now - self.t0) * self.sfreq) + 1 - self.generator.n_generated)
+        # The guard keeps a sample stamped exactly at ``now`` due when ``now - t0`` rounds a
+        # hair below a whole number of periods (``(t0 + 30) - t0`` can be 29.999999999996).
+        return max(0, int((now - self.t0) * self.sfreq + 1e-6) + 1 - self.generator.n_generated)
 
     def generate(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The next ``n`` samples: ``(data (n_channels, n) µV, timestamps (n,))``."""

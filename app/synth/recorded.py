@@ -223,7 +223,9 @@ class RecordedSubject:
 
     def samples_due(self, now: float) -> int:
         """Samples stamped at or before ``now`` that are not generated yet."""
-        return max(0, int((now - self.t0) * self.sfreq) + 1 - self.n_generated)
+        # The guard keeps a sample stamped exactly at ``now`` due when ``now - t0`` rounds a
+        # hair below a whole number of periods (``(t0 + 30) - t0`` can be 29.999999999996).
+        return max(0, int((now - self.t0) * self.sfreq + 1e-6) + 1 - self.n_generated)
 
     def _play(self, rec: int, pos: int, n: int) -> np.ndarray:
         """``n`` samples of recording ``rec`` from ``pos``, wrapping at its end."""
