@@ -34,5 +34,5 @@ def test_the_subject_uses_the_trajectories_file_it_is_given(tmp_path):
 def test_a_sample_stamped_at_now_is_due_whatever_the_rounding():
     """``(t0 + 30) - t0`` is 29.999999999996 for this t0: the sample at t0 + 30 s is still due."""
     t0 = 54.7700034029619
-    person = SimulatedSubject(np.random.default_rng(0), n_channels=4, sfreq=512.0, t0=t0)
+    person = SimulatedSubject(np.random.default_rng(0), n_channels=16, sfreq=512.0, t0=t0)
     assert person.samples_due(t0 + 30.0) == 30 * 512 + 1
