@@ -150,14 +150,7 @@ def _simulate_run(
     summary = blocks.summary()
     summary.trajectory = config.task.trajectory
     summary.seed = config.seed
-    if recorded:
-        summary.recorded_subject = {
-            "channels": len(person.ch_names),
-            "sfreq": person.sfreq,
-            "pools": person.pool_summary(),
-        }
-    else:
-        summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    summary.describe_subject(person, recorded=recorded, n_channels=n_channels, snr=snr)
     # Timeline of the whole run (calibration block, calibration, online session) per wall
     # second, and per CPU second of this process (what one core does on a shared machine).
     t_done = clock["now"]

@@ -195,13 +195,6 @@ def run_demo(
         publisher.close()
     summary = blocks.summary()
     summary.demo_wall_seconds = time.perf_counter() - wall0
-    if recorded:
-        summary.recorded_subject = {
-            "channels": len(person.ch_names),
-            "sfreq": person.sfreq,
-            "pools": person.pool_summary(),
-        }
-    else:
-        summary.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+    summary.describe_subject(person, recorded=recorded, n_channels=n_channels, snr=snr)
     write_summary(out / "summary.json", summary)
     return summary

@@ -121,6 +121,20 @@ class SessionSummary:
     speed_factor_cpu: float | None = None
     demo_wall_seconds: float | None = None
 
+    def describe_subject(
+        self, person: Any, *, recorded: bool, n_channels: int | None, snr: float | None
+    ) -> None:
+        """Fill the subject's section: the recorded subject's pools, or the synthetic one's
+        channels and SNR (``person`` is the subject that produced the EEG)."""
+        if recorded:
+            self.recorded_subject = {
+                "channels": len(person.ch_names),
+                "sfreq": person.sfreq,
+                "pools": person.pool_summary(),
+            }
+        else:
+            self.synthetic_subject = {"channels": n_channels, "snr": snr, "sfreq": person.sfreq}
+
     def to_dict(self) -> dict[str, Any]:
         """Every key, in declaration order."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
