@@ -6,11 +6,16 @@ exactly, V^π = (I − γ P_π)⁻¹ b_π, with one sparse LU factorisation (P_�
 entries a row: the world's moves), and improves it. Soft policy iteration (the entropy-
 regularised Bellman equation of maximum-causal-entropy IRL) is Newton's method on the soft
 Bellman equation and converges quadratically: 5–7 solves from a uniform policy, 1–3 from the
-previous IRL iteration's policy. Hard policy iteration stops after finitely many steps at an
-optimal policy. Both reach the fixed point to the tolerance, so they replace value
-iteration without changing what is computed; the LU of the last soft evaluation also gives
-the policy's discounted state-action visitation (the transposed system) at no extra
-factorisation.
+previous IRL iteration's policy — on the report's grid. On a large world with a nearly
+deterministic soft policy an improvement travels one cell per policy step (a state learns
+of a better neighbour only once the neighbour's own policy has changed), so a 200 × 200
+world needed 7–17 factorisations per solve; a few soft Bellman sweeps between the exact
+evaluations (modified policy iteration, Puterman & Shin 1978) carry it a cell per sweep at
+1/40 of a factorisation each, and halve the factorisations. Hard policy iteration stops
+after finitely many steps at an optimal policy. Both reach the fixed point to the
+tolerance, so they replace value iteration without changing what is computed; the LU of
+the last soft evaluation also gives the policy's discounted state-action visitation (the
+transposed system) at no extra factorisation.
 
 ``final`` ends the episode (no continuation); every other action continues in
 ``next_state[s, a]``.
@@ -28,6 +33,26 @@ from agent.gridworld import FINAL
 
 #: Fill-reducing ordering of SuperLU; on grid worlds the fastest of SciPy's choices.
 ORDERING = "MMD_AT_PLUS_A"
+#: Soft Bellman sweeps between two exact policy evaluations (0: plain policy iteration).
+SWEEPS = 5
+
+
+def _factorise(system: sp.csc_matrix) -> spla.SuperLU:
+    """LU factors of ``system``ᵀ = (I − γ P_π)ᵀ, without pivoting, in a symmetric ordering.
+
+    (I − γ P_π)ᵀ is strictly diagonally dominant by columns (each row of γ P_π sums to at
+    most γ < 1), so Gaussian elimination needs no row exchanges to be stable; keeping the
+    symmetric fill-reducing ordering saves the fill that pivoting adds. Solve with the
+    system itself by ``trans="T"``.
+    """
+    return spla.splu(system.T.tocsc(), permc_spec=ORDERING, diag_pivot_thresh=0.0,
+                     options={"SymmetricMode": True})
+
+
+def _soft_value(q: np.ndarray) -> np.ndarray:
+    """log Σ_a exp q(s, a) per state."""
+    m = q.max(axis=1)
+    return m + np.log(np.exp(q - m[:, None]).sum(axis=1))
 
 
 def _system(probs: np.ndarray, next_state: np.ndarray, gamma: float) -> sp.csc_matrix:
@@ -58,12 +83,15 @@ class SoftSolution:
         :meth:`visitation` returns.
     steps : int
         Policy evaluations (LU factorisations).
+    sweeps : int
+        Soft Bellman sweeps between them.
     """
 
     q: np.ndarray
     v: np.ndarray
     probs: np.ndarray
     steps: int
+    sweeps: int
     _lu: spla.SuperLU
     _gamma: float
 
@@ -75,7 +103,7 @@ class SoftSolution:
         """
         e = np.zeros(self.v.shape[0])
         e[start] = 1.0
-        d = self._lu.solve(e, trans="T")
+        d = self._lu.solve(e)  # the factors are of the transposed system
         return d[:, None] * self.probs
 
 
@@ -86,8 +114,16 @@ def soft_policy_iteration(
     tol: float = 1e-6,
     probs0: np.ndarray | None = None,
     max_steps: int = 100,
+    sweeps: int = SWEEPS,
 ) -> SoftSolution:
     """Solve Q(s, a) = R(s, a) + γ V(s′), V(s) = log Σ_a exp Q(s, a) by soft policy iteration.
+
+    Each step evaluates the policy exactly, V^π = (I − γ P_π)⁻¹ b_π, stops when the soft
+    Bellman update changes V^π by at most ``tol``, and otherwise applies up to ``sweeps``
+    soft Bellman updates V ← T V (fewer when one changes V by at most ``tol``) before
+    taking the next policy exp(Q − V). T is monotone and V^π ≤ T V^π, so the sweeps only
+    raise V towards the fixed point: the iteration converges to the same solution, and
+    the stopping test is always on an exactly evaluated policy.
 
     Parameters
     ----------
@@ -99,6 +135,9 @@ def soft_policy_iteration(
     probs0 : ndarray, optional
         Starting policy (default uniform), e.g. the previous solve's ``probs``.
     max_steps : int
+        Policy evaluations at most.
+    sweeps : int
+        Soft Bellman sweeps between evaluations; 0 is plain (Newton) policy iteration.
     """
     cont = np.full(reward.shape, gamma)
     cont[:, FINAL] = 0.0
@@ -107,21 +146,28 @@ def soft_policy_iteration(
     else:
         logp = np.log(np.maximum(probs0, 1e-300))
     probs = np.exp(logp)
-    steps = 0
+    steps = done_sweeps = 0
     while True:
-        lu = spla.splu(_system(probs, next_state, gamma), permc_spec=ORDERING)
+        lu = _factorise(_system(probs, next_state, gamma))
         steps += 1
         # V^π(s) = Σ_a π(a|s) [R(s, a) − log π(a|s) + γ V^π(s′)]
-        v_pi = lu.solve((probs * (reward - logp)).sum(axis=1))
+        v_pi = lu.solve((probs * (reward - logp)).sum(axis=1), trans="T")
         q = reward + cont * v_pi[next_state]
-        m = q.max(axis=1)
-        v = m + np.log(np.exp(q - m[:, None]).sum(axis=1))
+        v = _soft_value(q)
         delta = float(np.abs(v - v_pi).max())
         if delta <= tol or steps >= max_steps:
             # Q of the evaluated policy π; its soft-greedy improvement exp(Q − V) differs from π
             # by at most ``delta`` in log-probability.
-            return SoftSolution(q=q, v=v, probs=np.exp(q - v[:, None]), steps=steps, _lu=lu,
-                                _gamma=gamma)
+            return SoftSolution(q=q, v=v, probs=np.exp(q - v[:, None]), steps=steps,
+                                sweeps=done_sweeps, _lu=lu, _gamma=gamma)
+        for _ in range(sweeps):
+            q = reward + cont * v[next_state]
+            v_next = _soft_value(q)
+            done_sweeps += 1
+            change = float(np.abs(v_next - v).max())
+            v = v_next
+            if change <= tol:
+                break
         logp = q - v[:, None]
         probs = np.exp(logp)
 

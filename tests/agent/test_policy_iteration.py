@@ -45,9 +45,30 @@ def test_soft_policy_iteration_from_any_start_policy_reaches_the_same_fixed_poin
 
 def test_the_solutions_visitation_is_the_linear_solves():
     w = _world()
+    # The visitation is the last evaluated policy's; ``probs`` is its soft-greedy
+    # improvement, within KL ≤ tol of it (probabilities within √(2 tol) ≈ 1.4e-6).
     sol = soft_policy_iteration(_reward(w, 3), w.next_state, 0.9, tol=1e-12)
     d = sol.visitation(w.start_state)
-    assert np.abs(d - visitation(sol.probs, w.next_state, w.start_state, 0.9)).max() < 1e-9
+    assert np.abs(d - visitation(sol.probs, w.next_state, w.start_state, 0.9)).max() < 1e-7
+    plain = soft_policy_iteration(_reward(w, 3), w.next_state, 0.9, tol=1e-12, sweeps=0)
+    d = plain.visitation(w.start_state)
+    assert np.abs(d - visitation(plain.probs, w.next_state, w.start_state, 0.9)).max() < 1e-9
+
+
+def test_sweeps_between_evaluations_reach_plain_policy_iterations_solution():
+    # Modified policy iteration (the default) against plain policy iteration on a world
+    # whose long corridor makes plain policy iteration take many steps: same values
+    # within 1e-8, same policy within 1e-8, same visitation within 1e-7 (tol 1e-8).
+    w = load_world("maze50").world
+    r = _reward(w, 6)
+    plain = soft_policy_iteration(r, w.next_state, 0.99, tol=1e-8, sweeps=0)
+    fast = soft_policy_iteration(r, w.next_state, 0.99, tol=1e-8)
+    assert fast.sweeps > 0 and plain.sweeps == 0
+    assert fast.steps < plain.steps
+    assert np.abs(fast.v - plain.v).max() < 1e-8
+    assert np.abs(fast.probs - plain.probs).max() < 1e-8
+    d_fast, d_plain = fast.visitation(w.start_state), plain.visitation(w.start_state)
+    assert np.abs(d_fast - d_plain).sum() < 1e-7
 
 
 def test_deterministic_evaluation_is_the_discounted_sum_along_the_policy():
