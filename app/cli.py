@@ -63,9 +63,24 @@ def _version() -> str:
         return "unknown"
 
 
+class BadArgument(Exception):
+    """A command line argparse refuses, as the one line :func:`main` prints."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose refusal is one line: what is wrong, and where the options are.
+
+    argparse would print the whole usage first (a dozen lines for ``demo``) and exit from
+    inside the parser; :func:`main` prints the line and returns 2 instead.
+    """
+
+    def error(self, message: str):  # type: ignore[override]
+        raise BadArgument(f"{self.prog}: error: {message} (see {self.prog} --help)")
+
+
 def _common_options() -> argparse.ArgumentParser:
     """``-v``/``-q``/``--json``, accepted by every sub-command."""
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     talk = common.add_mutually_exclusive_group()
     talk.add_argument(
         "-v", "--verbose", action="count", default=0, help="more progress lines (-vv: debug)"
@@ -81,9 +96,26 @@ def _common_options() -> argparse.ArgumentParser:
     return common
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every available sub-command."""
-    parser = argparse.ArgumentParser(
+def command_named(argv: Sequence[str]) -> str | None:
+    """The sub-command ``argv`` names (``None``: none, or not one of :data:`COMMANDS`)."""
+    tokens = iter(argv)
+    for token in tokens:
+        if token in ("--lsl-scope", "--lsl-session-id"):
+            next(tokens, None)  # the option's value
+        elif token == "--" or not token.startswith("-"):
+            name = next(tokens, None) if token == "--" else token
+            return name if name in COMMANDS else None
+    return None
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser: every sub-command's options, or only ``command``'s.
+
+    Every sub-command is listed either way; with ``command`` the others are left without
+    their options, whose set-up can import a lot (``simulate`` reads its choices from the
+    ``agent`` package), so a command starts, and refuses a bad argument, without it.
+    """
+    parser = _Parser(
         prog="errp-irl",
         description="closed-loop ErrP-driven inverse reinforcement learning",
     )
@@ -111,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP, parents=[common])
-        module.add_arguments(p)
+        if command is None or name == command:
+            module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
 
@@ -212,8 +245,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         reconfigure = getattr(stream, "reconfigure", None)
         if reconfigure is not None:
             reconfigure(errors="backslashreplace")
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    parser = build_parser(command_named(sys.argv[1:] if argv is None else argv))
+    try:
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # said by the sub-command, whose options the user got wrong
+            sub = f"errp-irl {args.command}" if getattr(args, "command", None) else "errp-irl"
+            raise BadArgument(
+                f"{sub}: error: unrecognized arguments: {' '.join(extra)} (see {sub} --help)"
+            )
+    except BadArgument as exc:
+        print(exc, file=sys.stderr)
+        return 2
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2

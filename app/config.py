@@ -17,6 +17,7 @@ from agent.errors import AgentInputError
 from agent.settings import IRLSettings
 from app import lsl_config
 from app.errors import UserError
+from app.streams.speed import check_speed
 
 #: Shortest time between moves (timeline seconds): below it no one can watch a move, and
 #: the session would flood its streams (--interval 1e-6).
@@ -452,8 +453,10 @@ def validate(config: SessionConfig) -> SessionConfig:
         )
     if p.iteration_pause < 0 or p.lead_in < 0:
         raise UserError("pacing.iteration_pause and pacing.lead_in must be >= 0 s")
-    if not p.speed > 0:
-        raise UserError(f"pacing.speed must be > 0, got {p.speed}")
+    try:
+        check_speed(p.speed)
+    except UserError as exc:
+        raise UserError(f"pacing.speed: {exc}") from None
     if p.clock_origin < 0:
         raise UserError(f"pacing.clock_origin must be an LSL time >= 0, got {p.clock_origin}")
     t = config.task

@@ -14,11 +14,13 @@ Four rules keep that promise:
   model file and its JSON, which belong together), a signal calls a callback instead (quit the
   loop, ask the session to stop) and :func:`raise_if_requested` raises it afterwards.
 * **A watchdog**: a stop that takes longer than :data:`STOP_GRACE` seconds (a worker stuck in
-  a system call) reaps the child processes and ends the process with the same status. XDF
+  a system call) reaps the child processes and ends the process with the same status, its
+  last line ``stopped by SIGTERM, forced exit: ...`` saying why. XDF
   files (:class:`~app.recording.xdf_writer.XdfWriter`) are readable at any instant, so a
   forced exit loses at most the last flush interval. What must not be cut short (a
   session's stop path up to its ``summary.json``) runs inside :func:`essential`: the
-  watchdog waits for it, at most :data:`ESSENTIAL_GRACE` seconds more.
+  watchdog waits for it, at most :data:`ESSENTIAL_GRACE` seconds more, and once it ended
+  leaves the command :data:`LAST_WORD_GRACE` seconds to print its own ``stopped by`` line.
 * **No interpreter teardown after a stop**: once the command's clean-up ran and its last
   line is printed, :func:`end_process` ends the process at once. Tearing down Qt, liblsl and
   every module took 0.5-3 s on a loaded machine, and the watchdog (a daemon thread, frozen
@@ -50,6 +52,9 @@ from typing import Any
 STOP_GRACE = 1.8
 #: Seconds the watchdog waits on top of :data:`STOP_GRACE` for an :func:`essential` section.
 ESSENTIAL_GRACE = 3.0
+#: Seconds the watchdog leaves the command, once its essential sections ended, to say how it
+#: stopped and end by itself (what is left is printing that line).
+LAST_WORD_GRACE = 0.5
 #: Signals handled by the policy.
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -188,7 +193,7 @@ def end_process(status: int) -> None:
 def _handler(signum: int, frame: Any) -> None:
     if _state.requested is not None:
         # A second signal while stopping: the user insists.
-        _force_exit(signum, "second signal")
+        _force_exit(signum, "a second signal while it stopped")
     _state.requested = signum
     _state.requested_at = time.monotonic()
     _start_watchdog(signum)
@@ -207,17 +212,28 @@ def _start_watchdog(signum: int) -> None:
     def watch() -> None:
         time.sleep(grace)
         with _state.done:
-            _state.done.wait_for(lambda: _state.essential == 0, ESSENTIAL_GRACE)
-        _force_exit(signum, f"did not stop within {grace:g} s")
+            waited = _state.essential > 0
+            finished = _state.done.wait_for(lambda: _state.essential == 0, ESSENTIAL_GRACE)
+        if waited and finished:
+            # The essential part (a session's summary.json) is written: the command's own
+            # "stopped by" line is a moment away; let it be the last word.
+            time.sleep(LAST_WORD_GRACE)
+        seconds = time.monotonic() - (_state.requested_at or time.monotonic())
+        if waited and not finished:
+            why = f"its essential clean-up had not ended {seconds:.1f} s after the signal"
+        else:
+            why = f"its clean-up had not ended {seconds:.1f} s after the signal"
+        _force_exit(signum, why)
 
     _state.watchdog = threading.Thread(target=watch, name="stop-watchdog", daemon=True)
     _state.watchdog.start()
 
 
 def _force_exit(signum: int, why: str) -> None:
+    """End the process now; its last line says what stopped it and why it was forced."""
     name = signal.Signals(signum).name
     with contextlib.suppress(Exception):
-        sys.stderr.write(f"{_state.prog}: {name}: {why}, forced exit\n")
+        sys.stderr.write(f"{_state.prog}: stopped by {name}, forced exit: {why}\n")
         sys.stderr.flush()
     reap_children()
     os._exit(128 + signum)

@@ -113,17 +113,18 @@ def run(args: argparse.Namespace) -> int | dict:
     from pathlib import Path
 
     from app.errors import UserError
+
+    if args.target_specificity is not None and not 0 < args.target_specificity < 1:
+        raise UserError("--target-specificity must be between 0 and 1, e.g. 0.9")
+    if args.permutations is not None and args.permutations < 0:
+        raise UserError("--permutations must be 0 or more, e.g. 20")
     from app.outputs import staged
     from decoder.calibration import AUTO_BANDS, ERP_BASELINE, N_PERMUTATIONS, calibrate_files
     from decoder.jsonio import write_json
     from decoder.persistence import save_model
     from decoder.report import write_report
 
-    if args.target_specificity is not None and not 0 < args.target_specificity < 1:
-        raise UserError("--target-specificity must be between 0 and 1, e.g. 0.9")
     n_perm = N_PERMUTATIONS if args.permutations is None else args.permutations
-    if n_perm < 0:
-        raise UserError("--permutations must be 0 or more, e.g. 20")
     # Settings are checked before any file is read, so a bad value costs nothing.
     fs, es = chain_settings(args)
     reference = "none" if args.no_car else args.reference

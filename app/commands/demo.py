@@ -24,7 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run the whole loop on a timeline 4x faster than real time (same waveforms)",
     )
-    parser.add_argument("--speed", type=float, default=None, help="explicit timeline speed")
+    parser.add_argument(
+        "--speed", type=shared.speed, default=None, help="explicit timeline speed"
+    )
     parser.add_argument(
         "--out",
         default="runs/demo-{time}",
@@ -56,9 +58,7 @@ def run(args: argparse.Namespace) -> int | dict:
 
     from app.config import SYNTHETIC, load_config, override, synthetic_defaults
     from app.errors import UserError
-    from app.session.demo import FAST_SPEED, run_demo
     from app.session.folder import SessionFolder, expand
-    from app.session.summary import headline
 
     config = load_config(args.config)
     if args.config is None:
@@ -72,14 +72,6 @@ def run(args: argparse.Namespace) -> int | dict:
         display_screen=args.participant_screen,
         display_participant=args.participant,
     )
-    speed = args.speed
-    if speed is None:
-        speed = FAST_SPEED if args.fast else config.pacing.speed
-    if not speed > 0:
-        raise UserError(f"--speed must be > 0, got {speed}")
-    from app.streams.clock import StreamClock
-
-    StreamClock(speed)  # refuses a speed out of range before anything starts
     channels = SYNTHETIC.channels if args.channels is None else args.channels
     if not 16 <= channels <= 64:
         raise UserError(f"--channels must be between 16 and 64, got {channels}")
@@ -99,6 +91,13 @@ def run(args: argparse.Namespace) -> int | dict:
     t0 = time.perf_counter()
     out = expand(args.out)
     SessionFolder(out, overwrite=args.overwrite)  # refused before anything starts
+    # The session and the decoder (MNE, scikit-learn) load only once every flag passed.
+    from app.session.demo import FAST_SPEED, run_demo
+    from app.session.summary import headline
+
+    speed = args.speed  # checked as it was read (shared.speed)
+    if speed is None:
+        speed = FAST_SPEED if args.fast else config.pacing.speed
     view = None
     if not args.headless:
         from app.gui.qt_loop import DemoWindow

@@ -33,13 +33,14 @@ def run(args: argparse.Namespace) -> int | dict:
     from pathlib import Path
 
     from app.errors import UserError
+
+    if args.adapt is not None and args.adapt < 1:
+        raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     from app.outputs import staged
     from decoder.calibration import evaluate, read_all
     from decoder.jsonio import write_json
     from decoder.persistence import load_model
 
-    if args.adapt is not None and args.adapt < 1:
-        raise UserError("--adapt needs a number of epochs, e.g. --adapt 100")
     model = load_model(args.model)
     if args.online:
         return _report_online(args, float(model.threshold))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import shared
+
 HELP = (
     "replay a recording (XDF, FIF, EDF/BDF/GDF, BrainVision, EEGLAB, muselsl/eeg-notebooks "
     "CSV) over LSL"
@@ -13,7 +15,9 @@ HELP = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the command's options."""
     parser.add_argument("file", help="recording to replay")
-    parser.add_argument("--speed", type=float, default=1.0, help="playback speed (default 1)")
+    parser.add_argument(
+        "--speed", type=shared.speed, default=1.0, help="playback speed (default 1)"
+    )
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument("--name", default=None, help="prefix: streams become NAME-<original>")
     parser.add_argument(
@@ -28,12 +32,9 @@ def run(args: argparse.Namespace) -> int:
     """Replay until the end (or Ctrl-C with --loop)."""
     import sys
 
-    from app.errors import UserError
     from app.recording.player import Replayer, read_streams
     from app.streams.clock import StreamClock
 
-    if not args.speed > 0:
-        raise UserError(f"--speed must be > 0, got {args.speed}")
     skipped: list[str] = []
     streams = read_streams(args.file, skipped)
     for name in skipped:

@@ -47,7 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="calibration: number of scripted wrong moves (default 25, at most half the moves)",
     )
     parser.add_argument("--interval", type=float, default=None, help="seconds between moves")
-    parser.add_argument("--speed", type=float, default=None, help="timeline speed (synth only)")
+    parser.add_argument(
+        "--speed", type=shared.speed, default=None, help="timeline speed (synth only)"
+    )
     parser.add_argument(
         "--clock-origin",
         type=float,

@@ -6,6 +6,20 @@ import argparse
 from typing import Any
 
 
+def speed(text: str) -> float:
+    """A ``--speed`` value, refused as the command line is read when out of range (before
+    the command imports anything heavy)."""
+    from app.errors import UserError
+    from app.streams.speed import check_speed
+
+    try:
+        return check_speed(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    except UserError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_eeg_type_argument(parser: argparse.ArgumentParser, default, help_default: str) -> None:
     """``--eeg-type TYPE`` (session and check): the EEG stream's LSL type, any case."""
     parser.add_argument(

@@ -100,15 +100,19 @@ def sweep(args: argparse.Namespace) -> Sweep:
 def run_command(args: argparse.Namespace) -> int:
     """``errp-irl simulate --task closed-loop``: the sweep, its summary and table."""
     from app.commands.simulate import worker_count
-    from app.session.closed_loop import markdown_table, run_sweep
     from app.session.folder import SessionFolder
 
     plan = sweep(args)
+    if not args.subject_recordings and (
+        args.error_marker is not None or args.correct_marker is not None
+    ):
+        raise UserError("--error-marker and --correct-marker go with --subject-recordings FILE...")
     out = SessionFolder(args.out, overwrite=args.overwrite, kind="simulation").create()
     if args.subject_recordings:
         return _run_recorded(args, plan, out)
-    if args.error_marker is not None or args.correct_marker is not None:
-        raise UserError("--error-marker and --correct-marker go with --subject-recordings FILE...")
+    # The session and the decoder (MNE, scikit-learn) load only once every flag passed.
+    from app.session.closed_loop import markdown_table, run_sweep
+
     with _dask_client(args.backend):
         summary = run_sweep(
             plan.config,

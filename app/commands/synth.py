@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import shared
+
 HELP = "stream a synthetic EEG subject (with ErrPs) over LSL"
 
 #: Cap size and rate of the synthetic subject (the recorded subject has its recordings').
@@ -43,7 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="trial-to-trial ErrP amplitude SD as a fraction (default 0.3)",
     )
     parser.add_argument(
-        "--clock-speed", type=float, default=1.0, help="timeline speed (>1: faster than real time)"
+        "--clock-speed",
+        type=shared.speed,
+        default=1.0,
+        help="timeline speed (>1: faster than real time)",
     )
     parser.add_argument(
         "--clock-origin",
@@ -79,9 +84,6 @@ def run(args: argparse.Namespace) -> int:
 
     from app.commands.shared import recorded_subject
     from app.errors import UserError
-    from app.streams.clock import StreamClock
-    from app.synth.signal import MAX_SFREQ
-    from app.synth.subject import SyntheticSubject
 
     synthetic_only = {
         "--channels": args.channels,
@@ -98,10 +100,12 @@ def run(args: argparse.Namespace) -> int:
                 f"{', '.join(given)}: the synthetic subject's; the recordings set the recorded "
                 "subject's EEG (drop them, or drop --subject-recordings)"
             )
-    if args.clock_speed is not None and not args.clock_speed > 0:
-        raise UserError(f"--clock-speed must be > 0, got {args.clock_speed}")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    from app.streams.clock import StreamClock
+    from app.synth.signal import MAX_SFREQ
+    from app.synth.subject import SyntheticSubject
+
     person = recorded_subject(
         args,
         args.seed,

@@ -248,12 +248,6 @@ def export_bids(
     bids_path : mne_bids.BIDSPath
         Path of the written EEG file (in ``bids_root``).
     """
-    import mne
-    from mne_bids import BIDSPath, make_dataset_description, write_raw_bids
-
-    from decoder.errors import DecoderInputError
-    from decoder.readers import read_recording
-
     if not 0 < line_freq <= MAX_LINE_FREQ:
         raise UserError(
             f"--line-freq {line_freq:g} is not a mains frequency: give 50 or 60 (Hz, > 0 and at "
@@ -264,6 +258,13 @@ def export_bids(
     for key, value in (("subject", subject), ("session", session), ("task", task)):
         if value is not None and not _LABEL.match(value):
             raise UserError(f"BIDS {key} {value!r} may only hold letters and digits")
+    # MNE and MNE-BIDS load only once the arguments passed (a bad one is refused at once).
+    import mne
+    from mne_bids import BIDSPath, make_dataset_description, write_raw_bids
+
+    from decoder.errors import DecoderInputError
+    from decoder.readers import read_recording
+
     recording = Path(recording)
     try:
         raw = read_recording(recording, eeg_stream=eeg_stream, allow_truncated=allow_truncated)

@@ -16,9 +16,8 @@ import time
 
 import pylsl
 
-#: Slowest and fastest timelines: below, a session or replay would wait for ages (1e-300
-#: never ends); above, a step would cover more than a move's window.
-MIN_SPEED, MAX_SPEED = 0.01, 100.0
+from app.streams.speed import check_speed
+
 
 class StreamClock:
     """A (possibly accelerated) timeline in seconds.
@@ -32,14 +31,7 @@ class StreamClock:
     """
 
     def __init__(self, speed: float = 1.0, origin: float | None = None) -> None:
-        if not MIN_SPEED <= speed <= MAX_SPEED:
-            from app.errors import UserError
-
-            raise UserError(
-                f"a speed of {speed:g} is out of range: use {MIN_SPEED:g} to {MAX_SPEED:g} "
-                "(1: real time)"
-            )
-        self.speed = float(speed)
+        self.speed = check_speed(speed)
         self.origin = pylsl.local_clock() if origin is None else float(origin)
 
     def now(self) -> float:

@@ -138,8 +138,39 @@ def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> 
         text=True,
         timeout=30,
     )
-    assert proc.returncode == 143 and "forced exit" in proc.stderr
+    assert proc.returncode == 143
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("child: stopped by SIGTERM, forced exit: its clean-up had not ended")
     assert done.exists() == (kind == "essential")
+
+
+_LAST_WORD_CHILD = """
+import os, signal, sys, time
+from app import signals
+
+try:
+    with signals.policy("child", grace=0.2), signals.deferred():
+        os.kill(os.getpid(), signal.SIGTERM)  # the watchdog starts
+        with signals.essential():
+            time.sleep(0.6)  # a summary written on a slow machine, past the grace
+except signals.Interrupted as exc:  # what app.cli does once the command unwound
+    time.sleep(0.05)
+    print(f"child: stopped by {exc.name}", file=sys.stderr)
+    signals.end_process(exc.exit_status)
+"""
+
+
+def test_a_stop_that_wrote_its_essential_part_late_says_stopped_by() -> None:
+    """The watchdog, once the essential section ended past the grace, does not cut in
+    before the command's own line (it said "did not stop within 0.2 s" then)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _LAST_WORD_CHILD], capture_output=True, text=True, timeout=30
+    )
+    assert proc.returncode == 143
+    assert proc.stderr.strip().splitlines() == ["child: stopped by SIGTERM"], proc.stderr
 
 
 def test_end_process_flushes_and_skips_the_teardown(tmp_path) -> None:

@@ -78,7 +78,8 @@ class Fault:
     """One row of the fault table.
 
     ``argv`` items are formatted with ``{tmp}``, ``{uid}`` and ``{data}``. ``exit`` is the
-    expected status; ``line`` a regular expression the last stderr line must match.
+    expected status; ``line`` a regular expression the last stderr line must match (a row
+    stopped by its ``signal``: ``errp-irl COMMAND: stopped by SIGNAME`` unless given).
     """
 
     id: str
@@ -277,6 +278,11 @@ def _judge(case: Fault, ctx: Context, out: Outcome) -> None:
         out.problems.append(f"exit {out.returncode} (expected {case.exit})")
     if case.line and not re.search(case.line, out.last_line):
         out.problems.append(f"message: {out.last_line[:90]!r}")
+    if not case.line and case.signal is not None and case.exit == 128 + case.signal:
+        # stopped by the row's signal: the last line says so (also when the stop was forced)
+        said = rf"^errp-irl \S+: stopped by {signal.Signals(case.signal).name}\b"
+        if not re.search(said, out.last_line):
+            out.problems.append(f"message: {out.last_line[:90]!r}")
     if out.stop_seconds is not None and out.stop_seconds > case.stop_within:
         out.problems.append(f"stopped in {out.stop_seconds:.1f} s")
     orphans = [p for p in ctx.children if psutil.pid_exists(p) and _alive(p)]

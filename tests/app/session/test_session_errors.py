@@ -46,7 +46,7 @@ def test_demo_refuses_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["demo", "--headless", "--channels", "8"]) == 2
     assert "--channels must be between 16 and 64" in capsys.readouterr().err
     assert main(["demo", "--headless", "--speed", "0"]) == 2
-    assert "--speed must be > 0" in capsys.readouterr().err
+    assert "argument --speed: a speed of 0 is out of range" in capsys.readouterr().err
 
 
 def _non_session_xdf(path: Path) -> None:
