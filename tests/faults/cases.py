@@ -9,6 +9,8 @@ user error (one line), 128 + signal for a stop by signal.
 from __future__ import annotations
 
 import atexit
+import fcntl
+import hashlib
 import json
 import os
 import re
@@ -19,6 +21,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -76,44 +79,73 @@ def small_xdf(ctx: Context, name: str = "small.xdf", marker: str = "m") -> None:
     w.close()
 
 
+def made_once(ctx: Context, name: str, make: Callable[[Path], None]) -> Path:
+    """A folder of files ``make(folder)`` writes once, for every row that needs them.
+
+    The same seed gives the same files, so they are made once per test run: under
+    pytest-xdist in a folder the run's workers share (pytest's base temporary folder, which
+    pytest cleans up), the first worker making them while the others wait on a lock; else
+    once per process.
+    """
+    key = f"{name}-{hashlib.sha1(str(ctx.tree).encode()).hexdigest()[:10]}"
+    if key in _MADE:
+        return _MADE[key]
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # tmp_path is <run's base temp>/popen-gwN/<test>: the first is shared by the workers
+        shared = ctx.tmp.parent.parent / "fault-setups"
+        shared.mkdir(exist_ok=True)
+        folder = shared / key
+        with (shared / f"{key}.lock").open("w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (shared / f"{key}.done").exists():
+                shutil.rmtree(folder, ignore_errors=True)
+                folder.mkdir()
+                make(folder)
+                (shared / f"{key}.done").touch()
+    else:
+        folder = Path(tempfile.mkdtemp(prefix=f"{name}-"))
+        atexit.register(shutil.rmtree, folder, True)
+        make(folder)
+    _MADE[key] = folder
+    return folder
+
+
+#: Folders :func:`made_once` made or found in this process, by name and tree.
+_MADE: dict[str, Path] = {}
+
+
+def copy_into(folder: Path, ctx: Context) -> None:
+    """Copy the files of ``folder`` into the row's folder."""
+    for item in folder.iterdir():
+        shutil.copy2(item, ctx.tmp / item.name)
+
+
 def calibration_fif(ctx: Context) -> None:
     """Setup: 150 s of 16-channel 128 Hz synthetic EEG with "error"/"correct" annotations,
     written as FIF (:data:`CAL`), so no row needs the real recordings beside the checkout."""
-    if _CAL_FILE.get("path") is None:  # the same seed, the same file: made once a process
+
+    def make(folder: Path) -> None:
         from app.synth.signal import simulate_calibration_raw
 
-        folder = Path(tempfile.mkdtemp(prefix="calibration-fif-"))
-        atexit.register(shutil.rmtree, folder, True)
         raw = simulate_calibration_raw(
             150.0, np.random.default_rng(5), n_channels=16, sfreq=128.0, error_rate=0.3
         )
         raw.save(folder / CAL, verbose="error")
-        _CAL_FILE["path"] = folder / CAL
-    shutil.copy2(_CAL_FILE["path"], ctx.tmp / CAL)
 
-
-_CAL_FILE: dict[str, Path] = {}
-
-
-#: Folders of the models :func:`quick_model` calibrated in this process, by (tree, rate).
-_MODELS: dict[tuple[str, float], Path] = {}
+    copy_into(made_once(ctx, "calibration-fif", make), ctx)
 
 
 def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
     """Setup: ``m.skops`` (and ``model_raw.fif``), an LDA model calibrated on synthetic
     16-channel EEG at ``sfreq`` (the channels and rate of ``synth --channels 16``).
 
-    The same seed gives the same files, so each process calibrates once per tree and rate
-    and copies them into every row that needs them (a calibration is most of such a row).
+    Calibrated once per test run, tree and rate (:func:`made_once`; a calibration is most of
+    such a row) and copied into every row that needs it.
     """
-    key = (str(ctx.tree), float(sfreq))
-    if key not in _MODELS:
-        folder = Path(tempfile.mkdtemp(prefix="quick-model-"))
-        atexit.register(shutil.rmtree, folder, True)
-        _calibrate_quick_model(ctx, folder, sfreq)
-        _MODELS[key] = folder
-    for item in _MODELS[key].iterdir():
-        shutil.copy2(item, ctx.tmp / item.name)
+    folder = made_once(
+        ctx, f"quick-model-{sfreq:g}", lambda f: _calibrate_quick_model(ctx, f, sfreq)
+    )
+    copy_into(folder, ctx)
 
 
 def _calibrate_quick_model(ctx: Context, folder: Path, sfreq: float) -> None:
