@@ -220,7 +220,7 @@ def _start_watchdog(signum: int) -> None:
             time.sleep(LAST_WORD_GRACE)
         seconds = time.monotonic() - (_state.requested_at or time.monotonic())
         if waited and not finished:
-            why = f"its essential clean-up had not ended {seconds:.1f} s after the signal"
+            why = f"what it must finish (a summary.json) had not ended {seconds:.1f} s after it"
         else:
             why = f"its clean-up had not ended {seconds:.1f} s after the signal"
         _force_exit(signum, why)

@@ -119,6 +119,10 @@ with signals.policy("child", grace=0.2), signals.deferred():
         with signals.essential():
             time.sleep(1.0)  # longer than the grace: a summary written on a slow machine
             done.write_text("written")
+    elif sys.argv[2] == "stuck":
+        with signals.essential():
+            time.sleep(10)  # longer than the grace and the essential grace together
+            done.write_text("written")
     else:
         time.sleep(1.0)
         done.write_text("written")
@@ -126,7 +130,7 @@ with signals.policy("child", grace=0.2), signals.deferred():
 """
 
 
-@pytest.mark.parametrize("kind", ["essential", "plain"])
+@pytest.mark.parametrize("kind", ["essential", "plain", "stuck"])
 def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> None:
     import subprocess
     import sys
@@ -140,7 +144,8 @@ def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> 
     )
     assert proc.returncode == 143
     last = proc.stderr.strip().splitlines()[-1]
-    assert last.startswith("child: stopped by SIGTERM, forced exit: its clean-up had not ended")
+    what = "what it must finish (a summary.json)" if kind == "stuck" else "its clean-up"
+    assert last.startswith(f"child: stopped by SIGTERM, forced exit: {what} had not ended"), last
     assert done.exists() == (kind == "essential")
 
 
