@@ -119,6 +119,10 @@ with signals.policy("child", grace=0.2), signals.deferred():
         with signals.essential():
             time.sleep(1.0)  # longer than the grace: a summary written on a slow machine
             done.write_text("written")
+    elif sys.argv[2] == "stuck":
+        with signals.essential():
+            time.sleep(10)  # longer than the grace and the essential grace together
+            done.write_text("written")
     else:
         time.sleep(1.0)
         done.write_text("written")
@@ -126,7 +130,7 @@ with signals.policy("child", grace=0.2), signals.deferred():
 """
 
 
-@pytest.mark.parametrize("kind", ["essential", "plain"])
+@pytest.mark.parametrize("kind", ["essential", "plain", "stuck"])
 def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> None:
     import subprocess
     import sys
@@ -138,8 +142,40 @@ def test_the_forced_exit_waits_for_an_essential_section(tmp_path, kind: str) -> 
         text=True,
         timeout=30,
     )
-    assert proc.returncode == 143 and "forced exit" in proc.stderr
+    assert proc.returncode == 143
+    last = proc.stderr.strip().splitlines()[-1]
+    what = "what it must finish (a summary.json)" if kind == "stuck" else "its clean-up"
+    assert last.startswith(f"child: stopped by SIGTERM, forced exit: {what} had not ended"), last
     assert done.exists() == (kind == "essential")
+
+
+_LAST_WORD_CHILD = """
+import os, signal, sys, time
+from app import signals
+
+try:
+    with signals.policy("child", grace=0.2), signals.deferred():
+        os.kill(os.getpid(), signal.SIGTERM)  # the watchdog starts
+        with signals.essential():
+            time.sleep(0.6)  # a summary written on a slow machine, past the grace
+except signals.Interrupted as exc:  # what app.cli does once the command unwound
+    time.sleep(0.05)
+    print(f"child: stopped by {exc.name}", file=sys.stderr)
+    signals.end_process(exc.exit_status)
+"""
+
+
+def test_a_stop_that_wrote_its_essential_part_late_says_stopped_by() -> None:
+    """The watchdog, once the essential section ended past the grace, does not cut in
+    before the command's own line (it said "did not stop within 0.2 s" then)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _LAST_WORD_CHILD], capture_output=True, text=True, timeout=30
+    )
+    assert proc.returncode == 143
+    assert proc.stderr.strip().splitlines() == ["child: stopped by SIGTERM"], proc.stderr
 
 
 def test_end_process_flushes_and_skips_the_teardown(tmp_path) -> None:
