@@ -181,6 +181,12 @@ class EvidenceMemory:
         return int(self.counts.sum())
 
     @property
+    def class_decodings(self) -> tuple[float, float]:
+        """Decodings the last rate estimate assigned to the error and the correct class
+        (responsibility-weighted; ``(0, 0)`` before the first estimate)."""
+        return self._class_decodings
+
+    @property
     def at_chance(self) -> bool:
         """Whether the session's estimate says the decoder carries no evidence.
 

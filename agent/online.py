@@ -77,6 +77,7 @@ from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
 from agent.gridworld import ACTIONS, FINAL, GridWorld
 from agent.irl import IRLLoop, IterationResult, drive, make_updater, normalized
+from agent.rate_probes import RateInformation, probe_candidates
 from agent.settings import DEFAULTS, IRLSettings, StopReason
 from agent.value_iteration import ValueIterationSolver
 
@@ -150,6 +151,9 @@ class OnlineIRL(IRLLoop):
     off_expert_moves : int
         A policy piece ends after this many pairs off the expert path (0: no cut; see
         :meth:`_cut_off_expert`).
+    rate_probes : bool
+        Extend a watched piece by one move off the demonstration when its decoding is
+        expected to save more watched moves than it costs (:mod:`agent.rate_probes`).
     algorithm : {"projection", "max-margin"}
     rng : numpy.random.Generator
     fmap : FeatureMap or StateActionFeatures, optional
@@ -212,6 +216,7 @@ class OnlineIRL(IRLLoop):
         max_retests: int = 3,
         gap: int = 0,
         off_expert_moves: int = 1,
+        rate_probes: bool = True,
         algorithm: str = DEFAULTS.algorithm,
         rng: np.random.Generator,
         fmap: Any = None,
@@ -269,6 +274,8 @@ class OnlineIRL(IRLLoop):
         self.max_retests = int(max_retests)
         self.gap = int(gap)
         self.off_expert_moves = int(off_expert_moves)
+        self.rate_probes = bool(rate_probes)
+        self.probes = 0
         self.stop_reason: str | None = None
         self.expert_changes = 0
         self.retests = 0
@@ -386,6 +393,19 @@ class OnlineIRL(IRLLoop):
                     return piece[: k + 1]
         return piece
 
+    def _with_probe(self, piece: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """``piece`` with the probe worth its move before or after it, if any
+        (:mod:`agent.rate_probes`)."""
+        info = RateInformation(self.memory, self.expert)
+        excluded = self._demo_pairs | self._expert_set | set(piece)
+        candidates = probe_candidates(self.world.next_state, piece, excluded, FINAL)
+        choice = info.worth_showing(piece, candidates)
+        if choice is None:
+            return piece
+        self.probes += 1
+        where, pair = choice
+        return [pair, *piece] if where == "before" else [*piece, pair]
+
     def _choose(self) -> tuple[list[tuple[int, int]], str]:
         expert_marks = [i for i, (s, a) in enumerate(self.expert) if not self.is_confident(s, a)]
         if self._show_expert_first:
@@ -423,7 +443,11 @@ class OnlineIRL(IRLLoop):
                 break
             piece, kind = self._choose()
             if piece:
-                self._segment = piece[: min(remaining, self.max_rollout_moves)]
+                cap = min(remaining, self.max_rollout_moves)
+                piece = piece[:cap]
+                if self.rate_probes and len(piece) < cap:
+                    piece = self._with_probe(piece)
+                self._segment = piece
                 self._segment_kind = kind
                 self._watched_before = self.watched_moves
                 self.start_state = self._segment[0][0]
