@@ -14,6 +14,11 @@ person has to *watch* to learn something:
 4. if nothing is left to learn, nothing is shown: the iteration is evaluated on what the
    memory already knows (a *free* iteration; it costs the person nothing).
 
+A watched piece may be extended by one **rate probe**, a move off the demonstration into
+its first cell or out of its last, when the decoding is expected to tell more about the
+labels of the expert path — through the estimate of the decoder's rates — than the piece's
+own moves do on average (:mod:`agent.rate_probes`; ``rate_probes=False`` turns it off).
+
 Pairs already confidently correct are never re-shown. **Rollout start rule**: the watched
 moves are one contiguous piece of the path, from the first pair to show through the run of
 pairs to show that follows it (``gap`` known pairs inside a run are tolerated, default 0),

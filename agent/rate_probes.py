@@ -78,11 +78,10 @@ class RateInformation:
         self._belief = b
         self._label = memory.label_posterior()
         self._posterior = memory.posterior()
-        decoded = [k for k, v in memory.pair_decodings().items() if v]
         self._decodings = memory.pair_decodings()
+        decoded = [k for k, v in self._decodings.items() if v]
         if b.score_model is None:
             self._se, self._sp = _clip(b.sensitivity), _clip(b.specificity)
-        grads = {k: self._gradient(k) for k in set(decoded) | set(path)}
         info = self._prior_information()
         for k in decoded:
             r = float(self._label[k])
@@ -92,7 +91,7 @@ class RateInformation:
         self._sensitivity_of_path = np.zeros_like(self.var)
         for k in dict.fromkeys(path):
             p = float(self._posterior[k])
-            self._sensitivity_of_path += 0.5 * p * (1 - p) * grads[k] ** 2
+            self._sensitivity_of_path += 0.5 * p * (1 - p) * self._gradient(k) ** 2
 
     # --- the rate model -------------------------------------------------------------------
     def _prior_information(self) -> np.ndarray:

@@ -7,7 +7,8 @@ Run by hand (not a test)::
 
 Per run: succeeded, stop reason, watched moves, decodings of demonstrated pairs and of the
 others, the session's estimate of the decoder at the end (told the true 0.6/0.6), the five
-most-decoded demonstrated pairs' decodings, and iterations.
+most-decoded demonstrated pairs' decodings, iterations, and the rate probes shown
+(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them).
 """
 
 from __future__ import annotations
@@ -28,13 +29,20 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--seed", type=int, default=5000)
+    p.add_argument("--no-rate-probes", action="store_true")
     args = p.parse_args(argv)
     world = GridWorld()
     demo = load_trajectory("h21", world, Path(__file__).with_name("data") / "long_paths.toml")
     pairs = set(demo.pairs)
     for i in range(args.seed, args.seed + args.runs):
         belief = DecoderBelief.symmetric(0.6)
-        irl = OnlineIRL(world, [demo], belief=belief, rng=np.random.default_rng(i))
+        irl = OnlineIRL(
+            world,
+            [demo],
+            belief=belief,
+            rng=np.random.default_rng(i),
+            rate_probes=not args.no_rate_probes,
+        )
         src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + i))
         res = run_online(irl, src, world)
         ok = res.converged and res.final_path == list(demo.pairs)
@@ -46,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{i} {'ok' if ok else 'FAILED'} {res.stop_reason} watched {res.watched_moves}: "
             f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}; "
-            f"most-decoded pairs {top}; iterations {res.iterations}"
+            f"most-decoded pairs {top}; iterations {res.iterations}; probes {irl.probes}"
         )
     return 0
 

@@ -5,6 +5,8 @@ Run by hand (not a test)::
     python bench/bench_weak_decoders.py                 # 20 runs per cell
     python bench/bench_weak_decoders.py --runs 5        # quicker look
     python bench/bench_weak_decoders.py --part scores   # only the scores-vs-decisions table
+    python bench/bench_weak_decoders.py --part long --no-rate-probes   # the learner without
+                                                        # its rate probes (agent.rate_probes)
 
 Part ``long``: hard decisions of a 65 % decoder on the two serpentine demonstrations of
 ``bench/data/long_paths.toml`` (41 and 45 moves) and of a 60 % decoder on its 21-move hook;
@@ -58,18 +60,22 @@ def _demo(traj, world):
     return load_trajectory(traj, world, path)
 
 
-def run_long(traj, accuracy: float, i: int) -> dict:
+def run_long(traj, accuracy: float, i: int, rate_probes: bool = True) -> dict:
     world = GridWorld()
     demo = _demo(traj, world)
     irl = OnlineIRL(
-        world, [demo], belief=DecoderBelief.symmetric(accuracy), rng=np.random.default_rng(i)
+        world,
+        [demo],
+        belief=DecoderBelief.symmetric(accuracy),
+        rng=np.random.default_rng(i),
+        rate_probes=rate_probes,
     )
     src = TrajectoryErrPModel(
         world, [demo], accuracy=accuracy, rng=np.random.default_rng(10**6 + i)
     )
     res = run_online(irl, src, world)
     ok = res.converged and res.final_path == list(demo.pairs)
-    return {"ok": ok, "watched": res.watched_moves, "stop": res.stop_reason}
+    return {"ok": ok, "watched": res.watched_moves, "stop": res.stop_reason, "probes": irl.probes}
 
 
 def run_scores(traj, auc: float, i: int, soft: bool) -> dict:
@@ -93,21 +99,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--seed", type=int, default=5000, help="first run's seed (held out)")
     p.add_argument("--part", choices=("all", "long", "scores"), default="all")
+    p.add_argument(
+        "--no-rate-probes", action="store_true", help="part long without the rate probes"
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     seeds = range(args.seed, args.seed + args.runs)
     par = Parallel(n_jobs=args.jobs)
     if args.part in ("all", "long"):
-        print("| demonstration | decoder | succeeded | watched mean | p90 | stops |")
-        print("|---|---|---:|---:|---:|---|")
+        print("| demonstration | decoder | succeeded | watched mean | p90 | probes mean | stops |")
+        print("|---|---|---:|---:|---:|---:|---|")
+        probes = not args.no_rate_probes
         for traj, acc in LONG_CELLS:
-            rows = par(delayed(run_long)(traj, acc, i) for i in seeds)
+            rows = par(delayed(run_long)(traj, acc, i, probes) for i in seeds)
             w = np.array([r["watched"] for r in rows])
             stops = sorted({r["stop"] for r in rows})
             print(
                 f"| {traj} ({len(_demo(traj, GridWorld()).pairs) - 1} moves) | {acc:.0%} | "
                 f"{sum(r['ok'] for r in rows)}/{len(rows)} | {w.mean():.0f} | "
-                f"{np.percentile(w, 90):.0f} | {', '.join(stops)} |",
+                f"{np.percentile(w, 90):.0f} | {np.mean([r['probes'] for r in rows]):.0f} | "
+                f"{', '.join(stops)} |",
                 flush=True,
             )
     if args.part in ("all", "scores"):
