@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 NO_LEARNER: dict[str, Any] = {
     "irl_stop_reason": None,
     "irl_watched_moves": None,
+    "irl_probes": None,
     "irl_belief": None,
     "irl_belief_told": None,
     "irl_belief_estimates": [],
@@ -238,6 +239,7 @@ class OnlineIRLPlanner:
         return {
             "irl_stop_reason": irl.stop_reason,
             "irl_watched_moves": irl.watched_moves,
+            "irl_probes": irl.probes,  # moves shown for the decoder's rates (agent.rate_probes)
             "irl_belief": irl.belief.label,
             # What the agent was told about its decoder and its estimate per iteration.
             "irl_belief_told": beliefs["told"],

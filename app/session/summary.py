@@ -87,6 +87,7 @@ class SessionSummary:
     irl_t: list[float] = field(default_factory=list)
     irl_stop_reason: str | None = None
     irl_watched_moves: int | None = None
+    irl_probes: int | None = None  # watched moves shown for the decoder's rates
     irl_belief: str | None = None  # the agent's estimate of its decoder at the end
     irl_belief_told: dict[str, Any] | None = None  # what it started from
     irl_belief_estimates: list[dict[str, Any]] = field(default_factory=list)  # per iteration
