@@ -8,7 +8,12 @@ Run by hand (not a test)::
 Per run: succeeded, stop reason, watched moves, decodings of demonstrated pairs and of the
 others, the session's estimate of the decoder at the end (told the true 0.6/0.6), the five
 most-decoded demonstrated pairs' decodings, iterations, and the rate probes shown
-(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them).
+(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them), and a last
+line with the runs that succeeded and the mean watched moves.
+
+``--fixed-rates SENS/SPEC``: the learner is told these rates and does not re-estimate them
+(how much the cell depends on the sensitivity the learner believes; the decoder stays at
+0.6/0.6).
 """
 
 from __future__ import annotations
@@ -18,11 +23,19 @@ from pathlib import Path
 
 import numpy as np
 
-from agent.decoder_belief import DecoderBelief
+from agent.decoder_belief import DecoderBelief, parse_belief
 from agent.demonstrations import load_trajectory
+from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
 from agent.gridworld import GridWorld
 from agent.online import OnlineIRL, run_online
+
+
+def _rates(text: str) -> DecoderBelief:
+    try:
+        return parse_belief(text)
+    except AgentInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,12 +43,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--seed", type=int, default=5000)
     p.add_argument("--no-rate-probes", action="store_true")
+    p.add_argument("--fixed-rates", type=_rates, default=None, metavar="SENS/SPEC")
     args = p.parse_args(argv)
+    succeeded, watched = 0, []
     world = GridWorld()
     demo = load_trajectory("h21", world, Path(__file__).with_name("data") / "long_paths.toml")
     pairs = set(demo.pairs)
     for i in range(args.seed, args.seed + args.runs):
-        belief = DecoderBelief.symmetric(0.6)
+        belief = args.fixed_rates or DecoderBelief.symmetric(0.6)
         irl = OnlineIRL(
             world,
             [demo],
@@ -43,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             rng=np.random.default_rng(i),
             rate_probes=not args.no_rate_probes,
         )
+        irl.memory.estimate_accuracy = args.fixed_rates is None
         src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + i))
         res = run_online(irl, src, world)
         ok = res.converged and res.final_path == list(demo.pairs)
@@ -51,11 +67,14 @@ def main(argv: list[str] | None = None) -> int:
         off = sum(len(v) for k, v in dec.items() if k not in pairs)
         top = sorted((len(dec.get(q, [])) for q in demo.pairs), reverse=True)[:5]
         b = res.belief
+        succeeded += ok
+        watched.append(res.watched_moves)
         print(
             f"{i} {'ok' if ok else 'FAILED'} {res.stop_reason} watched {res.watched_moves}: "
             f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}; "
             f"most-decoded pairs {top}; iterations {res.iterations}; probes {irl.probes}"
         )
+    print(f"succeeded {succeeded}/{args.runs}, watched mean {np.mean(watched):.0f}")
     return 0
 
 
