@@ -23,19 +23,19 @@ v comes from the observed information of the rate estimate (Louis' formula: the
 complete-data information of the EM's responsibility-weighted decodings minus the missing
 information of labels the EM is unsure of, plus the calibration epochs of the prior) — a
 correct pair decoded a hundred times with an uncertain label *removes* information about the
-sensitivity, which is how a run's estimate drifts low. One decoding of a pair whose label
-posterior P(error) under the demonstration's prior is r adds r² / (se (1 − se)) to the
-sensitivity's information and (1 − r)² / (sp (1 − sp)) to the specificity's (its
-complete-data information, discounted by the uncertainty of its label). With a score model
-the parameters are the two class means of the scores instead.
+sensitivity, so the estimate is looser than its decoding count says. One decoding of a
+pair whose label posterior P(error) under the demonstration's prior is r adds
+r² / (se (1 − se)) to the sensitivity's information and (1 − r)² / (sp (1 − sp)) to the
+specificity's (its complete-data information, discounted by the uncertainty of its label).
+With a score model the parameters are the two class means of the scores instead.
 
 **The choice.** A watched rollout is one contiguous piece of moves after a placement
 (:mod:`agent.online`). It may be extended by one *probe*: a move off the demonstration into
 the piece's first cell (the agent is placed one cell earlier) or out of its last cell. The
-candidate of most information is shown when it carries at least as much per move as the
-piece's own moves do on average (:meth:`RateInformation.worth_showing`). Probes are
-worth most when the rate estimate is loose and many pairs are still open, and stop by
-themselves as the estimate firms up.
+candidate of most information is shown when it carries more than the piece's own moves do
+on average (:meth:`RateInformation.worth_showing`). Probes are worth most when the rate
+estimate is loose and many pairs are still open, and stop by themselves as the estimate
+firms up; with 70–80 % decoders few or none are ever shown.
 """
 
 from __future__ import annotations
@@ -179,7 +179,7 @@ class RateInformation:
         piece: Sequence[tuple[int, int]],
         candidates: Iterable[tuple[str, tuple[int, int]]],
     ) -> tuple[str, tuple[int, int]] | None:
-        """The candidate ``(where, pair)`` of most information, if it carries at least the
+        """The candidate ``(where, pair)`` of most information, if it carries more than the
         mean information per move of ``piece``'s own moves (``None`` otherwise).
 
         The piece's pairs are shown for their own labels (:mod:`agent.online` chose them)
