@@ -86,6 +86,15 @@ def test_noisy_decoder_session_converges_with_placements_and_posteriors():
     # Rollouts after the first start where the learner needs them: placements, not moves.
     placements = [e for e in events if e.get("event") == "placement"]
     assert placements and all("move" not in e for e in placements)
+    # Every shown move, rate probes included, starts where the agent stands.
+    assert 0 <= s["irl_probes"] <= s["irl_watched_moves"]
+    here = None
+    for e in events:
+        if e.get("event") == "placement":
+            here = core.world.state_index(e["x"], e["y"])
+        elif e.get("event") == "move":
+            assert here is None or e["state"] == here
+            here = e["next_state"]
     iterations = [e for e in events if e.get("event") == "iteration"]
     assert {e["kind"] for e in iterations} >= {"expert", "policy"}
     # The grid shows the posterior of a pair, not its last decision.
