@@ -7,8 +7,9 @@ Run by hand (not a test)::
 
 Per run: succeeded, stop reason, watched moves, decodings of demonstrated pairs and of the
 others, the session's estimate of the decoder at the end (told the true 0.6/0.6), the five
-most-decoded demonstrated pairs' decodings, iterations, and the rate probes shown
-(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them), and a last
+most-decoded demonstrated pairs' decodings, iterations, the rate probes shown
+(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them), the decodings
+of true errors and their alarm rate (the data the sensitivity estimate rests on), and a last
 line with the runs that succeeded and the mean watched moves.
 
 ``--fixed-rates SENS/SPEC``: the learner is told these rates and does not re-estimate them
@@ -66,13 +67,16 @@ def main(argv: list[str] | None = None) -> int:
         on = sum(len(v) for k, v in dec.items() if k in pairs)
         off = sum(len(v) for k, v in dec.items() if k not in pairs)
         top = sorted((len(dec.get(q, [])) for q in demo.pairs), reverse=True)[:5]
+        # The decodings of true errors: what the sensitivity estimate has to go on.
+        err = [p >= 0.5 for k, v in dec.items() if src.is_error(*k) for p in v]
         b = res.belief
         succeeded += ok
         watched.append(res.watched_moves)
         print(
             f"{i} {'ok' if ok else 'FAILED'} {res.stop_reason} watched {res.watched_moves}: "
             f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}; "
-            f"most-decoded pairs {top}; iterations {res.iterations}; probes {irl.probes}"
+            f"most-decoded pairs {top}; iterations {res.iterations}; probes {irl.probes}; "
+            f"true errors decoded {len(err)}, their alarm rate {np.mean(err):.3f}"
         )
     print(f"succeeded {succeeded}/{args.runs}, watched mean {np.mean(watched):.0f}")
     return 0
