@@ -17,7 +17,7 @@ person has to *watch* to learn something:
 A watched piece may be extended by one **rate probe**, a move off the demonstration into
 its first cell or out of its last, when the decoding is expected to tell more about the
 labels of the expert path — through the estimate of the decoder's rates — than the piece's
-own moves do on average (:mod:`agent.rate_probes`; ``rate_probes=False`` turns it off).
+own moves do on average (:mod:`agent.rate_probes`; ``rate_probes=True``, off by default).
 
 Pairs already confidently correct are never re-shown. **Rollout start rule**: the watched
 moves are one contiguous piece of the path, from the first pair to show through the run of
@@ -158,7 +158,8 @@ class OnlineIRL(IRLLoop):
         :meth:`_cut_off_expert`).
     rate_probes : bool
         Extend a watched piece by one move off the demonstration when its decoding is
-        expected to save more watched moves than it costs (:mod:`agent.rate_probes`).
+        expected to tell more, through the rate estimate, than the piece's own moves
+        (:mod:`agent.rate_probes`; off by default: see ``docs/agent.md``).
     algorithm : {"projection", "max-margin"}
     rng : numpy.random.Generator
     fmap : FeatureMap or StateActionFeatures, optional
@@ -198,6 +199,7 @@ class OnlineIRL(IRLLoop):
             max_rollout_moves=settings.max_rollout_moves,
             watched_budget=settings.watched_budget,
             algorithm=settings.algorithm,
+            rate_probes=settings.rate_probes,
             **kwargs,
         )
 
@@ -221,7 +223,7 @@ class OnlineIRL(IRLLoop):
         max_retests: int = 3,
         gap: int = 0,
         off_expert_moves: int = 1,
-        rate_probes: bool = True,
+        rate_probes: bool = DEFAULTS.rate_probes,
         algorithm: str = DEFAULTS.algorithm,
         rng: np.random.Generator,
         fmap: Any = None,

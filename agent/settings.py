@@ -55,6 +55,9 @@ class IRLSettings:
         Watched moves at most (the online learner; a session then ends with ``budget``).
     prior : float
         P(error) assumed for a state-action never observed, in (0, 1).
+    rate_probes : bool
+        The online learner may add one move off the demonstration to a watched rollout for
+        what it tells about the decoder's rates (:mod:`agent.rate_probes`).
     """
 
     algorithm: str = "projection"
@@ -64,6 +67,7 @@ class IRLSettings:
     max_rollout_moves: int | None = None
     watched_budget: int = 1500
     prior: float = 0.5
+    rate_probes: bool = False
 
     def __post_init__(self) -> None:
         problem = self.problem()
@@ -86,6 +90,8 @@ class IRLSettings:
             return f"watched_budget must be at least 1, got {self.watched_budget}"
         if not 0 < self.prior < 1:
             return f"prior must be in (0, 1), got {self.prior}"
+        if not isinstance(self.rate_probes, bool):
+            return f"rate_probes must be true or false, got {self.rate_probes!r}"
         return None
 
 

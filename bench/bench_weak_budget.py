@@ -8,7 +8,7 @@ Run by hand (not a test)::
 Per run: succeeded, stop reason, watched moves, decodings of demonstrated pairs and of the
 others, the session's estimate of the decoder at the end (told the true 0.6/0.6), the five
 most-decoded demonstrated pairs' decodings, iterations, the rate probes shown
-(``agent.rate_probes``; ``--no-rate-probes`` runs the learner without them), the decodings
+(``agent.rate_probes``; ``--rate-probes`` runs the learner with them), the decodings
 of true errors and their alarm rate (the data the sensitivity estimate rests on), and a last
 line with the runs that succeeded and the mean watched moves.
 
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--seed", type=int, default=5000)
-    p.add_argument("--no-rate-probes", action="store_true")
+    p.add_argument("--rate-probes", action="store_true")
     p.add_argument("--fixed-rates", type=_rates, default=None, metavar="SENS/SPEC")
     args = p.parse_args(argv)
     succeeded, watched = 0, []
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
             [demo],
             belief=belief,
             rng=np.random.default_rng(i),
-            rate_probes=not args.no_rate_probes,
+            rate_probes=args.rate_probes,
         )
         irl.memory.estimate_accuracy = args.fixed_rates is None
         src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + i))

@@ -5,8 +5,8 @@ Run by hand (not a test)::
     python bench/bench_weak_decoders.py                 # 20 runs per cell
     python bench/bench_weak_decoders.py --runs 5        # quicker look
     python bench/bench_weak_decoders.py --part scores   # only the scores-vs-decisions table
-    python bench/bench_weak_decoders.py --part long --no-rate-probes   # the learner without
-                                                        # its rate probes (agent.rate_probes)
+    python bench/bench_weak_decoders.py --part long --rate-probes   # the learner with its
+                                                        # rate probes (agent.rate_probes)
 
 Part ``long``: hard decisions of a 65 % decoder on the two serpentine demonstrations of
 ``bench/data/long_paths.toml`` (41 and 45 moves) and of a 60 % decoder on its 21-move hook;
@@ -60,7 +60,7 @@ def _demo(traj, world):
     return load_trajectory(traj, world, path)
 
 
-def run_long(traj, accuracy: float, i: int, rate_probes: bool = True) -> dict:
+def run_long(traj, accuracy: float, i: int, rate_probes: bool = False) -> dict:
     world = GridWorld()
     demo = _demo(traj, world)
     irl = OnlineIRL(
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=5000, help="first run's seed (held out)")
     p.add_argument("--part", choices=("all", "long", "scores"), default="all")
     p.add_argument(
-        "--no-rate-probes", action="store_true", help="part long without the rate probes"
+        "--rate-probes", action="store_true", help="part long with the learner's rate probes"
     )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("all", "long"):
         print("| demonstration | decoder | succeeded | watched mean | p90 | probes mean | stops |")
         print("|---|---|---:|---:|---:|---:|---|")
-        probes = not args.no_rate_probes
+        probes = args.rate_probes
         for traj, acc in LONG_CELLS:
             rows = par(delayed(run_long)(traj, acc, i, probes) for i in seeds)
             w = np.array([r["watched"] for r in rows])

@@ -84,8 +84,9 @@ def irl_settings(args: argparse.Namespace):
             "max_iterations",
             "max_rollout_moves",
             "watched_budget",
+            "rate_probes",
         )
-        if getattr(args, k) is not None
+        if getattr(args, k, None) is not None
     }
     try:
         return IRLSettings(**given)

@@ -36,6 +36,7 @@ FLAG_TASKS: dict[str, tuple[str, ...]] = {
     "demo_corruption": ("irl", "online"),
     "intended": ("irl", "online"),
     "watched_budget": ("online", "closed-loop"),
+    "rate_probes": ("online", "closed-loop"),
     "qlearning_patience": ("irl",),
     "gamma": TASKS,
     "epsilon": ("irl", "online", "closed-loop"),
@@ -169,6 +170,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"{DEFAULTS.watched_budget})",
     )
     parser.add_argument(
+        "--rate-probes",
+        action="store_true",
+        default=None,
+        help="online, closed-loop: the learner may add one move off the demonstration to a "
+        "rollout for what it tells about the decoder's rates (off by default; see "
+        "docs/agent.md, 'Rate probes')",
+    )
+    parser.add_argument(
         "--qlearning-patience",
         type=int,
         default=None,
@@ -267,11 +276,10 @@ def experiment_config(args: argparse.Namespace):
     if len(set(labels)) != len(labels):
         raise UserError(f"--errp conditions repeat ({', '.join(labels)}): give each once")
     feature = args.errp_feature or ("evidence" if args.task == "online" else "naive")
-    if (args.errp_belief is not None or args.watched_budget is not None) and feature != (
-        "evidence"
-    ):
+    learner_flags = (args.errp_belief, args.watched_budget, args.rate_probes)
+    if any(v is not None for v in learner_flags) and feature != "evidence":
         raise UserError(
-            "--errp-belief and --watched-budget apply to the online learner: use "
+            "--errp-belief, --watched-budget and --rate-probes apply to the online learner: use "
             "--task online (with the default --errp-feature evidence)"
         )
     given = {

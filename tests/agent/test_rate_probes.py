@@ -10,12 +10,14 @@ import pytest
 
 from agent.decoder_belief import DecoderBelief
 from agent.demonstrations import load_trajectory
+from agent.errors import AgentInputError
 from agent.errp_models import TrajectoryErrPModel
 from agent.errp_source import Move
 from agent.evidence import EvidenceMemory
 from agent.gridworld import FINAL, GridWorld
 from agent.online import OnlineIRL, run_online
 from agent.rate_probes import RateInformation, probe_candidates
+from agent.settings import IRLSettings
 
 LONG_PATHS = Path(__file__).parents[2] / "bench" / "data" / "long_paths.toml"
 
@@ -120,7 +122,7 @@ def test_every_rollout_with_a_probe_is_one_contiguous_piece():
     demo = load_trajectory("h21", world, LONG_PATHS)
     irl = OnlineIRL(
         world, [demo], belief=DecoderBelief.symmetric(0.6), rng=np.random.default_rng(7),
-        watched_budget=300,
+        watched_budget=300, rate_probes=True,
     )  # fmt: skip
     src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(8))
     probed = 0
@@ -136,3 +138,14 @@ def test_every_rollout_with_a_probe_is_one_contiguous_piece():
             irl.observe(s, a, src.p_error(Move(irl.next_move_id(), s, a, world.next_state[s, a])))
         irl.end_iteration()
     assert probed > 0
+
+
+def test_the_settings_switch_the_probes_on_and_refuse_a_non_boolean():
+    world = GridWorld()
+    demo = load_trajectory(1, world)
+    rng = np.random.default_rng(0)
+    assert not OnlineIRL(world, [demo], rng=rng).rate_probes  # off by default
+    on = OnlineIRL.from_settings(world, [demo], IRLSettings(rate_probes=True), rng=rng)
+    assert on.rate_probes
+    with pytest.raises(AgentInputError, match="rate_probes"):
+        IRLSettings(rate_probes="yes")
