@@ -202,6 +202,7 @@ SAMPLE_FLAGS = {
     "demo_corruption": ["--demo-corruption", "0.1"],
     "intended": ["--intended", "intended.toml"],
     "watched_budget": ["--watched-budget", "100"],
+    "rate_probes": ["--rate-probes"],
     "qlearning_patience": ["--qlearning-patience", "7"],
     "gamma": ["--gamma", "0.8"],
     "epsilon": ["--epsilon", "0.01"],
