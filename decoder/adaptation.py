@@ -35,6 +35,11 @@ def can_recentre(model: ErrPModel) -> bool:
     return "tangent" in steps and "xdawn" in steps
 
 
+def covariances(pipeline, X: np.ndarray) -> np.ndarray:
+    """The covariances an xDAWN + tangent-space ``pipeline`` maps: its steps before ``tangent``."""
+    return pipeline[: list(pipeline.named_steps).index("tangent")].transform(X)
+
+
 def recentre(model: ErrPModel, X: np.ndarray) -> ErrPModel:
     """A copy of ``model`` whose tangent space sits at the mean of ``X``'s covariances.
 
@@ -60,7 +65,7 @@ def recentre(model: ErrPModel, X: np.ndarray) -> ErrPModel:
             f"{len(X)} unlabelled epochs are too few to re-centre (need {MIN_EPOCHS})"
         )
     pipeline = copy.deepcopy(model.pipeline)
-    covs = pipeline.named_steps["xdawn"].transform(X)
+    covs = covariances(pipeline, X)
     pipeline.named_steps["tangent"].reference_ = mean_riemann(covs)
     return replace(model, pipeline=pipeline)
 

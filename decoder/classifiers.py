@@ -8,10 +8,16 @@ All are scikit-learn pipelines ending in a probabilistic classifier whose class 
   (:data:`ERRP_WINDOW`, clipped to the epoch): a few dozen features where ``"lda"`` has
   hundreds, the classic time-domain ErrP decoder;
 - ``"xdawn2_ts"``, ``"xdawn4_ts"``: xDAWN-filtered covariances (pyRiemann) with 2 or 4
-  spatial filters per class, tangent-space mapping and an L2-regularised logistic regression.
-  Two filters suit few trials or few channels, four suit richer data;
-- ``"stack"``: the mean log-odds of ``"xdawn4_ts"`` and ``"bins_lda"`` (a spatial-covariance
-  and a time-domain view of the same epochs, whose errors are only partly shared).
+  spatial filters per class of the epochs cut to the ErrP window (:class:`TimeWindow`),
+  tangent-space mapping and an L2-regularised logistic regression. Two filters suit few
+  trials or few channels, four suit richer data;
+- ``"stack"``: the mean log-odds of ``"xdawn2_ts"``, ``"xdawn4_ts"`` and ``"bins_lda"`` (a
+  spatial-covariance and a time-domain view of the same epochs, whose errors are only partly
+  shared).
+
+Every candidate but ``"lda"`` sees only the ErrP window (:data:`ERRP_WINDOW`) of the epochs:
+the first 150 ms after the marker hold the sensory response that every event evokes, error or
+not, which adds variance and no class difference.
 """
 
 from __future__ import annotations
@@ -37,12 +43,105 @@ AUTO_CLASSIFIERS = ("stack", "xdawn2_ts", "xdawn4_ts", "bins_lda")
 #: Members of ``"stack"``.
 STACK_MEMBERS = ("xdawn2_ts", "xdawn4_ts", "bins_lda")
 
-#: Window (seconds after the marker) of the time-domain candidate's bins, clipped to the
-#: epoch: the error negativity and positivity of feedback and response ErrPs lie in it.
+#: Window (seconds after the marker) the candidates see, clipped to the epoch: the error
+#: negativity and positivity of feedback and response ErrPs lie in it.
 ERRP_WINDOW = (0.15, 0.8)
 
 #: Width of the time-domain candidate's bins (seconds).
 BIN_SECONDS = 0.05
+
+
+def window_samples(
+    tmin: float, sfreq: float, n_times: int, start: float, stop: float, min_samples: int
+) -> tuple[int, int]:
+    """Sample span ``[first, last)`` of ``start``-``stop`` s in epochs starting at ``tmin``.
+
+    The span is clipped to the epoch; when fewer than ``min_samples`` samples remain (a window
+    that misses the epoch), it is the whole epoch.
+    """
+    first = max(0, round((start - tmin) * sfreq))
+    last = min(n_times, round((stop - tmin) * sfreq))
+    if last - first < min_samples:
+        return 0, n_times
+    return first, last
+
+
+class TimeWindow(TransformerMixin, BaseEstimator):
+    """Cut epochs ``(n_epochs, n_channels, n_times)`` to a time window.
+
+    Parameters
+    ----------
+    tmin : float
+        Time of the epochs' first sample (seconds after the marker).
+    sfreq : float
+        Rate of the epochs (after decimation).
+    start, stop : float
+        Window in seconds after the marker, clipped to the epochs; when less than 0.1 s of
+        it lies in them, the whole epoch is kept.
+
+    Attributes
+    ----------
+    first_, last_ : int
+        Sample span ``[first_, last_)`` kept.
+    input_shape_ : tuple of int
+        Shape of one epoch seen in :meth:`fit`.
+    """
+
+    def __init__(
+        self,
+        tmin: float = 0.0,
+        sfreq: float = 64.0,
+        start: float = ERRP_WINDOW[0],
+        stop: float = ERRP_WINDOW[1],
+    ) -> None:
+        self.tmin = tmin
+        self.sfreq = sfreq
+        self.start = start
+        self.stop = stop
+
+    def fit(self, X, y=None):
+        """Fix the span for epochs of ``X``'s length.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times)
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 3:
+            raise ValueError(f"TimeWindow needs epochs (n, channels, times), got shape {X.shape}")
+        min_samples = max(2, round(2 * BIN_SECONDS * self.sfreq))
+        self.first_, self.last_ = window_samples(
+            self.tmin, self.sfreq, X.shape[2], self.start, self.stop, min_samples
+        )
+        self.input_shape_ = X.shape[1:]
+        return self
+
+    def transform(self, X):
+        """The epochs' samples inside the window.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_epochs, n_channels, n_times)
+
+        Returns
+        -------
+        Xt : ndarray, shape (n_epochs, n_channels, last_ - first_)
+        """
+        check_is_fitted(self, "first_")
+        X = np.asarray(X, dtype=np.float64)
+        if X.shape[1:] != tuple(self.input_shape_):
+            raise ValueError(f"epochs of shape {X.shape[1:]}, fitted on {self.input_shape_}")
+        return X[:, :, self.first_ : self.last_]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        return tags
 
 
 class EpochVectorizer(TransformerMixin, BaseEstimator):
@@ -157,10 +256,9 @@ class BinMeans(TransformerMixin, BaseEstimator):
             raise ValueError(f"BinMeans needs epochs (n, channels, times), got shape {X.shape}")
         n_times = X.shape[2]
         step = max(1, round(self.width * self.sfreq))
-        first = max(0, round((self.start - self.tmin) * self.sfreq))
-        last = min(n_times, round((self.stop - self.tmin) * self.sfreq))
-        if last - first < 2 * step:
-            first, last, step = 0, n_times, min(step, n_times)
+        first, last = window_samples(self.tmin, self.sfreq, n_times, self.start, self.stop,
+                                     2 * step)  # fmt: skip
+        step = min(step, n_times)  # an epoch shorter than one bin is one bin
         n_bins = max(1, (last - first) // step)
         self.edges_ = first + step * np.arange(n_bins + 1)
         self.n_features_in_ = X.shape[1] * n_times
@@ -407,6 +505,7 @@ def make_classifier(
 
         return Pipeline(
             [
+                ("window", TimeWindow(tmin=float(tmin), sfreq=float(sfreq))),
                 (
                     "xdawn",
                     XdawnCovariances(

@@ -32,6 +32,7 @@ ALLOWED_TYPES = (
     "decoder.classifiers.EpochVectorizer",
     "decoder.classifiers.MeanLogOdds",
     "decoder.classifiers.ShrinkageLDA",
+    "decoder.classifiers.TimeWindow",
     "decoder.covariance.ledoit_wolf_covariance",
     "sklearn.pipeline.Pipeline",
     "sklearn.calibration.CalibratedClassifierCV",

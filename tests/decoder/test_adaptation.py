@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from app.synth.signal import simulate_calibration_raw
-from decoder.adaptation import adapt, follow_threshold, recentre
+from decoder.adaptation import adapt, covariances, follow_threshold, recentre
 from decoder.calibration import calibrate, evaluate
 from decoder.dataset import extract_epochs
 from decoder.errors import DecoderInputError
@@ -33,7 +33,7 @@ def test_recentring_is_tlcenter_then_tangent_space_at_identity(model_and_shifted
     model, test = model_and_shifted
     es = extract_epochs([test], model.filter, model.epochs, "error", "correct", model.ch_names)
     adapted = recentre(model, es.X)
-    covs = model.pipeline.named_steps["xdawn"].transform(es.X)
+    covs = covariances(model.pipeline, es.X)
     ours = adapted.pipeline.named_steps["tangent"].transform(covs)
     centred, _ = encode_domains(covs, es.y, ["target"] * len(covs))
     moved = TLCenter(target_domain="target").fit_transform(centred, _)

@@ -8,7 +8,15 @@ from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.model_selection import StratifiedKFold, cross_val_score
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from decoder.classifiers import CLASSIFIERS, EpochVectorizer, ShrinkageLDA, make_classifier, p_error
+from decoder.classifiers import (
+    CLASSIFIERS,
+    ERRP_WINDOW,
+    EpochVectorizer,
+    ShrinkageLDA,
+    TimeWindow,
+    make_classifier,
+    p_error,
+)
 from decoder.errors import DecoderInputError
 
 
@@ -66,3 +74,34 @@ def test_fast_ledoit_wolf_equals_sklearn():
     for p, n in ((8, 69), (4, 52), (1, 30), (16, 200)):
         X = rng.normal(size=(p, n)) * rng.uniform(1, 20, (p, 1))
         np.testing.assert_allclose(ledoit_wolf_covariance(X), ledoit_wolf(X.T)[0], rtol=1e-12)
+
+
+def test_time_window_keeps_the_window_clipped_to_the_epoch(rng):
+    sfreq, tmin = 100.0, -0.1
+    X = rng.normal(size=(3, 2, 71))  # -0.1 ... 0.6 s
+    times = tmin + np.arange(71) / sfreq
+    cut = TimeWindow(tmin=tmin, sfreq=sfreq).fit(X)
+    kept = times[cut.first_ : cut.last_]
+    assert kept[0] == pytest.approx(ERRP_WINDOW[0]) and kept[-1] == pytest.approx(0.6)
+    np.testing.assert_array_equal(cut.transform(X), X[:, :, cut.first_ : cut.last_])
+    # a window that misses the epochs keeps them whole
+    whole = TimeWindow(tmin=tmin, sfreq=sfreq, start=2.0, stop=3.0).fit(X)
+    assert whole.transform(X).shape == X.shape
+    with pytest.raises(ValueError, match="fitted on"):
+        cut.transform(X[:, :, :50])
+
+
+@pytest.mark.parametrize("name", ["xdawn2_ts", "xdawn4_ts", "bins_lda", "stack"])
+def test_candidates_ignore_what_precedes_the_errp_window(name, rng):
+    """The sensory response in the first 150 ms is common to both classes: no candidate but
+    the whole-epoch LDA reads it."""
+    X, y = _erp_epochs(rng)
+    pipe = make_classifier(name, X.shape[1]).fit(X, y)
+    early = np.arange(X.shape[2]) / 64.0 < ERRP_WINDOW[0]
+    changed = X.copy()
+    changed[:, :, early] += rng.normal(0, 50, size=changed[:, :, early].shape)
+    np.testing.assert_allclose(p_error(pipe, changed), p_error(pipe, X))
+    assert not np.allclose(
+        p_error(make_classifier("lda", X.shape[1]).fit(X, y), changed),
+        p_error(make_classifier("lda", X.shape[1]).fit(X, y), X),
+    )

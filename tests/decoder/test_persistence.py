@@ -34,6 +34,25 @@ def test_round_trip_keeps_predictions_and_metadata(model_and_raw, tmp_path):
     assert back.ch_names == raw.ch_names and back.sfreq == 256.0
 
 
+@pytest.mark.parametrize("name", ["stack", "xdawn4_ts", "bins_lda", "lda"])
+def test_every_candidate_round_trips_through_skops(model_and_raw, tmp_path, name):
+    """Each candidate calibration can choose is on the allow-list, windows included."""
+    from dataclasses import replace
+
+    from decoder.classifiers import make_classifier
+
+    model, _ = model_and_raw
+    rng = np.random.default_rng(1)
+    n_picks, n_times = len(model.epochs.picks), 205
+    X = rng.normal(0, 5, (60, n_picks, n_times))
+    y = np.repeat([0, 1], 30)
+    X[y == 1, :, 60:120] += 3.0
+    pipeline = make_classifier(name, n_picks, model.epochs.tmin, 256.0).fit(X, y)
+    fitted = replace(model, pipeline=pipeline, classifier=name)
+    back = load_model(save_model(fitted, tmp_path / f"{name}.errp"))
+    np.testing.assert_array_equal(back.p_error(X), fitted.p_error(X))
+
+
 def _rewrite_member(src, dst, member, transform):
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
         for item in zin.infolist():
