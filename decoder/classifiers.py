@@ -6,7 +6,11 @@ All are scikit-learn pipelines ending in a probabilistic classifier whose class 
 - ``"lda"``: shrinkage LDA (Ledoit-Wolf) on the decimated epochs flattened to vectors;
 - ``"bins_lda"``: shrinkage LDA on the mean of each channel in 50 ms bins over the ErrP window
   (:data:`ERRP_WINDOW`, clipped to the epoch): a few dozen features where ``"lda"`` has
-  hundreds, the classic time-domain ErrP decoder;
+  hundreds, the classic time-domain ErrP decoder. Its LDA is scikit-learn's, which shrinks
+  each class's covariance on its own (Ledoit-Wolf) before pooling: the rare error class, with
+  fewer epochs, is shrunk more. On these few features that held out better than one shrinkage
+  of the pooled covariance (:class:`ShrinkageLDA`, kept for ``"lda"``'s hundreds, where it is
+  several times faster);
 - ``"xdawn2_ts"``, ``"xdawn4_ts"``: xDAWN-filtered covariances (pyRiemann) with 2 or 4
   spatial filters per class of the epochs cut to the ErrP window (:class:`TimeWindow`),
   tangent-space mapping and an L2-regularised logistic regression. Two filters suit few
@@ -35,7 +39,7 @@ from decoder.errors import DecoderInputError
 CLASSIFIERS = ("lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack")
 
 #: Candidates of ``classifier="auto"``, chosen by nested cross-validation; the first is
-#: preferred unless another beats it clearly (``decoder.selection.SELECTION_MARGIN``). LDA on
+#: preferred unless another beats it significantly (``decoder.selection.SELECTION_Z``). LDA on
 #: the flattened epochs is left out: with a few hundred features it needs more epochs than a
 #: calibration block gives and lost to xDAWN on every data set measured. ``"all"`` includes it.
 AUTO_CLASSIFIERS = ("stack", "xdawn2_ts", "xdawn4_ts", "bins_lda")
@@ -490,8 +494,13 @@ def make_classifier(
     if name == "bins_lda":
         # A few dozen features: LDA's probabilities keep their scale between folds and the
         # final fit, so no Platt step is needed (unlike "lda").
+        from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
         return Pipeline(
-            [("bins", BinMeans(tmin=float(tmin), sfreq=float(sfreq))), ("lda", ShrinkageLDA())]
+            [
+                ("bins", BinMeans(tmin=float(tmin), sfreq=float(sfreq))),
+                ("lda", LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto")),
+            ]
         )
     if name == "stack":
         return MeanLogOdds(

@@ -46,6 +46,45 @@ def auc_delong(y: np.ndarray, p: np.ndarray, level: float = 0.95) -> tuple[float
     return float(auc), float(max(0.0, auc - z * se)), float(min(1.0, auc + z * se))
 
 
+def auc_difference_z(y: np.ndarray, p_a: np.ndarray, p_b: np.ndarray) -> float:
+    """How many standard errors ROC-AUC of ``p_b`` exceeds that of ``p_a`` on the same epochs.
+
+    DeLong's test for two correlated ROC curves (DeLong, DeLong & Clarke-Pearson 1988): the
+    variance of the difference comes from the paired structural components of both scores,
+    so two decoders that rank most epochs alike are told apart by far less than their two
+    separate intervals suggest. ``z > 1.645`` is a one-sided 5 % test that ``p_b`` is better.
+
+    Parameters
+    ----------
+    y : ndarray of {0, 1}, shape (n,)
+    p_a, p_b : ndarray, shape (n,)
+        Two scores of the same epochs.
+
+    Returns
+    -------
+    z : float
+        ``0.0`` when a class is missing or the scores rank every pair alike; ``+-inf`` when
+        the AUCs differ with no variance.
+    """
+    y = np.asarray(y).astype(bool)
+    m, n = int(y.sum()), int((~y).sum())
+    if m < 2 or n < 2:
+        return 0.0
+    parts = []
+    for p in (p_a, p_b):
+        p = np.asarray(p, dtype=np.float64)
+        pos, neg = p[y], p[~y]
+        r_all = stats.rankdata(np.concatenate([pos, neg]))
+        parts.append(((r_all[:m] - stats.rankdata(pos)) / n,
+                      1.0 - (r_all[m:] - stats.rankdata(neg)) / m))  # fmt: skip
+    d10, d01 = parts[1][0] - parts[0][0], parts[1][1] - parts[0][1]
+    diff = float(d10.mean())  # = AUC(b) - AUC(a)
+    se = float(np.sqrt(d10.var(ddof=1) / m + d01.var(ddof=1) / n))
+    if se == 0.0:
+        return 0.0 if diff == 0.0 else float(np.copysign(np.inf, diff))
+    return diff / se
+
+
 def auc_of_labels(p: np.ndarray) -> Callable[[np.ndarray], float]:
     """The ROC-AUC of fixed scores ``p`` as a function of the labels, for permutation tests.
 

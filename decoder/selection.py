@@ -23,7 +23,7 @@ import numpy as np
 
 from decoder.classifiers import STACK_MEMBERS, make_classifier, p_error
 from decoder.dataset import EpochSet
-from decoder.metrics import auc_delong, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_difference_z, choose_threshold, rates
 
 logger = logging.getLogger(__name__)
 
@@ -144,7 +144,9 @@ def score_candidates(
     Returns
     -------
     candidates : list of dict
-        ``key``, ``classifier``, ``cv_auc``, ``_idx`` (epochs used), ``_p`` (out-of-fold).
+        ``key``, ``classifier``, ``cv_auc``, ``_idx`` (epochs used), ``_p`` (out-of-fold),
+        ``_y`` (their labels), ``_ids`` (recording and marker sample of each, which pair the
+        epochs of candidates cut from different sets).
     """
     first_key = next(iter(sets))
     out = []
@@ -179,18 +181,29 @@ def score_candidates(
             done[family] = p
             ok = np.isfinite(p)
             auc = auc_delong(y[idx][ok], p[ok])[0] if ok.any() else float("nan")
-            scored[family] = {"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p}
+            scored[family] = {
+                "key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p,
+                "_y": y[idx], "_ids": epoch_ids(es, idx),
+            }  # fmt: skip
             if on_candidate is not None:
                 on_candidate(scored[family])
         out += [scored[family] for family in families]
     return out
 
 
-#: CV AUC by which a candidate must beat the first (the preferred one) to replace it. CV AUCs
-#: of a calibration block carry a standard error of a few hundredths, so the best of several
-#: is mostly the luckiest; a margin keeps the choice to real differences (measured on the
-#: P300 recordings: a plain maximum over four candidates lost 0.02 held-out AUC to the stack).
-SELECTION_MARGIN = 0.02
+def epoch_ids(es: EpochSet, idx: np.ndarray) -> np.ndarray:
+    """One integer per epoch from its recording and marker sample (pairs epochs across sets)."""
+    return es.groups[idx].astype(np.int64) * (1 << 40) + es.samples[idx].astype(np.int64)
+
+
+#: One-sided z (paired DeLong, :func:`decoder.metrics.auc_difference_z`) by which a candidate's
+#: CV AUC must exceed the first (preferred) candidate's on the same epochs to replace it: a 5 %
+#: test. CV AUCs of a calibration block carry a standard error of a few hundredths, so the best
+#: of several is mostly the luckiest; on the P300 recordings a plain maximum over four
+#: candidates lost 0.013 held-out AUC to the stack, and a fixed margin of 0.02 still let
+#: xDAWN replace the stack on a synthetic ErrP subject where it then did worse (held-out 0.49
+#: against 0.57).
+SELECTION_Z = 1.645
 
 
 def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
@@ -201,20 +214,30 @@ def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
     return expit(np.mean([logit(np.clip(p, eps, 1 - eps)) for p in member_p], axis=0))
 
 
-def best_of(candidates: list[dict], margin: float = SELECTION_MARGIN) -> dict:
-    """The first candidate, unless another's CV AUC exceeds it by more than ``margin``.
+def best_of(candidates: list[dict], z: float = SELECTION_Z) -> dict:
+    """The first candidate, unless another's CV AUC is significantly higher on the same epochs.
 
-    Among those that do, the highest wins (first on ties); ``nan`` ranks last.
+    "Significantly": the paired DeLong z of the difference, on the epochs both candidates
+    scored, exceeds ``z``. Among the candidates that pass, the highest CV AUC wins (first on
+    ties); when the first has no CV AUC, the highest of the others.
     """
 
     def auc(c):
         return -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"]
 
     first = candidates[0]
-    best = max(candidates, key=auc)
-    if np.isnan(first["cv_auc"]) or auc(best) > auc(first) + margin:
-        return best
-    return first
+    if np.isnan(first["cv_auc"]):
+        return max(candidates, key=auc)
+    better = [c for c in candidates[1:] if auc(c) > auc(first) and _z_over(first, c) > z]
+    return max(better, key=auc) if better else first
+
+
+def _z_over(a: dict, b: dict) -> float:
+    """Paired DeLong z of candidate ``b``'s out-of-fold AUC over ``a``'s."""
+    _, ia, ib = np.intersect1d(a["_ids"], b["_ids"], assume_unique=True, return_indices=True)
+    pa, pb, y = a["_p"][ia], b["_p"][ib], a["_y"][ia]
+    ok = np.isfinite(pa) & np.isfinite(pb)
+    return auc_difference_z(y[ok], pa[ok], pb[ok])
 
 
 def nested_cv(

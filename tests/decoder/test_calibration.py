@@ -13,7 +13,14 @@ from app.cli import main
 from app.synth.signal import simulate_calibration_raw
 from decoder.calibration import calibrate
 from decoder.dataset import marker_samples
-from decoder.metrics import auc_delong, auc_of_labels, choose_threshold, rates, score_model
+from decoder.metrics import (
+    auc_delong,
+    auc_difference_z,
+    auc_of_labels,
+    choose_threshold,
+    rates,
+    score_model,
+)
 from decoder.online import OnlineDecoder
 from decoder.persistence import load_model
 from decoder.significance import USABLE_BALANCED_ACCURACY
@@ -271,3 +278,25 @@ def test_score_model_is_the_per_class_log_odds_normal_model():
     assert (sm["n_error"], sm["n_correct"]) == (400, 600)
     # Probabilities of exactly 0 and 1 are clipped, not infinite.
     assert np.isfinite(score_model(np.array([1, 0, 1, 0]), np.array([1.0, 0.0, 0.9, 0.2]))["sd"])
+
+
+def test_paired_auc_difference_matches_delong_by_definition(rng):
+    """DeLong's paired z from the structural components written out pair by pair."""
+    y = (rng.random(80) < 0.3).astype(int)
+    a = np.round(y + rng.normal(0, 1, 80), 1)  # ties included
+    b = a + 0.5 * y + rng.normal(0, 0.5, 80)
+    pos, neg = y == 1, y == 0
+
+    def components(p):
+        psi = (p[pos][:, None] > p[neg][None, :]) + 0.5 * (p[pos][:, None] == p[neg][None, :])
+        return psi.mean(axis=1), psi.mean(axis=0)
+
+    (a10, a01), (b10, b01) = components(a), components(b)
+    s10, s01 = np.cov(np.vstack([a10, b10])), np.cov(np.vstack([a01, b01]))
+    contrast = np.array([-1.0, 1.0])
+    var = contrast @ s10 @ contrast / pos.sum() + contrast @ s01 @ contrast / neg.sum()
+    expected = (b10.mean() - a10.mean()) / np.sqrt(var)
+    assert auc_difference_z(y, a, b) == pytest.approx(expected, rel=1e-10)
+    assert auc_difference_z(y, b, a) == pytest.approx(-expected, rel=1e-10)
+    assert auc_difference_z(y, a, a) == 0.0
+    assert auc_difference_z(np.ones(5, int), a[:5], b[:5]) == 0.0

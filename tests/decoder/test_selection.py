@@ -38,11 +38,30 @@ def test_stack_out_of_fold_equals_its_members_combined(rng):
     np.testing.assert_allclose(oof_p("stack", es, idx, es.y, folds), stack_p(members))
 
 
-def test_preferred_candidate_kept_unless_clearly_beaten():
-    cands = [{"cv_auc": 0.70}, {"cv_auc": 0.715}, {"cv_auc": 0.69}]
-    assert best_of(cands) is cands[0]
-    cands[2]["cv_auc"] = 0.75
-    assert best_of(cands) is cands[2]
+def _candidate(y, p, ids=None):
+    from decoder.metrics import auc_delong
+
+    ids = np.arange(len(y), dtype=np.int64) if ids is None else ids
+    return {"cv_auc": auc_delong(y, p)[0], "_p": p, "_y": y, "_ids": ids}
+
+
+def test_preferred_candidate_kept_unless_significantly_beaten(rng):
+    n = 300
+    y = (rng.random(n) < 0.3).astype(int)
+    base = y + rng.normal(0, 1.2, n)
+    first = _candidate(y, base)
+    # a little higher by luck: same ranking plus noise, not significant
+    lucky = _candidate(y, base + rng.normal(0, 0.15, n))
+    clearly = _candidate(y, base + 0.8 * y + rng.normal(0, 0.3, n))
+    assert best_of([first, lucky]) is first
+    assert best_of([first, lucky, clearly]) is clearly
+    # pairing by epoch identity: the same better scores on a shuffled, shorter epoch set
+    order = rng.permutation(n)[: n - 10]
+    shuffled = _candidate(y[order], clearly["_p"][order], ids=order.astype(np.int64))
+    assert best_of([first, shuffled]) is shuffled
+    # a first candidate without a CV AUC gives way to the best of the others
+    nan_first = {**first, "cv_auc": float("nan")}
+    assert best_of([nan_first, lucky, clearly]) is clearly
 
 
 def test_nested_cv_is_near_chance_on_chance_and_high_on_signal(rng):
