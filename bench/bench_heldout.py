@@ -8,6 +8,7 @@ Run by hand (not a test)::
     python bench/bench_heldout.py --next --window 2   # files k, k + 1 -> file k + 2
     python bench/bench_heldout.py --null 'subject1-session1[0:2]' --rotations 20
                                              # false "usable" on label-rotated recordings
+    python bench/bench_heldout.py --synthetic 8   # the same table on synthetic ErrP subjects
 
 Peers run on exactly the epochs our chain cuts for the calibration and held-out files (the
 model's filter, reference and window), with the same cross-validation folds:
@@ -139,6 +140,53 @@ def heldout_table(splits=SPLITS, **calibrate_kwargs) -> list[dict]:
     return rows
 
 
+def synthetic_table(n_subjects: int, **calibrate_kwargs) -> list[dict]:
+    """The held-out table on synthetic ErrP subjects shaped like a feedback-ErrP study.
+
+    Each subject has its own ErrP size (SNR 0.5-0.9), latencies (negativity 0.20-0.30 s,
+    positivity 0.32-0.45 s) and jitter; seven 2-minute recordings of 32 channels at 200 Hz,
+    30 % errors: calibrate on the first four with ``--tmax 0.6`` (epochs 0-0.6 s, like the
+    review's -0.1...0.6 s epochs), evaluate on the other three.
+    """
+    from app.synth.signal import simulate_calibration_raw
+    from decoder.calibration import calibrate, evaluate
+    from decoder.dataset import extract_epochs
+    from decoder.epochs import EpochSettings
+
+    rows = []
+    for s in range(n_subjects):
+        rng = np.random.default_rng(100 + s)
+        params = {
+            "snr": float(rng.uniform(0.5, 0.9)),
+            "errp_neg_latency": float(rng.uniform(0.2, 0.3)),
+            "errp_pos_latency": float(rng.uniform(0.32, 0.45)),
+            "errp_latency_jitter": float(rng.uniform(0.02, 0.05)),
+        }
+        raws = [
+            simulate_calibration_raw(120, rng, n_channels=32, sfreq=200.0, error_rate=0.3, **params)
+            for _ in range(7)
+        ]
+        train, test = raws[:4], raws[4:]
+        t0 = time.process_time()
+        model, rep = calibrate(train, "error", "correct", epoch_settings=EpochSettings(tmax=0.6),
+                               **calibrate_kwargs)  # fmt: skip
+        seconds = time.process_time() - t0
+        res = evaluate(model, test)
+        chain = (model.filter, model.epochs, "error", "correct", model.ch_names)
+        es_tr, es_te = extract_epochs(train, *chain), extract_epochs(test, *chain)
+        row = {
+            "split": f"synth {s} (SNR {params['snr']:.2f})",
+            "ours": (rep["auc"], res["auc"]),
+            "chose": rep["classifier"],
+            "status": rep["status"],
+            "cpu_seconds": seconds,
+            **peer_scores(es_tr, es_te),
+        }
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
 def print_table(rows: list[dict]) -> None:
     """Markdown table: mean CV and held-out AUC per decoder, and the drop."""
     names = ["ours", *list(peers())]
@@ -233,6 +281,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--null", metavar="FILES", help="null study on FILES (e.g. "
                         "'subject1-session1[0:2]')")  # fmt: skip
     parser.add_argument("--rotations", type=int, default=20, help="null study: data sets")
+    parser.add_argument("--synthetic", type=int, metavar="N",
+                        help="the held-out table on N synthetic ErrP subjects")  # fmt: skip
     args = parser.parse_args(argv)
     kwargs = {} if args.permutations is None else {"n_permutations": args.permutations}
     if args.next:
@@ -240,6 +290,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.null:
         null_usable(args.null, args.rotations, **kwargs)
+        return
+    if args.synthetic:
+        print_table(synthetic_table(args.synthetic, **kwargs))
         return
     print_table(heldout_table(CROSS_SESSION if args.cross_session else SPLITS, **kwargs))
 

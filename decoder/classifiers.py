@@ -39,7 +39,7 @@ from decoder.errors import DecoderInputError
 CLASSIFIERS = ("lda", "bins_lda", "xdawn2_ts", "xdawn4_ts", "stack")
 
 #: Candidates of ``classifier="auto"``, chosen by nested cross-validation; the first is
-#: preferred unless another beats it significantly (``decoder.selection.SELECTION_Z``). LDA on
+#: preferred unless another beats it significantly (``decoder.selection.SELECTION_ALPHA``). LDA on
 #: the flattened epochs is left out: with a few hundred features it needs more epochs than a
 #: calibration block gives and lost to xDAWN on every data set measured. ``"all"`` includes it.
 AUTO_CLASSIFIERS = ("stack", "xdawn2_ts", "xdawn4_ts", "bins_lda")

@@ -196,14 +196,14 @@ def epoch_ids(es: EpochSet, idx: np.ndarray) -> np.ndarray:
     return es.groups[idx].astype(np.int64) * (1 << 40) + es.samples[idx].astype(np.int64)
 
 
-#: One-sided z (paired DeLong, :func:`decoder.metrics.auc_difference_z`) by which a candidate's
-#: CV AUC must exceed the first (preferred) candidate's on the same epochs to replace it: a 5 %
-#: test. CV AUCs of a calibration block carry a standard error of a few hundredths, so the best
-#: of several is mostly the luckiest; on the P300 recordings a plain maximum over four
-#: candidates lost 0.013 held-out AUC to the stack, and a fixed margin of 0.02 still let
-#: xDAWN replace the stack on a synthetic ErrP subject where it then did worse (held-out 0.49
-#: against 0.57).
-SELECTION_Z = 1.645
+#: Family-wise level of the test by which a candidate replaces the first (preferred) one: its
+#: CV AUC must be higher on the same out-of-fold epochs by DeLong's paired test, one-sided,
+#: Bonferroni-corrected over the challengers (for three: z > 2.13). CV AUCs of a calibration
+#: block carry a standard error of a few hundredths, so the best of several is mostly the
+#: luckiest: a fixed lead of 0.02 let single candidates replace the stack on 3 of the 8
+#: synthetic ErrP subjects of ``bench/bench_heldout.py --synthetic 8``, once xDAWN that then
+#: held out at 0.47 where the bin-means peer reached 0.60.
+SELECTION_ALPHA = 0.05
 
 
 def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
@@ -214,13 +214,15 @@ def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
     return expit(np.mean([logit(np.clip(p, eps, 1 - eps)) for p in member_p], axis=0))
 
 
-def best_of(candidates: list[dict], z: float = SELECTION_Z) -> dict:
+def best_of(candidates: list[dict], alpha: float = SELECTION_ALPHA) -> dict:
     """The first candidate, unless another's CV AUC is significantly higher on the same epochs.
 
     "Significantly": the paired DeLong z of the difference, on the epochs both candidates
-    scored, exceeds ``z``. Among the candidates that pass, the highest CV AUC wins (first on
-    ties); when the first has no CV AUC, the highest of the others.
+    scored, exceeds the one-sided ``alpha`` quantile Bonferroni-corrected over the other
+    candidates. Among those that pass, the highest CV AUC wins (first on ties); when the first
+    has no CV AUC, the highest of the others.
     """
+    from scipy.stats import norm
 
     def auc(c):
         return -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"]
@@ -228,6 +230,7 @@ def best_of(candidates: list[dict], z: float = SELECTION_Z) -> dict:
     first = candidates[0]
     if np.isnan(first["cv_auc"]):
         return max(candidates, key=auc)
+    z = float(norm.isf(alpha / max(1, len(candidates) - 1)))
     better = [c for c in candidates[1:] if auc(c) > auc(first) and _z_over(first, c) > z]
     return max(better, key=auc) if better else first
 
