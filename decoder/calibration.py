@@ -3,8 +3,9 @@
 Calibration checks the channels (only good EEG enters the chain: non-EEG types, flat, railed
 and noisy electrodes and ``info["bads"]`` are left out and recorded in the model) and their
 amplitudes (a wrong unit is refused), runs the causal chain, cuts labelled epochs,
-cross-validates every candidate (classifier family × band × reference), keeps the best by
-ROC-AUC, chooses the threshold on its out-of-fold probabilities and refits it on all epochs.
+cross-validates every candidate (classifier family × band × reference), keeps the preferred
+one unless another is significantly better by ROC-AUC (:func:`decoder.selection.best_of`),
+chooses the threshold on its out-of-fold probabilities and refits it on all epochs.
 With several recordings the folds leave whole recordings out (epochs of one recording are
 correlated in time); with one recording they are contiguous blocks, never shuffled. Whether the
 result is usable is decided by a permutation test of the whole selection plus an effect-size
@@ -281,9 +282,10 @@ def calibrate(
         Marker texts (``"2"``, ``"error"``...). Numbers are compared as text.
     filter_settings, epoch_settings
         The chain (defaults: 0.1–25 Hz + CAR; 0–0.8 s, fronto-central picks).
-    classifier : {"auto", "all", "lda", "xdawn2_ts", "xdawn4_ts"}
-        ``"auto"`` cross-validates the xDAWN pipelines and keeps the better, ``"all"`` also
-        tries shrinkage LDA; a name fixes the pipeline.
+    classifier : {"auto", "all", "stack", "bins_lda", "lda", "xdawn2_ts", "xdawn4_ts"}
+        ``"auto"`` cross-validates :data:`~decoder.classifiers.AUTO_CLASSIFIERS` and keeps the
+        stack unless another is significantly better, ``"all"`` also tries shrinkage LDA on
+        whole epochs; a name fixes the pipeline.
     bands : None, "auto" or sequence of (l_freq, h_freq)
         Candidate bands; ``None`` uses ``filter_settings`` only, ``"auto"`` tries
         :data:`AUTO_BANDS`.

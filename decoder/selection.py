@@ -1,7 +1,8 @@
 """Candidate selection by cross-validation, and nested cross-validation that reports it honestly.
 
 A calibration tries several candidates (classifier family × band × reference) and keeps the
-one with the best cross-validated ROC-AUC. The best of several scores on the same folds that
+preferred one (the stack) unless another's cross-validated ROC-AUC is significantly higher
+(:func:`best_of`). The best of several scores on the same folds that
 chose it is optimistic, and so is a threshold chosen on those folds. :func:`nested_cv` repeats
 the whole choice — candidate and threshold — inside each outer training fold and scores the
 outer test fold it never saw: its AUC, sensitivity and specificity are what a new recording
