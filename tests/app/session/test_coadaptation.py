@@ -34,7 +34,9 @@ def test_a_session_without_calibration_learns_its_decoder(offline_config) -> Non
 
 @pytest.mark.slow
 def test_refits_after_a_calibration_are_judged_on_held_back_epochs(offline_config) -> None:
-    s = simulate_run(offline_config(1, decoder={"coadapt": True, "permutations": 0}), snr=1.0)
+    # A seed whose session runs long enough for refits to be tried (a session that converges
+    # within a few dozen moves settles too few errors to try one).
+    s = simulate_run(offline_config(2, decoder={"coadapt": True, "permutations": 0}), snr=1.0)
 
     assert s["calibration"]["moves"] == 80
     tried = [r for r in s["decoder_refits"] if r["candidate_auc"] is not None]
@@ -53,11 +55,11 @@ def test_calibration_moves_below_zero_is_refused() -> None:
 
 
 def test_a_session_that_cannot_learn_a_decoder_stops_at_chance(offline_config) -> None:
-    s = simulate_run(offline_config(0, task={"calibration_moves": 0}), snr=0.0)
+    s = simulate_run(offline_config(2, task={"calibration_moves": 0}), snr=0.0)
 
     assert s["ending"] == "decoder-at-chance" and not s["irl_converged"]
     refits = s["decoder_refits"]
-    # This seed's first fit passed its bar by luck (out-of-fold AUC 0.69 on noise); judged
+    # This seed's first fit passed its bar by luck (out-of-fold AUC 0.64 on noise); judged
     # later on held-back epochs with the demonstration's labels it is at chance: dropped.
     lucky = [i for i, r in enumerate(refits) if r["adopted"]]
     assert lucky and any("dropped" in r["reason"] for r in refits[lucky[-1] + 1 :])
