@@ -1,7 +1,8 @@
 """Candidate selection by cross-validation, and nested cross-validation that reports it honestly.
 
 A calibration tries several candidates (classifier family × band × reference) and keeps the
-one with the best cross-validated ROC-AUC. The best of several scores on the same folds that
+preferred one (the stack) unless another's cross-validated ROC-AUC is significantly higher
+(:func:`best_of`). The best of several scores on the same folds that
 chose it is optimistic, and so is a threshold chosen on those folds. :func:`nested_cv` repeats
 the whole choice — candidate and threshold — inside each outer training fold and scores the
 outer test fold it never saw: its AUC, sensitivity and specificity are what a new recording
@@ -23,7 +24,7 @@ import numpy as np
 
 from decoder.classifiers import STACK_MEMBERS, make_classifier, p_error
 from decoder.dataset import EpochSet
-from decoder.metrics import auc_delong, choose_threshold, rates
+from decoder.metrics import auc_delong, auc_difference_z, choose_threshold, rates
 
 logger = logging.getLogger(__name__)
 
@@ -144,7 +145,9 @@ def score_candidates(
     Returns
     -------
     candidates : list of dict
-        ``key``, ``classifier``, ``cv_auc``, ``_idx`` (epochs used), ``_p`` (out-of-fold).
+        ``key``, ``classifier``, ``cv_auc``, ``_idx`` (epochs used), ``_p`` (out-of-fold),
+        ``_y`` (their labels), ``_ids`` (recording and marker sample of each, which pair the
+        epochs of candidates cut from different sets).
     """
     first_key = next(iter(sets))
     out = []
@@ -179,18 +182,29 @@ def score_candidates(
             done[family] = p
             ok = np.isfinite(p)
             auc = auc_delong(y[idx][ok], p[ok])[0] if ok.any() else float("nan")
-            scored[family] = {"key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p}
+            scored[family] = {
+                "key": key, "classifier": family, "cv_auc": auc, "_idx": idx, "_p": p,
+                "_y": y[idx], "_ids": epoch_ids(es, idx),
+            }  # fmt: skip
             if on_candidate is not None:
                 on_candidate(scored[family])
         out += [scored[family] for family in families]
     return out
 
 
-#: CV AUC by which a candidate must beat the first (the preferred one) to replace it. CV AUCs
-#: of a calibration block carry a standard error of a few hundredths, so the best of several
-#: is mostly the luckiest; a margin keeps the choice to real differences (measured on the
-#: P300 recordings: a plain maximum over four candidates lost 0.02 held-out AUC to the stack).
-SELECTION_MARGIN = 0.02
+def epoch_ids(es: EpochSet, idx: np.ndarray) -> np.ndarray:
+    """One integer per epoch from its recording and marker sample (pairs epochs across sets)."""
+    return es.groups[idx].astype(np.int64) * (1 << 40) + es.samples[idx].astype(np.int64)
+
+
+#: Family-wise level of the test by which a candidate replaces the first (preferred) one: its
+#: CV AUC must be higher on the same out-of-fold epochs by DeLong's paired test, one-sided,
+#: Bonferroni-corrected over the challengers (for three: z > 2.13). CV AUCs of a calibration
+#: block carry a standard error of a few hundredths, so the best of several is mostly the
+#: luckiest: a fixed lead of 0.02 let single candidates replace the stack on 3 of the 8
+#: synthetic ErrP subjects of ``bench/bench_heldout.py --synthetic 8``, once xDAWN that then
+#: held out at 0.47 where the bin-means peer reached 0.60.
+SELECTION_ALPHA = 0.05
 
 
 def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
@@ -201,20 +215,33 @@ def stack_p(member_p: list[np.ndarray]) -> np.ndarray:
     return expit(np.mean([logit(np.clip(p, eps, 1 - eps)) for p in member_p], axis=0))
 
 
-def best_of(candidates: list[dict], margin: float = SELECTION_MARGIN) -> dict:
-    """The first candidate, unless another's CV AUC exceeds it by more than ``margin``.
+def best_of(candidates: list[dict], alpha: float = SELECTION_ALPHA) -> dict:
+    """The first candidate, unless another's CV AUC is significantly higher on the same epochs.
 
-    Among those that do, the highest wins (first on ties); ``nan`` ranks last.
+    "Significantly": the paired DeLong z of the difference, on the epochs both candidates
+    scored, exceeds the one-sided ``alpha`` quantile Bonferroni-corrected over the other
+    candidates. Among those that pass, the highest CV AUC wins (first on ties); when the first
+    has no CV AUC, the highest of the others.
     """
+    from scipy.stats import norm
 
     def auc(c):
         return -np.inf if np.isnan(c["cv_auc"]) else c["cv_auc"]
 
     first = candidates[0]
-    best = max(candidates, key=auc)
-    if np.isnan(first["cv_auc"]) or auc(best) > auc(first) + margin:
-        return best
-    return first
+    if np.isnan(first["cv_auc"]):
+        return max(candidates, key=auc)
+    z = float(norm.isf(alpha / max(1, len(candidates) - 1)))
+    better = [c for c in candidates[1:] if auc(c) > auc(first) and _z_over(first, c) > z]
+    return max(better, key=auc) if better else first
+
+
+def _z_over(a: dict, b: dict) -> float:
+    """Paired DeLong z of candidate ``b``'s out-of-fold AUC over ``a``'s."""
+    _, ia, ib = np.intersect1d(a["_ids"], b["_ids"], assume_unique=True, return_indices=True)
+    pa, pb, y = a["_p"][ia], b["_p"][ib], a["_y"][ia]
+    ok = np.isfinite(pa) & np.isfinite(pb)
+    return auc_difference_z(y[ok], pa[ok], pb[ok])
 
 
 def nested_cv(
