@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from app import lsl_config, signals
+from app import lsl_config, optional_imports, signals
 from app.errors import USER_ERRORS, UserError
 from app.outputs import private_files
 
@@ -238,6 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ``argv`` (in-process callers) it returns the status like any other ending.
     """
     as_program = argv is None
+    optional_imports.install()  # before a command imports pyRiemann or skops
     quiet_liblsl()  # before any command touches liblsl, which reads its config once
     for stream in (sys.stdout, sys.stderr):
         # A terminal that cannot show a character (PYTHONIOENCODING=ascii, a non-ASCII path)

@@ -23,9 +23,12 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 # A liblsl config with ResolveScope = machine (a developer's private LSL session) finds only one
 # process's streams; the command line replaces it by TTL-0 multicast (app.lsl_config). Do the
 # same for the test process and the processes it starts, before liblsl reads its config.
-from app import lsl_config
+from app import lsl_config, optional_imports
 
 lsl_config.apply()
+# As the command line does: pyRiemann and skops do not load PyTorch and Dask in a worker whose
+# tests never use them (app.optional_imports).
+optional_imports.install()
 
 #: Real recordings live beside the checkout (never copied into the repo).
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

@@ -2,19 +2,26 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
-pytest.importorskip("torch")
-
 from agent.gridworld import FINAL, GridWorld
-from agent.neural_solver import MLPQSolver
 from agent.planning import PlanningProblem
 from agent.value_iteration import solve_q
+
+# Found, not imported: PyTorch loads in the worker that runs the test (agent.neural_solver
+# imports it), not in every worker collecting the tests (~1.5 CPU-s each).
+pytestmark = pytest.mark.skipif(
+    importlib.util.find_spec("torch") is None, reason="PyTorch not installed (the deep extra)"
+)
 
 
 def test_mlp_solver_approximates_value_iteration_on_the_report_world():
     """V within 15 % of max |V| of value iteration, and the rollout reaches the goal."""
+    from agent.neural_solver import MLPQSolver
+
     world = GridWorld()
     r = np.full((world.n_states, world.n_actions), -0.01)
     r[:, FINAL] = -1.0
