@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agent.errors import AgentInputError
+from app import optional_imports
 from app.config import SYNTHETIC, SessionConfig
 from app.errors import UserError
 from app.session.assembly import (
@@ -177,6 +178,7 @@ def block_epochs(raw: Any, model: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def _one(config: SessionConfig, snr: float, n_channels: int, out: str | None) -> dict[str, Any]:
     """One sweep task (module level, so process and cluster backends can pickle it)."""
+    optional_imports.install()  # a joblib or dask worker process starts without the CLI's
     return simulate_run(
         config, snr=snr, n_channels=n_channels, out=Path(out) if out is not None else None
     )
