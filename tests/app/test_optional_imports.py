@@ -31,10 +31,13 @@ except ModuleNotFoundError as exc:
     refused = str(exc)
 import torch, dask  # our own imports are never refused
 finders = sum(type(f).__name__ == "_RefuseOptional" for f in sys.meta_path)
+# With torch and dask loaded nothing is refused: scikit-learn's full list of estimators
+from sklearn.utils import all_estimators
+full = sum(1 for _, cls in all_estimators() if cls.__module__.startswith("sklearn."))
 print(json.dumps({
     "after_libraries": after_libraries, "backend_torch": backend.torch is None,
     "refused": refused, "ours": [torch.__name__, dask.__name__], "finders": finders,
-    "estimators": len(skops.io._trusted_types.SKLEARN_ESTIMATOR_TYPE_NAMES),
+    "estimators": len(skops.io._trusted_types.SKLEARN_ESTIMATOR_TYPE_NAMES), "full": full,
 }))
 """
 
@@ -50,8 +53,4 @@ def test_pyriemann_and_skops_load_without_torch_and_dask_which_stay_importable()
     assert out["ours"] == ["torch", "dask"]
     assert out["finders"] == 1
     # skops still trusts every scikit-learn estimator (the two skipped wrappers hold none)
-    from sklearn.utils import all_estimators
-
-    assert out["estimators"] == sum(
-        1 for _, cls in all_estimators() if cls.__module__.startswith("sklearn.")
-    )
+    assert out["estimators"] == out["full"] > 100
