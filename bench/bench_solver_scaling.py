@@ -14,8 +14,12 @@ reported — on a shared machine wall time mostly measures the neighbours. Solve
   (:mod:`agent.approx_solvers`);
 * ``mlp-q`` — neural fitted value iteration (PyTorch; skipped without the ``deep`` extra),
   with a fixed budget of ``--mlp-sweeps`` sweeps so the largest world stays measurable;
-* ``maxent-step`` — one MaxEnt IRL iteration's own work: soft value iteration plus the
-  discounted visitation solve (:mod:`agent.maxent`).
+* ``maxent-step`` — one MaxEnt IRL iteration's own work, as :class:`agent.maxent.MaxEntIRL`
+  does it: hard policy iteration, soft policy iteration started from its soft-greedy policy
+  (sparse LU evaluations with soft Bellman sweeps between them), and the discounted
+  visitation from the last factorisation (:mod:`agent.policy_iteration`);
+* ``soft-vi-step`` — the same step with soft value iteration in place of policy iteration
+  (:func:`agent.maxent.soft_q`), for comparison.
 
 The slope of log(time) against log(states) between the two largest sizes is printed per
 solver (1 = linear) and the plot is written to ``--png``.
@@ -71,11 +75,25 @@ def _solvers(mlp_sweeps: int) -> dict:
 
 
 def _maxent_step(problem) -> None:
+    from agent.maxent import MaxEntIRL, _softmax
+    from agent.policy_iteration import hard_policy_iteration, soft_policy_iteration
+
+    w, r = problem.world, problem.base_reward
+    hq, _, _ = hard_policy_iteration(r, w.next_state, problem.gamma)
+    tol = MaxEntIRL.__init__.__kwdefaults__["soft_tol"]  # MaxEntIRL's own default
+    sol = soft_policy_iteration(r, w.next_state, problem.gamma, tol, probs0=_softmax(hq))
+    sol.visitation(w.start_state)
+
+
+def _soft_vi_step(problem) -> None:
     from agent.maxent import soft_q, visitation
 
     w = problem.world
     q, v, _ = soft_q(problem.base_reward, w.next_state, problem.gamma, 1e-4)
     visitation(np.exp(q - v[:, None]), w.next_state, w.start_state, problem.gamma)
+
+
+STEPS = {"maxent-step": _maxent_step, "soft-vi-step": _soft_vi_step}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -89,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     solvers = _solvers(args.mlp_sweeps)
-    names = [*solvers, "maxent-step"]
+    names = [*solvers, *STEPS]
     times: dict[str, list[float]] = {n: [] for n in names}
     states = [s * s for s in args.sizes]
     for size in args.sizes:
@@ -99,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
             for rep in range(args.repeats):
                 rng = np.random.default_rng(rep)
                 t0 = time.process_time()
-                if name == "maxent-step":
-                    _maxent_step(problem)
+                if name in STEPS:
+                    STEPS[name](problem)
                 else:
                     solvers[name]().solve(problem, rng)
                 runs.append(time.process_time() - t0)
