@@ -110,11 +110,9 @@ class SessionLoop:
             if core.deliver(d.move_id, d.p_error, now, d.reason) and self.outlets is not None:
                 self.outlets.publish_decision(d.move_id, d.p_error, now)
         if self.truth is not None:
-            tell = getattr(self.decisions, "add_truth", None)  # the decoder's drift check
             for move_id, is_error in self.truth.poll():
                 core.add_truth(move_id, is_error)
-                if tell is not None:
-                    tell(move_id, is_error, now)
+                self.decisions.add_truth(move_id, is_error, now)  # the decoder's drift check
         core.tick(now)
         if self.presenter is not None:
             self.presenter.update(core, now)

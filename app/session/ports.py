@@ -148,6 +148,11 @@ class DecisionPort(Protocol):
         """Decisions available at ``now``."""
         ...
 
+    def add_truth(self, move_id: int, is_error: bool, now: float) -> None:
+        """The true class of a move (a synthetic or recorded subject): the decoder's drift
+        check uses it; decisions from elsewhere ignore it."""
+        ...
+
 
 class TruthSource(Protocol):
     """Ground truth of the synthetic subject, by move id."""
@@ -166,6 +171,9 @@ class NoDecisions:
 
     def poll(self, now: float) -> list[PortDecision]:
         return []
+
+    def add_truth(self, move_id: int, is_error: bool, now: float) -> None:
+        return None
 
 
 class ErrPStreamDecisions:
@@ -196,6 +204,9 @@ class ErrPStreamDecisions:
 
     def push(self, data: np.ndarray, timestamps: np.ndarray) -> None:
         return None
+
+    def add_truth(self, move_id: int, is_error: bool, now: float) -> None:
+        return None  # the other process's decoder keeps its own drift check
 
     def poll(self, now: float) -> list[PortDecision]:
         values, _ = self.inlet.pull(timeout=0.0)
