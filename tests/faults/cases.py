@@ -673,13 +673,9 @@ def source_at_rate(declared: float, delivered: float, seconds: float = 40.0):
         stop = threading.Event()
         ctx.notes["stop"] = stop
         labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
-        info = pylsl.StreamInfo(name, "EEG", len(labels), declared, "float32", name)
-        chans = info.desc().append_child("channels")
-        for label in labels:
-            ch = chans.append_child("channel")
-            ch.append_child_value("label", label)
-            ch.append_child_value("unit", "microvolts")
-            ch.append_child_value("type", "EEG")
+        from app.streams.info import stream_info
+
+        info = stream_info(name, "EEG", labels, declared, name)
         outlet = pylsl.StreamOutlet(info)
         rng = np.random.default_rng(0)
 
@@ -818,17 +814,12 @@ def clock_jump(seconds: float):
     ``seconds`` (its clock set back or forward) once the session has shown its first move."""
 
     def setup(ctx: Context) -> None:
+        from app.streams.info import stream_info
         from app.synth.signal import channel_names
 
         name = f"{ctx.uid}-eeg"
         labels = channel_names(32)
-        info = pylsl.StreamInfo(name, "EEG", len(labels), 512.0, "float32", f"{name}-src")
-        chans = info.desc().append_child("channels")
-        for label in labels:
-            ch = chans.append_child("channel")
-            ch.append_child_value("label", label)
-            ch.append_child_value("unit", "microvolts")
-            ch.append_child_value("type", "EEG")
+        info = stream_info(name, "EEG", labels, 512.0, f"{name}-src")
         outlet = pylsl.StreamOutlet(info)
         stop = threading.Event()
         ctx.notes["stop"] = stop
@@ -861,13 +852,9 @@ def nan_source(ctx: Context) -> None:
     stop = threading.Event()
     ctx.notes["stop"] = stop
     labels = ["Fz", "FCz", "Cz", "CPz", "Pz", "Oz", "C3", "C4"]
-    info = pylsl.StreamInfo(name, "EEG", len(labels), 256.0, "float32", name)
-    chans = info.desc().append_child("channels")
-    for label in labels:
-        ch = chans.append_child("channel")
-        ch.append_child_value("label", label)
-        ch.append_child_value("unit", "microvolts")
-        ch.append_child_value("type", "EEG")
+    from app.streams.info import stream_info
+
+    info = stream_info(name, "EEG", labels, 256.0, name)
     outlet = pylsl.StreamOutlet(info)
     rng = np.random.default_rng(0)
 
