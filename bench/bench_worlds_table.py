@@ -17,7 +17,8 @@ and the mean share of the target path the final rollout follows (*prefix*). With
 the projection methods run the online learner (:class:`agent.online.OnlineIRL`; its own
 stop rules, so pass ``--max-iterations 1000``, its default, for its cells). Every run is
 appended to ``--out``/runs.jsonl as it finishes, so an interrupted
-bench keeps what it measured; ``--table-only`` rebuilds the table from that file.
+bench keeps what it measured; ``--table-only`` rebuilds the table from that file, and
+``--first-run K`` adds runs K, K + 1, … to cells already there.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python bench/bench_worlds_table.py --runs 3 --out runs/table``.
 """
@@ -112,6 +113,9 @@ def table(rows: list[dict], runs_note: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--first-run", type=int, default=0,
+                        help="index of the first run (extend a cell already in --out: "
+                             "--first-run 5 --runs 15 adds runs 5-19)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--worlds", nargs="+", default=[w[0] for w in WORLDS],
                         help="row labels to run, e.g. 'report T3' maze50")
@@ -141,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
                                  args.approx_solver, args.seed, features)
                 for cond_text in args.errp:
                     cond = parse_decoder(cond_text)
-                    for run in range(args.runs):
+                    for run in range(args.first_run, args.first_run + args.runs):
                         t0, c0 = time.perf_counter(), time.process_time()
                         rec = run_world_one(config, cond, run)
                         row = {
