@@ -102,8 +102,16 @@ def run(args: argparse.Namespace) -> int:
             )
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 seconds, got {args.duration}")
+    from app.synth.limits import MAX_SFREQ
+
+    args.srate = SYNTH_SRATE if args.srate is None else args.srate
+    # Checked before the signal code (and SciPy) is imported: a bad rate is refused at once.
+    if not args.subject_recordings and not 100.0 < args.srate <= MAX_SFREQ:
+        raise UserError(
+            f"--srate must be above 100 Hz (twice the line noise) and at most {MAX_SFREQ:g} Hz, "
+            f"got {args.srate:g}"
+        )
     from app.streams.clock import StreamClock
-    from app.synth.signal import MAX_SFREQ
     from app.synth.subject import SyntheticSubject
 
     person = recorded_subject(
@@ -113,13 +121,7 @@ def run(args: argparse.Namespace) -> int:
         trajectories_file=args.trajectories,
     )
     args.channels = SYNTH_CHANNELS if args.channels is None else args.channels
-    args.srate = SYNTH_SRATE if args.srate is None else args.srate
     args.snr = SYNTH_SNR if args.snr is None else args.snr
-    if person is None and not 100.0 < args.srate <= MAX_SFREQ:
-        raise UserError(
-            f"--srate must be above 100 Hz (twice the line noise) and at most {MAX_SFREQ:g} Hz, "
-            f"got {args.srate:g}"
-        )
     signal: dict[str, float] = {"snr": args.snr}
     if args.errp_uv is not None:
         signal["errp_neg_amplitude"], signal["errp_pos_amplitude"] = args.errp_uv

@@ -33,6 +33,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy import signal as sps
 
+from app.synth.limits import MAX_SFREQ
+
 #: Channel order of the synthetic cap: the first ``n`` names are used for ``n`` channels.
 #: The first 32 are a common 32-channel 10-20 layout that includes FCz and Cz.
 CHANNELS_64 = (
@@ -61,10 +63,6 @@ _MONTAGE_NAMES = ("colin27_1020", "standard_1020")
 _PINK_B = np.array([0.049922035, -0.095993537, 0.050612699, -0.004408786])
 _PINK_A = np.array([1.0, -2.494956002, 2.017265875, -0.522189400])
 
-
-#: Highest rate the synthetic subject streams (Hz): an amplifier's range; at 1e7 Hz it could
-#: not keep up and never stopped.
-MAX_SFREQ = 8192.0
 
 def channel_names(n_channels: int = 32) -> list[str]:
     """Names of the synthetic cap's first ``n_channels`` electrodes.
