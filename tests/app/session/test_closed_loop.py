@@ -144,8 +144,10 @@ def test_sweep_on_a_local_dask_cluster_matches_one_job(tmp_path: Path, offline_c
     with (
         # Loopback only and no dashboard: the test listens on no fixed port of the machine
         # (a second suite running beside it took the dashboard's 8787).
+        # One worker process: the runs still travel to another process and back (what the
+        # backend adds); each further worker would only pay the imports again (~5 CPU-s).
         distributed.LocalCluster(
-            n_workers=2,
+            n_workers=1,
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
