@@ -49,7 +49,8 @@ def test_online_session_with_participant_window(
     from app.synth.subject import SubjectPublisher
     from decoder.calibration import calibrate
 
-    raw = simulate_calibration_raw(240.0, np.random.default_rng(3), snr=2.0)
+    # 16 channels (the synthetic cap's smallest): the model's CV costs a third of 32 channels'.
+    raw = simulate_calibration_raw(240.0, np.random.default_rng(3), n_channels=16, snr=2.0)
     # No permutation test: this test is about the display, not about the model's significance.
     model, _ = calibrate([raw], "error", "correct", classifier="lda", n_permutations=0)
     prefix = source_id.replace("_", "-")
@@ -60,7 +61,7 @@ def test_online_session_with_participant_window(
         display={"offset_ms": OFFSET_MS, "photodiode": True},
     )
     clock = StreamClock(4.0)
-    person = SimulatedSubject(np.random.default_rng(5), n_channels=32, t0=clock.now(), snr=2.0)
+    person = SimulatedSubject(np.random.default_rng(5), n_channels=16, t0=clock.now(), snr=2.0)
     publisher = SubjectPublisher(config.streams.eeg, person.ch_names, person.sfreq, f"{prefix}-e")
     subject = SimulatedEEG(person, publisher)
 
