@@ -149,25 +149,20 @@ def quick_model(ctx: Context, sfreq: float = 512.0) -> None:
 
 
 def _calibrate_quick_model(ctx: Context, folder: Path, sfreq: float) -> None:
+    # The ``calibrate`` command's own parser and run, in this process: the model is the rows'
+    # fixture, and a child process would pay the decoder's imports again (~3 CPU-s).
+    from app.cli import build_parser
+    from app.commands import calibrate as calibrate_command
     from app.synth.signal import simulate_calibration_raw
 
     raw = simulate_calibration_raw(
         120.0, np.random.default_rng(6), n_channels=16, sfreq=sfreq, error_rate=0.3
     )
     raw.save(folder / "model_raw.fif", verbose="error")
-    argv = ["calibrate", "model_raw.fif", "--error-marker", "error", "--correct-marker"]
-    argv += ["correct", "--out", "m.skops", "--classifier", "lda", "--permutations", "0"]
-    done = subprocess.run(
-        [sys.executable, "-m", "app.cli", *argv],
-        env=ctx.env,
-        cwd=folder,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    if done.returncode != 0:
-        raise RuntimeError(f"calibrating the row's model failed: {done.stderr[-300:]}")
+    argv = ["calibrate", str(folder / "model_raw.fif"), "--error-marker", "error"]
+    argv += ["--correct-marker", "correct", "--out", str(folder / "m.skops")]
+    argv += ["--classifier", "lda", "--permutations", "0", "--quiet"]
+    calibrate_command.run(build_parser("calibrate").parse_args(argv))
 
 
 def eeg_xdf(name: str, stamps, sfreq: float = 512.0):
