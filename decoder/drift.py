@@ -115,8 +115,8 @@ def _ks(sample: np.ndarray, cdf, n_reference: float) -> tuple[float, float]:
     size ``n m / (n + m)``, so that a short calibration's uncertain means do not pass for a
     drift of the new scores.
     """
-    # Only kstest's distance is used: its asymptotic p-value, unlike its exact one, costs
-    # nothing (the exact one was 40 % of a simulated online session's CPU).
+    # Only kstest's distance is used (the p-value is the two-sample one below): the asymptotic
+    # method skips the exact one-sample p-value, the costliest step of the check.
     distance = float(stats.kstest(sample, cdf, method="asymp").statistic)
     n = sample.size
     m = float(n_reference) if n_reference and np.isfinite(n_reference) else np.inf

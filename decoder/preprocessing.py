@@ -16,13 +16,12 @@ while the high-pass is still ringing (:data:`WARMUP_SECONDS`).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import mne
 import numpy as np
 from scipy import signal
 
 from decoder.errors import DecoderInputError
+from decoder.filter_settings import FilterSettings
 
 #: Largest magnitude a float32 holds; a larger sample is treated as non-finite.
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -34,57 +33,6 @@ WARMUP_SECONDS = 5.0
 
 #: Order of the anti-alias Butterworth low-pass at a third of the decimated rate.
 ANTIALIAS_ORDER = 8
-
-
-@dataclass(frozen=True)
-class FilterSettings:
-    """Settings of the causal chain.
-
-    Parameters
-    ----------
-    l_freq, h_freq : float or None
-        Band-pass edges in Hz (``None`` drops that edge). Default 0.1–25 Hz.
-    notch : float or None
-        Line frequency to remove (50 or 60 Hz) with a narrow band-stop, or ``None``.
-    order : int
-        Butterworth order of each edge.
-    car : bool
-        Re-reference EEG channels to their common average.
-    antialias : float or None
-        Cut-off (Hz) of an extra causal anti-alias low-pass applied before decimating (a third
-        of the decimated rate), or ``None``. Calibration sets it only for a band without a
-        low-pass edge: otherwise that edge is the anti-alias filter
-        (:func:`decoder.epochs.decimation_factor`).
-    """
-
-    l_freq: float | None = 0.1
-    h_freq: float | None = 25.0
-    notch: float | None = None
-    order: int = 4
-    car: bool = True
-    antialias: float | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("l_freq", "h_freq", "notch", "antialias"):
-            value = getattr(self, name)
-            if value is not None and not (np.isfinite(value) and value > 0):
-                flag = {"l_freq": "--l-freq", "h_freq": "--h-freq", "notch": "--notch"}.get(
-                    name, name
-                )
-                raise DecoderInputError(
-                    f"{flag} {value} is not a positive frequency in Hz: give one, or 'none'"
-                )
-        if not (isinstance(self.order, int) and 1 <= self.order <= 10):
-            raise DecoderInputError(f"filter order {self.order} must be an integer 1-10")
-
-    def to_dict(self) -> dict:
-        """JSON-compatible form."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> FilterSettings:
-        """Inverse of :meth:`to_dict`."""
-        return cls(**d)
 
 
 def warmup_seconds(settings: FilterSettings) -> float:

@@ -91,13 +91,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def chain_settings(args: argparse.Namespace):
     """FilterSettings and EpochSettings from parsed arguments."""
-    from decoder.epochs import EpochSettings
-    from decoder.preprocessing import FilterSettings
+    from decoder.filter_settings import FilterSettings
 
-    picks = tuple(p.strip() for p in args.picks.split(",") if p.strip()) if args.picks else None
     notch = args.notch if isinstance(args.notch, float) else None
+    # Checked before decoder.epochs imports SciPy: a bad band or notch is refused at once.
     fs = FilterSettings(l_freq=args.l_freq, h_freq=args.h_freq, notch=notch,
                         car=not args.no_car)  # fmt: skip
+    from decoder.epochs import EpochSettings
+
+    picks = tuple(p.strip() for p in args.picks.split(",") if p.strip()) if args.picks else None
     es = EpochSettings(
         tmin=args.tmin,
         tmax=args.tmax,
@@ -118,6 +120,9 @@ def run(args: argparse.Namespace) -> int | dict:
         raise UserError("--target-specificity must be between 0 and 1, e.g. 0.9")
     if args.permutations is not None and args.permutations < 0:
         raise UserError("--permutations must be 0 or more, e.g. 20")
+    # Settings are checked before the decoder's libraries are imported and any file is read,
+    # so a bad value costs nothing.
+    fs, es = chain_settings(args)
     from app.outputs import staged
     from decoder.calibration import AUTO_BANDS, ERP_BASELINE, N_PERMUTATIONS, calibrate_files
     from decoder.jsonio import write_json
@@ -125,8 +130,6 @@ def run(args: argparse.Namespace) -> int | dict:
     from decoder.report import write_report
 
     n_perm = N_PERMUTATIONS if args.permutations is None else args.permutations
-    # Settings are checked before any file is read, so a bad value costs nothing.
-    fs, es = chain_settings(args)
     reference = "none" if args.no_car else args.reference
     bands = None
     if args.choose_band:

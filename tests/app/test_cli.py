@@ -85,6 +85,7 @@ BAD_FLAGS = [
     ["replay", "x.xdf", "--speed", "1e-300"],
     ["synth", "--clock-speed", "1e308"],
     ["synth", "--duration", "-1"],
+    ["synth", "--srate", "1e7"],
     ["record", "o.xdf", "--wait", "-1"],
     ["check", "--eeg-stream", "x", "--seconds", "1e308"],
     ["check-display", "--screen-sensor", "--no-such-flag"],
@@ -93,6 +94,10 @@ BAD_FLAGS = [
     ["evaluate", "m.skops", "x.xdf", "--adapt", "0", "--out", "e.json"],
     ["calibrate", "x.xdf", "--error-marker", "2", "--correct-marker", "1", "--out", "m.skops",
      "--permutations", "-1"],
+    ["calibrate", "x.xdf", "--error-marker", "2", "--correct-marker", "1", "--out", "m.skops",
+     "--h-freq", "-5"],
+    ["calibrate", "x.xdf", "--error-marker", "2", "--correct-marker", "1", "--out", "m.skops",
+     "--notch", "0"],
     ["simulate", "--runs", "0"],
     ["simulate", "--task", "closed-loop", "--snr", "-1", "--out", "sim"],
 ]
