@@ -150,7 +150,14 @@ class EvidenceMemory:
             self.set_label_prior(label_prior)
         self._decodings: dict[tuple[int, int], list[float]] = {}
         self._class_decodings = (0.0, 0.0)
-        self._log_odds = np.full((n_states, n_actions), logit(self.prior))
+        self._prior_lo = np.full((n_states, n_actions), logit(self.prior))
+        self._log_odds = self._prior_lo.copy()
+        self.demonstrated: np.ndarray | None = None
+        self.share_means = (0.0, 0.0)
+        self.share_strength = 0.0
+        self.shares: tuple[float, float] | None = None
+        self._estimated_shares: tuple[float, float] | None = None
+        self._groups: np.ndarray | None = None
 
     def set_label_prior(self, table: np.ndarray) -> None:
         """P(error) per pair before evidence, for the rate estimate (values in (0, 1))."""
@@ -160,6 +167,46 @@ class EvidenceMemory:
                 f"label prior must have shape {self.counts.shape} with values in (0, 1)"
             )
         self.label_prior = table.copy()
+
+    def set_shares(
+        self,
+        demonstrated: np.ndarray,
+        means: tuple[float, float],
+        strength: float | None = None,
+    ) -> None:
+        """Pool the pairs' label prior: estimate the share of errors among the demonstrated
+        pairs and among the others (module docstring, "The pooled label prior").
+
+        Parameters
+        ----------
+        demonstrated : ndarray of bool, shape (n_states, n_actions)
+            The demonstrated pairs.
+        means : (float, float)
+            Hyper-prior means of the two shares (demonstrated, other), in (0, 1).
+        strength : float, optional
+            Pseudo-pairs of each hyper-prior (default: the number of demonstrated pairs).
+        """
+        mask = np.asarray(demonstrated, dtype=bool)
+        if mask.shape != self.counts.shape or not mask.any():
+            raise AgentInputError(
+                f"demonstrated mask must have shape {self.counts.shape} and mark a pair"
+            )
+        m_d, m_o = (float(v) for v in means)
+        if not (0.0 < m_d < 1.0 and 0.0 < m_o < 1.0):
+            raise AgentInputError(f"share means {means} must be in (0, 1)")
+        strength = float(mask.sum()) if strength is None else float(strength)
+        if not (strength > 0 and math.isfinite(strength)):
+            raise AgentInputError(f"share strength {strength} must be a positive number")
+        self.demonstrated = mask
+        self.share_means = (m_d, m_o)
+        self.share_strength = strength
+        self.shares = self.share_means
+        self.set_prior_log_odds(self._pooled_prior_table())
+
+    @property
+    def pools_shares(self) -> bool:
+        """Whether the label prior is pooled (:meth:`set_shares`)."""
+        return self.demonstrated is not None
 
     # --- updates --------------------------------------------------------------------------
     def observe(self, state: int, action: int, p_error: float | None) -> float:
@@ -215,24 +262,60 @@ class EvidenceMemory:
         """
         if not self.estimate_accuracy or not self._decodings:
             return False
+        old, old_shares = self.effective_belief, self.shares
         new = self.estimate()
-        old = self.effective_belief
-        if new == old:
+        self.shares = self._estimated_shares
+        if new == old and self.shares == old_shares:
             return False
         self.effective_belief = new
+        if self.pools_shares:
+            self._prior_lo = self._pooled_prior_table()
         self._recompute()
         return True
 
+    def _pooled_prior_table(self) -> np.ndarray:
+        """Prior log-odds per pair: the demonstrated pairs' share on them, ``prior`` on the
+        others."""
+        table = np.full(self.counts.shape, logit(self.prior))
+        table[self.demonstrated] = logit(self.shares[0])
+        return table
+
+    def _label_log_odds(self) -> np.ndarray:
+        """Label prior log-odds per pair as the rate estimate uses them."""
+        if self.pools_shares:
+            return np.where(self.demonstrated, logit(self.shares[0]), logit(self.shares[1]))
+        return np.log(self.label_prior) - np.log1p(-self.label_prior)
+
     def estimate(self) -> DecoderBelief:
-        """The maximum a posteriori decoder given every decoding so far (no side effects)."""
+        """The maximum a posteriori decoder given every decoding so far (the pooled shares
+        it found with it are applied by :meth:`refresh_belief`)."""
         keys = [k for k, v in self._decodings.items() if v]
+        self._estimated_shares = self.shares
         if not keys:
             return self.effective_belief
         idx = tuple(np.array(keys).T)
-        prior_lo = np.log(self.label_prior[idx]) - np.log1p(-self.label_prior[idx])
+        prior_lo = self._label_log_odds()[idx]
+        self._groups = self.demonstrated[idx] if self.pools_shares else None
         if self.belief.score_model is not None:
             return self._estimate_scores(keys, prior_lo)
         return self._estimate_rates(self.counts[idx], self.alarms[idx], prior_lo)
+
+    def _share_step(self, r: np.ndarray, prior_lo: np.ndarray) -> tuple[np.ndarray, float]:
+        """M step of the shares: each group's posterior mean given the responsibilities
+        ``r`` of its decoded pairs; the label prior log-odds per decoded pair, and how far
+        the shares moved."""
+        demo = self._groups
+        if demo is None:
+            return prior_lo, 0.0
+        (mean_d, mean_o), m = self.share_means, self.share_strength
+        old = self._estimated_shares
+        new = (
+            _clip_rate((r[demo].sum() + m * mean_d) / (demo.sum() + m)),
+            _clip_rate((r[~demo].sum() + m * mean_o) / ((~demo).sum() + m)),
+        )
+        self._estimated_shares = new
+        lo = np.where(demo, logit(new[0]), logit(new[1]))
+        return lo, abs(new[0] - old[0]) + abs(new[1] - old[1])
 
     def _estimate_rates(self, n: np.ndarray, k: np.ndarray, prior_lo: np.ndarray):
         told, cur = self.belief, self.effective_belief
@@ -248,7 +331,8 @@ class EvidenceMemory:
             r = _expit(prior_lo + k * la + (n - k) * lq)
             se_new = (r @ k + a_se) / (r @ n + a_se + b_se)
             sp_new = ((1 - r) @ (n - k) + a_sp) / ((1 - r) @ n + a_sp + b_sp)
-            done = abs(se_new - se) + abs(sp_new - sp) < EM_TOL
+            prior_lo, moved = self._share_step(r, prior_lo)
+            done = abs(se_new - se) + abs(sp_new - sp) + moved < EM_TOL
             se, sp = se_new, sp_new
             if done:
                 break
@@ -276,7 +360,8 @@ class EvidenceMemory:
             scatter += w1 * (m1_0 - m1_new) ** 2 + w0 * (m0_0 - m0_new) ** 2
             sd_new = math.sqrt((scatter + (w1 + w0) * sd_0**2) / (flat.size + w1 + w0))
             m1_new = max(m1_new, m0_new + MIN_SCORE_SEPARATION * sd_new)
-            done = abs(m1_new - m1) + abs(m0_new - m0) + abs(sd_new - sd) < EM_TOL
+            prior_lo, moved = self._share_step(r, prior_lo)
+            done = abs(m1_new - m1) + abs(m0_new - m0) + abs(sd_new - sd) + moved < EM_TOL
             m1, m0, sd = m1_new, m0_new, sd_new
             if done:
                 break
@@ -286,15 +371,15 @@ class EvidenceMemory:
 
     def _recompute(self) -> None:
         b = self.effective_belief
-        base = logit(self.prior)
+        base = self._prior_lo
         if b.score_model is None:
             self._log_odds = (
                 base + self.alarms * b.llr_alarm + (self.counts - self.alarms) * (b.llr_quiet)
             )
             return
-        self._log_odds = np.full(self.counts.shape, base)
+        self._log_odds = base.copy()
         for (s, a), ps in self._decodings.items():
-            self._log_odds[s, a] = base + sum(b.evidence(p) for p in ps)
+            self._log_odds[s, a] = base[s, a] + sum(b.evidence(p) for p in ps)
 
     def replace_decodings(
         self, belief: DecoderBelief, decodings: dict[tuple[int, int], list[float]]
@@ -327,12 +412,27 @@ class EvidenceMemory:
         """P(error) per pair under the label prior (the demonstration) and the decodings
         with the rates in use: what the rate estimate believes each pair is; what a refit of
         the decoder may take as a pair's label where it is settled."""
-        lo = self._log_odds - logit(self.prior)
-        return _expit(lo + np.log(self.label_prior) - np.log1p(-self.label_prior))
+        return _expit(self._log_odds - self._prior_lo + self._label_log_odds())
 
     def log_odds(self) -> np.ndarray:
         """Log-odds of error per pair (a copy)."""
         return self._log_odds.copy()
+
+    def decoded_log_odds(self) -> np.ndarray:
+        """Log-likelihood ratio error : correct of every pair's decodings (no prior)."""
+        return self._log_odds - self._prior_lo
+
+    def prior_log_odds(self) -> np.ndarray:
+        """Log-odds of error per pair before its decodings (a copy)."""
+        return self._prior_lo.copy()
+
+    def set_prior_log_odds(self, table: np.ndarray) -> None:
+        """Replace the pairs' prior log-odds (the posteriors follow)."""
+        table = np.asarray(table, dtype=float)
+        if table.shape != self.counts.shape or not np.all(np.isfinite(table)):
+            raise AgentInputError(f"prior log-odds must be finite with shape {self.counts.shape}")
+        self._log_odds += table - self._prior_lo
+        self._prior_lo = table.copy()
 
     def log_odds_of(self, state: int, action: int) -> float:
         """Log-odds of error of one pair."""

@@ -148,6 +148,9 @@ class IterationResult:
     sensitivity, specificity : float or None
         The online learner's estimate of its decoder after this iteration (``None``
         elsewhere).
+    demo_error_share : float or None
+        The online learner's estimate of the share of demonstrated pairs the person sees as
+        errors, after this iteration (its pooled label prior; ``None`` elsewhere).
     """
 
     iteration: int
@@ -162,6 +165,7 @@ class IterationResult:
     start_state: int | None = None
     sensitivity: float | None = None
     specificity: float | None = None
+    demo_error_share: float | None = None
 
 
 class IRLLoop:

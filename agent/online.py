@@ -102,6 +102,12 @@ STOP_REASONS = tuple(StopReason)
 #: literature); a session takes it from the model file's operating point instead.
 DEFAULT_BELIEF = DecoderBelief(sensitivity=0.8, specificity=0.8)
 
+#: Hyper-prior mean of the share of demonstrated pairs the person sees as errors (the pooled
+#: label prior, :meth:`agent.evidence.EvidenceMemory.set_shares`); its strength is the number
+#: of demonstrated pairs, so a demonstration whose pairs all decode as correct ends near half
+#: of it (0.1) and a demonstrated pair is never accepted (posterior < 0.05) on that alone.
+DEMO_SHARE = 0.2
+
 #: Free iterations in a row (× ``stall_iterations``) that count as a stall.
 FREE_STALL_FACTOR = 5
 
@@ -214,6 +220,8 @@ class OnlineIRL(IRLLoop):
         demo_prior: float = 0.1,
         other_prior: float = 0.99,
         label_prior_other: float = 0.9,
+        pooled_prior: bool = True,
+        demo_share: float = DEMO_SHARE,
         gamma: float = DEFAULTS.gamma,
         epsilon: float = DEFAULTS.epsilon,
         max_iterations: int = DEFAULTS.max_iterations,
@@ -255,6 +263,11 @@ class OnlineIRL(IRLLoop):
                 prior=prior,
                 label_prior=label_prior,
             )
+            if pooled_prior:
+                mask = np.zeros(label_prior.shape, dtype=bool)
+                for s, a in demo_pairs:
+                    mask[s, a] = True
+                memory.set_shares(mask, (demo_share, label_prior_other))
         if not isinstance(memory, EvidenceMemory):
             raise AgentInputError("OnlineIRL needs an EvidenceMemory (posteriors per pair)")
         if (
@@ -334,7 +347,7 @@ class OnlineIRL(IRLLoop):
     def _update_expert(self) -> None:
         mem = self.memory
         costs = pair_costs(
-            mem.log_odds(), mem.prior, self._demo_pairs, self.demo_prior, self.other_prior
+            mem.decoded_log_odds(), 0.5, self._demo_pairs, self.demo_prior, self.other_prior
         )
         expert = most_plausible_path(self.world, costs)
         if expert != self.expert:
@@ -508,6 +521,8 @@ class OnlineIRL(IRLLoop):
         result = self._record(moves, t, watched, watched, self._segment_kind, self.start_state)
         result.sensitivity = mem.effective_belief.sensitivity
         result.specificity = mem.effective_belief.specificity
+        if mem.pools_shares:
+            result.demo_error_share = mem.shares[0]
         self._segment = None
         if self.converged:
             self._stop("converged")
@@ -597,21 +612,24 @@ class OnlineIRL(IRLLoop):
         """What the learner was told about its decoder and its estimate after each iteration.
 
         ``{"told": {sensitivity, specificity, n_error, n_correct}, "estimates": [{iteration,
-        watched (so far), sensitivity, specificity}, ...]}``.
+        watched (so far), sensitivity, specificity[, demo_error_share]}, ...]}``
+        (``demo_error_share``: the pooled label prior's share of demonstrated pairs seen as
+        errors, see :meth:`agent.evidence.EvidenceMemory.set_shares`).
         """
         told = self.memory.belief
         estimates, watched = [], 0
         for r in self.results:
             watched += r.watched
             if r.sensitivity is not None:
-                estimates.append(
-                    {
-                        "iteration": r.iteration,
-                        "watched": watched,
-                        "sensitivity": round(r.sensitivity, 4),
-                        "specificity": round(r.specificity, 4),
-                    }
-                )
+                row = {
+                    "iteration": r.iteration,
+                    "watched": watched,
+                    "sensitivity": round(r.sensitivity, 4),
+                    "specificity": round(r.specificity, 4),
+                }
+                if r.demo_error_share is not None:
+                    row["demo_error_share"] = round(r.demo_error_share, 4)
+                estimates.append(row)
         return {
             "told": {
                 "sensitivity": told.sensitivity,

@@ -255,3 +255,76 @@ def test_replacing_the_decodings_equals_a_memory_that_saw_only_them():
     assert mem.effective_belief == fresh.effective_belief
     assert np.allclose(mem.posterior(), fresh.posterior())
     assert np.array_equal(mem.counts, fresh.counts)
+
+
+def _pooled(rng, n_demo, wrong, accuracy, reps):
+    """A memory pooling its label prior: ``n_demo`` demonstrated pairs (the first ``wrong``
+    of them seen as errors) and as many others (errors), each decoded ``reps`` times."""
+    n = 2 * n_demo
+    mem = EvidenceMemory(n, 1, DecoderBelief.symmetric(accuracy))
+    demo = np.zeros((n, 1), dtype=bool)
+    demo[:n_demo] = True
+    mem.set_shares(demo, (0.2, 0.9))
+    for i in range(n):
+        error = i < wrong or i >= n_demo
+        for _ in range(reps):
+            mem.observe(i, 0, float(rng.random() < (accuracy if error else 1 - accuracy)))
+    mem.refresh_belief()
+    return mem
+
+
+def test_pooled_label_prior_follows_the_demonstrations_share_of_wrong_pairs():
+    rng = np.random.default_rng(3)
+    clean = _pooled(rng, 20, 0, 0.8, 12)
+    detours = _pooled(rng, 20, 8, 0.8, 12)
+    # A clean demonstration: the share falls from its hyper-prior mean 0.2 towards half of
+    # it (its strength is the demonstration's own pairs), never below.
+    assert 0.1 <= clean.shares[0] < 0.13
+    # Eight wrong pairs of twenty (0.4), shrunk towards 0.2 by as many pseudo-pairs: 0.3.
+    assert 0.27 < detours.shares[0] < 0.33
+    # The others are errors: their share rises from 0.9.
+    assert clean.shares[1] > 0.9 and detours.shares[1] > 0.9
+    # The demonstrated pairs' posteriors start from the share, the others' from the prior.
+    p0 = clean.prior_log_odds()
+    assert p0[0, 0] == pytest.approx(math.log(clean.shares[0] / (1 - clean.shares[0])))
+    assert p0[-1, 0] == 0.0
+    lo = clean.log_odds() - clean.decoded_log_odds()
+    assert np.allclose(lo, p0)
+    # A demonstrated pair is never accepted on the pooled prior alone.
+    assert clean.shares[0] > clean.accept
+
+
+def test_pooled_prior_accepts_correct_pairs_sooner_and_distrusts_a_detoured_demo():
+    rng = np.random.default_rng(4)
+    mem = _pooled(rng, 20, 8, 0.8, 3)
+    clean = _pooled(rng, 20, 0, 0.8, 3)
+    flat = EvidenceMemory(40, 1, DecoderBelief.symmetric(0.8))
+    for (i, _a), ps in mem.pair_decodings().items():
+        for p in ps:
+            flat.observe(i, 0, p)
+    flat.refresh_belief()
+    correct, wrong = range(8, 20), range(8)
+    accepted = [sum(m.is_accepted(i, 0) for i in correct) for m in (mem, flat)]
+    assert accepted[0] > accepted[1]
+    # The wrong pairs keep the share above a clean demonstration's: their posteriors stay
+    # higher than the same decodings would give in a clean one.
+    assert mem.shares[0] > clean.shares[0] + 0.05
+    decoded = mem.decoded_log_odds()[list(wrong), 0]
+    clean_lo = math.log(clean.shares[0] / (1 - clean.shares[0]))
+    assert np.all(mem.log_odds()[list(wrong), 0] > decoded + clean_lo)
+
+
+def test_set_shares_checks_its_arguments():
+    mem = EvidenceMemory(4, 1, DecoderBelief.symmetric(0.8))
+    demo = np.array([[True], [True], [False], [False]])
+    with pytest.raises(AgentInputError, match="mask"):
+        mem.set_shares(np.zeros((3, 1), dtype=bool), (0.2, 0.9))
+    with pytest.raises(AgentInputError, match="mask"):
+        mem.set_shares(np.zeros((4, 1), dtype=bool), (0.2, 0.9))
+    with pytest.raises(AgentInputError, match="share means"):
+        mem.set_shares(demo, (0.0, 0.9))
+    with pytest.raises(AgentInputError, match="strength"):
+        mem.set_shares(demo, (0.2, 0.9), strength=0)
+    mem.set_shares(demo, (0.2, 0.9))
+    assert mem.pools_shares and mem.share_strength == 2 and mem.shares == (0.2, 0.9)
+    assert mem.posterior_of(0, 0) == pytest.approx(0.2) and mem.posterior_of(2, 0) == 0.5

@@ -15,7 +15,7 @@ from agent.errp_models import TrajectoryErrPModel
 from agent.errp_source import Move
 from agent.evidence import EvidenceMemory
 from agent.gridworld import FINAL, GridWorld
-from agent.online import IterationResult, OnlineIRL, rollout_cap, run_online
+from agent.online import DEMO_SHARE, IterationResult, OnlineIRL, rollout_cap, run_online
 
 
 class CountingSource:
@@ -173,6 +173,34 @@ def test_suboptimal_demonstration_ends_on_the_intended_path():
         res = run_online(irl, src, w)
         assert res.converged and not res.reproduces_demo
         assert res.final_path == list(intended.pairs) == res.expert
+
+
+def test_pooled_prior_cuts_watched_moves_and_still_learns_a_detour():
+    w = GridWorld()
+    watched = {True: [], False: []}
+    for seed in range(3):
+        for pooled in (True, False):
+            _w, demo, src, irl = setup(2, 0.7, seed=seed, pooled_prior=pooled)
+            res = run_online(irl, src, w)
+            assert res.converged and res.final_path == list(demo.pairs)
+            watched[pooled].append(res.watched_moves)
+            # The share is reported per iteration (summary.json's belief estimates).
+            shares = [e.get("demo_error_share") for e in irl.belief_report()["estimates"]]
+            assert all(v is not None for v in shares) if pooled else not any(shares)
+            assert irl.memory.pools_shares is pooled
+            if pooled:
+                # A clean demonstration: its pairs' share falls below the hyper-prior mean.
+                assert shares[-1] < DEMO_SHARE - 0.05
+    assert sum(watched[True]) < 0.7 * sum(watched[False])
+    intended = load_trajectory(2, w)
+    for seed in range(3):
+        demo = corrupt_demonstration(intended, 0.2, w, np.random.default_rng(seed))
+        _w, _i, src, irl = setup(2, 0.8, seed=seed, demo=demo)
+        res = run_online(irl, src, w)
+        assert res.converged and res.final_path == list(intended.pairs) == res.expert
+        # Its detours are demonstrated pairs seen as errors: the share rises above the
+        # hyper-prior mean, and the pooled prior trusts the demonstration less.
+        assert irl.memory.shares[0] > DEMO_SHARE
 
 
 def test_self_crossing_demo_aims_at_its_loop_free_part():
