@@ -32,8 +32,26 @@ With a belief's ``score_model`` the decodings' scores logit(P(error)) are the ev
 normals of one variance per class, seeded by the calibration's out-of-fold scores (weighted
 as n_error and n_correct epochs), refit by the same EM.
 
-The pair posteriors the learner decides on keep the memory's own ``prior`` (default 0.5):
-the demonstration alone never makes a pair confidently correct.
+The pair posteriors start from the memory's own ``prior`` (default 0.5) unless the label
+prior is pooled.
+
+The pooled label prior (empirical Bayes)
+----------------------------------------
+:meth:`EvidenceMemory.set_shares` (the online learner's default) makes the label prior a
+hierarchical one: a demonstrated pair is an error with probability π_d, any other pair with
+π_o, each share with a Beta hyper-prior (means given, strength ``strength`` pseudo-pairs).
+The same EM estimates both shares with the rates — each share's M step is its posterior
+mean given the responsibilities of its group's decoded pairs — and the demonstrated pairs'
+posteriors, the ones the learner decides on, start from π_d instead of ``prior``. What one
+demonstrated pair needs of its own decodings to be accepted then depends on how the other
+demonstrated pairs decode: a demonstration whose pairs all decode as correct needs fewer
+decodings a pair, one whose pairs are often seen as errors (detours) needs as many as with
+``prior``. With the strength equal to the number of demonstrated pairs the decodings move
+π_d at most halfway from its hyper-prior mean, so a demonstrated pair is never accepted on
+the pooled prior alone as long as half that mean is above ``accept``. Pairs off the
+demonstration keep ``prior`` in their posteriors (what the IRL explores is what was
+decoded); π_o only serves the rate estimate. With ``estimate_accuracy=False`` the shares are
+still estimated, with the rates held fixed.
 """
 
 from __future__ import annotations
@@ -97,7 +115,8 @@ class EvidenceMemory:
     reject : float
         Above this posterior a pair is a decided error (feature value 1).
     estimate_accuracy : bool
-        Re-estimate the decoder's rates in the session (:meth:`refresh_belief`).
+        Re-estimate the decoder's rates in the session (:meth:`refresh_belief`; a pooled
+        label prior is estimated either way).
     label_prior : ndarray of shape (n_states, n_actions), optional
         P(error) per pair before evidence, for the rate estimate only (default ``prior``
         everywhere; the online learner sets it from the demonstration).
@@ -114,6 +133,9 @@ class EvidenceMemory:
         What the agent was told (the estimate's prior).
     effective_belief : DecoderBelief
         The rates in use: the session's latest estimate.
+    shares : (float, float) or None
+        The pooled label prior's shares of errors among the demonstrated pairs and among
+        the others, as last estimated (``None`` unless pooled, :meth:`set_shares`).
     """
 
     def __init__(
@@ -256,11 +278,12 @@ class EvidenceMemory:
         return b.youden + Z95 * math.sqrt(var)
 
     def refresh_belief(self) -> bool:
-        """Re-estimate the decoder's rates (MAP-EM, module docstring); recompute posteriors.
+        """Re-estimate the decoder's rates and the pooled shares (EM, module docstring);
+        recompute posteriors.
 
-        Returns whether the rates in use changed.
+        Returns whether the rates or shares in use changed.
         """
-        if not self.estimate_accuracy or not self._decodings:
+        if not (self.estimate_accuracy or self.pools_shares) or not self._decodings:
             return False
         old, old_shares = self.effective_belief, self.shares
         new = self.estimate()
@@ -331,12 +354,16 @@ class EvidenceMemory:
             r = _expit(prior_lo + k * la + (n - k) * lq)
             se_new = (r @ k + a_se) / (r @ n + a_se + b_se)
             sp_new = ((1 - r) @ (n - k) + a_sp) / ((1 - r) @ n + a_sp + b_sp)
+            if not self.estimate_accuracy:  # only the shares are estimated
+                se_new, sp_new = se, sp
             prior_lo, moved = self._share_step(r, prior_lo)
             done = abs(se_new - se) + abs(sp_new - sp) + moved < EM_TOL
             se, sp = se_new, sp_new
             if done:
                 break
         self._class_decodings = (float(r @ n), float((1 - r) @ n))
+        if not self.estimate_accuracy:
+            return cur
         return told.with_rates(_clip_rate(se), _clip_rate(sp))
 
     def _estimate_scores(self, keys: list[tuple[int, int]], prior_lo: np.ndarray):
@@ -360,12 +387,16 @@ class EvidenceMemory:
             scatter += w1 * (m1_0 - m1_new) ** 2 + w0 * (m0_0 - m0_new) ** 2
             sd_new = math.sqrt((scatter + (w1 + w0) * sd_0**2) / (flat.size + w1 + w0))
             m1_new = max(m1_new, m0_new + MIN_SCORE_SEPARATION * sd_new)
+            if not self.estimate_accuracy:  # only the shares are estimated
+                m1_new, m0_new, sd_new = m1, m0, sd
             prior_lo, moved = self._share_step(r, prior_lo)
             done = abs(m1_new - m1) + abs(m0_new - m0) + abs(sd_new - sd) + moved < EM_TOL
             m1, m0, sd = m1_new, m0_new, sd_new
             if done:
                 break
         self._class_decodings = (float(r @ n), float((1 - r) @ n))
+        if not self.estimate_accuracy:
+            return cur
         se, sp = score_rates(told.threshold, m1, m0, sd)
         return replace(told, score_model=(float(m1), float(m0), float(sd))).with_rates(se, sp)
 

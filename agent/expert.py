@@ -9,8 +9,9 @@ intended (``demo_prior`` P(error), default 0.1), any other pair almost surely no
 (``other_prior``, default 0.99: of a cell's five actions at most one is on the intended
 path, and the agent should leave what the person showed only on strong evidence) — with
 the decoded evidence of the pair. These priors only steer which path the learner aims for;
-the ErrP feature the IRL plans on keeps the memory's uniform prior, so that it carries what
-was decoded, not what was demonstrated.
+the ErrP feature the IRL plans on keeps the memory's own priors (uniform, or the pooled
+share of demonstrated pairs seen as errors, :mod:`agent.evidence`), and the search uses only
+the decoded evidence of each pair (:meth:`agent.evidence.EvidenceMemory.decoded_log_odds`).
 
 With no evidence the result is the demonstration itself (or, for a self-crossing one, the
 demonstration with its loop cut out: the cheapest path made of demonstrated pairs). A
@@ -42,9 +43,9 @@ def pair_costs(
 ) -> np.ndarray:
     """−log P(correct) per pair: the decoded evidence with the path-search priors.
 
-    ``log_odds`` is the evidence memory's table, computed with its uniform ``prior``; the
-    search swaps that prior for ``demo_prior`` on demonstrated pairs and ``other_prior``
-    elsewhere.
+    ``log_odds`` is a table of log-odds computed with the uniform ``prior`` (the online
+    learner passes the decoded evidence alone, with ``prior`` 0.5); the search swaps that
+    prior for ``demo_prior`` on demonstrated pairs and ``other_prior`` elsewhere.
     """
     base = math.log(prior / (1 - prior))
     lo = np.asarray(log_odds, dtype=float) - base + math.log(other_prior / (1 - other_prior))

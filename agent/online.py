@@ -49,7 +49,10 @@ Stop rules (``stop_reason``):
 Every iteration re-estimates the decoder's sensitivity and specificity jointly with the
 pair posteriors (MAP-EM, seeded by the belief the learner was given, with the
 demonstration as the label prior); :attr:`IterationResult.sensitivity` and ``.specificity``
-report the estimate after that iteration.
+report the estimate after that iteration. The label prior is pooled by default: the share
+of demonstrated pairs the person sees as errors is estimated with the rates, and a
+demonstrated pair's posterior starts from it (:mod:`agent.evidence`, "The pooled label
+prior"); :attr:`IterationResult.demo_error_share` reports it.
 
 Typical use by a closed-loop session::
 
@@ -103,9 +106,11 @@ STOP_REASONS = tuple(StopReason)
 DEFAULT_BELIEF = DecoderBelief(sensitivity=0.8, specificity=0.8)
 
 #: Hyper-prior mean of the share of demonstrated pairs the person sees as errors (the pooled
-#: label prior, :meth:`agent.evidence.EvidenceMemory.set_shares`); its strength is the number
-#: of demonstrated pairs, so a demonstration whose pairs all decode as correct ends near half
-#: of it (0.1) and a demonstrated pair is never accepted (posterior < 0.05) on that alone.
+#: label prior, :meth:`agent.evidence.EvidenceMemory.set_shares`). Its strength is the number
+#: of demonstrated pairs, so the share of a demonstration whose pairs all decode as correct
+#: ends near half of it: 0.1, the expert-path search's ``demo_prior`` — the learner then
+#: trusts a clean demonstration as much as its path search does, never more, and no
+#: demonstrated pair is accepted (posterior < 0.05) on the pooled prior alone.
 DEMO_SHARE = 0.2
 
 #: Free iterations in a row (× ``stall_iterations``) that count as a stall.
@@ -145,7 +150,15 @@ class OnlineIRL(IRLLoop):
         and for any other pair (:mod:`agent.expert`).
     label_prior_other : float
         P(error) of a pair off the demonstration in the decoder's rate estimate (a
-        demonstrated pair: ``demo_prior``); used when the learner builds its own memory.
+        demonstrated pair: ``demo_prior``); used when the learner builds its own memory
+        (with ``pooled_prior``: the hyper-prior mean of the others' share).
+    pooled_prior : bool
+        Pool the label prior (:meth:`agent.evidence.EvidenceMemory.set_shares`): the shares
+        of demonstrated and other pairs seen as errors are estimated in the session, and the
+        demonstrated pairs' posteriors start from theirs (default; ``False``: from
+        ``prior``). Used when the learner builds its own memory.
+    demo_share : float
+        Hyper-prior mean of the demonstrated pairs' share (:data:`DEMO_SHARE`).
     gamma, epsilon : float
     max_iterations : int
         Evaluated policies at most (free iterations included).
