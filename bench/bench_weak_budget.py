@@ -14,7 +14,9 @@ line with the runs that succeeded and the mean watched moves.
 
 ``--fixed-rates SENS/SPEC``: the learner is told these rates and does not re-estimate them
 (how much the cell depends on the sensitivity the learner believes; the decoder stays at
-0.6/0.6).
+0.6/0.6; the pooled label prior is still estimated). ``--no-pooled-prior``: every pair's
+posterior starts at 0.5 (``OnlineIRL(pooled_prior=False)``). The estimate printed per run
+ends with the demonstrated pairs' pooled share of errors.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=5000)
     p.add_argument("--rate-probes", action="store_true")
     p.add_argument("--fixed-rates", type=_rates, default=None, metavar="SENS/SPEC")
+    p.add_argument("--no-pooled-prior", action="store_true")
     args = p.parse_args(argv)
     succeeded, watched = 0, []
     world = GridWorld()
@@ -58,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
             belief=belief,
             rng=np.random.default_rng(i),
             rate_probes=args.rate_probes,
+            pooled_prior=not args.no_pooled_prior,
         )
         irl.memory.estimate_accuracy = args.fixed_rates is None
         src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + i))
@@ -70,11 +74,14 @@ def main(argv: list[str] | None = None) -> int:
         # The decodings of true errors: what the sensitivity estimate has to go on.
         err = [p >= 0.5 for k, v in dec.items() if src.is_error(*k) for p in v]
         b = res.belief
+        shares = irl.memory.shares
+        share = f", demonstrated share {shares[0]:.3f}" if shares else ""
         succeeded += ok
         watched.append(res.watched_moves)
         print(
             f"{i} {'ok' if ok else 'FAILED'} {res.stop_reason} watched {res.watched_moves}: "
-            f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}; "
+            f"demonstrated {on}, others {off}; estimate {b.sensitivity:.3f}/{b.specificity:.3f}"
+            f"{share}; "
             f"most-decoded pairs {top}; iterations {res.iterations}; probes {irl.probes}; "
             f"true errors decoded {len(err)}, their alarm rate {np.mean(err):.3f}"
         )

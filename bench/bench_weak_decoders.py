@@ -7,11 +7,13 @@ Run by hand (not a test)::
     python bench/bench_weak_decoders.py --part scores   # only the scores-vs-decisions table
     python bench/bench_weak_decoders.py --part long --rate-probes   # the learner with its
                                                         # rate probes (agent.rate_probes)
+    python bench/bench_weak_decoders.py --no-pooled-prior   # every pair starts at 0.5
 
 Part ``long``: hard decisions of a 65 % decoder on the two serpentine demonstrations of
 ``bench/data/long_paths.toml`` (41 and 45 moves) and of a 60 % decoder on its 21-move hook;
-the agent is told the true rates, the session re-estimates them (the learner's default).
-Bars: ≥ 19/20 succeeded at 65 %, ≥ 18/20 at 60 %, within the default watched budget.
+the agent is told the true rates, the session re-estimates them and pools the label prior
+(the learner's defaults). Bars: ≥ 19/20 succeeded at 65 %, ≥ 18/20 at 60 %, within the
+default watched budget.
 
 Part ``scores``: a decoder whose log-odds score is normal per class (unit variance, means
 ±d/2, so its AUC is Φ(d/√2)), on trajectory 3 and the 21-move hook at AUC 0.70 and 0.82.
@@ -60,7 +62,9 @@ def _demo(traj, world):
     return load_trajectory(traj, world, path)
 
 
-def run_long(traj, accuracy: float, i: int, rate_probes: bool = False) -> dict:
+def run_long(
+    traj, accuracy: float, i: int, rate_probes: bool = False, pooled_prior: bool = True
+) -> dict:
     world = GridWorld()
     demo = _demo(traj, world)
     irl = OnlineIRL(
@@ -69,6 +73,7 @@ def run_long(traj, accuracy: float, i: int, rate_probes: bool = False) -> dict:
         belief=DecoderBelief.symmetric(accuracy),
         rng=np.random.default_rng(i),
         rate_probes=rate_probes,
+        pooled_prior=pooled_prior,
     )
     src = TrajectoryErrPModel(
         world, [demo], accuracy=accuracy, rng=np.random.default_rng(10**6 + i)
@@ -78,13 +83,15 @@ def run_long(traj, accuracy: float, i: int, rate_probes: bool = False) -> dict:
     return {"ok": ok, "watched": res.watched_moves, "stop": res.stop_reason, "probes": irl.probes}
 
 
-def run_scores(traj, auc: float, i: int, soft: bool) -> dict:
+def run_scores(traj, auc: float, i: int, soft: bool, pooled_prior: bool = True) -> dict:
     world = GridWorld()
     demo = _demo(traj, world)
     d = math.sqrt(2.0) * NormalDist().inv_cdf(auc)
     rate = NormalDist().cdf(d / 2)
     belief = DecoderBelief(rate, rate, score_model=(d / 2, -d / 2, 1.0) if soft else None)
-    irl = OnlineIRL(world, [demo], belief=belief, rng=np.random.default_rng(i))
+    irl = OnlineIRL(
+        world, [demo], belief=belief, rng=np.random.default_rng(i), pooled_prior=pooled_prior
+    )
     truth = TrajectoryErrPModel(world, [demo])
     src = ScoreDecoder(truth, d, np.random.default_rng(10**6 + i))
     res = run_online(irl, src, world)
@@ -102,7 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--rate-probes", action="store_true", help="part long with the learner's rate probes"
     )
+    p.add_argument(
+        "--no-pooled-prior",
+        action="store_true",
+        help="every pair's posterior starts at the prior 0.5 (OnlineIRL(pooled_prior=False))",
+    )
     args = p.parse_args(argv)
+    pooled = not args.no_pooled_prior
     t0 = time.perf_counter()
     seeds = range(args.seed, args.seed + args.runs)
     par = Parallel(n_jobs=args.jobs)
@@ -111,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         print("|---|---|---:|---:|---:|---:|---|")
         probes = args.rate_probes
         for traj, acc in LONG_CELLS:
-            rows = par(delayed(run_long)(traj, acc, i, probes) for i in seeds)
+            rows = par(delayed(run_long)(traj, acc, i, probes, pooled) for i in seeds)
             w = np.array([r["watched"] for r in rows])
             stops = sorted({r["stop"] for r in rows})
             print(
@@ -129,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         for traj, auc in SCORE_CELLS:
             cell = {}
             for soft in (False, True):
-                rows = par(delayed(run_scores)(traj, auc, i, soft) for i in seeds)
+                rows = par(delayed(run_scores)(traj, auc, i, soft, pooled) for i in seeds)
                 cell[soft] = (sum(r["ok"] for r in rows), np.mean([r["watched"] for r in rows]))
             n = len(seeds)
             print(
