@@ -328,3 +328,17 @@ def test_set_shares_checks_its_arguments():
     mem.set_shares(demo, (0.2, 0.9))
     assert mem.pools_shares and mem.share_strength == 2 and mem.shares == (0.2, 0.9)
     assert mem.posterior_of(0, 0) == pytest.approx(0.2) and mem.posterior_of(2, 0) == 0.5
+
+
+def test_with_fixed_rates_only_the_pooled_shares_are_estimated():
+    told = DecoderBelief.symmetric(0.7)
+    mem = EvidenceMemory(4, 1, told, estimate_accuracy=False)
+    mem.set_shares(np.array([[True], [True], [False], [False]]), (0.2, 0.9))
+    for i in range(4):
+        for _ in range(6):
+            mem.observe(i, 0, 0.0 if i < 2 else 1.0)
+    assert mem.refresh_belief()
+    assert mem.effective_belief == told
+    assert mem.shares[0] < 0.2 and mem.shares[1] > 0.9
+    share = mem.shares[0]
+    assert mem.prior_log_odds()[0, 0] == pytest.approx(math.log(share / (1 - share)))
