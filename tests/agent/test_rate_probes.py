@@ -92,7 +92,7 @@ def test_probe_candidates_keep_the_rollout_contiguous():
     assert all(w == "before" for w, _ in probe_candidates(world.next_state, last, excluded, FINAL))
 
 
-def _weak_run(seed: int, probes: bool):
+def _weak_run(seed: int, probes: bool, pooled_prior: bool = True):
     world = GridWorld()
     demo = load_trajectory("h21", world, LONG_PATHS)
     irl = OnlineIRL(
@@ -101,6 +101,7 @@ def _weak_run(seed: int, probes: bool):
         belief=DecoderBelief.symmetric(0.6),
         rng=np.random.default_rng(seed),
         rate_probes=probes,
+        pooled_prior=pooled_prior,
     )
     src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(10**6 + seed))
     return irl, run_online(irl, src, world), demo
@@ -108,9 +109,13 @@ def _weak_run(seed: int, probes: bool):
 
 @pytest.mark.slow  # two learner runs at 60 % on a 21-move path, ~10 s of CPU
 def test_probes_rescue_a_weak_decoder_run_that_runs_out_of_budget_without_them():
-    irl_off, off, demo = _weak_run(5003, probes=False)
+    # Every pair from 0.5: the run needs ~40 decodings a pair and its sensitivity estimate
+    # ends low; the pooled label prior (the default) converges on this seed without probes.
+    irl_off, off, demo = _weak_run(5003, probes=False, pooled_prior=False)
     assert off.stop_reason == "budget" and irl_off.probes == 0
-    irl_on, on, _ = _weak_run(5003, probes=True)
+    _, pooled, _ = _weak_run(5003, probes=False)
+    assert pooled.converged and pooled.final_path == list(demo.pairs)
+    irl_on, on, _ = _weak_run(5003, probes=True, pooled_prior=False)
     assert on.converged and on.final_path == list(demo.pairs)
     assert irl_on.probes > 0
     decoded = irl_on.memory.pair_decodings()
