@@ -222,8 +222,9 @@ class EvidenceMemory:
         self.demonstrated = mask
         self.share_means = (m_d, m_o)
         self.share_strength = strength
-        self.shares = self.share_means
-        self.set_prior_log_odds(self._pooled_prior_table())
+        # Every pair starts at ``prior`` until decodings have estimated the shares: the
+        # demonstration alone never lowers a pair's prior.
+        self.shares = None
 
     @property
     def pools_shares(self) -> bool:
@@ -291,7 +292,7 @@ class EvidenceMemory:
         if new == old and self.shares == old_shares:
             return False
         self.effective_belief = new
-        if self.pools_shares:
+        if self.pools_shares and self.shares is not None:
             self._prior_lo = self._pooled_prior_table()
         self._recompute()
         return True
@@ -306,7 +307,8 @@ class EvidenceMemory:
     def _label_log_odds(self) -> np.ndarray:
         """Label prior log-odds per pair as the rate estimate uses them."""
         if self.pools_shares:
-            return np.where(self.demonstrated, logit(self.shares[0]), logit(self.shares[1]))
+            d, o = self.shares or self.share_means
+            return np.where(self.demonstrated, logit(d), logit(o))
         return np.log(self.label_prior) - np.log1p(-self.label_prior)
 
     def estimate(self) -> DecoderBelief:
@@ -331,7 +333,7 @@ class EvidenceMemory:
         if demo is None:
             return prior_lo, 0.0
         (mean_d, mean_o), m = self.share_means, self.share_strength
-        old = self._estimated_shares
+        old = self._estimated_shares or self.share_means
         new = (
             _clip_rate((r[demo].sum() + m * mean_d) / (demo.sum() + m)),
             _clip_rate((r[~demo].sum() + m * mean_o) / ((~demo).sum() + m)),
@@ -440,10 +442,13 @@ class EvidenceMemory:
         return {k: list(v) for k, v in self._decodings.items()}
 
     def label_posterior(self) -> np.ndarray:
-        """P(error) per pair under the label prior (the demonstration) and the decodings
-        with the rates in use: what the rate estimate believes each pair is; what a refit of
-        the decoder may take as a pair's label where it is settled."""
-        return _expit(self._log_odds - self._prior_lo + self._label_log_odds())
+        """P(error) per pair under the demonstration's fixed label prior
+        (:attr:`label_prior`, not the pooled shares) and the decodings with the rates in use:
+        what a refit of the decoder may take as a pair's label where it is settled (the
+        demonstration's own prior counts as settled there: a session without calibration has
+        nothing else to start from)."""
+        lo = self._log_odds - self._prior_lo
+        return _expit(lo + np.log(self.label_prior) - np.log1p(-self.label_prior))
 
     def log_odds(self) -> np.ndarray:
         """Log-odds of error per pair (a copy)."""

@@ -534,7 +534,7 @@ class OnlineIRL(IRLLoop):
         result = self._record(moves, t, watched, watched, self._segment_kind, self.start_state)
         result.sensitivity = mem.effective_belief.sensitivity
         result.specificity = mem.effective_belief.specificity
-        if mem.pools_shares:
+        if mem.shares is not None:
             result.demo_error_share = mem.shares[0]
         self._segment = None
         if self.converged:

@@ -4,6 +4,7 @@ Run by hand (not a test)::
 
     python bench/bench_rate_bias.py               # 20 runs per cell
     python bench/bench_rate_bias.py --runs 5
+    python bench/bench_rate_bias.py --no-pooled-prior   # every pair starts at 0.5
 
 The oracle learner (hard decisions of a decoder with known sensitivity = specificity, told
 the truth and re-estimating it in the session, the learner's default) on trajectories 1–3.
@@ -31,11 +32,11 @@ from agent.online import OnlineIRL, run_online
 CELLS = ((1, 0.7), (2, 0.7), (3, 0.7), (3, 0.8), (3, 0.65))
 
 
-def run(traj: int, rate: float, i: int) -> dict:
+def run(traj: int, rate: float, i: int, pooled_prior: bool = True) -> dict:
     world = GridWorld()
     demo = load_trajectory(traj, world)
     irl = OnlineIRL(world, [demo], belief=DecoderBelief.symmetric(rate),
-                    rng=np.random.default_rng(i))  # fmt: skip
+                    rng=np.random.default_rng(i), pooled_prior=pooled_prior)  # fmt: skip
     src = TrajectoryErrPModel(world, [demo], accuracy=rate, rng=np.random.default_rng(10**6 + i))
     res = run_online(irl, src, world)
     table = src.error_table
@@ -63,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--seed", type=int, default=7000)
     p.add_argument("--jobs", type=int, default=1)
+    p.add_argument(
+        "--no-pooled-prior", action="store_true", help="every pair's posterior starts at 0.5"
+    )
     args = p.parse_args(argv)
     print(
         "| trajectory | rate | converged | EM sens − true | all error decodings − true | "
@@ -72,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for traj, rate in CELLS:
         rows = Parallel(n_jobs=args.jobs)(
-            delayed(run)(traj, rate, args.seed + i) for i in range(args.runs)
+            delayed(run)(traj, rate, args.seed + i, not args.no_pooled_prior)
+            for i in range(args.runs)
         )
 
         def m(key: str, rows: list = rows, rate: float = rate) -> float:

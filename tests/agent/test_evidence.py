@@ -326,8 +326,13 @@ def test_set_shares_checks_its_arguments():
     with pytest.raises(AgentInputError, match="strength"):
         mem.set_shares(demo, (0.2, 0.9), strength=0)
     mem.set_shares(demo, (0.2, 0.9))
-    assert mem.pools_shares and mem.share_strength == 2 and mem.shares == (0.2, 0.9)
-    assert mem.posterior_of(0, 0) == pytest.approx(0.2) and mem.posterior_of(2, 0) == 0.5
+    assert mem.pools_shares and mem.share_strength == 2 and mem.shares is None
+    # Until decodings have estimated the shares every pair starts at the prior.
+    assert mem.posterior_of(0, 0) == 0.5 == mem.posterior_of(2, 0)
+    assert not mem.refresh_belief()
+    mem.observe(0, 0, 0.0)
+    assert mem.refresh_belief() and mem.shares is not None
+    assert mem.prior_log_odds()[0, 0] < 0 == mem.prior_log_odds()[2, 0]
 
 
 def test_with_fixed_rates_only_the_pooled_shares_are_estimated():
