@@ -42,7 +42,9 @@ hierarchical one: a demonstrated pair is an error with probability π_d, any oth
 π_o, each share with a Beta hyper-prior (means given, strength ``strength`` pseudo-pairs).
 The same EM estimates both shares with the rates — each share's M step is its posterior
 mean given the responsibilities of its group's decoded pairs — and the demonstrated pairs'
-posteriors, the ones the learner decides on, start from π_d instead of ``prior``. What one
+posteriors, the ones the learner decides on, start from π_d instead of ``prior`` (once
+decodings have estimated it: before, every pair is at ``prior``, so a session whose decoder
+is not trained yet explores as without pooling). What one
 demonstrated pair needs of its own decodings to be accepted then depends on how the other
 demonstrated pairs decode: a demonstration whose pairs all decode as correct needs fewer
 decodings a pair, one whose pairs are often seen as errors (detours) needs as many as with
@@ -50,7 +52,8 @@ decodings a pair, one whose pairs are often seen as errors (detours) needs as ma
 π_d at most halfway from its hyper-prior mean, so a demonstrated pair is never accepted on
 the pooled prior alone as long as half that mean is above ``accept``. Pairs off the
 demonstration keep ``prior`` in their posteriors (what the IRL explores is what was
-decoded); π_o only serves the rate estimate. With ``estimate_accuracy=False`` the shares are
+decoded); π_o only serves the rate estimate. :meth:`EvidenceMemory.label_posterior`, the
+labels a refit of the decoder may learn from, keeps the fixed :attr:`label_prior`. With ``estimate_accuracy=False`` the shares are
 still estimated, with the rates held fixed.
 """
 
