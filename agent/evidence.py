@@ -53,8 +53,8 @@ decodings a pair, one whose pairs are often seen as errors (detours) needs as ma
 the pooled prior alone as long as half that mean is above ``accept``. Pairs off the
 demonstration keep ``prior`` in their posteriors (what the IRL explores is what was
 decoded); π_o only serves the rate estimate. :meth:`EvidenceMemory.label_posterior`, the
-labels a refit of the decoder may learn from, keeps the fixed :attr:`label_prior`. With ``estimate_accuracy=False`` the shares are
-still estimated, with the rates held fixed.
+labels a refit of the decoder may learn from, keeps the fixed :attr:`label_prior`. With
+``estimate_accuracy=False`` the shares are still estimated, with the rates held fixed.
 """
 
 from __future__ import annotations
