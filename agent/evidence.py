@@ -274,12 +274,21 @@ class EvidenceMemory:
     def youden_upper(self) -> float:
         """Upper one-sided 95 % bound of the estimate's sens + spec − 1 (normal approximation,
         with the decodings the EM assigned to each class plus the prior's epochs)."""
+        return self.effective_belief.youden + Z95 * self._youden_sd()
+
+    @property
+    def youden_lower(self) -> float:
+        """Lower one-sided 95 % bound of the estimate's sens + spec − 1 (as
+        :attr:`youden_upper`): the pooled label prior applies only above :data:`CHANCE_YOUDEN`."""
+        return self.effective_belief.youden - Z95 * self._youden_sd()
+
+    def _youden_sd(self) -> float:
         b = self.effective_belief
         n_err, n_cor = self._class_decodings
         var = b.sensitivity * (1 - b.sensitivity) / (n_err + b.n_error + 1) + b.specificity * (
             1 - b.specificity
         ) / (n_cor + b.n_correct + 1)
-        return b.youden + Z95 * math.sqrt(var)
+        return math.sqrt(var)
 
     def refresh_belief(self) -> bool:
         """Re-estimate the decoder's rates and the pooled shares (EM, module docstring);
@@ -296,7 +305,11 @@ class EvidenceMemory:
             return False
         self.effective_belief = new
         if self.pools_shares and self.shares is not None:
-            self._prior_lo = self._pooled_prior_table()
+            self._prior_lo = (
+                self._pooled_prior_table()
+                if self.youden_lower > CHANCE_YOUDEN
+                else np.full(self.counts.shape, logit(self.prior))
+            )
         self._recompute()
         return True
 
