@@ -36,7 +36,7 @@ def test_a_session_without_calibration_learns_its_decoder(offline_config) -> Non
 def test_refits_after_a_calibration_are_judged_on_held_back_epochs(offline_config) -> None:
     # A seed whose session runs long enough for refits to be tried (a session that converges
     # within a few dozen moves settles too few errors to try one).
-    s = simulate_run(offline_config(2, decoder={"coadapt": True, "permutations": 0}), snr=1.0)
+    s = simulate_run(offline_config(3, decoder={"coadapt": True, "permutations": 0}), snr=1.0)
 
     assert s["calibration"]["moves"] == 80
     tried = [r for r in s["decoder_refits"] if r["candidate_auc"] is not None]

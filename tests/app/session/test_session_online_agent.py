@@ -75,7 +75,9 @@ def test_noisy_decoder_session_converges_with_placements_and_posteriors():
     assert (told["n_error"], told["n_correct"]) == (50, 150)
     est = s["irl_belief_estimates"]
     assert est and est[-1]["watched"] == s["irl_watched_moves"]
-    assert s["irl_belief"] == f"{est[-1]['sensitivity']:.3g}/{est[-1]['specificity']:.3g}"
+    # The label (3 digits of the rates) and the estimates (rounded to 4) of the same belief.
+    label = [float(v) for v in s["irl_belief"].split("/")] * 2
+    assert label[-2:] == pytest.approx([est[-1]["sensitivity"], est[-1]["specificity"]], abs=1e-3)
     # The operator's window shows the estimate with each iteration.
     assert any("decoder estimate" in snap.message for snap in snaps)
     assert s["irl_watched_moves"] == s["moves"] == s["decoded_moves"]
