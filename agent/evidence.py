@@ -185,6 +185,7 @@ class EvidenceMemory:
         self.shares: tuple[float, float] | None = None
         self._estimated_shares: tuple[float, float] | None = None
         self._groups: np.ndarray | None = None
+        self._pooling = False
 
     def set_label_prior(self, table: np.ndarray) -> None:
         """P(error) per pair before evidence, for the rate estimate (values in (0, 1))."""
@@ -307,9 +308,16 @@ class EvidenceMemory:
             return False
         self.effective_belief = new
         if self.pools_shares and self.shares is not None:
+            # Pooling starts once the decoder is shown informative (the bound) and holds until
+            # the estimate itself falls to CHANCE_YOUDEN: a gate that opened and closed with
+            # every wobble of the bound would re-open pairs already accepted.
+            if self.youden_lower > CHANCE_YOUDEN:
+                self._pooling = True
+            elif self.effective_belief.youden < CHANCE_YOUDEN:
+                self._pooling = False
             self._prior_lo = (
                 self._pooled_prior_table()
-                if self.youden_lower > CHANCE_YOUDEN
+                if self._pooling
                 else np.full(self.counts.shape, logit(self.prior))
             )
         self._recompute()

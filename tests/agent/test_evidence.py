@@ -347,3 +347,14 @@ def test_with_fixed_rates_only_the_pooled_shares_are_estimated():
     assert mem.shares[0] < 0.2 and mem.shares[1] > 0.9
     share = mem.shares[0]
     assert mem.prior_log_odds()[0, 0] == pytest.approx(math.log(share / (1 - share)))
+
+
+def test_a_decoder_that_may_be_at_chance_does_not_pool_the_prior():
+    rng = np.random.default_rng(5)
+    # 0.58/0.58 on few decodings: the lower bound of sens + spec − 1 is below 0.1.
+    weak = _pooled(rng, 10, 0, 0.58, 2)
+    assert weak.youden_lower <= 0.1 and weak.shares is not None
+    assert np.all(weak.prior_log_odds() == 0.0)
+    strong = _pooled(rng, 10, 0, 0.8, 6)
+    assert strong.youden_lower > 0.1
+    assert strong.prior_log_odds()[0, 0] < -1.0
