@@ -44,9 +44,10 @@ The same EM estimates both shares with the rates — each share's M step is its 
 mean given the responsibilities of its group's decoded pairs — and the demonstrated pairs'
 posteriors, the ones the learner decides on, start from π_d instead of ``prior`` (once
 decodings have estimated it: before, every pair is at ``prior``, so a session whose decoder
-is not trained yet explores as without pooling; and only while :attr:`youden_lower` is above
-:data:`CHANCE_YOUDEN`: a decoder that may be at chance cannot tell the demonstration's wrong
-pairs from its right ones, so the share it gives says nothing). What one
+is not trained yet explores as without pooling; and only from the first estimate whose
+:attr:`youden_lower` is above :data:`CHANCE_YOUDEN` until one whose sens + spec − 1 itself
+falls below it: a decoder that may be at chance cannot tell the demonstration's wrong pairs
+from its right ones, so the share it gives says nothing). What one
 demonstrated pair needs of its own decodings to be accepted then depends on how the other
 demonstrated pairs decode: a demonstration whose pairs all decode as correct needs fewer
 decodings a pair, one whose pairs are often seen as errors (detours) needs as many as with
