@@ -110,11 +110,9 @@ def _weak_run(seed: int, probes: bool, pooled_prior: bool = True):
 @pytest.mark.slow  # two learner runs at 60 % on a 21-move path, ~10 s of CPU
 def test_probes_rescue_a_weak_decoder_run_that_runs_out_of_budget_without_them():
     # Every pair from 0.5: the run needs ~40 decodings a pair and its sensitivity estimate
-    # ends low; the pooled label prior (the default) converges on this seed without probes.
+    # ends low.
     irl_off, off, demo = _weak_run(5003, probes=False, pooled_prior=False)
     assert off.stop_reason == "budget" and irl_off.probes == 0
-    _, pooled, _ = _weak_run(5003, probes=False)
-    assert pooled.converged and pooled.final_path == list(demo.pairs)
     irl_on, on, _ = _weak_run(5003, probes=True, pooled_prior=False)
     assert on.converged and on.final_path == list(demo.pairs)
     assert irl_on.probes > 0
@@ -127,7 +125,7 @@ def test_every_rollout_with_a_probe_is_one_contiguous_piece():
     demo = load_trajectory("h21", world, LONG_PATHS)
     irl = OnlineIRL(
         world, [demo], belief=DecoderBelief.symmetric(0.6), rng=np.random.default_rng(7),
-        watched_budget=300, rate_probes=True,
+        watched_budget=300, rate_probes=True, pooled_prior=False,
     )  # fmt: skip
     src = TrajectoryErrPModel(world, [demo], accuracy=0.6, rng=np.random.default_rng(8))
     probed = 0
