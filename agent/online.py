@@ -49,7 +49,10 @@ Stop rules (``stop_reason``):
 Every iteration re-estimates the decoder's sensitivity and specificity jointly with the
 pair posteriors (MAP-EM, seeded by the belief the learner was given, with the
 demonstration as the label prior); :attr:`IterationResult.sensitivity` and ``.specificity``
-report the estimate after that iteration.
+report the estimate after that iteration. The label prior is pooled by default: the share
+of demonstrated pairs the person sees as errors is estimated with the rates, and a
+demonstrated pair's posterior starts from it (:mod:`agent.evidence`, "The pooled label
+prior"); :attr:`IterationResult.demo_error_share` reports it.
 
 Typical use by a closed-loop session::
 
@@ -102,6 +105,14 @@ STOP_REASONS = tuple(StopReason)
 #: literature); a session takes it from the model file's operating point instead.
 DEFAULT_BELIEF = DecoderBelief(sensitivity=0.8, specificity=0.8)
 
+#: Hyper-prior mean of the share of demonstrated pairs the person sees as errors (the pooled
+#: label prior, :meth:`agent.evidence.EvidenceMemory.set_shares`). Its strength is the number
+#: of demonstrated pairs, so the share of a demonstration whose pairs all decode as correct
+#: ends near half of it: 0.1, the expert-path search's ``demo_prior`` — the learner then
+#: trusts a clean demonstration as much as its path search does, never more, and no
+#: demonstrated pair is accepted (posterior < 0.05) on the pooled prior alone.
+DEMO_SHARE = 0.2
+
 #: Free iterations in a row (× ``stall_iterations``) that count as a stall.
 FREE_STALL_FACTOR = 5
 
@@ -139,7 +150,15 @@ class OnlineIRL(IRLLoop):
         and for any other pair (:mod:`agent.expert`).
     label_prior_other : float
         P(error) of a pair off the demonstration in the decoder's rate estimate (a
-        demonstrated pair: ``demo_prior``); used when the learner builds its own memory.
+        demonstrated pair: ``demo_prior``); used when the learner builds its own memory
+        (with ``pooled_prior``: the hyper-prior mean of the others' share).
+    pooled_prior : bool
+        Pool the label prior (:meth:`agent.evidence.EvidenceMemory.set_shares`): the shares
+        of demonstrated and other pairs seen as errors are estimated in the session, and the
+        demonstrated pairs' posteriors start from theirs (default; ``False``: from
+        ``prior``). Used when the learner builds its own memory.
+    demo_share : float
+        Hyper-prior mean of the demonstrated pairs' share (:data:`DEMO_SHARE`).
     gamma, epsilon : float
     max_iterations : int
         Evaluated policies at most (free iterations included).
@@ -214,6 +233,8 @@ class OnlineIRL(IRLLoop):
         demo_prior: float = 0.1,
         other_prior: float = 0.99,
         label_prior_other: float = 0.9,
+        pooled_prior: bool = True,
+        demo_share: float = DEMO_SHARE,
         gamma: float = DEFAULTS.gamma,
         epsilon: float = DEFAULTS.epsilon,
         max_iterations: int = DEFAULTS.max_iterations,
@@ -255,6 +276,11 @@ class OnlineIRL(IRLLoop):
                 prior=prior,
                 label_prior=label_prior,
             )
+            if pooled_prior:
+                mask = np.zeros(label_prior.shape, dtype=bool)
+                for s, a in demo_pairs:
+                    mask[s, a] = True
+                memory.set_shares(mask, (demo_share, label_prior_other))
         if not isinstance(memory, EvidenceMemory):
             raise AgentInputError("OnlineIRL needs an EvidenceMemory (posteriors per pair)")
         if (
@@ -334,7 +360,7 @@ class OnlineIRL(IRLLoop):
     def _update_expert(self) -> None:
         mem = self.memory
         costs = pair_costs(
-            mem.log_odds(), mem.prior, self._demo_pairs, self.demo_prior, self.other_prior
+            mem.decoded_log_odds(), 0.5, self._demo_pairs, self.demo_prior, self.other_prior
         )
         expert = most_plausible_path(self.world, costs)
         if expert != self.expert:
@@ -508,6 +534,8 @@ class OnlineIRL(IRLLoop):
         result = self._record(moves, t, watched, watched, self._segment_kind, self.start_state)
         result.sensitivity = mem.effective_belief.sensitivity
         result.specificity = mem.effective_belief.specificity
+        if mem.shares is not None:
+            result.demo_error_share = mem.shares[0]
         self._segment = None
         if self.converged:
             self._stop("converged")
@@ -597,21 +625,24 @@ class OnlineIRL(IRLLoop):
         """What the learner was told about its decoder and its estimate after each iteration.
 
         ``{"told": {sensitivity, specificity, n_error, n_correct}, "estimates": [{iteration,
-        watched (so far), sensitivity, specificity}, ...]}``.
+        watched (so far), sensitivity, specificity[, demo_error_share]}, ...]}``
+        (``demo_error_share``: the pooled label prior's share of demonstrated pairs seen as
+        errors, see :meth:`agent.evidence.EvidenceMemory.set_shares`).
         """
         told = self.memory.belief
         estimates, watched = [], 0
         for r in self.results:
             watched += r.watched
             if r.sensitivity is not None:
-                estimates.append(
-                    {
-                        "iteration": r.iteration,
-                        "watched": watched,
-                        "sensitivity": round(r.sensitivity, 4),
-                        "specificity": round(r.specificity, 4),
-                    }
-                )
+                row = {
+                    "iteration": r.iteration,
+                    "watched": watched,
+                    "sensitivity": round(r.sensitivity, 4),
+                    "specificity": round(r.specificity, 4),
+                }
+                if r.demo_error_share is not None:
+                    row["demo_error_share"] = round(r.demo_error_share, 4)
+                estimates.append(row)
         return {
             "told": {
                 "sensitivity": told.sensitivity,
