@@ -359,6 +359,8 @@ class SessionCore:
                 self._close_iteration(now)
             if self._rollout is None:
                 pairs = self.planner.next_rollout()
+                for record in self.planner.iterations_without_moves():
+                    self._log_iteration(now, record)
                 if pairs is None:
                     self._finish(now, self._finish_message(), self._natural_ending())
                     return
@@ -508,12 +510,7 @@ class SessionCore:
         self._rollout = None
         if record is None:
             return
-        record = {"event": "iteration", "time": now, **record}
-        self.iterations.append(record)
-        t = record.get("t")
-        if t is not None:
-            self.irl_t.append(float(t))
-        self._log(record)
+        self._log_iteration(now, record)
         if self.after_iteration is not None:
             # A refit takes a second or more: a view's snapshot (the GUI) must not wait for
             # it. Only this thread changes the core, and no rollout is under way.
@@ -525,6 +522,15 @@ class SessionCore:
             if refit is not None:
                 self.refits.append(refit)
                 self._log({"event": "refit", "time": now, **refit})
+
+    def _log_iteration(self, now: float, record: dict[str, Any]) -> None:
+        """Log one of the learner's iterations (with or without watched moves)."""
+        record = {"event": "iteration", "time": now, **record}
+        self.iterations.append(record)
+        t = record.get("t")
+        if t is not None:
+            self.irl_t.append(float(t))
+        self._log(record)
         sens, spec = record.get("sensitivity"), record.get("specificity")
         belief = "" if sens is None else f"; decoder estimate {sens:.2f}/{spec:.2f} (sens/spec)"
         self.message = f"IRL iteration {len(self.iterations)}: t = {t}{belief}"

@@ -46,6 +46,12 @@ class Planner(Protocol):
         """Close the current rollout; return an iteration record to log (or ``None``)."""
         ...
 
+    def iterations_without_moves(self) -> list[dict[str, Any]]:
+        """Records of the iterations the learner closed while choosing the next rollout,
+        with nothing to show (its evidence already decided them), since the last call;
+        the core logs them as iterations before the next rollout."""
+        ...
+
     @property
     def converged(self) -> bool:
         """Whether the learner has converged (always ``False`` for scripted moves)."""
@@ -180,6 +186,9 @@ class CalibrationPlanner:
     def end_iteration(self) -> dict[str, Any] | None:
         return None
 
+    def iterations_without_moves(self) -> list[dict[str, Any]]:
+        return []
+
 
 class OnlineIRLPlanner:
     """The online IRL agent (:class:`agent.online.OnlineIRL`) as a session planner.
@@ -197,6 +206,7 @@ class OnlineIRLPlanner:
         self.max_iterations = int(max_iterations)
         self.iterations = 0
         self.results: list[Any] = []
+        self._taken = 0  # the learner's results handed to the core so far
 
     @property
     def converged(self) -> bool:
@@ -251,15 +261,30 @@ class OnlineIRLPlanner:
         self.irl.observe(state, action, p_error)
 
     def end_iteration(self) -> dict[str, Any] | None:
-        result = self.irl.end_iteration()
-        self.iterations += 1
-        self.results.append(result)
-        record = asdict(result) if is_dataclass(result) else dict(vars(result))
-        out: dict[str, Any] = {}
-        for key, value in record.items():
-            if isinstance(value, np.ndarray):
-                value = value.tolist()
-            elif isinstance(value, np.generic):
-                value = value.item()
-            out[key] = value
-        return out
+        self.irl.end_iteration()
+        new = self._new_results()
+        return new[-1] if new else None
+
+    def iterations_without_moves(self) -> list[dict[str, Any]]:
+        return self._new_results()
+
+    def _new_results(self) -> list[dict[str, Any]]:
+        """The learner's iteration results not yet handed over, as JSON-ready records
+        (``plan_rollout`` evaluates iterations with nothing to show on the spot)."""
+        new = self.irl.results[self._taken:]
+        self._taken = len(self.irl.results)
+        self.iterations += len(new)
+        self.results.extend(new)
+        return [_json_record(r) for r in new]
+
+
+def _json_record(result: Any) -> dict[str, Any]:
+    record = asdict(result) if is_dataclass(result) else dict(vars(result))
+    out: dict[str, Any] = {}
+    for key, value in record.items():
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        elif isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value
+    return out

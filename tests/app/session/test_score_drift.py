@@ -39,7 +39,11 @@ def _warnings(folder: Path) -> list[dict]:
 
 
 def test_a_drifting_subject_is_warned_about(tmp_path: Path) -> None:
-    s = simulate_run(_config(0), snr=1.0, n_channels=16, out=tmp_path, online_eeg=_later_errp)
+    # Trajectory 3: on trajectory 1 the learner converges in 20-40 moves, before the labelled
+    # check has the 10 error moves it needs to judge anything.
+    config = _config(0)
+    config = replace(config, task=replace(config.task, trajectory=3))
+    s = simulate_run(config, snr=1.0, n_channels=16, out=tmp_path, online_eeg=_later_errp)
     drift = s["score_drift"]
     assert [e["check"] for e in drift["episodes"]] == ["labelled"]
     assert drift["last_labelled"]["error"]["drifted"]

@@ -163,7 +163,9 @@ def test_online_irl_driven_by_decisions_in_any_order_converges(rng: np.random.Ge
         t = round(t + 0.05, 6)
     s = build_summary(core).to_dict()
     assert s["irl_converged"] is True
-    assert s["irl_iterations"] == len(core.irl_t) >= 1
+    # Every iteration the learner evaluated is logged, also those with nothing left to show
+    # (here the last: the evidence had settled every pair of the demonstration).
+    assert s["irl_iterations"] == len(core.irl_t) == len(planner.irl.results) >= 1
     assert s["unaccounted_moves"] == [] and s["decoded_moves"] == s["moves"]
     assert planner.results[-1].reproduces_demo
 
