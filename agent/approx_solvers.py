@@ -22,6 +22,7 @@ The neural solver (a small MLP, PyTorch) lives in :mod:`agent.neural_solver` beh
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -66,7 +67,8 @@ class LinearFittedQSolver:
     tol: float = 1e-5
     max_sweeps: int = 5000
     warm_start: bool = True
-    model_free: bool = False
+    #: Plans on the known model, never executes a move (:attr:`agent.planning.Solver.model_free`).
+    model_free: ClassVar[bool] = False
     sweeps: int = field(default=0, init=False, repr=False)
     _world: GridWorld | None = field(default=None, init=False, repr=False)
     _theta: np.ndarray | None = field(default=None, init=False, repr=False)
@@ -139,7 +141,8 @@ class LSPISolver:
     ridge: float = 1e-6
     max_iterations: int = 50
     warm_start: bool = True
-    model_free: bool = False
+    #: Plans on the known model, never executes a move (:attr:`agent.planning.Solver.model_free`).
+    model_free: ClassVar[bool] = False
     iterations: int = field(default=0, init=False, repr=False)
     _world: GridWorld | None = field(default=None, init=False, repr=False)
     _psi: sp.csr_matrix | None = field(default=None, init=False, repr=False)

@@ -16,6 +16,7 @@ its optimiser persist between solves (warm start), and torch's RNG is seeded fro
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -71,7 +72,8 @@ class MLPQSolver:
     lr: float = 3e-3
     tol: float = 1e-3
     threads: int = 1
-    model_free: bool = False
+    #: Plans on the known model, never executes a move (:attr:`agent.planning.Solver.model_free`).
+    model_free: ClassVar[bool] = False
     total_sweeps: int = field(default=0, init=False, repr=False)
     _world: GridWorld | None = field(default=None, init=False, repr=False)
     _net: object = field(default=None, init=False, repr=False)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -69,8 +69,9 @@ class SolverResult:
 class Solver(Protocol):
     """An inner RL solver: reward in, greedy policy out."""
 
-    #: Whether the solver needs ``problem.query`` (executes moves in the environment).
-    model_free: bool
+    #: Whether the solver needs ``problem.query`` (executes moves in the environment); every
+    #: solver class sets it.
+    model_free: ClassVar[bool]
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> SolverResult:
         """Return a greedy policy for ``problem``."""

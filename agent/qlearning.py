@@ -12,6 +12,7 @@ random numbers drawn from the Generator in blocks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -57,7 +58,8 @@ class QLearningSolver:
     max_episodes: int = 2000
     patience: int = 20
     max_episode_steps: int = 100
-    model_free: bool = True
+    #: Learns by executing moves through ``problem.query`` (:attr:`.planning.Solver.model_free`).
+    model_free: ClassVar[bool] = True
 
     def solve(self, problem: PlanningProblem, rng: np.random.Generator) -> SolverResult:
         """Learn Q from scratch by interacting through ``problem.query``."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -30,7 +31,8 @@ class ValueIterationSolver:
     tol: float = 1e-6
     max_sweeps: int = 2000
     warm_start: bool = True
-    model_free: bool = False
+    #: Plans on the known model, never executes a move (:attr:`agent.planning.Solver.model_free`).
+    model_free: ClassVar[bool] = False
     _v: np.ndarray | None = field(default=None, init=False, repr=False)
     _scale: float = field(default=1.0, init=False, repr=False)
     sweeps: int = field(default=0, init=False, repr=False)
