@@ -11,12 +11,14 @@ decoded P(error) (or ``None`` when it could not be decoded) goes through an
 * :class:`ErrPMemory` — per (state, action) running mean of decoded probabilities, with a
   prior for unseen pairs; the online IRL plans on it.
 
-A noise-robust strategy (the next issue) only has to implement the same three methods.
+A noise-robust strategy (the next issue) only has to implement the same three methods and say
+whether it settles pairs (:attr:`ErrPFeature.settles_pairs`, :meth:`ErrPFeature.is_accepted`);
+the evidence memory (:class:`agent.evidence.EvidenceMemory`) is the one that does.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -26,6 +28,12 @@ from agent.errors import AgentInputError
 @runtime_checkable
 class ErrPFeature(Protocol):
     """Turns observed P(error)s into ErrP feature values."""
+
+    @property
+    def settles_pairs(self) -> bool:
+        """Whether :meth:`is_accepted` can settle a pair (say it is confidently correct, so it
+        needs no more watching)."""
+        ...
 
     def observe(self, state: int, action: int, p_error: float | None) -> float:
         """Record one decoded move and return its ErrP feature value in [0, 1]."""
@@ -37,6 +45,10 @@ class ErrPFeature(Protocol):
 
     def value(self, state: int, action: int) -> float:
         """Current ErrP feature value of one pair."""
+        ...
+
+    def is_accepted(self, state: int, action: int) -> bool:
+        """Whether the pair is settled as correct (never when :attr:`settles_pairs` is false)."""
         ...
 
 
@@ -58,6 +70,9 @@ class NaiveErrPFeature:
         Value of pairs never observed (0: "no ErrP registered").
     """
 
+    #: The latest observation settles nothing (:attr:`ErrPFeature.settles_pairs`).
+    settles_pairs: ClassVar[bool] = False
+
     def __init__(self, n_states: int, n_actions: int, unseen: float = 0.0) -> None:
         self._table = np.full((n_states, n_actions), check_probability(unseen))
 
@@ -77,6 +92,10 @@ class NaiveErrPFeature:
         """Latest observation of one pair."""
         return float(self._table[state, action])
 
+    def is_accepted(self, state: int, action: int) -> bool:
+        """:class:`ErrPFeature` interface: no pair is ever settled."""
+        return False
+
 
 class ErrPMemory:
     """Per (state, action) memory of decoded P(error)s: running mean, prior when unseen.
@@ -94,6 +113,9 @@ class ErrPMemory:
     sums : ndarray of shape (n_states, n_actions)
         Sum of the decoded probabilities per pair.
     """
+
+    #: A running mean settles nothing (:attr:`ErrPFeature.settles_pairs`).
+    settles_pairs: ClassVar[bool] = False
 
     def __init__(self, n_states: int, n_actions: int, prior: float = 0.5) -> None:
         self.prior = check_probability(prior)
@@ -126,6 +148,10 @@ class ErrPMemory:
     def table(self) -> np.ndarray:
         """:class:`ErrPFeature` interface: same as :meth:`estimate`."""
         return self.estimate()
+
+    def is_accepted(self, state: int, action: int) -> bool:
+        """:class:`ErrPFeature` interface: no pair is ever settled."""
+        return False
 
 
 class MajorityErrPFeature(ErrPMemory):

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -143,6 +144,9 @@ class EvidenceMemory:
         The pooled label prior's shares of errors among the demonstrated pairs and among
         the others, as last estimated (``None`` unless pooled, :meth:`set_shares`).
     """
+
+    #: A posterior below ``accept`` settles a pair (:attr:`.ErrPFeature.settles_pairs`).
+    settles_pairs: ClassVar[bool] = True
 
     def __init__(
         self,

@@ -200,6 +200,10 @@ class IRLLoop:
         Feature map (its ``use_errp`` must match); the report's :class:`FeatureMap` default.
     """
 
+    #: Why the loop stopped; ``None`` here, where convergence and the iteration cap are the only
+    #: stops (the online learner's stop rules set it, :attr:`agent.online.OnlineIRL.stop_reason`).
+    stop_reason: str | None = None
+
     def __init__(
         self,
         world: GridWorld,
@@ -259,6 +263,7 @@ class IRLLoop:
         self.results: list[IterationResult] = []
         self._move_ids = move_ids if move_ids is not None else itertools.count(1)
         self._rollout: list[tuple[int, int]] | None = None
+        self._evaluated: list[tuple[int, int]] = []
         self._values: list[float | None] = []
         self._iter_steps = 0
         # Abbeel & Ng start from an arbitrary policy: here greedy for random weights.
@@ -275,6 +280,11 @@ class IRLLoop:
     def done(self) -> bool:
         """Converged or out of iterations."""
         return self.converged or self.iteration >= self.max_iterations
+
+    @property
+    def final_path(self) -> list[tuple[int, int]]:
+        """The rollout of the last evaluated policy (empty before the first evaluation)."""
+        return list(self._evaluated)
 
     def next_move_id(self) -> int:
         """A fresh move id (unique within this loop)."""
@@ -352,6 +362,7 @@ class IRLLoop:
         self.converged = t <= self.epsilon
         steps = self._iter_steps + self._observed
         self.env_steps += self._iter_steps
+        self._evaluated = moves
         result = self._record(moves, t, steps, self._observed, "policy", moves[0][0])
         if not self.done:
             self.weights = normalized(w_next)
@@ -474,7 +485,7 @@ def run_irl(
         return feature.observe(s, a, source.p_error(Move(next(ids), s, a, int(nxt[s, a]))))
 
     solver = solver or ValueIterationSolver()
-    needs_query = getattr(solver, "model_free", False) and use_errp
+    needs_query = solver.model_free and use_errp
     loop = IRLLoop(
         world,
         demonstrations,

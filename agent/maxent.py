@@ -25,10 +25,10 @@ MaxEnt IRL after Wulfmeier et al. 2015) — and, each iteration:
 The run stops as ``converged`` when the greedy rollout does the task (by default: is one of
 the demonstrations); ``t`` is ‖μ_E − μ_π‖₂. The class has the step-wise interface of
 :class:`agent.irl.IRLLoop` (``plan_rollout``/``observe``/``end_iteration``), so
-:func:`agent.irl.drive` runs it with any ErrP source. With an ErrP feature that knows which
-pairs are settled (``is_accepted``, the evidence memory), the watched moves are the rollout
-from its first unsettled pair on, and convergence also needs every pair of the rollout
-settled.
+:func:`agent.irl.drive` runs it with any ErrP source. With an ErrP feature that settles pairs
+(:attr:`~agent.errp_feature.ErrPFeature.settles_pairs`: the evidence memory), the watched moves
+are the rollout from its first unsettled pair on, and convergence also needs every pair of the
+rollout settled.
 """
 
 from __future__ import annotations
@@ -319,7 +319,14 @@ class MaxEntIRL:
     ----------
     soft_steps, hard_steps : int
         Policy evaluations of the soft and the hard solves so far.
+    final_path : list of (int, int)
+        The greedy rollout of the last evaluated policy (empty before the first evaluation).
+    stop_reason : None
+        Always ``None``: this loop has no named stop rules (a watched-budget stop sets
+        :attr:`stopped`).
     """
+
+    stop_reason: str | None = None
 
     def __init__(
         self,
@@ -392,6 +399,7 @@ class MaxEntIRL:
         self.undecoded_moves = 0
         self.soft_steps = 0
         self.results: list[IterationResult] = []
+        self.final_path: list[tuple[int, int]] = []
         self._move_ids = move_ids if move_ids is not None else itertools.count(1)
         self.hard_steps = 0
         self._hard_policy: np.ndarray | None = None
@@ -456,12 +464,16 @@ class MaxEntIRL:
         self._watch = self._watched_piece(self.path)
         self._observed = 0
 
+    @property
+    def _settles_pairs(self) -> bool:
+        """Whether the ErrP feature settles pairs (watched from the first unsettled one)."""
+        return self.errp_feature is not None and self.errp_feature.settles_pairs
+
     def _settled(self, s: int, a: int) -> bool:
-        accepted = getattr(self.errp_feature, "is_accepted", None)
-        return accepted is not None and bool(accepted(s, a))
+        return self._settles_pairs and bool(self.errp_feature.is_accepted(s, a))
 
     def _watched_piece(self, path: list[tuple[int, int]]) -> list[tuple[int, int]]:
-        if self.errp_feature is None or not hasattr(self.errp_feature, "is_accepted"):
+        if not self._settles_pairs:
             return list(path)
         for k, (s, a) in enumerate(path):
             if not self._settled(s, a):
@@ -497,8 +509,8 @@ class MaxEntIRL:
         d_pi = self._soft.visitation(self.world.start_state)
         mu_pi = self.fmap.visitation_expectations(d_pi, errp)
         t = float(np.linalg.norm(self.mu_expert - mu_pi))
-        ok = self._is_success(moves) and all(self._settled(s, a) or not hasattr(
-            self.errp_feature, "is_accepted") for s, a in moves)
+        ok = self._is_success(moves) and (
+            not self._settles_pairs or all(self._settled(s, a) for s, a in moves))
         self.converged = bool(ok) or t <= self.epsilon
         if self.watched_budget is not None and self.watched_moves >= self.watched_budget:
             self.stopped = True

@@ -85,6 +85,7 @@ from agent.evidence import EvidenceMemory, logit
 from agent.expert import most_plausible_path, pair_costs
 from agent.gridworld import ACTIONS, FINAL, GridWorld
 from agent.irl import IRLLoop, IterationResult, drive, make_updater, normalized
+from agent.planning import Solver
 from agent.rate_probes import RateInformation, probe_candidates
 from agent.settings import DEFAULTS, IRLSettings, StopReason
 from agent.value_iteration import ValueIterationSolver
@@ -248,9 +249,9 @@ class OnlineIRL(IRLLoop):
         algorithm: str = DEFAULTS.algorithm,
         rng: np.random.Generator,
         fmap: Any = None,
-        solver: Any = None,
+        solver: Solver | None = None,
     ) -> None:
-        if solver is not None and getattr(solver, "model_free", False):
+        if solver is not None and solver.model_free:
             raise AgentInputError(
                 "the online learner plans on the known model: use a model-based solver "
                 "(value-iteration, fitted-q, lspi, mlp-q)"
@@ -348,6 +349,15 @@ class OnlineIRL(IRLLoop):
     def done(self) -> bool:
         """Whether a stop rule has fired (see :data:`STOP_REASONS`)."""
         return self.stop_reason is not None
+
+    @property
+    def final_path(self) -> list[tuple[int, int]]:
+        """The greedy path of the policy in use (:attr:`path`, not re-planned after a stop).
+
+        After a stop in an evaluation (converged, chance, iterations, stalled) it is the last
+        evaluated path; after a ``budget`` stop, that of the policy planned after it.
+        """
+        return list(self.path)
 
     @property
     def belief(self) -> DecoderBelief:

@@ -24,6 +24,7 @@ import dataclasses
 import functools
 import itertools
 import zlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from agent.errp_feature import ErrPMemory, MajorityErrPFeature, NaiveErrPFeature
 from agent.errp_source import Move
 from agent.irl import IRLLoop, drive
 from agent.worlds import WorldSpec, load_world
+
+if TYPE_CHECKING:
+    from agent.experiment import ExperimentConfig
 
 MAXENT_ALGORITHMS = ("maxent", "deep-maxent")
 APPROX_SOLVERS = ("fitted-q", "lspi", "mlp-q")
@@ -47,13 +51,13 @@ def cached_world(name: str) -> WorldSpec:
     return load_world(name)
 
 
-def needs_world_runs(config) -> bool:
+def needs_world_runs(config: ExperimentConfig) -> bool:
     """Whether a run leaves the report's own code path."""
     return (
-        getattr(config, "world", "report") != "report"
+        config.world != "report"
         or config.algorithm in MAXENT_ALGORITHMS
         or config.solver in APPROX_SOLVERS
-        or getattr(config, "features", None) is not None
+        or config.features is not None
     )
 
 
@@ -105,6 +109,11 @@ class SaturatingFeature:
     def value(self, state: int, action: int) -> float:
         """The memory's value of one pair."""
         return self.memory.value(state, action)
+
+    @property
+    def settles_pairs(self) -> bool:
+        """Whether the memory settles pairs (:attr:`.ErrPFeature.settles_pairs`)."""
+        return self.memory.settles_pairs
 
     def is_accepted(self, state: int, action: int) -> bool:
         """Whether the memory holds the pair confidently correct."""
@@ -208,7 +217,7 @@ def run_world_one(config, cond, run: int) -> dict:
         solver = make_solver(_solver_name(config), spec, config.qlearning_patience)
         ids = itertools.count(1)
         query = None
-        if getattr(solver, "model_free", False) and use_errp:
+        if solver.model_free and use_errp:
             nxt = world.next_state
 
             def query(s: int, a: int) -> float:
@@ -231,9 +240,9 @@ def run_world_one(config, cond, run: int) -> dict:
             fmap=fmap,
         )
     record = drive(loop, source)
-    stop_reason = getattr(loop, "stop_reason", None)
+    stop_reason = loop.stop_reason
     mlp = config.algorithm == "deep-maxent"
-    final = list(_final_path(loop))
+    final = loop.final_path
     want = list(target.pairs)
     prefix = next((k for k, (a, b) in enumerate(zip(final, want, strict=False)) if a != b),
                   min(len(final), len(want)))
@@ -275,12 +284,3 @@ def _uses_online_learner(config, use_errp: bool) -> bool:
     learner ``simulate --task online`` runs on the report's world."""
     return config.task == "online" and use_errp and config.errp_feature in (None, "evidence")
 
-
-def _final_path(loop) -> list[tuple[int, int]]:
-    """The last evaluated greedy rollout of a loop."""
-    path = getattr(loop, "final_path", None)  # MaxEntIRL
-    if path is None and hasattr(loop, "stop_reason"):
-        path = loop.path  # OnlineIRL: its last evaluated greedy path
-    if path is None:
-        path = loop._rollout  # IRLLoop: not re-planned after its last evaluation
-    return path or []
