@@ -129,7 +129,7 @@ def _simulate_run(
         clock["next_id"] = block.core.next_move_id
         log.close()
         summary = build_summary(block.core, clock_speed=None)
-        summary.score_drift = getattr(block.decisions, "drift", None)
+        summary.score_drift = block.decisions.drift
         raw = None
         if block.capture is not None:
             raw = block.capture.to_raw(calibration_events(block.core))

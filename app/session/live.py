@@ -300,8 +300,7 @@ def run_session(
                 summary.decision_compute_ms_p50 = float(
                     np.percentile(decisions.decision_cost_ms, 50)
                 )
-            if isinstance(decisions, InProcessDecoder):
-                summary.score_drift = decisions.drift
+            summary.score_drift = decisions.drift
             if isinstance(decisions, InProcessDecoder) and decisions.model is not model:
                 # The decoder learnt in the session: its last model, for the next session.
                 from decoder.persistence import save_model

@@ -153,6 +153,12 @@ class DecisionPort(Protocol):
         check uses it; decisions from elsewhere ignore it."""
         ...
 
+    @property
+    def drift(self) -> dict | None:
+        """The decoder's score-drift check so far, the summary's ``score_drift`` (``None``:
+        no check in this process)."""
+        ...
+
 
 class TruthSource(Protocol):
     """Ground truth of the synthetic subject, by move id."""
@@ -173,6 +179,11 @@ class NoDecisions:
         return []
 
     def add_truth(self, move_id: int, is_error: bool, now: float) -> None:
+        return None
+
+    @property
+    def drift(self) -> dict | None:
+        """No decoder, no drift check."""
         return None
 
 
@@ -207,6 +218,11 @@ class ErrPStreamDecisions:
 
     def add_truth(self, move_id: int, is_error: bool, now: float) -> None:
         return None  # the other process's decoder keeps its own drift check
+
+    @property
+    def drift(self) -> dict | None:
+        """``None``: the other process's decoder keeps its own drift check."""
+        return None
 
     def poll(self, now: float) -> list[PortDecision]:
         values, _ = self.inlet.pull(timeout=0.0)
