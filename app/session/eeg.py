@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 
@@ -76,6 +77,13 @@ class ReceiverSource:
     def flowing(self) -> bool:
         """Samples arrive: neither lost nor stalled (a stalled source pauses the agent too)."""
         return self.receiver.status == "connected"
+
+    @property
+    def stream_info(self) -> Any:
+        """The ``pylsl.StreamInfo`` of the receiver's opened stream (``None`` until open): what
+        the recorder subscribes to."""
+        inlet = self.receiver.inlet
+        return None if inlet is None else inlet.stream_info
 
     @property
     def state(self) -> str:

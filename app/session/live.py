@@ -20,7 +20,7 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from app.session.runner import RecordingFailed, SessionRunner
 from app.session.state import Ending, Mode
 from app.session.summary import build_summary, plot_session, write_summary
 from app.streams.clock import StreamClock
+
+if TYPE_CHECKING:
+    from app.session.eeg import ReceiverSource
 
 logger = logging.getLogger(__name__)
 
@@ -89,12 +92,11 @@ def _start_recorder(
     return recorder
 
 
-def _resolved(port: Any) -> Any:
-    """The ``pylsl.StreamInfo`` of the stream an inlet-backed port opened."""
-    inlet = getattr(port, "inlet", None) or getattr(getattr(port, "receiver", None), "inlet", None)
-    info = getattr(inlet, "stream_info", None)
+def _resolved(port: ReceiverSource | TruthInlet | ErrPStreamDecisions, name: str) -> Any:
+    """The ``pylsl.StreamInfo`` of the stream ``name`` an inlet-backed port opened."""
+    info = port.stream_info
     if info is None:
-        raise UserError(f"the session's stream {getattr(port, 'name', port)!r} is not open")
+        raise UserError(f"the session's stream {name!r} is not open")
     return info
 
 
@@ -225,11 +227,11 @@ def run_session(
             if subject is not None and subject.publisher is not None:
                 local += [subject.publisher.eeg, subject.publisher.truth]
             else:
-                remote.append(_resolved(eeg))
+                remote.append(_resolved(eeg, eeg.name))
                 if truth is not None:
-                    remote.append(_resolved(truth))
+                    remote.append(_resolved(truth, truth_stream))
             if config.decoder.remote and model is not None:
-                remote.append(_resolved(block.decisions))
+                remote.append(_resolved(block.decisions, config.streams.errp()))
             try:
                 recorder = _start_recorder(
                     recording, local, remote, config.streams.resolve_timeout, outlets.session_id

@@ -220,6 +220,11 @@ class ErrPStreamDecisions:
         return None  # the other process's decoder keeps its own drift check
 
     @property
+    def stream_info(self) -> pylsl.StreamInfo | None:
+        """The full description of the opened stream (what the recorder subscribes to)."""
+        return self.inlet.stream_info
+
+    @property
     def drift(self) -> dict | None:
         """``None``: the other process's decoder keeps its own drift check."""
         return None
@@ -246,6 +251,11 @@ class TruthInlet:
     def __init__(self, name: str, timeout: float = 10.0) -> None:
         self.inlet = Inlet(name=name, stype=MARKER_TYPE, timeout=timeout, fixed_offset=True)
         self.inlet.open()
+
+    @property
+    def stream_info(self) -> pylsl.StreamInfo | None:
+        """The full description of the opened stream (what the recorder subscribes to)."""
+        return self.inlet.stream_info
 
     def poll(self) -> list[tuple[int, bool]]:
         samples, _ = self.inlet.pull(timeout=0.0)
