@@ -136,6 +136,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="liblsl SessionID: only processes with the same id see each other (one per rig)",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.set_defaults(_run=None)  # no command given; each command's parser sets its own
     common = _common_options()
     for name in COMMANDS:
         module_name = f"app.commands.{name.replace('-', '_')}"
@@ -250,14 +251,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args, extra = parser.parse_known_args(argv)
         if extra:  # said by the sub-command, whose options the user got wrong
-            sub = f"errp-irl {args.command}" if getattr(args, "command", None) else "errp-irl"
+            sub = f"errp-irl {args.command}" if args.command else "errp-irl"
             raise BadArgument(
                 f"{sub}: error: unrecognized arguments: {' '.join(extra)} (see {sub} --help)"
             )
     except BadArgument as exc:
         print(exc, file=sys.stderr)
         return 2
-    if getattr(args, "_run", None) is None:
+    if args._run is None:
         parser.print_help()
         return 2
     configure_logging(args.verbose, args.quiet)
