@@ -378,20 +378,24 @@ def disk_full_check(name: str):
     return check
 
 
-def synth_source(*extra: str, name: str = "{uid}-eeg"):
-    """Setup: an open-loop synthetic EEG source beside the command, visible before it starts."""
+def synth_source(name: str = "{uid}-eeg", **kwargs):
+    """Setup: an open-loop synthetic EEG source beside the command, visible before it starts
+    (``kwargs``: :class:`~app.synth.subject.SyntheticSubject`'s, e.g. ``n_channels=16``)."""
 
     def setup(ctx: Context) -> None:
         stream = name.format(uid=ctx.uid)
-        proc = ctx.errp_irl("synth", "--name", stream, "--open-loop", "--seed", "1", *extra)
-        wait_for(ctx, proc, stream)
+        ctx.synth(stream, seed=1, open_loop=True, **kwargs)
+        wait_for(ctx, None, stream)
 
     return setup
 
 
-def wait_for(ctx: Context, proc, stream: str, n: int = 1) -> None:
-    """Wait until ``n`` streams called ``stream`` are visible (a background source's)."""
+def wait_for(ctx: Context, proc: subprocess.Popen | None, stream: str, n: int = 1) -> None:
+    """Wait until ``n`` streams called ``stream`` are visible (a background source's: the
+    process ``proc``, or None for sources in this process)."""
     if len(pylsl.resolve_byprop("name", stream, minimum=n, timeout=40)) < n:
+        if proc is None:
+            raise RuntimeError(f"{stream} did not appear")
         state = f"exited {proc.poll()}" if proc.poll() is not None else "still running"
         raise RuntimeError(f"{stream} did not appear ({state}): {ctx.stderr_of(proc)[-300:]}")
 
@@ -572,8 +576,8 @@ def two_sources_one_name(ctx: Context) -> None:
     """Setup: two EEG sources with the same name (another rig, a forgotten synth)."""
     name = f"{ctx.uid}-eeg"
     for k in (1, 2):
-        proc = ctx.errp_irl("synth", "--name", name, "--source-id", f"{name}-{k}", "--open-loop")
-    wait_for(ctx, proc, name, n=2)
+        ctx.synth(name, source_id=f"{name}-{k}", open_loop=True)
+    wait_for(ctx, None, name, n=2)
 
 
 def session_left_a_readable_folder(folder: str, ending: tuple[str, ...], *, footers=True):
@@ -637,8 +641,16 @@ def all_of(*checks):
 
 def closed_loop_synth(ctx: Context) -> None:
     """Setup: the synthetic subject listening to the session's moves (the two-terminal way)."""
+    ctx.synth(f"{ctx.uid}-eeg", moves_stream=f"{ctx.uid}-moves")
+    wait_for(ctx, None, f"{ctx.uid}-eeg")
+
+
+def closed_loop_synth_process(ctx: Context) -> subprocess.Popen:
+    """Setup: :func:`closed_loop_synth` as its own ``errp-irl synth`` process (for rows that
+    stop or signal the source)."""
     proc = ctx.errp_irl("synth", "--name", f"{ctx.uid}-eeg", "--moves-stream", f"{ctx.uid}-moves")
     wait_for(ctx, proc, f"{ctx.uid}-eeg")
+    return proc
 
 
 def workers_started(n: int):
@@ -704,8 +716,7 @@ def session_warned_of_rate(ctx: Context, out: Outcome) -> str | None:
 
 def stall_source(ctx: Context) -> None:
     """Setup: the closed-loop synthetic subject, SIGSTOPped for 5 s once the session runs."""
-    closed_loop_synth(ctx)
-    proc = ctx.background[0]
+    proc = closed_loop_synth_process(ctx)
 
     def run() -> None:
         log = ctx.tmp / "out" / "agent_log.jsonl"
@@ -783,9 +794,9 @@ def eeg_comes_back_smaller(ctx: Context) -> None:
     """Setup: the closed-loop subject (32 channels); after the session's first move it is
     replaced by one with the same name and source id but 16 channels."""
     name = f"{ctx.uid}-eeg"
-    argv = ("synth", "--name", name, "--source-id", f"{name}-src", "--moves-stream")
-    first = ctx.errp_irl(*argv, f"{ctx.uid}-moves")
-    wait_for(ctx, first, name)
+    kwargs = {"source_id": f"{name}-src", "moves_stream": f"{ctx.uid}-moves"}
+    first = ctx.synth(name, **kwargs)
+    wait_for(ctx, None, name)
 
     def run() -> None:
         log = ctx.tmp / "out" / "agent_log.jsonl"
@@ -794,9 +805,8 @@ def eeg_comes_back_smaller(ctx: Context) -> None:
             if log.exists() and '"event":"move"' in log.read_text():
                 break
             time.sleep(0.05)
-        first.terminate()
-        first.wait(10)
-        ctx.errp_irl(*argv, f"{ctx.uid}-moves", "--channels", "16")
+        first.stop()  # its outlets leave the network, as when its process ends
+        ctx.synth(name, n_channels=16, **kwargs)
         ctx.notes["replaced"] = True
 
     th = threading.Thread(target=run, daemon=True)
@@ -985,6 +995,9 @@ def simulate_results_untouched(ctx: Context, out: Outcome) -> str | None:
 # -- the table -----------------------------------------------------------------------------
 SESSION = ("session", "--config", "{tmp}/c.toml", "--headless", "--mode", "calibration")
 SESSION_OUT = (*SESSION, "--out", "{tmp}/out")
+#: Moves 0.75 s apart (the default 1.5 s) where a row needs a few moves, not a person's pace.
+BRISK = ("--interval", "0.75")
+TRUTH = "{uid}-eeg-truth"  # the synthetic subject's labels, recorded beside the session's
 
 
 def config_case(id_: str, section: str, key: str, value: str, line: str) -> Fault:
@@ -1499,7 +1512,7 @@ SESSIONS += [
         id="session-source-stalls",
         what="the EEG source is SIGSTOPped for 5 s mid-session",
         # frozen after 2 moves, 2 more after it comes back
-        argv=(*SESSION_OUT, "--headless", "--moves", "4", "--truth-stream", "{uid}-eeg-truth"),
+        argv=(*SESSION_OUT, "--headless", "--moves", "4", *BRISK, "--truth-stream", TRUTH),
         files={"c.toml": LIVE_SESSION},
         setup=stall_source,
         exit=0,
@@ -1539,7 +1552,7 @@ LOST = [
     Fault(
         id="session-itself-stopped",
         what="the session process is SIGSTOPped for 5 s while its rate monitor measures",
-        argv=(*SESSION_OUT, "--headless", "--moves", "6", "--truth-stream", "{uid}-eeg-truth"),
+        argv=(*SESSION_OUT, "--headless", "--moves", "6", *BRISK, "--truth-stream", TRUTH),
         files={"c.toml": LIVE_SESSION},
         setup=stall_session,
         exit=0,
@@ -1589,7 +1602,7 @@ LOST += [
         id="check-source-exits",
         what="check --seconds 20 of a source that ends a few seconds into it",
         argv=("check", "--eeg-stream", "{uid}-eeg", "--seconds", "20", "--json"),  # table: stderr
-        setup=synth_source("--duration", "10"),
+        setup=synth_source(duration=10.0),
         exit=1,
         check=check_said(r"delivered \d+\.\d s of the 20 s", 35.0),
         lsl=True,
@@ -1623,8 +1636,10 @@ LOST += [
             "--out",
             "{tmp}/out",
         ),
-        files={"c.toml": LIVE_SESSION + "[decoder]\nremote = true\n"},
-        setup=lambda ctx: (quick_model(ctx), synth_source("--channels", "16")(ctx)),
+        # the EEG is up before the session starts: a 3 s wait for the ErrP stream that never
+        # comes is enough (the rows' 8 s allows for a source still starting)
+        files={"c.toml": LIVE_SESSION.replace("8.0", "3.0") + "[decoder]\nremote = true\n"},
+        setup=lambda ctx: (quick_model(ctx), synth_source(n_channels=16)(ctx)),
         exit=2,
         line=ONE_LINE + r"no LSL stream .*errp",
         check=no_folder("out"),
@@ -2025,7 +2040,7 @@ SECURITY = [
         id="sec-rogue-streams-umask-000",
         what="another process publishes -labels/-errp/-moves/EEG of the session's names "
         "mid-session, under umask 000",
-        argv=(*SESSION_OUT, "--headless", "--moves", "4", "--truth-stream", "{uid}-eeg-truth"),
+        argv=(*SESSION_OUT, "--headless", "--moves", "4", *BRISK, "--truth-stream", TRUTH),
         files={"c.toml": LIVE_SESSION},
         setup=rogue_streams,
         umask=0,

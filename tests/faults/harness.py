@@ -24,8 +24,13 @@ import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+import numpy as np
 import psutil
+
+if TYPE_CHECKING:
+    import app.synth.subject
 
 #: Folder of the real recordings (``../shared/data`` beside the checkout).
 SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
@@ -42,6 +47,7 @@ class Context:
     tree: Path
     env: dict[str, str]
     background: list[subprocess.Popen] = field(default_factory=list)
+    subjects: list = field(default_factory=list)  # in-process synthetic subjects (:meth:`synth`)
     proc: subprocess.Popen | None = None  # the command, once it runs (for ``until``)
     children: set[int] = field(default_factory=set)  # the command's child processes
     notes: dict[str, object] = field(default_factory=dict)
@@ -66,6 +72,21 @@ class Context:
         log.close()
         self.background.append(proc)
         return proc
+
+    def synth(self, name: str, *, seed: int = 0, **kwargs) -> app.synth.subject.SyntheticSubject:
+        """Start the synthetic subject in this process, streaming ``name`` (what ``errp-irl
+        synth --name NAME`` streams; ``kwargs`` are :class:`~app.synth.subject.SyntheticSubject`'s).
+
+        A source is equipment around the command under test, not the command: started here it
+        costs no interpreter start-up (about 1.3 CPU-s and 2-4 s of a row's wall time), and the
+        command still hears it over LSL from another process. Rows that stop or signal the
+        source itself use :meth:`errp_irl` instead. Stopped when the row ends.
+        """
+        from app.synth.subject import SyntheticSubject
+
+        subject = SyntheticSubject(np.random.default_rng(seed), name=name, **kwargs)
+        self.subjects.append(subject)
+        return subject.start()
 
     def stderr_of(self, proc: subprocess.Popen) -> str:
         """What a background process wrote to stderr so far."""
@@ -176,6 +197,10 @@ def run_fault(case: Fault, tmp: Path, tree: Path = TREE) -> Outcome:
         if isinstance(thread, threading.Thread):
             # ...ends, and with it the outlet it pushes to: no stream outlives its row
             thread.join(10)
+        for subject in ctx.subjects:
+            # an error of the source's own workers is the harness's, not the command's
+            with contextlib.suppress(Exception):
+                subject.stop()
         for proc in ctx.background:
             if proc.poll() is None:
                 proc.terminate()
