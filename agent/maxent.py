@@ -48,6 +48,7 @@ from agent.errp_feature import ErrPFeature, NaiveErrPFeature
 from agent.gridworld import FINAL, GridWorld
 from agent.irl import IterationResult
 from agent.policy_iteration import hard_policy_iteration, soft_policy_iteration
+from agent.settings import StopReason
 
 REWARDS = ("linear", "mlp")
 
@@ -321,12 +322,10 @@ class MaxEntIRL:
         Policy evaluations of the soft and the hard solves so far.
     final_path : list of (int, int)
         The greedy rollout of the last evaluated policy (empty before the first evaluation).
-    stop_reason : None
-        Always ``None``: this loop has no named stop rules (a watched-budget stop sets
-        :attr:`stopped`).
+    stop_reason : agent.settings.StopReason or None
+        Why the loop is :attr:`done` (``converged``, ``budget``: the watched budget spent,
+        ``iterations``), ``None`` while it runs.
     """
-
-    stop_reason: str | None = None
 
     def __init__(
         self,
@@ -414,7 +413,18 @@ class MaxEntIRL:
     @property
     def done(self) -> bool:
         """Converged, out of iterations or out of watched moves."""
-        return self.converged or self.stopped or self.iteration >= self.max_iterations
+        return self.stop_reason is not None
+
+    @property
+    def stop_reason(self) -> StopReason | None:
+        """Why the loop is done, as the online learner names its stops; ``None`` while it runs."""
+        if self.converged:
+            return StopReason.CONVERGED
+        if self.stopped:
+            return StopReason.BUDGET
+        if self.iteration >= self.max_iterations:
+            return StopReason.ITERATIONS
+        return None
 
     @property
     def weights(self) -> np.ndarray:

@@ -64,6 +64,22 @@ def test_deep_maxent_recovers_a_known_rewards_optimal_policy():
                      lr=0.1, max_iterations=300, max_rollout_moves=len(demo.pairs) + 5)
     rec = drive(loop, None)
     assert rec.converged and rec.reproduces_demo
+    assert loop.stop_reason == "converged"
+
+
+def test_a_maxent_loop_says_why_it_stopped():
+    """As the online learner names its stops: the watched budget spent, the iterations."""
+    spec = load_world("report")
+    demo = spec.demonstration(3)
+    src = TrajectoryErrPModel(spec.world, [demo], accuracy=0.8, rng=np.random.default_rng(5))
+    kw = {"fmap": spec.feature_map(True), "reward": "linear", "max_rollout_moves": 40}
+    budget = MaxEntIRL(spec.world, [demo], rng=np.random.default_rng(2), watched_budget=30, **kw)
+    assert budget.stop_reason is None
+    rec = drive(budget, src)
+    assert not rec.converged and rec.watched_moves == 30 and budget.stop_reason == "budget"
+    capped = MaxEntIRL(spec.world, [demo], rng=np.random.default_rng(2), max_iterations=3, **kw)
+    drive(capped, src)
+    assert capped.iteration == 3 and capped.stop_reason == "iterations"
 
 
 def test_linear_maxent_matches_the_feature_expectations():
