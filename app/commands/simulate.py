@@ -266,6 +266,11 @@ def experiment_config(args: argparse.Namespace):
         settings_args.gamma = spec.gamma
     if args.task == "rl" and (args.world is not None or method is not None):
         raise UserError("--task rl is the report's plain Q-learning: drop --world/--algorithm")
+    if method is not None and args.solver is not None:
+        raise UserError(
+            f"--solver is the inner solver of projection/max-margin; --algorithm {method} "
+            "plans with its own soft value iteration: drop --solver"
+        )
     if args.solver == "mlp-q":
         try:
             import torch  # noqa: F401

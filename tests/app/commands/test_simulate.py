@@ -136,6 +136,7 @@ def test_qlearning_patience_and_l1_weights(tmp_path):
         (["--qlearning-patience", "0"], "--qlearning-patience 0"),
         (["--errp-feature", "evidence"], "use it with --task online"),
         (["--task", "online", "--intended", "nope.toml"], "not found"),
+        (["--algorithm", "deep-maxent", "--solver", "lspi"], "drop --solver"),
     ],
 )
 def test_bad_input_one_line(tmp_path, capsys, extra, message):
