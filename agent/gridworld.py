@@ -24,6 +24,10 @@ ACTIONS = ("left", "right", "up", "down", "final")
 LEFT, RIGHT, UP, DOWN, FINAL = range(5)
 #: Displacement (dx, dy) of each action; ``final`` does not move.
 DELTAS = ((-1, 0), (1, 0), (0, 1), (0, -1), (0, 0))
+#: The most cells a world may have: six times ``open200``, the largest measured. Every
+#: solver keeps per-state tables (features, values, a sparse transition matrix); a bigger
+#: grid would exhaust memory before the first iteration rather than fail with a message.
+MAX_STATES = 250_000
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,11 @@ class GridWorld:
         if self.width < 1 or self.height < 1:
             raise AgentInputError(
                 f"grid size {self.width}x{self.height} is empty: use at least 1x1 cells"
+            )
+        if self.width * self.height > MAX_STATES:
+            raise AgentInputError(
+                f"grid size {self.width}x{self.height} has {self.width * self.height} cells, "
+                f"more than the {MAX_STATES} a world may have (e.g. 500x500): use a smaller grid"
             )
         self.start = (int(self.start[0]), int(self.start[1]))
         self.goal = (int(self.goal[0]), int(self.goal[1]))

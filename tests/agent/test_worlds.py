@@ -65,6 +65,7 @@ def test_demonstration_through_an_obstacle_is_refused(tmp_path):
         ("[world]\nwidth = 3\n", "needs width and height"),
         ('[world]\nwidth = 2\nheight = 2\ngamma = 1.5\n', "gamma"),
         ('[world]\nwidth = 2\nheight = 2\nfeatures = "fourier"\n', "features"),
+        ("[world]\nwidth = 100000\nheight = 100000\n", "more than the 250000"),
     ],
 )
 def test_bad_world_files_fail_with_one_line(tmp_path, text, message):
