@@ -47,7 +47,7 @@ class Context:
     tree: Path
     env: dict[str, str]
     background: list[subprocess.Popen] = field(default_factory=list)
-    subjects: list = field(default_factory=list)  # in-process synthetic subjects (:meth:`synth`)
+    subjects: list[app.synth.subject.SyntheticSubject] = field(default_factory=list)  # .synth
     proc: subprocess.Popen | None = None  # the command, once it runs (for ``until``)
     children: set[int] = field(default_factory=set)  # the command's child processes
     notes: dict[str, object] = field(default_factory=dict)
