@@ -51,6 +51,8 @@ class ParticipantPort(Protocol):
 
     #: Where the display shows the agent now (``None``: nowhere yet).
     agent_cell: tuple[int, int] | None
+    #: Changes shown without a presented frame (window hidden or minimised): not frame-locked.
+    missed: int
 
     def use_clock(self, now: Callable[[], float]) -> None:
         """Read presentation times from this clock (the session timeline)."""
@@ -75,6 +77,7 @@ class NoDisplay:
     """
 
     agent_cell = None
+    missed = 0  # nothing to present, nothing missed
 
     def __init__(self, now: Callable[[], float]) -> None:
         self._now = now
@@ -186,7 +189,7 @@ class ParticipantLink:
         return {
             "frame_locked_moves": len(presented),
             "offset_ms": self.offset * 1000.0,
-            "missed_frames": int(getattr(self.port, "missed", 0)),
+            "missed_frames": int(self.port.missed),
             "placements": self.placements,
             "breaks": sum(1 for paused, _ in self.breaks if paused),
         }
