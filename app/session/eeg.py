@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from app.streams.clock import StreamClock
 from app.streams.markers import MoveMarker
 from app.streams.rate import RateMonitor
 from app.streams.ring_buffer import RingBuffer
+
+if TYPE_CHECKING:
+    from app.streams.receivers import StreamReceiver
 
 logger = logging.getLogger(__name__)
 
@@ -37,14 +40,14 @@ class ReceiverSource:
         Session timeline (for the measured rate and latency).
     """
 
-    def __init__(self, receiver: object, clock: StreamClock) -> None:
+    def __init__(self, receiver: StreamReceiver, clock: StreamClock) -> None:
         self.receiver = receiver
         self.clock = clock
         self.name = str(receiver.name)
         self.ch_names = list(receiver.ch_names)
         # as the stream description states them (the decoder scales to µV: decoder.units)
-        self.units = list(getattr(receiver, "units", []) or [])
-        self.ch_types = list(getattr(receiver, "ch_types", []) or [])
+        self.units = list(receiver.units)
+        self.ch_types = list(receiver.ch_types)
         self.sfreq = float(receiver.sfreq)
         self._read = int(receiver.n_samples)
         self.rate = RateMonitor(self.name, self.sfreq) if self.sfreq > 0 else None
