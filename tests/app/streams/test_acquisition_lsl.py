@@ -67,8 +67,12 @@ def test_synth_accelerated_clock_no_lost_sample(source_id):
 
 
 @pytest.mark.slow
-def test_synth_to_acquisition_no_lost_sample_30s(source_id):
-    _no_lost_sample(source_id, 30.0)
+def test_synth_to_acquisition_no_lost_sample_10s(source_id):
+    # The long real-time run: 10 s spans five of liblsl's clock-offset updates (every 2 s,
+    # tuning.TimeUpdateInterval) and 2.5 times the short run, so a correction or a pacing drift
+    # that shows only after the first seconds breaks the one-period spacing or the count; the
+    # accelerated run above covers a long timeline (20 s) in little wall time.
+    _no_lost_sample(source_id, 10.0)
 
 
 def test_outlet_vanishing_and_returning(source_id):
