@@ -13,7 +13,7 @@ from app.session.ports import SessionOutlets
 from app.streams.clock import StreamClock
 from app.synth.subject import SyntheticSubject
 
-# A real-time drill (a source killed and restarted, ~18 s): slow, out of the quick loop.
+# A real-time drill (a source killed and restarted, ~10 s): slow, out of the quick loop.
 pytestmark = [pytest.mark.lsl, pytest.mark.slow]
 
 
@@ -24,7 +24,12 @@ def test_source_killed_mid_session_pauses_and_resumes(
 
     prefix = source_id.replace("_", "-")
     clock = StreamClock(4.0)
-    config = live_config(seed=3, task={"calibration_moves": 24}, pacing={"lead_in": 1.0})
+    # 16 moves of 1.5 s: the kill comes at move 8 (12 s in), so half the block runs after the
+    # restart. The montage check at its shortest (2 s, not 10): it still passes before the
+    # first move, and the drill is about what happens after it.
+    config = live_config(
+        seed=3, task={"calibration_moves": 16}, pacing={"lead_in": 1.0}, check={"seconds": 2.0}
+    )
 
     def make_subject():
         return SyntheticSubject(
@@ -88,7 +93,7 @@ def test_source_killed_mid_session_pauses_and_resumes(
     # No move was shown while the stream was lost, and every move is accounted for.
     times = [r.marker_time for r in result.core.records()]
     assert not any(pauses[0]["lost_at"] < t < pauses[0]["resumed_at"] for t in times)
-    assert s["moves"] == 24 and s["unaccounted_moves"] == []
+    assert s["moves"] == 16 and s["unaccounted_moves"] == []
     # The partial recording was readable mid-session, the final one holds both halves.
     assert seen["eeg_samples_during_outage"] > 512 * 5
     final, _ = pyxdf.load_xdf(str(recording))
