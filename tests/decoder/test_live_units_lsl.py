@@ -22,7 +22,7 @@ SFREQ = 256.0
 @pytest.fixture(scope="module")
 def live_model_and_test(model_and_test):
     """The shared model (tests/decoder/conftest.py) and 24 s of its held-out EEG: the test
-    block is streamed at the pace of an 8x session clock, three times."""
+    block is streamed at the pace of a 16x session clock, three times."""
     model, test = model_and_test
     return model, test.copy().crop(0.0, 24.0)
 
@@ -33,8 +33,9 @@ def _decode_over_lsl(model, test, unit, factor, source_id):
                        channel_format="double64", units=unit)  # fmt: skip
     outlet = pylsl.StreamOutlet(info, chunk_size=32, max_buffered=120)
     # A source stamps no sample ahead of the session's clock (the receiver takes that for a
-    # clock set forward): the block is paced on an 8x clock, as a session at --speed 8 runs.
-    clock = StreamClock(8.0)
+    # clock set forward): the block is paced on a session clock, here 16x (1.5 s of wall time a
+    # stream); the units' claim does not depend on the pace.
+    clock = StreamClock(16.0)
     rx = StreamReceiver(source_id=f"{source_id}-{unit}", bufsize=90.0, clock=clock,
                         dejitter=False).connect()  # fmt: skip
     try:
