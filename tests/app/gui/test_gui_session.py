@@ -35,6 +35,7 @@ def test_live_window_waits_for_start_and_draws(tmp_path: Path, source_id: str) -
         streams=replace(config.streams, prefix=prefix, eeg=f"{prefix}-synth"),
         task=replace(config.task, calibration_moves=8, calibration_errors=2),
         pacing=replace(config.pacing, lead_in=0.5),
+        check=replace(config.check, seconds=2.0),  # the shortest montage check before Start
     )
     subject = SyntheticSubject(
         np.random.default_rng(2),
