@@ -216,12 +216,13 @@ def next_file_pairs(window: int = 1) -> list[tuple[str, str, str]]:
     return out
 
 
-def promise_study(window: int = 1, **calibrate_kwargs) -> dict:
-    """How often a "usable" calibration keeps AUC >= 0.65 on the next file."""
+def promise_study(window: int = 1, pairs=None, **calibrate_kwargs) -> dict:
+    """How often a "usable" calibration keeps AUC >= 0.65 on the next file (of ``pairs``,
+    default :func:`next_file_pairs`)."""
     from decoder.calibration import calibrate, evaluate, read_all
 
     kept, usable, rows = 0, 0, []
-    for label, cal, held in next_file_pairs(window):
+    for label, cal, held in next_file_pairs(window) if pairs is None else pairs:
         model, rep = calibrate(read_all(files(cal)), "2", "1", **calibrate_kwargs)
         auc = evaluate(model, read_all(files(held)))["auc"]
         rows.append((label, rep["status"], rep["auc"], auc))

@@ -248,12 +248,18 @@ def test_real_p300_beats_plain_lda(shared_data):
     assert isinstance(raws[0], mne.io.BaseRaw)
 
 
-@pytest.mark.slow  # twelve default calibrations on real recordings, a few minutes
+@pytest.mark.slow  # seven default calibrations on real recordings
 @pytest.mark.realdata
 def test_usable_promise_on_real_next_recordings(shared_data):
     """A "usable" calibration keeps AUC >= 0.65 on the next recording in >= 90 % of cases.
 
-    Every file k -> k + 1 of the P300 sets, and subject 2's session 1 -> 2 (docs/decoder.md).
+    Subject 1's files k -> k + 1, and subject 2's two cases whose next recording falls below
+    0.65 (session 1 file 2 -> 3, and session 1 -> 2, whose response changed sign). The whole
+    study (every file k -> k + 1 and the next session, twelve cases: ``bench/bench_heldout.py
+    --next``, docs/decoder.md) adds subject 2's other five pairs: none usable, and each of their
+    models kept AUC >= 0.65 on the next file (0.655-0.720), so none of them was a broken
+    promise. The subset holds both usable cases and every case where "usable" would be one:
+    it fails when one of those is called usable, or when no case is.
     """
     import importlib.util
 
@@ -262,7 +268,11 @@ def test_usable_promise_on_real_next_recordings(shared_data):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     module.ROOT = shared_data / "eeg-notebooks-p300"
-    res = module.promise_study()
+    pairs = [p for p in module.next_file_pairs() if p[0].startswith("subject1-session1")]
+    pairs += [p for p in module.next_file_pairs() if p[0] in
+              ("subject2/session1 2->3", "subject2 session 1->2")]  # fmt: skip
+    assert len(pairs) == 7
+    res = module.promise_study(pairs=pairs)
     assert res["usable"] >= 2  # the rule is not vacuous here
     assert res["kept"] >= 0.9 * res["usable"]
 
