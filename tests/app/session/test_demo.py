@@ -21,7 +21,10 @@ def test_demo_fast_headless_records_and_replays(tmp_path: Path, source_id: str) 
     out = tmp_path / "demo"
     config = tmp_path / "demo.toml"
     config.write_text(
-        "[task]\ncalibration_moves = 50\ncalibration_errors = 15\n[decoder]\npermutations = 0\n"
+        # 40 moves, 13 of them errors: 10 epochs a class is what calibration needs, so a move or
+        # two lost to a stall on a loaded machine still leaves it a model (this test checks the
+        # loop and the replay, not how good the model is).
+        "[task]\ncalibration_moves = 40\ncalibration_errors = 13\n[decoder]\npermutations = 0\n"
         "[pacing]\nmove_interval = 1.0\niteration_pause = 0.75\nlead_in = 2.0\n"
         "[irl]\nmax_iterations = 2\n"
     )
