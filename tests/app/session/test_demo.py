@@ -111,7 +111,8 @@ def test_demo_on_the_recorded_subject(tmp_path: Path, source_id: str) -> None:
     raw.save(path, verbose="error")
     out = tmp_path / "demo"
     prefix = source_id.replace("_", "-")
-    argv = ["demo", "--headless", "--fast", "--out", str(out), "--prefix", prefix,
+    # At 8x, not --fast's 4x (the first test's): 60 recorded moves in under 8 s of wall time.
+    argv = ["demo", "--headless", "--speed", "8", "--out", str(out), "--prefix", prefix,
             "--config", str(_demo_config(tmp_path)), "--subject-recordings", str(path),
             "--error-marker", "error", "--correct-marker", "correct"]  # fmt: skip
     assert main(argv) == 0
