@@ -57,7 +57,8 @@ if sys.argv[2] == "serve":
     o = pylsl.StreamOutlet(pylsl.StreamInfo(sys.argv[3], "EEG", 1, 10, "float32", sys.argv[3]))
     print("up", flush=True); time.sleep(8)
 else:
-    print(len(pylsl.resolve_byprop("source_id", sys.argv[3], minimum=3, timeout=5.0)))
+    print(len(pylsl.resolve_byprop("source_id", sys.argv[3], minimum=3,
+                                   timeout=float(sys.argv[4]))))
 """
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     # three serving processes: liblsl's own machine scope would find one of them
@@ -74,9 +75,9 @@ else:
         for server in servers:
             assert server.stdout.readline().strip() == "up"
 
-        def found(session: str) -> int:
+        def found(session: str, timeout: float) -> int:
             run = subprocess.run(
-                [sys.executable, "-c", code, session, "look", source_id],
+                [sys.executable, "-c", code, session, "look", source_id, str(timeout)],
                 env=env,
                 capture_output=True,
                 text=True,
@@ -84,8 +85,10 @@ else:
             )
             return int(run.stdout.strip())
 
-        assert found("rigA") == 3
-        assert found("rigB") == 0
+        assert found("rigA", 5.0) == 3  # returns once all three are found
+        # A stream B could see would be found as fast as A finds its three (under a second on
+        # loopback), and one is enough to fail: 2 s of looking, not 5, show that none is.
+        assert found("rigB", 2.0) == 0
     finally:
         for server in servers:
             server.kill()
