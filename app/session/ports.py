@@ -31,7 +31,7 @@ import pylsl
 
 from app.errors import UserError
 from app.session.state import Ending, StreamHealth
-from app.streams.info import marker_info, resolve, stream_info
+from app.streams.info import errp_info, marker_info, resolve
 from app.streams.inlet import Inlet
 from app.streams.markers import (
     ERRP_CHANNELS,
@@ -298,16 +298,7 @@ class SessionOutlets:
         if labels is not None:
             self._labels = Outlet(marker_info(labels, f"{source_id}-labels"))
         if errp is not None:
-            info = stream_info(
-                errp,
-                ERRP_TYPE,
-                list(ERRP_CHANNELS),
-                pylsl.IRREGULAR_RATE,
-                f"{source_id}-errp",
-                channel_format="double64",
-                units=["id", "probability"],
-            )
-            self._errp = Outlet(info)
+            self._errp = Outlet(errp_info(errp, f"{source_id}-errp"))
         self.next_move_id = 0
 
     @classmethod

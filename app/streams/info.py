@@ -14,7 +14,7 @@ from typing import Any
 import pylsl
 
 from app.errors import UserError
-from app.streams.markers import MARKER_TYPE, TRUTH_CHANNELS
+from app.streams.markers import ERRP_CHANNELS, ERRP_TYPE, MARKER_TYPE, TRUTH_CHANNELS
 
 #: Seconds an outlet stays up after its last sample when someone listens. liblsl discards
 #: what an inlet buffered once the stream is lost, so an outlet that vanished right after its
@@ -99,6 +99,23 @@ def marker_info(
             chans.append_child("channel").append_child_value("label", label)
     info.desc().append_child_value("manufacturer", "errp-irl")
     return info
+
+
+def errp_info(name: str, source_id: str) -> pylsl.StreamInfo:
+    """A decoder's output stream: ``[move_id, p_error]`` per decoded move, irregular.
+
+    What a session publishes and what a session with ``[decoder] remote = true`` reads from a
+    decoder in another process.
+    """
+    return stream_info(
+        name,
+        ERRP_TYPE,
+        list(ERRP_CHANNELS),
+        pylsl.IRREGULAR_RATE,
+        source_id,
+        channel_format="double64",
+        units=["id", "probability"],
+    )
 
 
 #: pylsl channel-format codes and their names (as in the XDF header).

@@ -1638,7 +1638,10 @@ LOST += [
         ),
         # the EEG is up before the session starts: a 3 s wait for the ErrP stream that never
         # comes is enough (the rows' 8 s allows for a source still starting)
-        files={"c.toml": LIVE_SESSION.replace("8.0", "3.0") + "[decoder]\nremote = true\n"},
+        files={
+            "c.toml": LIVE_SESSION.replace("resolve_timeout = 8.0", "resolve_timeout = 3.0")
+            + "[decoder]\nremote = true\n"
+        },
         setup=lambda ctx: (quick_model(ctx), synth_source(n_channels=16)(ctx)),
         exit=2,
         line=ONE_LINE + r"no LSL stream .*errp",

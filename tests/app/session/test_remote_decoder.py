@@ -16,8 +16,8 @@ from app.session.eeg import SimulatedEEG
 from app.session.live import run_session
 from app.session.ports import SessionOutlets
 from app.streams.clock import StreamClock
-from app.streams.info import stream_info
-from app.streams.markers import ERRP_CHANNELS, ERRP_TYPE, MARKER_TYPE, parse_move
+from app.streams.info import errp_info
+from app.streams.markers import ERRP_TYPE, MARKER_TYPE, parse_move
 from app.synth.person import SimulatedSubject
 from app.synth.subject import SubjectPublisher
 
@@ -30,13 +30,9 @@ P_ERROR = 0.125
 
 def _other_decoder(errp_name: str, moves_name: str, source_id: str, stop: threading.Event):
     """A decoder in "another process": its own ErrP outlet, answering each move it hears on
-    the session's moves stream with ``[move_id, P_ERROR]``. Returns the thread and the ids
-    answered."""
-    info = stream_info(
-        errp_name, ERRP_TYPE, list(ERRP_CHANNELS), pylsl.IRREGULAR_RATE, source_id,
-        channel_format="double64", units=["id", "probability"],
-    )  # fmt: skip
-    outlet = pylsl.StreamOutlet(info)
+    the session's moves stream with ``[move_id, P_ERROR]``. Returns the thread, the ids
+    answered and the outlet."""
+    outlet = pylsl.StreamOutlet(errp_info(errp_name, source_id))
     answered: list[int] = []
 
     def run() -> None:
